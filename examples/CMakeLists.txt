@@ -1,0 +1,1 @@
+# The robot-controller embedding and the navigation simulator arrive with issue 6.

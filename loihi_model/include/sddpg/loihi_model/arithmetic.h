@@ -1,0 +1,390 @@
+// Loihi (first generation) compartment arithmetic, bit for bit: the single
+// source of truth used by the compiler's checks and by the emulator's hot loop
+// (the role nengo-loihi's builder/discretize.py plays there).
+//
+// Sources (spec/LOIHI.md names them; summarised here, never copied):
+//  - nengo-loihi `nengo_loihi/builder/discretize.py` (Q_BITS, U_BITS,
+//    overflow_signed, decay_int, bias_to_manexp, discretize_weights) and
+//    `nengo_loihi/emulator/interface.py` (CompartmentState.update: the order
+//    of the phases, the refractory counter, the u2 wrap).
+//  - Lava `lava/proc/lif/models.py` (AbstractPyLifModelFixed / PyLifModelBitAcc:
+//    ds_offset = 1 on dU, dm_offset = 0 on dV, 6-bit MSB alignment of vth and
+//    of synaptic input, v clipped to +-(2^23 - 1)), `lava/proc/dense/models.py`
+//    (PyDenseModelBitAcc: weight exponent applied to the summed input) and
+//    `lava/utils/weightutils.py` (truncate_weights, clip_weights).
+//
+// Everything on the per-timestep path is constexpr/inline integer code with no
+// allocation. Range checks on user-supplied fields live in MakeStepParams and
+// the design helpers (arithmetic.cc), which return Status; the hot functions
+// assume validated inputs (asserted in debug builds).
+#ifndef SDDPG_LOIHI_MODEL_ARITHMETIC_H_
+#define SDDPG_LOIHI_MODEL_ARITHMETIC_H_
+
+#include <array>
+#include <cassert>
+#include <cstdint>
+
+#include "sddpg/base/status.h"
+#include "sddpg/loihi_model/chip.h"
+
+namespace sddpg::loihi {
+
+// ------------------------------------------------------------ bit widths
+//
+// Convention: a "magnitude bits" count excludes the sign, as in LOIHI.md
+// ("21 bits + sign") and nengo-loihi's overflow_signed(x, bits). A register of
+// b magnitude bits is a (b + 1)-bit two's-complement field holding
+// [-2^b, 2^b - 1]; overflow wraps modulo 2^(b + 1). Lava states the same u
+// register as "24 bits wide".
+inline constexpr int kQMagnitudeBits = 21;  // dendritic accumulator q: [-2^21, 2^21 - 1]
+inline constexpr int kUMagnitudeBits = 23;  // current u (and u2 = u + bias): [-2^23, 2^23 - 1]
+inline constexpr std::int32_t kQMin = -(std::int32_t{1} << kQMagnitudeBits);     // -2097152
+inline constexpr std::int32_t kQMax = (std::int32_t{1} << kQMagnitudeBits) - 1;  // 2097151
+inline constexpr std::int32_t kUMin = -(std::int32_t{1} << kUMagnitudeBits);     // -8388608
+inline constexpr std::int32_t kUMax = (std::int32_t{1} << kUMagnitudeBits) - 1;  // 8388607
+
+// Decays are 12-bit fractions of 4096.
+inline constexpr int kDecayShift = 12;
+inline constexpr std::int32_t kDecayUnity = std::int32_t{1} << kDecayShift;  // 4096
+
+// Threshold mantissa and synaptic input are MSB-aligned by 6 bits (Lava's
+// vth_shift / act_shift; nengo-loihi's VTH_EXP and get_real_weight_exp).
+inline constexpr int kVthExp = 6;
+inline constexpr int kWeightAlignShift = 6;
+
+// Voltage-limit exponents. The NegVmLimit register field is 5 bits wide, but
+// exponents above 23 would put vmin outside v's 24-bit range, so (like the
+// lnet schema) we accept 0..23. PosVmLimit is a 3-bit field: 0..7.
+inline constexpr int kNegVmLimitMax = 23;
+inline constexpr int kPosVmLimitMax = 7;
+
+// -------------------------------------------------------------- wrapping
+
+// Two's-complement wrap of x to `magnitude_bits` bits plus sign, i.e. into
+// [-2^b, 2^b - 1]: nengo-loihi overflow_signed. Because wrapping is arithmetic
+// modulo 2^(b + 1), a caller may sum many terms in 64 bits (or let a uint32
+// accumulator wrap) and wrap once at the end with the same result.
+// Requires 1 <= magnitude_bits <= 30 (the result must fit int32).
+constexpr std::int32_t WrapSigned(std::int64_t x, int magnitude_bits) {
+  assert(magnitude_bits >= 1 && magnitude_bits <= 30);
+  // Shift the field's sign bit up to bit 63 and arithmetic-shift it back:
+  // both conversions are well defined (modular / arithmetic) since C++20.
+  const int unused = 63 - magnitude_bits;
+  return static_cast<std::int32_t>(
+      static_cast<std::int64_t>(static_cast<std::uint64_t>(x) << unused) >> unused);
+}
+constexpr std::int32_t WrapQ(std::int64_t x) { return WrapSigned(x, kQMagnitudeBits); }
+constexpr std::int32_t WrapU(std::int64_t x) { return WrapSigned(x, kUMagnitudeBits); }
+
+// ---------------------------------------------------------------- decays
+
+// sign(x) * ((|x| * retained) >> 12): the shared kernel of both decays
+// (nengo-loihi decay_int; Lava's sign/abs/right_shift sequence). Shifting the
+// magnitude truncates toward zero, so negative states decay symmetrically.
+constexpr std::int32_t DecayByRetained(std::int32_t x, std::int32_t retained) {
+  const std::int64_t wide = x;
+  const std::int64_t magnitude = ((wide < 0 ? -wide : wide) * retained) >> kDecayShift;
+  return static_cast<std::int32_t>(wide < 0 ? -magnitude : magnitude);
+}
+
+// Retained numerators. The current path has an implicit +1 (Lava's 1-bit
+// ds_offset register, nengo-loihi's offset=1): dU = 4095 removes 4096/4096.
+// The voltage path has none (dm_offset = 0): dV = 0 keeps v exactly.
+constexpr std::int32_t CurrentRetained(int decay_u) {
+  assert(decay_u >= 0 && decay_u <= kDecayMax);
+  return kDecayUnity - 1 - decay_u;
+}
+constexpr std::int32_t VoltageRetained(int decay_v) {
+  assert(decay_v >= 0 && decay_v <= kDecayMax);
+  return kDecayUnity - decay_v;
+}
+
+// u' = sign(u) * ((|u| * (4096 - 1 - dU)) >> 12)   (LOIHI.md step 2, before + q)
+constexpr std::int32_t DecayCurrent(std::int32_t u, int decay_u) {
+  return DecayByRetained(u, CurrentRetained(decay_u));
+}
+// v' = sign(v) * ((|v| * (4096 - dV)) >> 12)       (LOIHI.md step 4, before + u2)
+constexpr std::int32_t DecayVoltage(std::int32_t v, int decay_v) {
+  return DecayByRetained(v, VoltageRetained(decay_v));
+}
+
+// Retained fraction per step of each decay setting (before truncation).
+constexpr double EffectiveCurrentDecay(int decay_u) {
+  return static_cast<double>(CurrentRetained(decay_u)) / kDecayUnity;
+}
+constexpr double EffectiveVoltageDecay(int decay_v) {
+  return static_cast<double>(VoltageRetained(decay_v)) / kDecayUnity;
+}
+
+// Decay designers for the compiler: the dU (dV) whose retained fraction
+// (4095 - dU) / 4096 ((4096 - dV) / 4096) is nearest to the requested factor
+// (ties to the larger retained fraction). Representable retained fractions are
+// [0, 4095/4096] for u and [1/4096, 1] for v; factors in [0, 1] outside them
+// map to the nearest end. NaN or factors outside [0, 1] are InvalidArgument.
+//   DecayUFromFactor(0.5)  == 2047 (exact: 2048/4096)
+//   DecayVFromFactor(0.75) == 1024 (exact: 3072/4096)
+// Note: the SDDPG reference deployment set dU = 2048, which retains 2047/4096
+// (it forgot the implicit +1). nengo-loihi's discretize_compartment maps a
+// removed fraction f to round(4095 * f - 1), which for f = 0.5 gives 2046, not
+// the nearest 2047; we follow the exact formula instead.
+StatusOr<int> DecayUFromFactor(double retained_factor);
+StatusOr<int> DecayVFromFactor(double retained_factor);
+
+// ------------------------------------------------------ threshold and bias
+
+// vth = vthMant * 2^6 (LOIHI.md step 7); vth_mant in 0..2^17-1.
+constexpr std::int32_t VthFromMant(std::int32_t vth_mant) {
+  assert(vth_mant >= 0 && vth_mant <= kVthMantMax);
+  return vth_mant * (std::int32_t{1} << kVthExp);
+}
+
+// bias = bias_mant * 2^bias_exp (LOIHI.md step 3); mantissa 13-bit signed
+// (-4096..4095, chip.h), exponent 0..7. Range: [-524288, 524160].
+constexpr std::int32_t BiasFromMantExp(int bias_mant, int bias_exp) {
+  assert(bias_mant >= kBiasMantMin && bias_mant <= kBiasMantMax);
+  assert(bias_exp >= 0 && bias_exp <= kBiasExpMax);
+  return bias_mant * (std::int32_t{1} << bias_exp);
+}
+
+struct BiasMantExp {
+  int mant = 0;
+  int exp = 0;
+  friend bool operator==(const BiasMantExp&, const BiasMantExp&) = default;
+};
+
+// nengo-loihi bias_to_manexp on an integer bias: the smallest exponent e in
+// 0..7 with |bias| <= 4095 * 2^e, then mant = round(bias / 2^e) with ties to
+// even (numpy's np.round). Like nengo-loihi the mantissa stays within +-4095
+// (symmetric, although the field also holds -4096), which that choice of e
+// guarantees after rounding. |bias| > 4095 * 128 = 524160 is OutOfRange.
+StatusOr<BiasMantExp> BiasToMantExp(std::int64_t bias);
+
+// -------------------------------------------------------- voltage limits
+
+// How v is clipped after the voltage update (LOIHI.md step 5).
+enum class VoltageLimitMode : std::uint8_t {
+  // nengo-loihi (hardware/builder.py, discretize.py): per-core register
+  // exponents, vmin = -2^negVmLimit + 1, vmax = 2^(9 + 2*posVmLimit) - 1.
+  kNengoLoihi = 0,
+  // Lava PyLifModelBitAcc: always clip to +-(2^23 - 1); the exponents are ignored.
+  kLava = 1,
+};
+
+struct VoltageLimits {
+  std::int32_t vmin = 0;
+  std::int32_t vmax = 0;
+  friend bool operator==(const VoltageLimits&, const VoltageLimits&) = default;
+};
+
+// Requires neg_vm_limit in 0..23 and pos_vm_limit in 0..7 (validated by
+// MakeStepParams). negVmLimit = 0 gives vmin = 0 (v never goes negative).
+constexpr VoltageLimits ComputeVoltageLimits(int neg_vm_limit, int pos_vm_limit,
+                                             VoltageLimitMode mode) {
+  if (mode == VoltageLimitMode::kLava) return {-kUMax, kUMax};
+  assert(neg_vm_limit >= 0 && neg_vm_limit <= kNegVmLimitMax);
+  assert(pos_vm_limit >= 0 && pos_vm_limit <= kPosVmLimitMax);
+  return {-(std::int32_t{1} << neg_vm_limit) + 1, (std::int32_t{1} << (9 + 2 * pos_vm_limit)) - 1};
+}
+
+// --------------------------------------------------------------- weights
+
+// Loihi's sign-mode codes (same numbering as Lava's SignMode and lnet.fbs).
+enum class SignMode : std::uint8_t { kMixed = 1, kExcitatory = 2, kInhibitory = 3 };
+
+// wgtBits register code 0..7 -> stored weight bits (nengo-loihi
+// SynapseConfig.WEIGHT_BITS_MAP). The lnet schema stores the real bit count.
+inline constexpr std::array<int, 8> kWeightBitsMap = {0, 1, 2, 3, 4, 5, 6, 8};
+
+constexpr bool IsValidWeightBits(int real_bits) {
+  for (int b : kWeightBitsMap) {
+    if (b == real_bits) return true;
+  }
+  return false;
+}
+// Returns -1 for a code outside 0..7.
+constexpr int RealWeightBits(int wgt_bits_code) {
+  return wgt_bits_code >= 0 && wgt_bits_code < static_cast<int>(kWeightBitsMap.size())
+             ? kWeightBitsMap[static_cast<std::size_t>(wgt_bits_code)]
+             : -1;
+}
+// Returns -1 when real_bits is not one of {0,1,2,3,4,5,6,8}.
+constexpr int WeightBitsCode(int real_bits) {
+  for (std::size_t i = 0; i < kWeightBitsMap.size(); ++i) {
+    if (kWeightBitsMap[i] == real_bits) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+// Low bits dropped from the 8-bit magnitude: 8 - realWgtBits + isMixed
+// (nengo-loihi SynapseConfig.shift_bits; Lava truncate_weights).
+constexpr int WeightShiftBits(int real_bits, SignMode mode) {
+  assert(IsValidWeightBits(real_bits));
+  return 8 - real_bits + (mode == SignMode::kMixed ? 1 : 0);
+}
+// Quantisation step of stored weights: 2^(8 - realWgtBits + isMixed).
+constexpr std::int32_t WeightQuantStep(int real_bits, SignMode mode) {
+  return std::int32_t{1} << WeightShiftBits(real_bits, mode);
+}
+
+struct WeightRange {
+  std::int32_t min = 0;
+  std::int32_t max = 0;
+  friend bool operator==(const WeightRange&, const WeightRange&) = default;
+};
+
+// Weight values a format can hold: k * step with |k| <= 2^(8 - shift) - 1 and
+// the sign the mode allows. Mixed mode is symmetric as in nengo-loihi
+// discretize_weights (8-bit mixed: -254..254 step 2); Lava's clip_weights
+// would also admit -256 in mixed mode, which we do not use.
+constexpr WeightRange RepresentableWeights(int real_bits, SignMode mode) {
+  const int shift = WeightShiftBits(real_bits, mode);
+  const std::int32_t max_mant = shift >= 8 ? 0 : (std::int32_t{1} << (8 - shift)) - 1;
+  const std::int32_t max_w = max_mant << shift;
+  switch (mode) {
+    case SignMode::kExcitatory:
+      return {0, max_w};
+    case SignMode::kInhibitory:
+      return {-max_w, 0};
+    case SignMode::kMixed:
+      break;
+  }
+  return {-max_w, max_w};
+}
+
+constexpr bool IsRepresentableWeight(std::int32_t w, int real_bits, SignMode mode) {
+  const WeightRange r = RepresentableWeights(real_bits, mode);
+  return w >= r.min && w <= r.max && w % WeightQuantStep(real_bits, mode) == 0;
+}
+
+// How the compiler turns a real-valued (already scaled) weight into a stored one.
+enum class WeightRounding : std::uint8_t {
+  // Nearest step, ties to even: nengo-loihi discretize_weights (np.round) and
+  // Python's round(); the SDDPG paper's "round". The default.
+  kNearestEven = 0,
+  // Toward zero: what the SDDPG reference code's int() cast did, and Lava's
+  // truncate_weights for excitatory/inhibitory (magnitude) formats.
+  kTowardZero = 1,
+  // Toward -infinity: Lava truncate_weights on mixed-sign weights (an
+  // arithmetic right shift of the two's-complement value).
+  kFloor = 2,
+};
+
+// Quantises w (in stored-weight units, nominally -256..255) to a value the
+// format holds: divides by the step, rounds as asked, clips the mantissa to
+// RepresentableWeights (a weight of the wrong sign for the mode clips to 0)
+// and multiplies back. NaN maps to 0. Not for the hot loop (it uses doubles).
+std::int32_t QuantizeWeight(double w, int real_bits, SignMode mode, WeightRounding rounding);
+
+// Where the weight exponent's right shift rounds when wgtExp < 0.
+enum class WeightExpRounding : std::uint8_t {
+  // nengo-loihi (discretize_weights, lossy_shift=True, documented as the
+  // chip's two-part shift): each synapse's weight is shifted by wgtExp
+  // (arithmetic shift, i.e. floor) before it is aligned by 6 and accumulated.
+  // Use SynapticInput per synapse. The default.
+  kPerSynapse = 0,
+  // Lava PyDenseModelBitAcc: raw weights of one connection are summed first
+  // and the sum is shifted (floor) once, then aligned by 6 in the LIF model.
+  // Use ScaleAccumulatedInput on each (compartment, weight exponent) sum.
+  kPerAccumulatedSum = 1,
+};
+// For wgtExp >= 0 both give exactly w * 2^(6 + wgtExp).
+
+// A stored weight w with exponent e adds w * 2^(6 + e) to q; for e < 0 this is
+// floor(w / 2^-e) * 2^6 (kPerSynapse). |result| <= 255 * 2^13 < 2^21.
+constexpr std::int32_t SynapticInput(std::int32_t w, int weight_exp) {
+  assert(weight_exp >= kWeightExpMin && weight_exp <= kWeightExpMax);
+  const std::int32_t scaled =
+      weight_exp >= 0 ? w * (std::int32_t{1} << weight_exp) : w >> (-weight_exp);
+  return scaled * (std::int32_t{1} << kWeightAlignShift);
+}
+// kPerAccumulatedSum: floor(sum_w * 2^e) * 2^6 for a sum of raw weights that
+// share exponent e.
+constexpr std::int64_t ScaleAccumulatedInput(std::int64_t weight_sum, int weight_exp) {
+  assert(weight_exp >= kWeightExpMin && weight_exp <= kWeightExpMax);
+  const std::int64_t scaled =
+      weight_exp >= 0 ? weight_sum * (std::int64_t{1} << weight_exp) : weight_sum >> (-weight_exp);
+  return scaled * (std::int64_t{1} << kWeightAlignShift);
+}
+
+// Real-valued scale of a stored weight inside q: 2^(6 + e).
+constexpr double WeightScale(int weight_exp) {
+  double s = 1.0;
+  const int total = kWeightAlignShift + weight_exp;
+  for (int i = 0; i < (total < 0 ? -total : total); ++i) s *= 2.0;
+  return total < 0 ? 1.0 / s : s;
+}
+
+// ------------------------------------------------------ compartment step
+
+// One compartment profile's register fields (CxProfileCfg + VthProfileCfg,
+// plus the per-compartment bias), as the lnet CompartmentProfile holds them.
+struct CompartmentProfile {
+  int decay_u = 0;                    // dU 0..4095
+  int decay_v = 0;                    // dV 0..4095
+  int vth_mant = 0;                   // 0..2^17-1
+  int bias_mant = 0;                  // -4096..4095
+  int bias_exp = 0;                   // 0..7
+  int refract_delay = 1;              // R, 1..63
+  int neg_vm_limit = 0;               // 0..23
+  int pos_vm_limit = kPosVmLimitMax;  // 0..7
+};
+
+// Derived values the hot loop reads: everything shifted and subtracted once.
+struct StepParams {
+  std::int32_t u_retained = 0;  // 4095 - dU
+  std::int32_t v_retained = 0;  // 4096 - dV
+  std::int32_t vth = 0;         // vth_mant << 6
+  std::int32_t bias = 0;        // bias_mant << bias_exp
+  std::int32_t vmin = 0;
+  std::int32_t vmax = 0;
+  std::uint8_t refract_hold = 0;  // R - 1: steps v is held at 0 after a spike
+};
+
+// Validates every field (InvalidArgument naming the field, its value and the
+// allowed range) and derives StepParams.
+StatusOr<StepParams> MakeStepParams(const CompartmentProfile& profile,
+                                    VoltageLimitMode mode = VoltageLimitMode::kNengoLoihi);
+
+// One compartment's state. `refractory` counts the steps still to be held at
+// v = 0 (0 = not refractory); it is at most 62.
+struct CompartmentState {
+  std::int32_t u = 0;
+  std::int32_t v = 0;
+  std::uint8_t refractory = 0;
+  friend bool operator==(const CompartmentState&, const CompartmentState&) = default;
+};
+
+// One timestep of a CUBA LIF compartment, in hardware order (LOIHI.md steps
+// 1-7; nengo-loihi CompartmentState.update). `q_sum` is the sum of the
+// SynapticInput terms that arrived for this step; it is wrapped here.
+//   q  = wrap21(q_sum)
+//   u  = wrap23(decay_u(u) + q)
+//   u2 = wrap23(u + bias)        nengo-loihi wraps u2; Lava does not (differs
+//                                only when |u + bias| >= 2^23)
+//   v  = clip(decay_v(v) + u2, vmin, vmax)
+//   if refractory: v = 0 and the counter counts down (u keeps integrating)
+//   spike = v > vth (strict); on a spike v = 0, u is kept, counter = R - 1
+// Holding v at 0 can never spike because vth >= 0. Returns whether it spiked.
+// Branch-light (selects, no loops) so the emulator can run it per compartment.
+inline bool StepCompartment(std::int64_t q_sum, const StepParams& p, std::int32_t& u,
+                            std::int32_t& v, std::uint8_t& refractory) {
+  const std::int32_t q = WrapQ(q_sum);
+  u = WrapU(std::int64_t{DecayByRetained(u, p.u_retained)} + q);
+  const std::int32_t u2 = WrapU(std::int64_t{u} + p.bias);
+  std::int64_t vn = std::int64_t{DecayByRetained(v, p.v_retained)} + u2;
+  vn = vn < p.vmin ? p.vmin : (vn > p.vmax ? p.vmax : vn);
+  const bool hold = refractory != 0;
+  const std::int32_t v_held = hold ? 0 : static_cast<std::int32_t>(vn);
+  const bool spiked = v_held > p.vth;
+  v = spiked ? 0 : v_held;
+  refractory = spiked ? p.refract_hold : static_cast<std::uint8_t>(hold ? refractory - 1 : 0);
+  return spiked;
+}
+
+inline bool StepCompartment(CompartmentState& s, std::int64_t q_sum, const StepParams& p) {
+  return StepCompartment(q_sum, p, s.u, s.v, s.refractory);
+}
+
+}  // namespace sddpg::loihi
+
+#endif  // SDDPG_LOIHI_MODEL_ARITHMETIC_H_

@@ -1,0 +1,60 @@
+// Loihi (first generation) geometry and per-core limits: spec/LOIHI.md.
+// The single source of these numbers for the compiler, the lnet validator
+// and the emulator.
+#ifndef SDDPG_LOIHI_MODEL_CHIP_H_
+#define SDDPG_LOIHI_MODEL_CHIP_H_
+
+#include <cstdint>
+
+namespace sddpg::loihi {
+
+inline constexpr int kCoresPerTile = 4;
+inline constexpr int kMeshTilesX = 8;
+inline constexpr int kMeshTilesY = 4;
+inline constexpr int kTilesPerChip = kMeshTilesX * kMeshTilesY;  // 32
+inline constexpr int kCoresPerChip = kTilesPerChip * kCoresPerTile;  // 128
+inline constexpr int kEmbeddedX86CoresPerChip = 3;
+inline constexpr int kKapohoBayChips = 2;
+
+struct CoreLimits {
+  int compartments = 1024;
+  int input_axons = 4096;
+  int output_axons = 4096;
+  std::int64_t synapse_bits = 1048576;  // 128 KiB = 16384 words of 64 bits
+  int compartment_profiles = 32;        // nengo-loihi: exact limit uncertain
+  int synapse_formats = 15;             // 1..15, 0 reserved
+};
+inline constexpr CoreLimits kCoreLimits{};
+
+// Where a core sits: chip, tile (x, y) on that chip's mesh, core within tile.
+struct CoreLocation {
+  int chip = 0;
+  int tile_x = 0;
+  int tile_y = 0;
+  int core_in_tile = 0;
+
+  friend bool operator==(const CoreLocation&, const CoreLocation&) = default;
+};
+
+constexpr bool IsValidLocation(const CoreLocation& loc, int num_chips) {
+  return loc.chip >= 0 && loc.chip < num_chips && loc.tile_x >= 0 && loc.tile_x < kMeshTilesX &&
+         loc.tile_y >= 0 && loc.tile_y < kMeshTilesY && loc.core_in_tile >= 0 &&
+         loc.core_in_tile < kCoresPerTile;
+}
+
+// Number-format ranges of the fields a program sets (LOIHI.md).
+inline constexpr int kDecayMax = 4095;               // dU, dV: 12 bit
+inline constexpr int kVthMantMax = (1 << 17) - 1;    // threshold mantissa
+inline constexpr int kBiasMantMin = -(1 << 12);      // 13-bit signed
+inline constexpr int kBiasMantMax = (1 << 12) - 1;
+inline constexpr int kBiasExpMax = 7;
+inline constexpr int kWeightMin = -256;              // 8-bit magnitude with sign
+inline constexpr int kWeightMax = 255;
+inline constexpr int kWeightExpMin = -7;
+inline constexpr int kWeightExpMax = 7;
+inline constexpr int kRefractDelayMin = 1;
+inline constexpr int kRefractDelayMax = 63;
+
+}  // namespace sddpg::loihi
+
+#endif  // SDDPG_LOIHI_MODEL_CHIP_H_

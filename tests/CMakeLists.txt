@@ -1,0 +1,45 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# sddpg_add_test(name SOURCES ... DEPS ... [LABELS ...])
+function(sddpg_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;LABELS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_compile_options(${name} PRIVATE ${SDDPG_WARNINGS})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE
+    SDDPG_REFERENCE_DIR="${SDDPG_REFERENCE_DIR}"
+    SDDPG_TEST_TMPDIR="${CMAKE_CURRENT_BINARY_DIR}/tmp")
+  set(labels unit)
+  if(ARG_LABELS)
+    set(labels ${ARG_LABELS})
+  endif()
+  gtest_discover_tests(${name} PROPERTIES LABELS "${labels}" DISCOVERY_TIMEOUT 60)
+endfunction()
+file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
+
+sddpg_add_test(status_test SOURCES status_test.cc file_util_test.cc DEPS sddpg_loihi::base)
+sddpg_add_test(pickle_test SOURCES pickle_test.cc DEPS sddpg_loihi::formats)
+sddpg_add_test(checkpoint_test SOURCES sddpg_checkpoint_test.cc torch_pt_test.cc san_model_test.cc
+               DEPS sddpg_loihi::formats PkgConfig::LIBZIP)
+sddpg_add_test(lnet_test SOURCES lnet_test.cc DEPS sddpg_loihi::formats)
+sddpg_add_test(traces_test SOURCES traces_test.cc DEPS sddpg_loihi::formats)
+sddpg_add_test(float_reference_test SOURCES float_reference_test.cc DEPS sddpg_loihi::runtime)
+
+# The installed package works for an out-of-tree CMake project. Only
+# meaningful for a normal build: sanitizer and fuzz flags are not exported.
+if(NOT SANITIZE AND NOT FUZZ)
+  add_test(NAME install_consumer
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer_test.sh ${CMAKE_BINARY_DIR}
+                   ${CMAKE_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/install_consumer)
+  set_tests_properties(install_consumer PROPERTIES LABELS "install" TIMEOUT 300
+                       PASS_REGULAR_EXPRESSION "output spikes: 3")
+endif()
+
+sddpg_add_test(sddpgc_cli_test SOURCES sddpgc_cli_test.cc DEPS sddpg_loihi::base)
+target_compile_definitions(sddpgc_cli_test PRIVATE SDDPGC_PATH="$<TARGET_FILE:sddpgc>")
+add_dependencies(sddpgc_cli_test sddpgc)
+
+sddpg_add_test(loihi_model_test SOURCES loihi_arithmetic_test.cc synapse_memory_test.cc
+               energy_profile_test.cc DEPS sddpg_loihi::loihi_model)

@@ -1,0 +1,99 @@
+#include "sddpg/runtime/float_reference.h"
+
+#include <gtest/gtest.h>
+
+namespace sddpg::runtime {
+namespace {
+
+formats::SanLayer Layer(int inputs, int outputs, std::vector<float> weights,
+                        std::vector<float> bias) {
+  formats::SanLayer layer;
+  layer.dense = {"", inputs, outputs, std::move(weights), std::move(bias)};
+  return layer;
+}
+
+// One input, one neuron, w = 0.3, b = 0.1, input spiking at every step.
+// By hand (V_th 0.5, d_c 0.5, d_v 0.75):
+//   t1: c = 0.4,  v = 0.4                  -> 0
+//   t2: c = 0.6,  v = 0.75 * 0.4 + 0.6 = 0.9 -> 1
+//   t3: c = 0.7,  v = 0 (reset) + 0.7       -> 1
+//   t4: c = 0.75, v = 0.75                  -> 1
+TEST(FloatReferenceTest, SingleNeuronHandWorked) {
+  formats::SanModel model;
+  model.num_inputs = 1;
+  model.timesteps = 4;
+  model.layers = {Layer(1, 1, {0.3f}, {0.1f})};
+  auto executor = FloatReferenceExecutor::Create(model);
+  ASSERT_TRUE(executor.ok()) << executor.status().ToString();
+  FloatInference result;
+  const std::vector<std::uint8_t> spikes = {1, 1, 1, 1};
+  ASSERT_TRUE(executor->Run(spikes, 4, &result).ok());
+  EXPECT_EQ(result.output_counts()[0], 3);
+  ASSERT_TRUE(executor->Run(std::span(spikes).first(1), 1, &result).ok());
+  EXPECT_EQ(result.output_counts()[0], 0);
+  ASSERT_TRUE(executor->Run(std::span(spikes).first(2), 2, &result).ok());
+  EXPECT_EQ(result.output_counts()[0], 1);
+}
+
+// A second layer (w = 1, b = 0) sees layer 0's spike in the same step: spikes
+// at t2, t3, t4 in layer 0 give c = 1, 1.5, 1.75 and three spikes, where a
+// one-step synaptic delay would give only two.
+TEST(FloatReferenceTest, LayersPropagateWithinOneTimestep) {
+  formats::SanModel model;
+  model.num_inputs = 1;
+  model.timesteps = 4;
+  model.layers = {Layer(1, 1, {0.3f}, {0.1f}), Layer(1, 1, {1.0f}, {0.0f})};
+  auto executor = FloatReferenceExecutor::Create(model);
+  ASSERT_TRUE(executor.ok());
+  FloatInference result;
+  ASSERT_TRUE(executor->Run(std::vector<std::uint8_t>{1, 1, 1, 1}, 4, &result).ok());
+  EXPECT_EQ(result.neuron_spike_counts[0][0], 3);
+  EXPECT_EQ(result.output_counts()[0], 3);
+}
+
+// v == V_th does not spike: w = 0.5 and one input spike at t1 gives v = 0.5
+// exactly at t1 (no spike), then c = 0.25, v = 0.375 + 0.25 = 0.625 at t2.
+TEST(FloatReferenceTest, ThresholdIsStrict) {
+  formats::SanModel model;
+  model.num_inputs = 1;
+  model.timesteps = 2;
+  model.layers = {Layer(1, 1, {0.5f}, {0.0f})};
+  auto executor = FloatReferenceExecutor::Create(model);
+  ASSERT_TRUE(executor.ok());
+  FloatInference result;
+  ASSERT_TRUE(executor->Run(std::vector<std::uint8_t>{1}, 1, &result).ok());
+  EXPECT_EQ(result.output_counts()[0], 0);
+  ASSERT_TRUE(executor->Run(std::vector<std::uint8_t>{1, 0}, 2, &result).ok());
+  EXPECT_EQ(result.output_counts()[0], 1);
+}
+
+TEST(FloatReferenceTest, StateStartsAtZeroForEveryInference) {
+  formats::SanModel model;
+  model.num_inputs = 1;
+  model.layers = {Layer(1, 1, {0.3f}, {0.1f})};
+  auto executor = FloatReferenceExecutor::Create(model);
+  ASSERT_TRUE(executor.ok());
+  FloatInference first, second;
+  const std::vector<std::uint8_t> spikes = {1, 1, 1, 1};
+  ASSERT_TRUE(executor->Run(spikes, 4, &first).ok());
+  ASSERT_TRUE(executor->Run(spikes, 4, &second).ok());
+  EXPECT_EQ(first.neuron_spike_counts, second.neuron_spike_counts);
+}
+
+TEST(FloatReferenceTest, BadInputsAreErrors) {
+  formats::SanModel model;
+  model.num_inputs = 2;
+  model.layers = {Layer(2, 1, {0.3f, 0.3f}, {0.1f})};
+  auto executor = FloatReferenceExecutor::Create(model);
+  ASSERT_TRUE(executor.ok());
+  FloatInference result;
+  EXPECT_EQ(executor->Run(std::vector<std::uint8_t>{1, 0, 1}, 2, &result).code(),
+            StatusCode::kInvalidArgument);
+  const Status s = executor->Run(std::vector<std::uint8_t>{1, 2}, 1, &result);
+  EXPECT_NE(s.message().find("step 1, input 1 is 2"), std::string::npos) << s.message();
+  model.layers[0].dense.bias.clear();
+  EXPECT_FALSE(FloatReferenceExecutor::Create(model).ok());
+}
+
+}  // namespace
+}  // namespace sddpg::runtime
