@@ -18,6 +18,7 @@
 #include "flatbuffers/flatbuffers.h"
 #include "sddpg/base/file_util.h"
 #include "sddpg/loihi_model/chip.h"
+#include "sddpg/loihi_model/synapse_memory.h"
 
 namespace sddpg::formats {
 namespace {
@@ -404,16 +405,16 @@ class Validator {
 
       const int step = WeightStep(f);
       const bool dense = f.encoding() == lnet::SynapseEncoding::Dense;
-      for (std::uint32_t s = core.axon_synapse_offset[a]; s < core.axon_synapse_offset[a + 1];
-           ++s) {
+      const std::uint32_t first = core.axon_synapse_offset[a];
+      const std::uint32_t end = core.axon_synapse_offset[a + 1];
+      for (std::uint32_t s = first; s < end; ++s) {
         const lnet::Synapse& syn = core.synapses[s];
         const std::string at = Cat(where, " synapse ", s);
         if (syn.compartment() >= core.num_compartments) {
           return InvalidArgumentError(Cat(at, ": compartment ", syn.compartment(),
                                           " >= num_compartments (", core.num_compartments, ")"));
         }
-        if (dense && s > core.axon_synapse_offset[a] &&
-            syn.compartment() != core.synapses[s - 1].compartment() + 1) {
+        if (dense && s > first && syn.compartment() != core.synapses[s - 1].compartment() + 1) {
           return InvalidArgumentError(
               Cat(at, ": Dense list targets compartment ", syn.compartment(), " after ",
                   core.synapses[s - 1].compartment(),
@@ -433,9 +434,44 @@ class Validator {
         }
       }
     }
-    return CoreLimit(core, "Synapse formats", formats.size(),
-                     static_cast<std::uint64_t>(loihi::kCoreLimits.synapse_formats),
-                     "Use fewer distinct (sign mode, exponent, bits, encoding) combinations.");
+    RETURN_IF_ERROR(
+        CoreLimit(core, "Synapse formats", formats.size(),
+                  static_cast<std::uint64_t>(loihi::kCoreLimits.synapse_formats),
+                  "Use fewer distinct (sign mode, exponent, bits, encoding) combinations."));
+    // The stored total must be what the lists cost, so the limit is checked
+    // against the memory the program really uses.
+    std::uint64_t bits = 0;
+    for (std::uint32_t a = 0; a < core.num_input_axons; ++a) {
+      const std::uint32_t first = core.axon_synapse_offset[a];
+      const std::uint32_t end = core.axon_synapse_offset[a + 1];
+      if (first == end) continue;
+      int lowest = core.synapses[first].compartment();
+      int highest = lowest;
+      for (std::uint32_t s = first; s < end; ++s) {
+        lowest = std::min<int>(lowest, core.synapses[s].compartment());
+        highest = std::max<int>(highest, core.synapses[s].compartment());
+      }
+      const lnet::SynapseFormat& f = core.axon_format[a];
+      auto list_bits = loihi::SynapseListBits(end - first, f.weight_bits(),
+                                              f.encoding() == lnet::SynapseEncoding::Dense
+                                                  ? loihi::SynapseEncoding::kDense
+                                                  : loihi::SynapseEncoding::kSparse,
+                                              highest - lowest);
+      if (!list_bits.ok()) {
+        return InvalidArgumentError(
+            Cat(name, ": input axon ", a, ": ", list_bits.status().message()));
+      }
+      bits += static_cast<std::uint64_t>(*list_bits);
+    }
+    if (bits != core.synapse_bits) {
+      RETURN_IF_ERROR(CoreLimit(core, "Total synapse bits", bits,
+                                static_cast<std::uint64_t>(loihi::kCoreLimits.synapse_bits),
+                                "Split the layer over more cores."));
+      return InvalidArgumentError(Cat(name, ": synapse_bits ", core.synapse_bits,
+                                      " does not match its synapse lists, which need ", bits,
+                                      " bits (nengo-loihi accounting)"));
+    }
+    return OkStatus();
   }
 
   Status CheckSlices(const lnet::CoreT& core) const {

@@ -97,7 +97,10 @@ std::unique_ptr<lnet::CoreT> LayerCore() {
   slice->count = 3;
   slice->first_neuron = 0;
   c->slices.push_back(std::move(slice));
-  c->synapse_bits = 256;
+  // nengo-loihi accounting by hand: axon 0 is sparse, 2 entries, max relative
+  // index 2 -> 6 index bits: 2 * (8 + 6) + 10 = 38 -> 64; axon 1 is dense,
+  // 2 entries: 2 * 8 + 10 = 26 -> 64. Total 128.
+  c->synapse_bits = 128;
   return c;
 }
 
@@ -283,7 +286,7 @@ void ExpectSample(const Program& p) {
   ASSERT_EQ(b.slices.size(), 1u);
   EXPECT_EQ(b.slices[0]->role, lnet::SliceRole::Neuron);
   EXPECT_EQ(b.slices[0]->count, 3u);
-  EXPECT_EQ(b.synapse_bits, 256u);
+  EXPECT_EQ(b.synapse_bits, 128u);
 
   ASSERT_EQ(p.input_ports.size(), 2u);
   ASSERT_EQ(p.output_ports.size(), 2u);
@@ -635,6 +638,8 @@ std::vector<SemanticCase> SemanticCases() {
        kExhausted, "core 5: Compartment profiles (33) exceeded max (32)"},
       {"TooManySynapseBits", [](P p) { Layer(p).synapse_bits = 1048577; }, kExhausted,
        "core 5: Total synapse bits (1048577) exceeded max (1048576)"},
+      {"SynapseBitsNotWhatTheListsCost", [](P p) { Layer(p).synapse_bits = 64; }, kInvalid,
+       "core 5: synapse_bits 64 does not match its synapse lists, which need 128 bits"},
       {"TooManySynapseFormats",
        [](P p) {
          // 16 axons with exponents -7..7 plus one more bit width: 16 formats.
@@ -942,7 +947,7 @@ TEST(LnetTest, LimitsThemselvesAreAccepted) {
   c.num_input_axons = 4096;
   c.axon_format.resize(4096, SynapseFormat(SignMode::Mixed, -7, 0, SynapseEncoding::Sparse));
   c.axon_synapse_offset.resize(4097, 4);
-  c.synapse_bits = 1048576;
+  c.synapse_bits = 128;  // the added axons are empty and cost nothing
   c.profiles.resize(32, CompartmentProfile(4095, 4095, 131071, -4096, 7, 63, 23, 7));
   p.cores[0]->synapses[1] = Synapse(1, 255);
   p.cores[1]->synapses[1] = Synapse(2, -256);

@@ -319,13 +319,15 @@ constexpr double WeightScale(int weight_exp) {
 // One compartment profile's register fields (CxProfileCfg + VthProfileCfg,
 // plus the per-compartment bias), as the lnet CompartmentProfile holds them.
 struct CompartmentProfile {
-  int decay_u = 0;                    // dU 0..4095
-  int decay_v = 0;                    // dV 0..4095
-  int vth_mant = 0;                   // 0..2^17-1
-  int bias_mant = 0;                  // -4096..4095
-  int bias_exp = 0;                   // 0..7
-  int refract_delay = 1;              // R, 1..63
-  int neg_vm_limit = 0;               // 0..23
+  int decay_u = 0;        // dU 0..4095
+  int decay_v = 0;        // dV 0..4095
+  int vth_mant = 0;       // 0..2^17-1
+  int bias_mant = 0;      // -4096..4095
+  int bias_exp = 0;       // 0..7
+  int refract_delay = 1;  // R, 1..63
+  // Widest limits by default: vmin = 0 (exponent 0) would silently floor the
+  // SAN's negative voltages.
+  int neg_vm_limit = kNegVmLimitMax;  // 0..23
   int pos_vm_limit = kPosVmLimitMax;  // 0..7
 };
 
