@@ -47,7 +47,8 @@ if(FUZZ)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
-set(SDDPG_WARNINGS -Wall -Wextra -Wpedantic -Wshadow=local -Wno-missing-field-initializers)
+set(SDDPG_WARNINGS -Wall -Wextra -Wpedantic -Wno-missing-field-initializers
+    $<$<CXX_COMPILER_ID:GNU>:-Wshadow=local>)
 
 # sddpg_add_library(name SOURCES ... PUBLIC_DEPS ... PRIVATE_DEPS ...)
 # One library per stage; public headers live in <stage>/include/sddpg/<stage>/.

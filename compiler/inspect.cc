@@ -80,8 +80,8 @@ ordered_json SanJson(const formats::SanModel& model, bool timesteps_assumed) {
   ordered_json j = CommonJson(model);
   j["kind"] = "spiking-actor";
   j["timesteps"] = model.timesteps;
-  j["timesteps_source"] = timesteps_assumed ? "assumed (--timesteps; not stored in the file)"
-                                            : "read from the file";
+  j["timesteps_source"] =
+      timesteps_assumed ? "assumed (--timesteps; not stored in the file)" : "read from the file";
   j["layers"] = ordered_json::array();
   for (const formats::SanLayer& layer : model.layers) {
     ordered_json l = LayerJson(layer.dense);
@@ -111,14 +111,13 @@ void PrintSan(const formats::SanModel& model, bool timesteps_assumed, std::ostre
                             : " timesteps")
       << "\n";
   out << Pad("layer", 7) << Pad("name", 8) << Pad("out x in", 12) << Pad("weight min", 12)
-      << Pad("weight max", 12) << Pad("bias min", 12) << Pad("bias max", 12)
-      << "V_th  d_c   d_v\n";
+      << Pad("weight max", 12) << Pad("bias min", 12) << Pad("bias max", 12) << "V_th  d_c   d_v\n";
   for (std::size_t k = 0; k < model.layers.size(); ++k) {
     const formats::LifParams& n = model.layers[k].neuron;
-    PrintLayerRow(model.layers[k].dense, k,
-                  Fixed(n.threshold, 3) + " " + Fixed(n.current_decay, 3) + " " +
-                      Fixed(n.voltage_decay, 3),
-                  out);
+    PrintLayerRow(
+        model.layers[k].dense, k,
+        Fixed(n.threshold, 3) + " " + Fixed(n.current_decay, 3) + " " + Fixed(n.voltage_decay, 3),
+        out);
   }
 }
 

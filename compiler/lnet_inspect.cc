@@ -101,9 +101,10 @@ StatusOr<ordered_json> InspectProgramJson(const std::string& path) {
                              {"output_window", WindowJson(s.output_window.get())}};
     schedule["bias_trains"] = ordered_json::array();
     for (const auto& b : s.bias_trains) {
-      schedule["bias_trains"].push_back(
-          {{"layer", b->layer}, {"core", b->core}, {"axon", b->axon},
-           {"window", WindowJson(b->window.get())}});
+      schedule["bias_trains"].push_back({{"layer", b->layer},
+                                         {"core", b->core},
+                                         {"axon", b->axon},
+                                         {"window", WindowJson(b->window.get())}});
     }
     schedule["resets"] = ordered_json::array();
     for (const auto& r : s.resets) {

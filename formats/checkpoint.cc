@@ -76,8 +76,7 @@ StatusOr<ActorModel> LoadActorCheckpoint(const std::vector<std::string>& paths,
                                     ": an SDDPG checkpoint is a pair of pickles, give both: "
                                     "WEIGHTS.p BIAS.p");
       }
-      ASSIGN_OR_RETURN(SanModel model,
-                       ReadSddpgCheckpoint(paths[0], paths[1], options.timesteps));
+      ASSIGN_OR_RETURN(SanModel model, ReadSddpgCheckpoint(paths[0], paths[1], options.timesteps));
       return ActorModel(std::move(model));
     }
     case FileFormat::kTorchLegacy:
@@ -97,8 +96,7 @@ StatusOr<ActorModel> LoadActorCheckpoint(const std::vector<std::string>& paths,
     case FileFormat::kNirHdf5:
       return UnimplementedError(paths[0] + ": NIR import is not available yet (issue 9)");
     case FileFormat::kLnet:
-      return InvalidArgumentError(paths[0] +
-                                  ": is a compiled program (lnet), not a checkpoint");
+      return InvalidArgumentError(paths[0] + ": is a compiled program (lnet), not a checkpoint");
     case FileFormat::kUnknown:
       break;
   }

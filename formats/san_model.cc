@@ -107,10 +107,9 @@ Status SanModel::Validate() const {
     }
   }
   if (!(decoding.wheel_speed_max_mps > decoding.wheel_speed_min_mps)) {
-    return InvalidArgumentError("output decoding: wheel speed max " +
-                                std::to_string(decoding.wheel_speed_max_mps) +
-                                " m/s must exceed min " +
-                                std::to_string(decoding.wheel_speed_min_mps) + " m/s");
+    return InvalidArgumentError(
+        "output decoding: wheel speed max " + std::to_string(decoding.wheel_speed_max_mps) +
+        " m/s must exceed min " + std::to_string(decoding.wheel_speed_min_mps) + " m/s");
   }
   return OkStatus();
 }

@@ -25,8 +25,8 @@ StatusOr<std::vector<const NdArray*>> ArrayList(const PyObject& root, const std:
   for (std::size_t k = 0; k < items->size(); ++k) {
     const NdArray* array = (*items)[k] ? (*items)[k]->AsNdArray() : nullptr;
     if (array == nullptr) {
-      return InvalidArgumentError(name + ": item " + std::to_string(k) +
-                                  " is a " + ((*items)[k] ? (*items)[k]->KindName() : "null") +
+      return InvalidArgumentError(name + ": item " + std::to_string(k) + " is a " +
+                                  ((*items)[k] ? (*items)[k]->KindName() : "null") +
                                   ", expected a numpy array");
     }
     if (array->shape.size() != rank) {
@@ -90,10 +90,9 @@ StatusOr<SanModel> ParseSddpgCheckpoint(std::span<const std::uint8_t> weights_by
     if (!b.ok()) return b.status().WithContext(bias_name + ": " + layer_what);
     layer.dense.bias = std::move(*b);
     if (weights[k]->dtype != DType::kFloat32 || biases[k]->dtype != DType::kFloat32) {
-      model.provenance.conversions.push_back(layer_what + ": converted " +
-                                             std::string(DTypeName(weights[k]->dtype)) + "/" +
-                                             std::string(DTypeName(biases[k]->dtype)) +
-                                             " to float32");
+      model.provenance.conversions.push_back(
+          layer_what + ": converted " + std::string(DTypeName(weights[k]->dtype)) + "/" +
+          std::string(DTypeName(biases[k]->dtype)) + " to float32");
     }
     model.layers.push_back(std::move(layer));
   }

@@ -33,13 +33,14 @@ void ByteSwapInPlace(std::vector<std::uint8_t>& data, int elem_size) {
 
 // Copies the strided view `ref` out of `storage` (raw elements) into a
 // C-contiguous array, refusing any view that reaches outside the storage.
-StatusOr<NdArray> MaterializeTensor(const TorchTensorRef& ref, std::span<const std::uint8_t> storage,
+StatusOr<NdArray> MaterializeTensor(const TorchTensorRef& ref,
+                                    std::span<const std::uint8_t> storage,
                                     const std::string& what) {
   const int elem = DTypeSize(ref.dtype);
   const std::int64_t storage_elems = static_cast<std::int64_t>(storage.size()) / elem;
   if (ref.shape.size() != ref.stride.size()) {
-    return DataLossError(what + ": tensor has " + std::to_string(ref.shape.size()) +
-                         " sizes but " + std::to_string(ref.stride.size()) + " strides");
+    return DataLossError(what + ": tensor has " + std::to_string(ref.shape.size()) + " sizes but " +
+                         std::to_string(ref.stride.size()) + " strides");
   }
   NdArray out;
   out.dtype = ref.dtype;
@@ -84,7 +85,7 @@ StatusOr<NdArray> MaterializeTensor(const TorchTensorRef& ref, std::span<const s
 
 // The state_dict pickle: a dict (usually OrderedDict) of name -> tensor.
 StatusOr<std::vector<std::pair<std::string, TorchTensorRef>>> TensorRefs(const PyObject& root,
-                                                                        const std::string& what) {
+                                                                         const std::string& what) {
   const PyDict* dict = root.AsDict();
   if (dict == nullptr) {
     return InvalidArgumentError(what + ": expected a state_dict (a dict of tensors), found a " +
@@ -124,10 +125,10 @@ StatusOr<TorchStateDict> ParseLegacy(std::span<const std::uint8_t> bytes, const 
   ASSIGN_OR_RETURN(const PyRef protocol, next_pickle("protocol version"));
   const std::int64_t* protocol_value = protocol->AsInt();
   if (protocol_value == nullptr || *protocol_value != kLegacyProtocolVersion) {
-    return UnimplementedError(what + ": legacy torch protocol version " +
-                              (protocol_value ? std::to_string(*protocol_value)
-                                              : protocol->KindName()) +
-                              ", expected " + std::to_string(kLegacyProtocolVersion));
+    return UnimplementedError(
+        what + ": legacy torch protocol version " +
+        (protocol_value ? std::to_string(*protocol_value) : protocol->KindName()) + ", expected " +
+        std::to_string(kLegacyProtocolVersion));
   }
   ASSIGN_OR_RETURN(const PyRef sys_info, next_pickle("system info"));
   if (const PyDict* info = sys_info->AsDict()) {
@@ -212,13 +213,12 @@ StatusOr<std::vector<std::uint8_t>> ReadZipEntry(zip_t* archive, const std::stri
                          " bytes, expected " + std::to_string(*expected_size));
   }
   if (stat.size > max_size) {
-    return ResourceExhaustedError(what + ": member '" + name + "' is " +
-                                  std::to_string(stat.size) + " bytes, over the limit");
+    return ResourceExhaustedError(what + ": member '" + name + "' is " + std::to_string(stat.size) +
+                                  " bytes, over the limit");
   }
   zip_file_t* file = zip_fopen(archive, name.c_str(), 0);
   if (file == nullptr) {
-    return DataLossError(what + ": cannot open member '" + name +
-                         "': " + zip_strerror(archive));
+    return DataLossError(what + ": cannot open member '" + name + "': " + zip_strerror(archive));
   }
   std::vector<std::uint8_t> data(stat.size);
   std::uint64_t got = 0;
@@ -232,8 +232,8 @@ StatusOr<std::vector<std::uint8_t>> ReadZipEntry(zip_t* archive, const std::stri
   const zip_int64_t extra = zip_fread(file, &probe, 1);
   const int close_error = zip_fclose(file);
   if (got != stat.size || extra != 0 || close_error != 0) {
-    return DataLossError(what + ": member '" + name + "' is corrupt (read " +
-                         std::to_string(got) + " of " + std::to_string(stat.size) + " bytes)");
+    return DataLossError(what + ": member '" + name + "' is corrupt (read " + std::to_string(got) +
+                         " of " + std::to_string(stat.size) + " bytes)");
   }
   return data;
 }
@@ -265,8 +265,8 @@ StatusOr<TorchStateDict> ParseZip(std::span<const std::uint8_t> bytes, const std
     if (entry == nullptr) continue;
     const std::string name = entry;
     const std::string suffix = "data.pkl";
-    if (name.size() >= suffix.size() && name.compare(name.size() - suffix.size(), suffix.size(),
-                                                     suffix) == 0) {
+    if (name.size() >= suffix.size() &&
+        name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0) {
       const std::string dir = name.substr(0, name.size() - suffix.size());
       if (dir.empty() || (dir.back() == '/' && dir.find('/') == dir.size() - 1)) {
         prefix = dir;
@@ -276,8 +276,9 @@ StatusOr<TorchStateDict> ParseZip(std::span<const std::uint8_t> bytes, const std
     }
   }
   if (!found) {
-    return InvalidArgumentError(what + ": zip archive has no <dir>/data.pkl, so it is not a "
-                                       "PyTorch checkpoint");
+    return InvalidArgumentError(what +
+                                ": zip archive has no <dir>/data.pkl, so it is not a "
+                                "PyTorch checkpoint");
   }
   const std::uint64_t max_member = bytes.size() * std::uint64_t{1032} + (1u << 20);
   ASSIGN_OR_RETURN(const std::vector<std::uint8_t> pickle_bytes,
@@ -310,11 +311,10 @@ StatusOr<TorchStateDict> ParseZip(std::span<const std::uint8_t> bytes, const std
         return DataLossError(what + ": storage '" + ref.storage_key + "' declares " +
                              std::to_string(ref.storage_numel) + " elements");
       }
-      ASSIGN_OR_RETURN(
-          std::vector<std::uint8_t> data,
-          ReadZipEntry(archive.get(), prefix + "data/" + ref.storage_key,
-                       static_cast<std::uint64_t>(ref.storage_numel) * elem,
-                       std::min<std::uint64_t>(max_member, kMaxInputFileBytes), what));
+      ASSIGN_OR_RETURN(std::vector<std::uint8_t> data,
+                       ReadZipEntry(archive.get(), prefix + "data/" + ref.storage_key,
+                                    static_cast<std::uint64_t>(ref.storage_numel) * elem,
+                                    std::min<std::uint64_t>(max_member, kMaxInputFileBytes), what));
       if (big_endian) ByteSwapInPlace(data, elem);
       storage = storages.emplace(ref.storage_key, std::move(data)).first;
     }
@@ -354,8 +354,10 @@ StatusOr<std::vector<DenseLayer>> FcChain(const TorchStateDict& state, const std
                                   std::to_string(expected));
     }
     ++expected;
-    if (arrays.first == nullptr) return InvalidArgumentError(what + ": " + layer + ".weight is missing");
-    if (arrays.second == nullptr) return InvalidArgumentError(what + ": " + layer + ".bias is missing");
+    if (arrays.first == nullptr)
+      return InvalidArgumentError(what + ": " + layer + ".weight is missing");
+    if (arrays.second == nullptr)
+      return InvalidArgumentError(what + ": " + layer + ".bias is missing");
     if (arrays.first->shape.size() != 2) {
       return InvalidArgumentError(what + ": " + layer + ".weight has shape " +
                                   arrays.first->ShapeString() + ", expected (out, in)");
@@ -433,8 +435,7 @@ StatusOr<AnnModel> StateDictToAnnModel(const TorchStateDict& state,
   model.provenance.source_files = {source_name};
   model.provenance.format = state.format;
   for (std::size_t k = 0; k < chain.size(); ++k) {
-    const Activation activation =
-        k + 1 == chain.size() ? Activation::kSigmoid : Activation::kRelu;
+    const Activation activation = k + 1 == chain.size() ? Activation::kSigmoid : Activation::kRelu;
     model.layers.push_back({std::move(chain[k]), activation});
   }
   Status valid = model.Validate();

@@ -87,10 +87,10 @@ Status FloatReferenceExecutor::Run(std::span<const std::uint8_t> input_spikes, i
       layer.current.noalias() += layer.weights * *previous;
       layer.current += layer.bias;
       // (1 - o(t-1)) is the reset: a neuron that spiked starts again from c(t).
-      layer.voltage = (layer.neuron.voltage_decay * layer.voltage.array() *
-                       (1.0f - layer.spikes.array()))
-                          .matrix() +
-                      layer.current;
+      layer.voltage =
+          (layer.neuron.voltage_decay * layer.voltage.array() * (1.0f - layer.spikes.array()))
+              .matrix() +
+          layer.current;
       std::vector<int>& counts = out->neuron_spike_counts[k];
       for (Eigen::Index n = 0; n < layer.voltage.size(); ++n) {
         const bool fire = layer.voltage[n] > layer.neuron.threshold;

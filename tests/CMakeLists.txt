@@ -43,3 +43,7 @@ add_dependencies(sddpgc_cli_test sddpgc)
 
 sddpg_add_test(loihi_model_test SOURCES loihi_arithmetic_test.cc synapse_memory_test.cc
                energy_profile_test.cc DEPS sddpg_loihi::loihi_model)
+
+sddpg_add_test(compiler_test SOURCES compiler_test.cc DEPS sddpg_loihi::compiler)
+
+sddpg_add_test(engine_test SOURCES engine_test.cc energy_report_test.cc DEPS sddpg_loihi::runtime)

@@ -235,8 +235,7 @@ TEST(SyntheticCheckpointTest, LayerCountMismatch) {
   bias.AddArray({2}, {0, 0});
   auto model = ParseSddpgCheckpoint(weights.Finish(), "w.p", bias.Finish(), "b.p");
   EXPECT_EQ(model.status().code(), StatusCode::kInvalidArgument);
-  EXPECT_NE(model.status().message().find("w.p holds 2 layers but b.p holds 1"),
-            std::string::npos)
+  EXPECT_NE(model.status().message().find("w.p holds 2 layers but b.p holds 1"), std::string::npos)
       << model.status().message();
 }
 

@@ -32,12 +32,12 @@ inline std::string TestTempDir() {
 }  // namespace sddpg::testing
 
 // Skips the current test, with a message, when a reference file is absent.
-#define SDDPG_REQUIRE_REFERENCE(path)                                                \
-  do {                                                                              \
-    if (!std::filesystem::exists(path)) {                                           \
-      GTEST_SKIP() << "reference data not found at " << (path)                     \
+#define SDDPG_REQUIRE_REFERENCE(path)                                                      \
+  do {                                                                                     \
+    if (!std::filesystem::exists(path)) {                                                  \
+      GTEST_SKIP() << "reference data not found at " << (path)                             \
                    << " (it ships in ../shared/reference/sddpg; set SDDPG_REFERENCE_DIR)"; \
-    }                                                                               \
+    }                                                                                      \
   } while (false)
 
 #endif  // SDDPG_TESTS_TEST_UTIL_H_

@@ -16,7 +16,7 @@ namespace {
 // The layout the reference's DDPG actors have: 22 (or 24) -> 256 -> 256 -> 256 -> 2.
 void ExpectDdpgKeysAndShapes(const TorchStateDict& state, int inputs) {
   const std::vector<std::pair<std::string, std::vector<std::int64_t>>> expected = {
-      {"fc1.weight", {256, inputs}}, {"fc1.bias", {256}}, {"fc2.weight", {256, 256}},
+      {"fc1.weight", {256, inputs}}, {"fc1.bias", {256}},        {"fc2.weight", {256, 256}},
       {"fc2.bias", {256}},           {"fc3.weight", {256, 256}}, {"fc3.bias", {256}},
       {"fc4.weight", {2, 256}},      {"fc4.bias", {2}}};
   ASSERT_EQ(state.tensors.size(), expected.size());
@@ -92,8 +92,8 @@ TEST(TorchLegacyTest, TruncationAndCorruptionNeverCrash) {
   SDDPG_REQUIRE_REFERENCE(path);
   auto raw = ReadFileBytes(path);
   ASSERT_TRUE(raw.ok());
-  for (std::size_t length : {0ul, 10ul, 15ul, 20ul, 100ul, 500ul, 1119ul, 1130ul, 1258ul,
-                             30000ul, raw->size() - 1}) {
+  for (std::size_t length :
+       {0ul, 10ul, 15ul, 20ul, 100ul, 500ul, 1119ul, 1130ul, 1258ul, 30000ul, raw->size() - 1}) {
     auto state = ParseTorchStateDict(std::span(raw->data(), length), "cut.pt");
     EXPECT_FALSE(state.ok()) << "length " << length;
   }
@@ -228,7 +228,8 @@ TEST_F(TorchZipTest, BigEndianStoragesAreSwapped) {
   members_[1].second = {'b', 'i', 'g'};
   for (std::size_t m = 2; m <= 5; ++m) {
     auto& bytes = members_[m].second;
-    for (std::size_t i = 0; i < bytes.size(); i += 4) std::reverse(bytes.begin() + i, bytes.begin() + i + 4);
+    for (std::size_t i = 0; i < bytes.size(); i += 4)
+      std::reverse(bytes.begin() + i, bytes.begin() + i + 4);
   }
   WriteZip(path_, members_);
   auto state = ReadTorchStateDict(path_);

@@ -112,10 +112,10 @@ class [[nodiscard]] StatusOr {
 #define SDDPG_STATUS_CONCAT_(a, b) SDDPG_STATUS_CONCAT_INNER_(a, b)
 
 // Returns from the enclosing function when `expr` (a Status) is not OK.
-#define RETURN_IF_ERROR(expr)                                          \
-  do {                                                                 \
-    ::sddpg::Status sddpg_status_tmp_ = (expr);                        \
-    if (!sddpg_status_tmp_.ok()) return sddpg_status_tmp_;             \
+#define RETURN_IF_ERROR(expr)                              \
+  do {                                                     \
+    ::sddpg::Status sddpg_status_tmp_ = (expr);            \
+    if (!sddpg_status_tmp_.ok()) return sddpg_status_tmp_; \
   } while (false)
 
 // `ASSIGN_OR_RETURN(auto x, StatusOrExpr);` binds the value or returns the error.

@@ -36,8 +36,8 @@ StatusOr<FileFormat> DetectFileFormat(const std::string& path);
 using ActorModel = std::variant<SanModel, AnnModel>;
 
 struct CheckpointOptions {
-  int timesteps = 5;                           // T for spiking actors
-  FileFormat format = FileFormat::kUnknown;    // kUnknown: detect from content
+  int timesteps = 5;                         // T for spiking actors
+  FileFormat format = FileFormat::kUnknown;  // kUnknown: detect from content
   // A PyTorch fcN state_dict does not say whether it is spiking; the DDPG
   // actors (ReLU/sigmoid) are the reference's .pt files, so that is the default.
   bool torch_is_spiking = false;

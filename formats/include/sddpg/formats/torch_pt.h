@@ -22,7 +22,7 @@ struct NamedTensor {
 };
 
 struct TorchStateDict {
-  std::string format;  // "torch-legacy" or "torch-zip"
+  std::string format;                // "torch-legacy" or "torch-zip"
   std::vector<NamedTensor> tensors;  // in the file's order
 
   const NamedTensor* Find(const std::string& name) const;
@@ -41,8 +41,7 @@ StatusOr<TorchStateDict> ReadTorchStateDict(const std::string& path);
 // defaults, or as the DDPG actor (ReLU hidden layers, sigmoid output).
 StatusOr<SanModel> StateDictToSanModel(const TorchStateDict& state, const std::string& source_name,
                                        int timesteps = 5);
-StatusOr<AnnModel> StateDictToAnnModel(const TorchStateDict& state,
-                                       const std::string& source_name);
+StatusOr<AnnModel> StateDictToAnnModel(const TorchStateDict& state, const std::string& source_name);
 
 }  // namespace sddpg::formats
 

@@ -1,0 +1,428 @@
+#include "sddpg/compiler/compile.h"
+
+#include <algorithm>
+#include <map>
+
+#include "layout.h"
+#include "sddpg/loihi_model/synapse_memory.h"
+
+namespace sddpg::compiler {
+namespace {
+
+constexpr int kWeightBits = 8;
+constexpr char kCompilerName[] = "sddpgc 0.1.0";
+
+lnet::SignMode ToLnet(loihi::SignMode mode) {
+  switch (mode) {
+    case loihi::SignMode::kMixed:
+      return lnet::SignMode::Mixed;
+    case loihi::SignMode::kExcitatory:
+      return lnet::SignMode::Excitatory;
+    case loihi::SignMode::kInhibitory:
+      return lnet::SignMode::Inhibitory;
+  }
+  return lnet::SignMode::Invalid;
+}
+
+struct Endpoint {
+  std::uint32_t core = 0;
+  std::uint16_t chip = 0;
+  std::uint32_t compartment = 0;
+};
+
+// Route: builds every core's compartments, profiles, input axons with their
+// synapse lists, and (after all cores exist) every compartment's output axons.
+struct Router {
+  const Network& net;
+  const std::vector<CoreBuild>& builds;
+  formats::Program& program;
+  // Per population, per neuron: where it lives.
+  std::vector<std::vector<Endpoint>> where;
+  // Per population, per neuron: the input axons its spikes go to.
+  std::vector<std::vector<std::vector<lnet::AxonTarget>>> fanout;
+
+  Status Run(std::uint32_t timesteps) {
+    where.resize(net.NumPopulations());
+    fanout.resize(net.NumPopulations());
+    for (int pop = 0; pop < net.NumPopulations(); ++pop) {
+      where[pop].resize(net.PopulationSize(pop));
+      fanout[pop].resize(net.PopulationSize(pop));
+    }
+    for (std::uint32_t id = 0; id < builds.size(); ++id) {
+      const loihi::CoreLocation loc = LocationOf(id);
+      for (const SliceOnCore& s : builds[id].slices) {
+        for (int i = 0; i < s.count; ++i) {
+          where[s.population][s.first + i] = {id, static_cast<std::uint16_t>(loc.chip),
+                                              static_cast<std::uint32_t>(s.first_compartment + i)};
+        }
+      }
+    }
+    for (std::uint32_t id = 0; id < builds.size(); ++id) {
+      RETURN_IF_ERROR(BuildCore(id, timesteps));
+    }
+    for (std::uint32_t id = 0; id < builds.size(); ++id) {
+      lnet::CoreT& core = *program.cores[id];
+      core.out_axon_offset.assign(core.num_compartments + 1, 0);
+      std::vector<std::pair<int, int>> neuron_of(core.num_compartments, {-1, -1});
+      for (const SliceOnCore& s : builds[id].slices) {
+        for (int i = 0; i < s.count; ++i)
+          neuron_of[s.first_compartment + i] = {s.population, s.first + i};
+      }
+      for (std::uint32_t c = 0; c < core.num_compartments; ++c) {
+        const auto [pop, n] = neuron_of[c];
+        if (pop >= 0) {
+          const auto& targets = fanout[pop][n];
+          core.out_axons.insert(core.out_axons.end(), targets.begin(), targets.end());
+        }
+        core.out_axon_offset[c + 1] = static_cast<std::uint32_t>(core.out_axons.size());
+      }
+      if (core.out_axons.size() > static_cast<std::size_t>(loihi::kCoreLimits.output_axons)) {
+        return ResourceExhaustedError("core " + std::to_string(id) + " (" + Contents(id) +
+                                      "): output axons (" + std::to_string(core.out_axons.size()) +
+                                      ") exceed the per-core limit of " +
+                                      std::to_string(loihi::kCoreLimits.output_axons) +
+                                      "; the layer's fan-out spans too many target cores");
+      }
+    }
+    return OkStatus();
+  }
+
+  std::string Contents(std::uint32_t id) const {
+    std::string out;
+    for (const SliceOnCore& s : builds[id].slices) {
+      if (!out.empty()) out += " ";
+      out += net.PopulationName(s.population) + "[" + std::to_string(s.first) + ".." +
+             std::to_string(s.first + s.count - 1) + "]";
+    }
+    return out;
+  }
+
+  std::uint32_t AddAxon(lnet::CoreT& core, loihi::SignMode sign, bool dense,
+                        const std::vector<std::pair<std::uint32_t, std::int32_t>>& entries,
+                        std::uint64_t* bits) {
+    const std::uint32_t axon = core.num_input_axons++;
+    core.axon_format.emplace_back(
+        ToLnet(sign), 0, kWeightBits,
+        dense ? lnet::SynapseEncoding::Dense : lnet::SynapseEncoding::Sparse);
+    std::uint32_t lowest = entries.front().first, highest = lowest;
+    for (const auto& [compartment, weight] : entries) {
+      core.synapses.emplace_back(static_cast<std::uint16_t>(compartment),
+                                 static_cast<std::int16_t>(weight));
+      lowest = std::min(lowest, compartment);
+      highest = std::max(highest, compartment);
+    }
+    core.axon_synapse_offset.push_back(static_cast<std::uint32_t>(core.synapses.size()));
+    *bits += static_cast<std::uint64_t>(*loihi::SynapseListBits(
+        static_cast<std::int64_t>(entries.size()), kWeightBits,
+        dense ? loihi::SynapseEncoding::kDense : loihi::SynapseEncoding::kSparse,
+        static_cast<int>(highest - lowest)));
+    return axon;
+  }
+
+  Status BuildCore(std::uint32_t id, std::uint32_t timesteps) {
+    const CoreBuild& build = builds[id];
+    const loihi::CoreLocation loc = LocationOf(id);
+    auto core = std::make_unique<lnet::CoreT>();
+    core->id = id;
+    core->location = std::make_unique<lnet::CoreLocation>(
+        static_cast<std::uint16_t>(loc.chip), static_cast<std::uint8_t>(loc.tile_x),
+        static_cast<std::uint8_t>(loc.tile_y), static_cast<std::uint8_t>(loc.core_in_tile));
+    core->num_compartments = static_cast<std::uint32_t>(build.cost.compartments);
+    std::map<ProfileKey, std::uint8_t> profile_index;
+    for (const ProfileKey& key : build.profiles) {
+      profile_index[key] = static_cast<std::uint8_t>(core->profiles.size());
+      const auto [du, dv, vth] = key;
+      core->profiles.emplace_back(static_cast<std::uint16_t>(du), static_cast<std::uint16_t>(dv),
+                                  vth, 0, 0, 1, loihi::kNegVmLimitMax, loihi::kPosVmLimitMax);
+    }
+    core->compartment_profile.assign(core->num_compartments, 0);
+    core->axon_synapse_offset.push_back(0);
+    std::uint64_t bits = 0;
+    std::vector<TargetList> lists;
+    std::vector<std::pair<std::uint32_t, std::int32_t>> entries;
+    for (const SliceOnCore& s : build.slices) {
+      const auto keys = net.ProfilesOf(s.population, s.first, s.count);
+      auto slice = std::make_unique<lnet::NeuronSliceT>();
+      slice->first_compartment = static_cast<std::uint32_t>(s.first_compartment);
+      slice->count = static_cast<std::uint32_t>(s.count);
+      if (s.population < kFirstLayerPopulation) {
+        const std::uint8_t profile = profile_index.at(*keys.begin());
+        const bool relays = s.population == kRelayPopulation;
+        slice->role = relays ? lnet::SliceRole::InputRelay : lnet::SliceRole::Bias;
+        slice->layer = relays ? 0 : static_cast<std::uint32_t>(s.first);
+        slice->first_neuron = relays ? static_cast<std::uint32_t>(s.first) : 0;
+        for (int i = 0; i < s.count; ++i) {
+          const auto compartment = static_cast<std::uint32_t>(s.first_compartment + i);
+          core->compartment_profile[compartment] = profile;
+          const std::uint32_t axon = AddAxon(*core, loihi::SignMode::kExcitatory, true,
+                                             {{compartment, net.relay_weight}}, &bits);
+          if (relays) {
+            auto port = std::make_unique<lnet::InputPortT>();
+            port->input = static_cast<std::uint32_t>(s.first + i);
+            port->chip = static_cast<std::uint16_t>(loc.chip);
+            port->core = id;
+            port->axon = axon;
+            program.input_ports.push_back(std::move(port));
+          } else {
+            // Bias neuron k feeds layer k; SDDPG.md 6: it fires at k+1..k+T.
+            const std::uint32_t layer = static_cast<std::uint32_t>(s.first + i);
+            auto train = std::make_unique<lnet::BiasSpikeTrainT>();
+            train->layer = layer;
+            train->chip = static_cast<std::uint16_t>(loc.chip);
+            train->core = id;
+            train->axon = axon;
+            train->window = std::make_unique<lnet::StepWindow>(layer + 1, layer + timesteps);
+            program.schedule->bias_trains.push_back(std::move(train));
+          }
+        }
+        core->slices.push_back(std::move(slice));
+        continue;
+      }
+      const int layer = s.population - kFirstLayerPopulation;
+      const QuantizedLayer& q = net.layers[layer];
+      slice->role = lnet::SliceRole::Neuron;
+      slice->layer = static_cast<std::uint32_t>(layer);
+      slice->first_neuron = static_cast<std::uint32_t>(s.first);
+      core->slices.push_back(std::move(slice));
+      for (int i = 0; i < s.count; ++i) {
+        core->compartment_profile[s.first_compartment + i] =
+            profile_index.at({q.report.decay_u, q.report.decay_v, q.neuron_vth_mant[s.first + i]});
+      }
+      const int inputs = q.report.inputs;
+      const int source_pop = layer == 0 ? kRelayPopulation : s.population - 1;
+      for (int src = 0; src < net.SourceCount(layer); ++src) {
+        net.ListsInto(layer, src, s.first, s.count, &lists);
+        for (const TargetList& list : lists) {
+          const int span = list.targets.back() - list.targets.front();
+          const std::int64_t sparse =
+              *loihi::SynapseListBits(static_cast<std::int64_t>(list.targets.size()), kWeightBits,
+                                      loihi::SynapseEncoding::kSparse, span);
+          const std::int64_t dense =
+              *loihi::SynapseListBits(span + 1, kWeightBits, loihi::SynapseEncoding::kDense, 0);
+          const bool use_dense = dense <= sparse;
+          entries.clear();
+          if (use_dense) {
+            std::size_t next = 0;
+            for (int t = list.targets.front(); t <= list.targets.back(); ++t) {
+              const bool present = next < list.targets.size() && list.targets[next] == t;
+              entries.emplace_back(static_cast<std::uint32_t>(s.first_compartment + t),
+                                   present ? list.weights[next] : 0);
+              next += present ? 1 : 0;
+            }
+          } else {
+            for (std::size_t e = 0; e < list.targets.size(); ++e) {
+              entries.emplace_back(
+                  static_cast<std::uint32_t>(s.first_compartment + list.targets[e]),
+                  list.weights[e]);
+            }
+          }
+          const std::uint32_t axon = AddAxon(*core, list.sign, use_dense, entries, &bits);
+          const bool is_bias = src == inputs;
+          const int pop = is_bias ? kBiasPopulation : source_pop;
+          const int neuron = is_bias ? layer : src;
+          fanout[pop][neuron].emplace_back(static_cast<std::uint16_t>(loc.chip), id, axon);
+        }
+      }
+    }
+    core->synapse_bits = bits;
+    if (bits != static_cast<std::uint64_t>(build.cost.synapse_bits)) {
+      return InternalError("core " + std::to_string(id) + ": routed " + std::to_string(bits) +
+                           " synapse bits but partition accounted " +
+                           std::to_string(build.cost.synapse_bits));
+    }
+    program.cores.push_back(std::move(core));
+    return OkStatus();
+  }
+};
+
+lnet::WeightRounding ToLnet(WeightRounding r) {
+  return r == WeightRounding::kTruncate ? lnet::WeightRounding::Truncate
+                                        : lnet::WeightRounding::Round;
+}
+
+std::vector<std::string> OptionStrings(const CompileOptions& o) {
+  return {"timesteps=" + std::to_string(o.timesteps),
+          "weight_rounding=" + std::string(WeightRoundingName(o.weight_rounding)),
+          "scaling=" + std::string(ScalingName(o.scaling)),
+          "threshold_profiles=" + std::to_string(o.threshold_profiles),
+          "sign_mode=" + std::string(SignHandlingName(o.sign_handling)),
+          "reference_decays=" + std::string(o.reference_decays ? "true" : "false"),
+          "placement=" + std::string(PlacementName(o.placement)),
+          "spread_cores=" + std::to_string(o.spread_cores),
+          "chips=" + std::to_string(o.max_chips),
+          "relay_weight=" + std::to_string(o.relay_weight),
+          "relay_vth_mant=" + std::to_string(o.relay_vth_mant)};
+}
+
+}  // namespace
+
+StatusOr<CompileResult> Compile(const formats::SanModel& model, const CompileOptions& options) {
+  if (options.timesteps < 1 || options.timesteps > 100000) {
+    return InvalidArgumentError("--timesteps " + std::to_string(options.timesteps) +
+                                " must be in 1..100000");
+  }
+  if (options.max_chips < 1 || options.max_chips > 0xffff) {
+    return InvalidArgumentError("--chips " + std::to_string(options.max_chips) +
+                                " must be at least 1");
+  }
+  if (options.relay_vth_mant < 0 || options.relay_weight <= options.relay_vth_mant ||
+      options.relay_weight > loihi::kWeightMax) {
+    return InvalidArgumentError("relay weight " + std::to_string(options.relay_weight) +
+                                " must exceed the relay threshold mantissa " +
+                                std::to_string(options.relay_vth_mant) + " and be at most 255");
+  }
+  formats::SanModel timed = model;
+  timed.timesteps = options.timesteps;
+
+  // Quantize and Lower.
+  Network net;
+  net.num_inputs = model.num_inputs;
+  net.sign = options.sign_handling;
+  net.relay_weight = options.relay_weight;
+  net.relay_vth_mant = options.relay_vth_mant;
+  ASSIGN_OR_RETURN(net.layers, Quantize(timed, options));
+
+  // Partition and Place.
+  ASSIGN_OR_RETURN(const std::vector<CoreBuild> builds, Partition(net, options));
+
+  CompileResult result;
+  formats::Program& program = result.program;
+  const std::uint32_t num_chips =
+      static_cast<std::uint32_t>((builds.size() + loihi::kCoresPerChip - 1) / loihi::kCoresPerChip);
+  program.geometry = std::make_unique<lnet::GeometryT>();
+  program.geometry->num_chips = static_cast<std::uint16_t>(num_chips);
+  program.geometry->tiles_x = loihi::kMeshTilesX;
+  program.geometry->tiles_y = loihi::kMeshTilesY;
+  program.geometry->cores_per_tile = loihi::kCoresPerTile;
+  program.num_inputs = static_cast<std::uint32_t>(model.num_inputs);
+  program.num_outputs = static_cast<std::uint32_t>(model.num_outputs());
+
+  // Schedule: a host spike takes one hop to its relay, and every layer one
+  // more, so the outputs lag the inputs by 1 + layers steps.
+  const std::uint32_t T = static_cast<std::uint32_t>(options.timesteps);
+  const std::uint32_t layers = static_cast<std::uint32_t>(model.layers.size());
+  const std::uint32_t depth = 1 + layers;
+  program.schedule = std::make_unique<lnet::EpochScheduleT>();
+  lnet::EpochScheduleT& schedule = *program.schedule;
+  schedule.timesteps = T;
+  schedule.pipeline_depth = depth;
+  schedule.epoch_length = T + depth;
+  schedule.input_window = std::make_unique<lnet::StepWindow>(1, T);
+  schedule.output_window = std::make_unique<lnet::StepWindow>(depth + 1, depth + T);
+
+  // Route.
+  Router router{net, builds, program, {}, {}};
+  RETURN_IF_ERROR(router.Run(T));
+
+  // A host spike sent at step t makes its relay spike at t+1 and layer k spike
+  // at t+2+k, so layer k works at steps k+3..k+T+2. Clear it at the end of
+  // its last one: nothing it still holds leaks into later steps, and it
+  // starts the next epoch from zero like the float model. Relays and bias
+  // neurons clear themselves (dU = dV = 4095) and need no reset.
+  for (std::uint32_t k = 0; k < layers; ++k) {
+    for (std::uint32_t id = 0; id < builds.size(); ++id) {
+      for (const SliceOnCore& s : builds[id].slices) {
+        if (s.population != kFirstLayerPopulation + static_cast<int>(k)) continue;
+        auto reset = std::make_unique<lnet::ResetActionT>();
+        reset->step = k + T + 2;
+        reset->core = id;
+        reset->first_compartment = static_cast<std::uint32_t>(s.first_compartment);
+        reset->count = static_cast<std::uint32_t>(s.count);
+        schedule.resets.push_back(std::move(reset));
+      }
+    }
+  }
+  const int out_pop = net.NumPopulations() - 1;
+  for (int j = 0; j < model.num_outputs(); ++j) {
+    auto port = std::make_unique<lnet::OutputPortT>();
+    port->output = static_cast<std::uint32_t>(j);
+    port->core = router.where[out_pop][j].core;
+    port->compartment = router.where[out_pop][j].compartment;
+    program.output_ports.push_back(std::move(port));
+  }
+
+  // Quantization metadata and provenance.
+  CompileReport& report = result.report;
+  report.options = options;
+  for (std::size_t k = 0; k < net.layers.size(); ++k) {
+    const QuantizedLayer& q = net.layers[k];
+    auto meta = std::make_unique<lnet::LayerQuantizationT>();
+    meta->name = q.report.name;
+    meta->inputs = static_cast<std::uint32_t>(q.report.inputs);
+    meta->outputs = static_cast<std::uint32_t>(q.report.outputs);
+    meta->scale = q.report.scale;
+    meta->vth_mant = q.report.vth_mant;
+    meta->weight_rounding = ToLnet(options.weight_rounding);
+    meta->scaling = options.scaling == Scaling::kPerNeuron ? lnet::ScalingMode::PerNeuron
+                                                           : lnet::ScalingMode::PerLayer;
+    if (options.scaling == Scaling::kPerNeuron) {
+      meta->neuron_scales.assign(q.neuron_scale.begin(), q.neuron_scale.end());
+    }
+    meta->decay_u = static_cast<std::uint16_t>(q.report.decay_u);
+    meta->decay_v = static_cast<std::uint16_t>(q.report.decay_v);
+    meta->effective_current_decay = q.report.effective_current_decay;
+    meta->effective_voltage_decay = q.report.effective_voltage_decay;
+    meta->weights_rounded_to_zero = q.report.weights_rounded_to_zero;
+    meta->values_clipped = q.report.values_clipped;
+    meta->max_abs_error = q.report.max_abs_error;
+    meta->mean_abs_error = q.report.mean_abs_error;
+    program.layers.push_back(std::move(meta));
+
+    LayerReport layer_report = q.report;
+    for (const CoreBuild& b : builds) {
+      for (const SliceOnCore& s : b.slices) {
+        layer_report.cores += s.population == kFirstLayerPopulation + static_cast<int>(k);
+      }
+    }
+    if (q.report.worst_case_q > loihi::kQMax) {
+      report.warnings.push_back(
+          layer_report.name + ": if every input spiked at once with the same sign, q would reach " +
+          std::to_string(q.report.worst_case_q) + ", past the 21-bit accumulator's " +
+          std::to_string(loihi::kQMax) + " (it would wrap)");
+    }
+    report.layers.push_back(std::move(layer_report));
+  }
+  program.provenance = std::make_unique<lnet::ProvenanceT>();
+  program.provenance->source_files = model.provenance.source_files;
+  program.provenance->source_format = model.provenance.format;
+  program.provenance->conversions = model.provenance.conversions;
+  program.provenance->conversions.push_back(
+      std::string(ScalingName(options.scaling)) + " rescaling to 8-bit weights (" +
+      std::string(WeightRoundingName(options.weight_rounding)) + ", " +
+      std::string(SignHandlingName(options.sign_handling)) + " sign groups)");
+  program.provenance->compiler = kCompilerName;
+  program.provenance->compiler_options = OptionStrings(options);
+
+  report.source.clear();
+  for (std::size_t i = 0; i < model.provenance.source_files.size(); ++i) {
+    report.source += (i ? " + " : "") + model.provenance.source_files[i];
+  }
+  report.source += " (" + model.provenance.format + ")";
+  report.chips = static_cast<int>(num_chips);
+  report.epoch_length = schedule.epoch_length;
+  report.pipeline_depth = depth;
+  for (std::uint32_t id = 0; id < builds.size(); ++id) {
+    const lnet::CoreT& core = *program.cores[id];
+    CoreReport c;
+    c.id = id;
+    c.chip = core.location->chip();
+    c.tile_x = core.location->tile_x();
+    c.tile_y = core.location->tile_y();
+    c.core_in_tile = core.location->core_in_tile();
+    c.contents = router.Contents(id);
+    c.compartments = core.num_compartments;
+    c.input_axons = core.num_input_axons;
+    c.output_axons = static_cast<std::uint32_t>(core.out_axons.size());
+    c.synapses = core.synapses.size();
+    c.synapse_bits = core.synapse_bits;
+    c.profiles = static_cast<std::uint32_t>(core.profiles.size());
+    report.cores.push_back(std::move(c));
+  }
+
+  // Validate: the checks every reader applies, so what we write will load.
+  Status valid = formats::ValidateProgram(program);
+  if (!valid.ok()) return InternalError("compiled program fails validation: " + valid.message());
+  return result;
+}
+
+}  // namespace sddpg::compiler

@@ -1,0 +1,136 @@
+// sddpgc's compiler: a trained SanModel becomes a Loihi Program (lnet).
+//
+// The passes, each a function returning Status, run in this order:
+//   Quantize   per-layer (or per-neuron group) rescaling of weights, biases
+//              and thresholds to the 8-bit synapse and 17-bit threshold fields
+//   Lower      relay compartments for the inputs, one bias neuron per layer,
+//              the LIF compartments, excitatory/inhibitory synapse groups
+//   Partition  compartments onto cores within every per-core limit
+//              (pack | spread | reference)
+//   Place      cores onto chips and the 8 x 4 tile mesh
+//   Route      output axons, input axons and synapse lists (dense or sparse,
+//              whichever costs fewer bits)
+//   Schedule   the epoch: input window, bias trains, output window and the
+//              staggered reset plan, all derived from the network's depth
+//   Validate   formats::ValidateProgram, the same checks a reader applies
+// The result carries the Program and a report of every decision.
+#ifndef SDDPG_COMPILER_COMPILE_H_
+#define SDDPG_COMPILER_COMPILE_H_
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "sddpg/base/status.h"
+#include "sddpg/formats/lnet.h"
+#include "sddpg/formats/san_model.h"
+
+namespace sddpg::compiler {
+
+enum class WeightRounding { kRound, kTruncate };
+enum class Scaling { kPerLayer, kPerNeuron };
+// kSplit: positive and negative weights on separate excitatory and inhibitory
+// axons (8-bit magnitudes, as the reference). kMixed: one signed axon per
+// target core, which loses one LSB (weights are multiples of 2).
+enum class SignHandling { kSplit, kMixed };
+enum class Placement { kPack, kSpread, kReference };
+
+std::string_view WeightRoundingName(WeightRounding r);
+std::string_view ScalingName(Scaling s);
+std::string_view SignHandlingName(SignHandling s);
+std::string_view PlacementName(Placement p);
+
+struct CompileOptions {
+  int timesteps = 5;
+  WeightRounding weight_rounding = WeightRounding::kRound;
+  Scaling scaling = Scaling::kPerLayer;
+  // Distinct thresholds (scale groups) a core may hold for one layer under
+  // per-neuron scaling. Loihi 1 has 8 VthProfiles per core in NxSDK's
+  // documentation and nengo-loihi models 16; 8 is the conservative choice.
+  int threshold_profiles = 8;
+  SignHandling sign_handling = SignHandling::kSplit;
+  // dU = 2048 and dV = 1024 as the reference deployment set them (its u kept
+  // 2047/4096 per step instead of d_c = 1/2).
+  bool reference_decays = false;
+  Placement placement = Placement::kPack;
+  // kSpread: the number of cores to spread the layers over (0 = one core per
+  // 64 neurons of each layer).
+  int spread_cores = 0;
+  int max_chips = 2;  // Kapoho Bay, the board the paper ran on
+  // Relay compartments: the weight of a host spike and the threshold
+  // mantissa; any weight above the threshold gives exactly one relay spike.
+  int relay_weight = 120;
+  int relay_vth_mant = 60;
+};
+
+// What happened to one weighted layer.
+struct LayerReport {
+  std::string name;
+  int inputs = 0;
+  int outputs = 0;
+  double scale = 0;  // integer units per float unit (per-layer; per-neuron: the smallest)
+  int vth_mant = 0;  // per-layer threshold (per-neuron: that of the smallest scale)
+  int distinct_thresholds = 1;
+  int decay_u = 0;
+  int decay_v = 0;
+  double effective_current_decay = 0;
+  double effective_voltage_decay = 0;
+  std::uint64_t weights_rounded_to_zero = 0;
+  std::uint64_t values_clipped = 0;
+  double max_abs_error = 0;  // |w_int / scale - w| over weights and biases, float units
+  double mean_abs_error = 0;
+  // The largest |q| one step can bring (every input spiking with the sign
+  // that adds up), in q units, against Loihi's 21-bit accumulator.
+  std::int64_t worst_case_q = 0;
+  int cores = 0;
+};
+
+struct CoreReport {
+  std::uint32_t id = 0;
+  int chip = 0, tile_x = 0, tile_y = 0, core_in_tile = 0;
+  std::string contents;  // "layer1[0..127]", "relays[0..23] bias[0..3]"
+  std::uint32_t compartments = 0;
+  std::uint32_t input_axons = 0;
+  std::uint32_t output_axons = 0;
+  std::uint64_t synapses = 0;
+  std::uint64_t synapse_bits = 0;
+  std::uint32_t profiles = 0;
+};
+
+struct CompileReport {
+  std::string source;  // "a.p + b.p (sddpg-pickle)"
+  CompileOptions options;
+  std::vector<LayerReport> layers;
+  std::vector<CoreReport> cores;
+  int chips = 0;
+  std::uint32_t epoch_length = 0;
+  std::uint32_t pipeline_depth = 0;
+  std::vector<std::string> warnings;
+};
+
+struct CompileResult {
+  formats::Program program;
+  CompileReport report;
+};
+
+StatusOr<CompileResult> Compile(const formats::SanModel& model, const CompileOptions& options);
+
+// The human resource report (per-core table with % of each limit, totals,
+// the quantization table, the schedule) and the same data as JSON text.
+std::string FormatCompileReport(const CompileReport& report);
+std::string CompileReportJson(const CompileReport& report);
+
+// The quantization pass alone (also used by tests and by dequantization).
+struct QuantizedLayer {
+  std::vector<std::int32_t> weights;          // outputs x inputs, row-major, integer units
+  std::vector<std::int32_t> bias;             // outputs
+  std::vector<double> neuron_scale;           // outputs: integer units per float unit
+  std::vector<std::int32_t> neuron_vth_mant;  // outputs
+  LayerReport report;
+};
+StatusOr<std::vector<QuantizedLayer>> Quantize(const formats::SanModel& model,
+                                               const CompileOptions& options);
+
+}  // namespace sddpg::compiler
+
+#endif  // SDDPG_COMPILER_COMPILE_H_

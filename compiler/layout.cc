@@ -1,0 +1,344 @@
+// Lower, Partition, Place, Route and Schedule: the quantized SAN becomes
+// cores of compartments, axons and synapse lists, and an epoch schedule.
+#include "layout.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <set>
+#include <tuple>
+
+#include "sddpg/loihi_model/arithmetic.h"
+#include "sddpg/loihi_model/chip.h"
+#include "sddpg/loihi_model/synapse_memory.h"
+
+namespace sddpg::compiler {
+namespace {
+
+constexpr int kWeightBits = 8;
+
+struct ListCost {
+  std::int64_t bits = 0;
+  bool dense = false;
+};
+
+// Cheaper of the two encodings for a list whose targets (relative indices,
+// ascending) are `targets`: sparse pays index bits per entry; dense covers
+// first..last and fills the gaps with zero weights.
+ListCost CostOfList(const std::vector<int>& targets) {
+  // Targets of one core span at most 1024 compartments, so both encodings
+  // exist (sparse indices reach 4095).
+  const int span = targets.back() - targets.front();
+  const std::int64_t sparse =
+      *loihi::SynapseListBits(static_cast<std::int64_t>(targets.size()), kWeightBits,
+                              loihi::SynapseEncoding::kSparse, span);
+  const std::int64_t dense =
+      *loihi::SynapseListBits(span + 1, kWeightBits, loihi::SynapseEncoding::kDense, 0);
+  return dense <= sparse ? ListCost{dense, true} : ListCost{sparse, false};
+}
+
+}  // namespace
+
+int Network::SourceCount(int layer) const {
+  return (layer == 0 ? num_inputs : layers[layer - 1].report.outputs) + 1;  // + bias neuron
+}
+
+std::int32_t Network::Weight(int layer, int target, int source) const {
+  const QuantizedLayer& q = layers[layer];
+  const int inputs = q.report.inputs;
+  return source < inputs ? q.weights[static_cast<std::size_t>(target) * inputs + source]
+                         : q.bias[target];
+}
+
+// The synapse lists that source `source` of layer `layer` needs on a core that
+// holds targets first..first+count-1: one per sign group (split) or one
+// signed list (mixed); targets with a zero weight get no entry.
+void Network::ListsInto(int layer, int source, int first, int count,
+                        std::vector<TargetList>* lists) const {
+  lists->clear();
+  TargetList positive{loihi::SignMode::kExcitatory, {}, {}};
+  TargetList negative{loihi::SignMode::kInhibitory, {}, {}};
+  TargetList mixed{loihi::SignMode::kMixed, {}, {}};
+  for (int t = 0; t < count; ++t) {
+    const std::int32_t w = Weight(layer, first + t, source);
+    if (w == 0) continue;
+    TargetList& list = sign == SignHandling::kMixed ? mixed : (w > 0 ? positive : negative);
+    list.targets.push_back(t);
+    list.weights.push_back(w);
+  }
+  for (TargetList* list : {&positive, &negative, &mixed}) {
+    if (!list->targets.empty()) lists->push_back(std::move(*list));
+  }
+}
+
+SliceCost Network::CostOf(int population, int first, int count) const {
+  SliceCost cost;
+  cost.compartments = count;
+  if (population < kFirstLayerPopulation) {
+    // Relays and bias neurons: one host axon each, one 1-entry dense list.
+    cost.input_axons = count;
+    cost.synapses = count;
+    cost.synapse_bits =
+        count * *loihi::SynapseListBits(1, kWeightBits, loihi::SynapseEncoding::kDense, 0);
+    return cost;
+  }
+  const int layer = population - kFirstLayerPopulation;
+  std::vector<TargetList> lists;
+  for (int s = 0; s < SourceCount(layer); ++s) {
+    ListsInto(layer, s, first, count, &lists);
+    for (const TargetList& list : lists) {
+      const ListCost c = CostOfList(list.targets);
+      cost.input_axons += 1;
+      cost.synapse_bits += c.bits;
+      cost.synapses += c.dense ? list.targets.back() - list.targets.front() + 1
+                               : static_cast<std::int64_t>(list.targets.size());
+    }
+  }
+  return cost;
+}
+
+std::string Network::PopulationName(int population) const {
+  if (population == kRelayPopulation) return "relays";
+  if (population == kBiasPopulation) return "bias";
+  return layers[population - kFirstLayerPopulation].report.name;
+}
+
+int Network::PopulationSize(int population) const {
+  if (population == kRelayPopulation) return num_inputs;
+  if (population == kBiasPopulation) return static_cast<int>(layers.size());
+  return layers[population - kFirstLayerPopulation].report.outputs;
+}
+
+// Profiles a slice adds to its core: (dU, dV, vth) per distinct threshold.
+std::set<ProfileKey> Network::ProfilesOf(int population, int first, int count) const {
+  std::set<ProfileKey> keys;
+  if (population < kFirstLayerPopulation) {
+    keys.insert({loihi::kDecayMax, loihi::kDecayMax, relay_vth_mant});
+    return keys;
+  }
+  const QuantizedLayer& q = layers[population - kFirstLayerPopulation];
+  for (int n = first; n < first + count; ++n) {
+    keys.insert({q.report.decay_u, q.report.decay_v, q.neuron_vth_mant[n]});
+  }
+  return keys;
+}
+
+namespace {
+
+const loihi::CoreLimits& Limits() { return loihi::kCoreLimits; }
+
+bool Fits(const CoreBuild& core, const SliceCost& add, const std::set<ProfileKey>& profiles) {
+  std::set<ProfileKey> merged = core.profiles;
+  merged.insert(profiles.begin(), profiles.end());
+  return core.cost.compartments + add.compartments <= Limits().compartments &&
+         core.cost.input_axons + add.input_axons <= Limits().input_axons &&
+         core.cost.synapse_bits + add.synapse_bits <= Limits().synapse_bits &&
+         static_cast<int>(merged.size()) <= Limits().compartment_profiles;
+}
+
+void AddSlice(CoreBuild& core, const Network& net, int population, int first, int count) {
+  const SliceCost c = net.CostOf(population, first, count);
+  core.slices.push_back({population, first, count, core.cost.compartments});
+  core.cost.compartments += c.compartments;
+  core.cost.input_axons += c.input_axons;
+  core.cost.synapse_bits += c.synapse_bits;
+  core.cost.synapses += c.synapses;
+  const auto p = net.ProfilesOf(population, first, count);
+  core.profiles.insert(p.begin(), p.end());
+}
+
+// Why one neuron of `population` fits no core on its own.
+Status NoFit(const Network& net, int population, int first) {
+  const SliceCost c = net.CostOf(population, first, 1);
+  const std::string who =
+      "layer '" + net.PopulationName(population) + "' neuron " + std::to_string(first);
+  auto over = [&](const char* resource, std::int64_t need, std::int64_t limit) {
+    return ResourceExhaustedError(who + " needs " + std::to_string(need) + " " + resource +
+                                  " on its core, over the per-core limit of " +
+                                  std::to_string(limit) +
+                                  "; no placement exists. Reduce the layer's fan-in.");
+  };
+  if (c.input_axons > Limits().input_axons) {
+    return over("input axons", c.input_axons, Limits().input_axons);
+  }
+  if (c.synapse_bits > Limits().synapse_bits) {
+    return over("synapse bits", c.synapse_bits, Limits().synapse_bits);
+  }
+  return InternalError(who + " fits no empty core, for no known reason");
+}
+
+// The largest count (1..limit) of neurons from `first` that still fit `core`;
+// 0 if not even one does. Costs grow with the count, so bisect.
+StatusOr<int> LargestFit(const CoreBuild& core, const Network& net, int population, int first,
+                         int limit) {
+  auto fits = [&](int count) {
+    return Fits(core, net.CostOf(population, first, count),
+                net.ProfilesOf(population, first, count));
+  };
+  if (!fits(1)) return 0;
+  int lo = 1, hi = limit;
+  while (lo < hi) {
+    const int mid = lo + (hi - lo + 1) / 2;
+    if (fits(mid)) {
+      lo = mid;
+    } else {
+      hi = mid - 1;
+    }
+  }
+  return lo;
+}
+
+// Fewest cores: fill each core with as much of the network, in order, as fits.
+StatusOr<std::vector<CoreBuild>> PartitionPack(const Network& net) {
+  std::vector<CoreBuild> cores(1);
+  for (int pop = 0; pop < net.NumPopulations(); ++pop) {
+    const int size = net.PopulationSize(pop);
+    int first = 0;
+    while (first < size) {
+      const int room = static_cast<int>(Limits().compartments - cores.back().cost.compartments);
+      ASSIGN_OR_RETURN(const int count, LargestFit(cores.back(), net, pop, first,
+                                                   std::max(1, std::min(size - first, room))));
+      if (count == 0) {
+        if (cores.back().slices.empty()) return NoFit(net, pop, first);
+        cores.emplace_back();
+        continue;
+      }
+      AddSlice(cores.back(), net, pop, first, count);
+      first += count;
+    }
+  }
+  return cores;
+}
+
+// Splits `size` neurons into `parts` runs as equal as possible.
+std::vector<std::pair<int, int>> EvenRuns(int size, int parts) {
+  std::vector<std::pair<int, int>> runs;
+  for (int p = 0; p < parts; ++p) {
+    const int begin = static_cast<int>(static_cast<std::int64_t>(p) * size / parts);
+    const int end = static_cast<int>(static_cast<std::int64_t>(p + 1) * size / parts);
+    if (end > begin) runs.emplace_back(begin, end - begin);
+  }
+  return runs;
+}
+
+// Puts the runs of one population on fresh cores, one run per core, growing
+// the number of runs until every run fits a core of its own.
+Status PlaceRuns(const Network& net, int pop, int parts, std::vector<CoreBuild>* cores) {
+  const int size = net.PopulationSize(pop);
+  for (;; ++parts) {
+    if (parts > size) return NoFit(net, pop, 0);
+    if ((size + parts - 1) / parts > Limits().compartments) continue;
+    const auto runs = EvenRuns(size, parts);
+    bool all_fit = true;
+    for (const auto& [first, count] : runs) {
+      all_fit = all_fit &&
+                Fits(CoreBuild{}, net.CostOf(pop, first, count), net.ProfilesOf(pop, first, count));
+      if (!all_fit) break;
+    }
+    if (!all_fit) continue;
+    for (const auto& [first, count] : runs) {
+      CoreBuild core;
+      AddSlice(core, net, pop, first, count);
+      cores->push_back(std::move(core));
+    }
+    return OkStatus();
+  }
+}
+
+// Balanced work: every population on cores of its own, each layer over a
+// number of cores proportional to its synapses, so no core is the long pole.
+StatusOr<std::vector<CoreBuild>> PartitionSpread(const Network& net, int spread_cores) {
+  std::vector<CoreBuild> cores;
+  RETURN_IF_ERROR(PlaceRuns(net, kRelayPopulation, 1, &cores));
+  RETURN_IF_ERROR(PlaceRuns(net, kBiasPopulation, 1, &cores));
+  const int layers = static_cast<int>(net.layers.size());
+  std::vector<double> work(layers);
+  double total = 0;
+  for (int k = 0; k < layers; ++k) {
+    work[k] = static_cast<double>(net.layers[k].report.outputs) * net.SourceCount(k);
+    total += work[k];
+  }
+  const int budget = spread_cores > 0 ? std::max(spread_cores - 2, layers) : 0;
+  for (int k = 0; k < layers; ++k) {
+    const int size = net.layers[k].report.outputs;
+    int parts =
+        budget > 0 ? static_cast<int>(std::lround(budget * work[k] / total)) : (size + 63) / 64;
+    parts = std::clamp(parts, 1, size);
+    RETURN_IF_ERROR(PlaceRuns(net, kFirstLayerPopulation + k, parts, &cores));
+  }
+  return cores;
+}
+
+// SDDPG.md section 6: inputs core 0, bias neurons core 1, outputs core 2,
+// hidden layers 128 neurons per core from core 3 on.
+StatusOr<std::vector<CoreBuild>> PartitionReference(const Network& net) {
+  constexpr int kHiddenPerCore = 128;
+  std::vector<CoreBuild> cores(3);
+  const int out_pop = net.NumPopulations() - 1;
+  auto place = [&](CoreBuild& core, int pop, int first, int count) -> Status {
+    if (count > Limits().compartments ||
+        !Fits(core, net.CostOf(pop, first, count), net.ProfilesOf(pop, first, count))) {
+      return ResourceExhaustedError("--placement reference: " + net.PopulationName(pop) + " [" +
+                                    std::to_string(first) + ".." +
+                                    std::to_string(first + count - 1) +
+                                    "] does not fit one core; use --placement pack or spread");
+    }
+    AddSlice(core, net, pop, first, count);
+    return OkStatus();
+  };
+  RETURN_IF_ERROR(place(cores[0], kRelayPopulation, 0, net.num_inputs));
+  RETURN_IF_ERROR(place(cores[1], kBiasPopulation, 0, net.PopulationSize(kBiasPopulation)));
+  RETURN_IF_ERROR(place(cores[2], out_pop, 0, net.PopulationSize(out_pop)));
+  for (int pop = kFirstLayerPopulation; pop < out_pop; ++pop) {
+    const int size = net.PopulationSize(pop);
+    for (int first = 0; first < size; first += kHiddenPerCore) {
+      cores.emplace_back();
+      RETURN_IF_ERROR(place(cores.back(), pop, first, std::min(kHiddenPerCore, size - first)));
+    }
+  }
+  return cores;
+}
+
+}  // namespace
+
+StatusOr<std::vector<CoreBuild>> Partition(const Network& net, const CompileOptions& options) {
+  std::vector<CoreBuild> cores;
+  switch (options.placement) {
+    case Placement::kPack: {
+      ASSIGN_OR_RETURN(cores, PartitionPack(net));
+      break;
+    }
+    case Placement::kSpread: {
+      ASSIGN_OR_RETURN(cores, PartitionSpread(net, options.spread_cores));
+      break;
+    }
+    case Placement::kReference: {
+      ASSIGN_OR_RETURN(cores, PartitionReference(net));
+      break;
+    }
+  }
+  const std::int64_t capacity = static_cast<std::int64_t>(options.max_chips) * loihi::kCoresPerChip;
+  if (static_cast<std::int64_t>(cores.size()) > capacity) {
+    return ResourceExhaustedError(
+        "the network needs " + std::to_string(cores.size()) + " cores (--placement " +
+        std::string(PlacementName(options.placement)) + "), more than " +
+        std::to_string(options.max_chips) + " chip(s) x " + std::to_string(loihi::kCoresPerChip) +
+        " cores = " + std::to_string(capacity) + "; raise --chips");
+  }
+  return cores;
+}
+
+loihi::CoreLocation LocationOf(std::uint32_t id) {
+  // The reference's NxSDK mapping (SDDPG.md 6): p = id % 4, x = id / 16,
+  // y = (id - 16x) / 4 + 1, where NxSDK counts mesh rows from 1; our rows
+  // count from 0. Cores past one chip continue on the next chip.
+  const int local = static_cast<int>(id % loihi::kCoresPerChip);
+  loihi::CoreLocation loc;
+  loc.chip = static_cast<int>(id / loihi::kCoresPerChip);
+  loc.tile_x = local / (loihi::kCoresPerTile * loihi::kMeshTilesY);
+  loc.tile_y = (local % (loihi::kCoresPerTile * loihi::kMeshTilesY)) / loihi::kCoresPerTile;
+  loc.core_in_tile = local % loihi::kCoresPerTile;
+  return loc;
+}
+
+}  // namespace sddpg::compiler

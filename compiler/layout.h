@@ -1,0 +1,84 @@
+// Internal to the compiler: the lowered network and the partition into cores.
+#ifndef SDDPG_COMPILER_LAYOUT_H_
+#define SDDPG_COMPILER_LAYOUT_H_
+
+#include <cstdint>
+#include <set>
+#include <string>
+#include <tuple>
+#include <vector>
+
+#include "sddpg/compiler/compile.h"
+#include "sddpg/loihi_model/arithmetic.h"
+#include "sddpg/loihi_model/chip.h"
+
+namespace sddpg::compiler {
+
+// Populations in network order: the input relays, the bias neurons (one per
+// layer), then each weighted layer's LIF neurons.
+inline constexpr int kRelayPopulation = 0;
+inline constexpr int kBiasPopulation = 1;
+inline constexpr int kFirstLayerPopulation = 2;
+
+// (dU, dV, vth_mant): what distinguishes one compartment profile from another.
+using ProfileKey = std::tuple<int, int, int>;
+
+// One synapse list: the targets (relative to the first target of the slice,
+// ascending) of one source on one core, with one sign mode.
+struct TargetList {
+  loihi::SignMode sign = loihi::SignMode::kExcitatory;
+  std::vector<int> targets;
+  std::vector<std::int32_t> weights;
+};
+
+struct SliceCost {
+  std::int64_t compartments = 0;
+  std::int64_t input_axons = 0;
+  std::int64_t synapse_bits = 0;
+  std::int64_t synapses = 0;  // entries stored, including dense zero fill
+};
+
+// The quantized network after lowering. Layer k's sources are the previous
+// population's neurons (the relays for k = 0) followed by bias neuron k.
+struct Network {
+  int num_inputs = 0;
+  std::vector<QuantizedLayer> layers;
+  SignHandling sign = SignHandling::kSplit;
+  int relay_weight = 120;
+  int relay_vth_mant = 60;
+
+  int NumPopulations() const { return kFirstLayerPopulation + static_cast<int>(layers.size()); }
+  int PopulationSize(int population) const;
+  std::string PopulationName(int population) const;
+  int SourceCount(int layer) const;
+  // Integer weight from source `source` (a previous-layer neuron, or the bias
+  // neuron at index SourceCount - 1) to neuron `target` of `layer`.
+  std::int32_t Weight(int layer, int target, int source) const;
+  void ListsInto(int layer, int source, int first, int count, std::vector<TargetList>* lists) const;
+  // Core resources a slice of `count` neurons from `first` needs on its own.
+  SliceCost CostOf(int population, int first, int count) const;
+  std::set<ProfileKey> ProfilesOf(int population, int first, int count) const;
+};
+
+struct SliceOnCore {
+  int population = 0;
+  int first = 0;  // first neuron of the population
+  int count = 0;
+  std::int64_t first_compartment = 0;
+};
+
+struct CoreBuild {
+  std::vector<SliceOnCore> slices;
+  SliceCost cost;
+  std::set<ProfileKey> profiles;
+};
+
+// Partition: compartments onto cores (logical ids 0..N-1 in vector order).
+StatusOr<std::vector<CoreBuild>> Partition(const Network& net, const CompileOptions& options);
+
+// Place: logical core id -> chip, tile and core in tile.
+loihi::CoreLocation LocationOf(std::uint32_t id);
+
+}  // namespace sddpg::compiler
+
+#endif  // SDDPG_COMPILER_LAYOUT_H_

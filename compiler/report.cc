@@ -1,0 +1,151 @@
+#include <cstdio>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "sddpg/compiler/compile.h"
+#include "sddpg/loihi_model/chip.h"
+
+namespace sddpg::compiler {
+namespace {
+
+std::string Cell(const std::string& text, std::size_t width) {
+  return text.size() >= width ? text + " " : text + std::string(width - text.size(), ' ');
+}
+
+std::string Format(const char* format, double value) {
+  char buffer[64];
+  std::snprintf(buffer, sizeof(buffer), format, value);
+  return buffer;
+}
+
+std::string UsedOf(std::uint64_t used, std::uint64_t limit) {
+  return std::to_string(used) + " (" + Format("%.1f%%", 100.0 * used / limit) + ")";
+}
+
+}  // namespace
+
+std::string FormatCompileReport(const CompileReport& r) {
+  const loihi::CoreLimits& lim = loihi::kCoreLimits;
+  std::string out;
+  out += "compiled " + r.source + "\n";
+  out += "placement " + std::string(PlacementName(r.options.placement)) + ": " +
+         std::to_string(r.cores.size()) + " cores on " + std::to_string(r.chips) +
+         " chip(s); epoch " + std::to_string(r.epoch_length) + " steps = T " +
+         std::to_string(r.options.timesteps) + " + pipeline depth " +
+         std::to_string(r.pipeline_depth) + "\n\n";
+
+  out += "quantization (" + std::string(ScalingName(r.options.scaling)) + ", " +
+         std::string(WeightRoundingName(r.options.weight_rounding)) + ", " +
+         std::string(SignHandlingName(r.options.sign_handling)) +
+         " sign groups); errors are |w_int/scale - w| in float units\n";
+  out += Cell("layer", 8) + Cell("shape", 11) + Cell("scale", 10) + Cell("vth_mant", 9) +
+         Cell("dU/dV", 10) + Cell("d_c,d_v kept", 17) + Cell("zeroed", 8) + Cell("clipped", 8) +
+         Cell("max err", 10) + Cell("mean err", 10) + "cores\n";
+  for (const LayerReport& l : r.layers) {
+    out +=
+        Cell(l.name, 8) + Cell(std::to_string(l.outputs) + "x" + std::to_string(l.inputs), 11) +
+        Cell(Format("%.4f", l.scale), 10) +
+        Cell(std::to_string(l.vth_mant) +
+                 (l.distinct_thresholds > 1 ? "+" + std::to_string(l.distinct_thresholds - 1) : ""),
+             9) +
+        Cell(std::to_string(l.decay_u) + "/" + std::to_string(l.decay_v), 10) +
+        Cell(Format("%.6f", l.effective_current_decay) + "," +
+                 Format("%.4f", l.effective_voltage_decay),
+             17) +
+        Cell(std::to_string(l.weights_rounded_to_zero), 8) +
+        Cell(std::to_string(l.values_clipped), 8) + Cell(Format("%.2e", l.max_abs_error), 10) +
+        Cell(Format("%.2e", l.mean_abs_error), 10) + std::to_string(l.cores) + "\n";
+  }
+  if (r.options.scaling == Scaling::kPerNeuron) {
+    out +=
+        "(per-neuron: scale and vth_mant are the smallest group's; +N counts the other "
+        "thresholds)\n";
+  }
+
+  out += "\ncores (count and % of the per-core limit)\n";
+  out += Cell("core", 5) + Cell("chip:x,y:c", 11) + Cell("compartments", 14) +
+         Cell("input axons", 14) + Cell("output axons", 14) + Cell("synapse bits", 18) + "holds\n";
+  std::uint64_t cx = 0, in = 0, outx = 0, bits = 0, syn = 0;
+  for (const CoreReport& c : r.cores) {
+    out += Cell(std::to_string(c.id), 5) +
+           Cell(std::to_string(c.chip) + ":" + std::to_string(c.tile_x) + "," +
+                    std::to_string(c.tile_y) + ":" + std::to_string(c.core_in_tile),
+                11) +
+           Cell(UsedOf(c.compartments, lim.compartments), 14) +
+           Cell(UsedOf(c.input_axons, lim.input_axons), 14) +
+           Cell(UsedOf(c.output_axons, lim.output_axons), 14) +
+           Cell(UsedOf(c.synapse_bits, lim.synapse_bits), 18) + c.contents + "\n";
+    cx += c.compartments;
+    in += c.input_axons;
+    outx += c.output_axons;
+    bits += c.synapse_bits;
+    syn += c.synapses;
+  }
+  out += Cell("total", 16) + Cell(std::to_string(cx), 14) + Cell(std::to_string(in), 14) +
+         Cell(std::to_string(outx), 14) + Cell(std::to_string(bits), 18) + std::to_string(syn) +
+         " synapses stored\n";
+  for (const std::string& w : r.warnings) out += "warning: " + w + "\n";
+  return out;
+}
+
+std::string CompileReportJson(const CompileReport& r) {
+  using nlohmann::ordered_json;
+  const loihi::CoreLimits& lim = loihi::kCoreLimits;
+  ordered_json j;
+  j["source"] = r.source;
+  j["options"] = {{"timesteps", r.options.timesteps},
+                  {"weight_rounding", WeightRoundingName(r.options.weight_rounding)},
+                  {"scaling", ScalingName(r.options.scaling)},
+                  {"threshold_profiles", r.options.threshold_profiles},
+                  {"sign_mode", SignHandlingName(r.options.sign_handling)},
+                  {"reference_decays", r.options.reference_decays},
+                  {"placement", PlacementName(r.options.placement)},
+                  {"chips", r.options.max_chips}};
+  j["chips"] = r.chips;
+  j["epoch_length_steps"] = r.epoch_length;
+  j["pipeline_depth_steps"] = r.pipeline_depth;
+  j["limits"] = {{"compartments", lim.compartments},
+                 {"input_axons", lim.input_axons},
+                 {"output_axons", lim.output_axons},
+                 {"synapse_bits", lim.synapse_bits},
+                 {"source", "spec/LOIHI.md (nengo-loihi limits)"}};
+  j["layers"] = ordered_json::array();
+  for (const LayerReport& l : r.layers) {
+    j["layers"].push_back({{"name", l.name},
+                           {"inputs", l.inputs},
+                           {"outputs", l.outputs},
+                           {"scale", l.scale},
+                           {"vth_mant", l.vth_mant},
+                           {"distinct_thresholds", l.distinct_thresholds},
+                           {"decay_u", l.decay_u},
+                           {"decay_v", l.decay_v},
+                           {"effective_current_decay", l.effective_current_decay},
+                           {"effective_voltage_decay", l.effective_voltage_decay},
+                           {"weights_rounded_to_zero", l.weights_rounded_to_zero},
+                           {"values_clipped", l.values_clipped},
+                           {"max_abs_error_float_units", l.max_abs_error},
+                           {"mean_abs_error_float_units", l.mean_abs_error},
+                           {"worst_case_q", l.worst_case_q},
+                           {"cores", l.cores}});
+  }
+  j["cores"] = ordered_json::array();
+  for (const CoreReport& c : r.cores) {
+    j["cores"].push_back({{"id", c.id},
+                          {"chip", c.chip},
+                          {"tile_x", c.tile_x},
+                          {"tile_y", c.tile_y},
+                          {"core_in_tile", c.core_in_tile},
+                          {"holds", c.contents},
+                          {"compartments", c.compartments},
+                          {"input_axons", c.input_axons},
+                          {"output_axons", c.output_axons},
+                          {"synapses", c.synapses},
+                          {"synapse_bits", c.synapse_bits},
+                          {"profiles", c.profiles}});
+  }
+  j["warnings"] = r.warnings;
+  return j.dump(2) + "\n";
+}
+
+}  // namespace sddpg::compiler

@@ -1,0 +1,591 @@
+#include "sddpg/runtime/engine.h"
+
+#include <algorithm>
+#include <cassert>
+#include <cstring>
+#include <set>
+#include <sstream>
+#include <string>
+#include <tuple>
+#include <utility>
+
+namespace sddpg::runtime {
+namespace {
+
+template <typename... Args>
+std::string Cat(const Args&... args) {
+  std::ostringstream os;
+  (os << ... << args);
+  return os.str();
+}
+
+// dense_base value of an axon whose list is sparse.
+constexpr std::uint32_t kSparse = 0xFFFFFFFFu;
+
+constexpr std::size_t Idx(Counter c) { return static_cast<std::size_t>(c); }
+
+// Precomputed route of all output axons of one compartment (summed), so a
+// spike adds four numbers instead of walking its targets' locations.
+struct RouteTotals {
+  std::uint32_t east_west = 0;
+  std::uint32_t north_south = 0;
+  std::uint32_t inter_chip = 0;
+  std::uint32_t within_tile = 0;
+};
+
+struct CoreSlice {
+  std::uint32_t id = 0;
+  loihi::CoreLocation location;
+  std::uint32_t comp_begin = 0;
+  std::uint32_t comp_end = 0;
+  std::uint32_t axon_begin = 0;
+  std::uint32_t num_axons = 0;
+};
+
+struct Profile {
+  loihi::StepParams params;
+  bool has_bias = false;
+};
+
+// The delivery phase over all messages of one step: the only loop that runs
+// per synapse. GCC function multi-versioning compiles it for AVX-512, AVX2
+// and the x86-64 baseline and picks one at load time (ifunc), so the default
+// build runs on any x86-64 and still uses the widest vectors available. The
+// dense inner loop uses GCC vector types so it is vectorised at any -O level
+// rather than depending on the auto-vectoriser's cost model. Adds are
+// unsigned: q is summed modulo 2^32 and StepCompartment wraps it to 22 bits.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define SDDPG_DELIVER_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#else
+#define SDDPG_DELIVER_CLONES
+#endif
+
+typedef std::uint32_t U32x16 __attribute__((vector_size(64)));
+
+struct DeliveryTables {
+  const std::uint32_t* syn_offset;  // per global axon, +1
+  const std::uint32_t* dense_base;  // per global axon: first target, or kSparse
+  const std::uint32_t* axon_core;   // per global axon: core index
+  const std::uint32_t* weight;      // per synapse: SynapticInput as two's complement
+  const std::uint32_t* target;      // per synapse: global compartment
+};
+
+SDDPG_DELIVER_CLONES
+void DeliverMessages(const std::uint32_t* __restrict messages, std::size_t n,
+                     const DeliveryTables& t, std::uint32_t* __restrict q,
+                     CoreCounters* __restrict counters) {
+  for (std::size_t m = 0; m < n; ++m) {
+    const std::uint32_t a = messages[m];
+    const std::uint32_t begin = t.syn_offset[a];
+    const std::uint32_t len = t.syn_offset[a + 1] - begin;
+    CoreCounters& cc = counters[t.axon_core[a]];
+    cc.value[Idx(Counter::kSynapticOps)] += len;
+    cc.value[Idx(Counter::kMessagesIn)] += 1;
+    const std::uint32_t* __restrict w = t.weight + begin;
+    const std::uint32_t base = t.dense_base[a];
+    if (base != kSparse) {
+      std::uint32_t* __restrict qq = q + base;
+      std::uint32_t i = 0;
+      for (; i + 16 <= len; i += 16) {
+        U32x16 x;
+        U32x16 y;
+        std::memcpy(&x, qq + i, sizeof(x));
+        std::memcpy(&y, w + i, sizeof(y));
+        x += y;
+        std::memcpy(qq + i, &x, sizeof(x));
+      }
+      for (; i < len; ++i) qq[i] += w[i];
+    } else {
+      const std::uint32_t* __restrict tg = t.target + begin;
+      for (std::uint32_t i = 0; i < len; ++i) q[tg[i]] += w[i];
+    }
+  }
+}
+
+}  // namespace
+
+struct Engine::Impl {
+  EngineOptions options;
+  std::uint32_t num_inputs = 0;
+  std::uint32_t num_outputs = 0;
+  std::uint32_t num_layers = 0;
+  std::uint32_t tiles_in_use = 0;
+
+  std::vector<CoreSlice> cores;
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> id_to_index;  // sorted by id
+
+  // Compartments, global index.
+  std::vector<std::int32_t> u;
+  std::vector<std::int32_t> v;
+  std::vector<std::uint8_t> refractory;
+  std::vector<std::uint32_t> q;
+  std::vector<std::uint32_t> profile_index;
+  std::vector<std::uint32_t> out_offset;  // +1
+  std::vector<RouteTotals> route;
+  std::vector<std::uint32_t> layer_slot;       // num_layers = not in a Neuron slice
+  std::vector<std::uint32_t> last_spike_step;  // 0 = never
+  std::vector<Profile> profiles;
+  std::vector<std::uint32_t> out_target;  // global axon per output-axon entry
+
+  // Input axons and synapses, global index.
+  std::vector<std::uint32_t> syn_offset;  // +1
+  std::vector<std::uint32_t> dense_base;
+  std::vector<std::uint32_t> axon_core;
+  std::vector<std::uint32_t> weight;
+  std::vector<std::uint32_t> target;
+
+  // Ports.
+  std::vector<std::uint32_t> input_offset;  // +1
+  std::vector<std::uint32_t> input_axon;
+  std::vector<std::uint32_t> output_compartment;
+
+  // Queues, allocated to their maximum at Create; *_size is the used part.
+  std::vector<std::uint32_t> pending;  // messages for the next step
+  std::size_t pending_size = 0;
+  std::vector<std::uint32_t> host;  // host spikes sent at the next step
+  std::size_t host_size = 0;
+  std::vector<std::uint32_t> spikes;  // compartments that spiked last step
+  std::size_t spikes_size = 0;
+
+  std::uint32_t step = 0;
+  std::vector<std::uint64_t> output_counts;
+  std::vector<std::uint8_t> last_output;
+  std::vector<std::uint64_t> layer_counts;  // num_layers + 1 (discard slot)
+  std::vector<CoreCounters> counters;
+
+  const CoreSlice* FindCore(std::uint32_t id) const {
+    const auto it = std::lower_bound(
+        id_to_index.begin(), id_to_index.end(), id,
+        [](const std::pair<std::uint32_t, std::uint32_t>& e, std::uint32_t k) { return e.first < k; });
+    if (it == id_to_index.end() || it->first != id) return nullptr;
+    return &cores[it->second];
+  }
+
+  Status QueueHost(std::uint32_t core_id, std::uint32_t axon, const char* what) {
+    const CoreSlice* core = FindCore(core_id);
+    if (core == nullptr) return InvalidArgumentError(Cat(what, ": core ", core_id, " does not exist"));
+    if (axon >= core->num_axons) {
+      return InvalidArgumentError(Cat(what, ": axon ", axon, " >= core ", core_id,
+                                      "'s num_input_axons (", core->num_axons, ")"));
+    }
+    if (host_size >= host.size()) return HostFull(1);
+    host[host_size++] = core->axon_begin + axon;
+    counters[static_cast<std::size_t>(core - cores.data())][Counter::kHostSpikesIn] += 1;
+    return OkStatus();
+  }
+
+  Status HostFull(std::size_t wanted) const {
+    return ResourceExhaustedError(Cat("host spikes for step ", step + 1, ": ", host_size, " + ",
+                                      wanted, " exceeded max (", host.size(),
+                                      ") per step. Raise EngineOptions.max_host_spikes_per_step."));
+  }
+
+  void Step();
+};
+
+void Engine::Impl::Step() {
+  const std::uint32_t s = ++step;
+
+  // (1) deliver the messages sent at step s-1.
+  const DeliveryTables tables{syn_offset.data(), dense_base.data(), axon_core.data(),
+                              weight.data(), target.data()};
+  DeliverMessages(pending.data(), pending_size, tables, q.data(), counters.data());
+  pending_size = 0;
+  spikes_size = 0;
+
+  // (2) update and (3) emit, core by core.
+  std::int32_t* const uu = u.data();
+  std::int32_t* const vv = v.data();
+  std::uint8_t* const rr = refractory.data();
+  std::uint32_t* const qq = q.data();
+  const std::uint32_t* const pidx = profile_index.data();
+  const Profile* const prof = profiles.data();
+  std::uint32_t* const out = pending.data();
+  for (std::size_t k = 0; k < cores.size(); ++k) {
+    const CoreSlice& core = cores[k];
+    CoreCounters& cc = counters[k];
+    std::uint64_t active = 0;
+    for (std::uint32_t c = core.comp_begin; c < core.comp_end; ++c) {
+      const std::int32_t qw = loihi::WrapQ(static_cast<std::int32_t>(qq[c]));
+      qq[c] = 0;
+      const Profile& p = prof[pidx[c]];
+      if (qw == 0 && uu[c] == 0 && vv[c] == 0 && rr[c] == 0 && !p.has_bias) continue;
+      ++active;
+      if (!loihi::StepCompartment(qw, p.params, uu[c], vv[c], rr[c])) continue;
+      spikes[spikes_size++] = c;
+      last_spike_step[c] = s;
+      layer_counts[layer_slot[c]] += 1;
+      const std::uint32_t ob = out_offset[c];
+      const std::uint32_t n = out_offset[c + 1] - ob;
+      std::memcpy(out + pending_size, out_target.data() + ob, n * sizeof(std::uint32_t));
+      pending_size += n;
+      const RouteTotals& r = route[c];
+      cc.value[Idx(Counter::kSpikesOut)] += 1;
+      cc.value[Idx(Counter::kMessagesOut)] += n;
+      cc.value[Idx(Counter::kHopsEastWest)] += r.east_west;
+      cc.value[Idx(Counter::kHopsNorthSouth)] += r.north_south;
+      cc.value[Idx(Counter::kHopsInterChip)] += r.inter_chip;
+      cc.value[Idx(Counter::kMessagesWithinTile)] += r.within_tile;
+    }
+    cc.value[Idx(Counter::kCompartmentUpdatesActive)] += active;
+    cc.value[Idx(Counter::kCompartmentUpdatesInactive)] += (core.comp_end - core.comp_begin) - active;
+    cc.value[Idx(Counter::kBarrierSyncs)] += 1;
+  }
+
+  for (std::size_t o = 0; o < output_compartment.size(); ++o) {
+    const std::uint8_t fired = last_spike_step[output_compartment[o]] == s ? 1 : 0;
+    last_output[o] = fired;
+    output_counts[o] += fired;
+  }
+
+  // Host spikes sent at step s travel with the spikes emitted at step s.
+  std::memcpy(out + pending_size, host.data(), host_size * sizeof(std::uint32_t));
+  pending_size += host_size;
+  host_size = 0;
+}
+
+// ------------------------------------------------------------------ Create
+
+StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOptions& options) {
+  RETURN_IF_ERROR(formats::ValidateProgram(program));
+  auto impl = std::make_unique<Impl>();
+  Impl& e = *impl;
+  e.options = options;
+  e.num_inputs = program.num_inputs;
+  e.num_outputs = program.num_outputs;
+  e.num_layers = static_cast<std::uint32_t>(program.layers.size());
+
+  // Totals, checked to fit the 32-bit indices of the flat tables.
+  std::uint64_t total_comp = 0;
+  std::uint64_t total_axons = 0;
+  std::uint64_t total_syn = 0;
+  std::uint64_t total_out = 0;
+  std::uint64_t total_profiles = 0;
+  for (const auto& c : program.cores) {
+    total_comp += c->num_compartments;
+    total_axons += c->num_input_axons;
+    total_syn += c->synapses.size();
+    total_out += c->out_axons.size();
+    total_profiles += c->profiles.size();
+  }
+  std::uint64_t host_cap = options.max_host_spikes_per_step;
+  if (host_cap == 0) host_cap = std::max<std::uint64_t>(64, total_axons);
+  constexpr std::uint64_t kMax32 = 0xFFFFFFF0u;
+  if (total_comp > kMax32 || total_axons > kMax32 || total_syn > kMax32 ||
+      total_out + host_cap > kMax32 || total_profiles > kMax32) {
+    return ResourceExhaustedError(
+        Cat("program too large for the engine's 32-bit tables (", total_comp, " compartments, ",
+            total_axons, " input axons, ", total_syn, " synapses, ", total_out, " output axons)"));
+  }
+
+  if (options.weight_exp_rounding == loihi::WeightExpRounding::kPerAccumulatedSum) {
+    for (const auto& c : program.cores) {
+      for (std::size_t a = 0; a < c->axon_format.size(); ++a) {
+        if (c->axon_format[a].weight_exp() < 0) {
+          return UnimplementedError(Cat(
+              "core ", c->id, ": input axon ", a, ": weight_exp ",
+              static_cast<int>(c->axon_format[a].weight_exp()),
+              " < 0 with WeightExpRounding::kPerAccumulatedSum (Lava) is not implemented; "
+              "use kPerSynapse (nengo-loihi)"));
+        }
+      }
+    }
+  }
+
+  // Core slices and the id lookup.
+  std::set<std::tuple<int, int, int>> tiles;
+  std::uint32_t comp = 0;
+  std::uint32_t axon = 0;
+  for (std::size_t k = 0; k < program.cores.size(); ++k) {
+    const lnet::CoreT& c = *program.cores[k];
+    CoreSlice s;
+    s.id = c.id;
+    s.location = {c.location->chip(), c.location->tile_x(), c.location->tile_y(),
+                  c.location->core_in_tile()};
+    s.comp_begin = comp;
+    s.comp_end = comp + c.num_compartments;
+    s.axon_begin = axon;
+    s.num_axons = c.num_input_axons;
+    comp = s.comp_end;
+    axon += c.num_input_axons;
+    e.cores.push_back(s);
+    e.id_to_index.emplace_back(c.id, static_cast<std::uint32_t>(k));
+    tiles.emplace(s.location.chip, s.location.tile_x, s.location.tile_y);
+  }
+  std::sort(e.id_to_index.begin(), e.id_to_index.end());
+  e.tiles_in_use = static_cast<std::uint32_t>(tiles.size());
+
+  e.u.assign(total_comp, 0);
+  e.v.assign(total_comp, 0);
+  e.refractory.assign(total_comp, 0);
+  e.q.assign(total_comp, 0);
+  e.last_spike_step.assign(total_comp, 0);
+  e.layer_slot.assign(total_comp, e.num_layers);
+  e.profile_index.reserve(total_comp);
+  e.out_offset.reserve(total_comp + 1);
+  e.out_offset.push_back(0);
+  e.route.reserve(total_comp);
+  e.out_target.reserve(total_out);
+  e.profiles.reserve(total_profiles);
+  e.syn_offset.reserve(total_axons + 1);
+  e.syn_offset.push_back(0);
+  e.dense_base.reserve(total_axons);
+  e.axon_core.reserve(total_axons);
+  e.weight.reserve(total_syn);
+  e.target.reserve(total_syn);
+
+  for (std::size_t k = 0; k < program.cores.size(); ++k) {
+    const lnet::CoreT& c = *program.cores[k];
+    const CoreSlice& slice = e.cores[k];
+
+    const auto profile_base = static_cast<std::uint32_t>(e.profiles.size());
+    for (std::size_t p = 0; p < c.profiles.size(); ++p) {
+      const lnet::CompartmentProfile& lp = c.profiles[p];
+      loihi::CompartmentProfile cp;
+      cp.decay_u = lp.decay_u();
+      cp.decay_v = lp.decay_v();
+      cp.vth_mant = lp.vth_mant();
+      cp.bias_mant = lp.bias_mant();
+      cp.bias_exp = lp.bias_exp();
+      cp.refract_delay = lp.refract_delay();
+      cp.neg_vm_limit = lp.neg_vm_limit();
+      cp.pos_vm_limit = lp.pos_vm_limit();
+      auto params = loihi::MakeStepParams(cp, options.voltage_limit_mode);
+      if (!params.ok()) {
+        return params.status().WithContext(Cat("core ", c.id, " profile ", p));
+      }
+      e.profiles.push_back({*params, params->bias != 0});
+    }
+
+    for (std::uint32_t i = 0; i < c.num_compartments; ++i) {
+      e.profile_index.push_back(profile_base + c.compartment_profile[i]);
+      RouteTotals r;
+      for (std::uint32_t j = c.out_axon_offset[i]; j < c.out_axon_offset[i + 1]; ++j) {
+        const lnet::AxonTarget& t = c.out_axons[j];
+        const CoreSlice* dst = e.FindCore(t.core());
+        assert(dst != nullptr);  // ValidateProgram checked every reference
+        e.out_target.push_back(dst->axon_begin + t.axon());
+        const int dx = std::abs(dst->location.tile_x - slice.location.tile_x);
+        const int dy = std::abs(dst->location.tile_y - slice.location.tile_y);
+        if (dst->location.chip != slice.location.chip) {
+          r.inter_chip += 1;
+        } else if (dx == 0 && dy == 0) {
+          r.within_tile += 1;
+        }
+        r.east_west += static_cast<std::uint32_t>(dx);
+        r.north_south += static_cast<std::uint32_t>(dy);
+      }
+      e.route.push_back(r);
+      e.out_offset.push_back(static_cast<std::uint32_t>(e.out_target.size()));
+    }
+
+    for (std::uint32_t a = 0; a < c.num_input_axons; ++a) {
+      const lnet::SynapseFormat& f = c.axon_format[a];
+      const std::uint32_t first = c.axon_synapse_offset[a];
+      const std::uint32_t end = c.axon_synapse_offset[a + 1];
+      const bool dense = f.encoding() == lnet::SynapseEncoding::Dense && end > first;
+      e.dense_base.push_back(dense ? slice.comp_begin + c.synapses[first].compartment() : kSparse);
+      e.axon_core.push_back(static_cast<std::uint32_t>(k));
+      for (std::uint32_t j = first; j < end; ++j) {
+        const lnet::Synapse& syn = c.synapses[j];
+        e.weight.push_back(
+            static_cast<std::uint32_t>(loihi::SynapticInput(syn.weight(), f.weight_exp())));
+        e.target.push_back(slice.comp_begin + syn.compartment());
+      }
+      e.syn_offset.push_back(static_cast<std::uint32_t>(e.weight.size()));
+    }
+
+    for (const auto& sl : c.slices) {
+      if (sl->role != lnet::SliceRole::Neuron) continue;
+      for (std::uint32_t i = 0; i < sl->count; ++i) {
+        e.layer_slot[slice.comp_begin + sl->first_compartment + i] = sl->layer;
+      }
+    }
+  }
+
+  // Input ports, grouped by network input.
+  e.input_offset.assign(std::size_t{e.num_inputs} + 1, 0);
+  for (const auto& port : program.input_ports) e.input_offset[port->input + 1] += 1;
+  for (std::uint32_t i = 0; i < e.num_inputs; ++i) e.input_offset[i + 1] += e.input_offset[i];
+  e.input_axon.assign(program.input_ports.size(), 0);
+  {
+    std::vector<std::uint32_t> fill(e.input_offset.begin(), e.input_offset.end() - 1);
+    for (const auto& port : program.input_ports) {
+      const CoreSlice* dst = e.FindCore(port->core);
+      assert(dst != nullptr);
+      e.input_axon[fill[port->input]++] = dst->axon_begin + port->axon;
+    }
+  }
+  e.output_compartment.assign(e.num_outputs, 0);
+  for (const auto& port : program.output_ports) {
+    const CoreSlice* src = e.FindCore(port->core);
+    assert(src != nullptr);
+    e.output_compartment[port->output] = src->comp_begin + port->compartment;
+  }
+
+  // Each compartment spikes at most once a step, so the messages of one step
+  // are at most all output axons plus the host's queue.
+  e.host.assign(host_cap, 0);
+  e.pending.assign(total_out + host_cap, 0);
+  e.spikes.assign(total_comp, 0);
+  e.output_counts.assign(e.num_outputs, 0);
+  e.last_output.assign(e.num_outputs, 0);
+  e.layer_counts.assign(std::size_t{e.num_layers} + 1, 0);
+  e.counters.resize(e.cores.size());
+  for (std::size_t k = 0; k < e.cores.size(); ++k) e.counters[k].core_id = e.cores[k].id;
+
+  return Engine(std::move(impl));
+}
+
+// ------------------------------------------------------------ the rest
+
+Engine::Engine(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Engine::Engine(Engine&&) noexcept = default;
+Engine& Engine::operator=(Engine&&) noexcept = default;
+Engine::~Engine() = default;
+
+Status Engine::SendInput(std::uint32_t input_index) {
+  Impl& e = *impl_;
+  if (input_index >= e.num_inputs) {
+    return InvalidArgumentError(
+        Cat("SendInput: input ", input_index, " >= num_inputs (", e.num_inputs, ")"));
+  }
+  const std::uint32_t first = e.input_offset[input_index];
+  const std::uint32_t n = e.input_offset[input_index + 1] - first;
+  if (e.host_size + n > e.host.size()) return e.HostFull(n);
+  for (std::uint32_t i = 0; i < n; ++i) {
+    const std::uint32_t a = e.input_axon[first + i];
+    e.host[e.host_size++] = a;
+    e.counters[e.axon_core[a]][Counter::kHostSpikesIn] += 1;
+  }
+  return OkStatus();
+}
+
+Status Engine::SendHostSpike(std::uint32_t core_id, std::uint32_t axon) {
+  return impl_->QueueHost(core_id, axon, "SendHostSpike");
+}
+
+Status Engine::SendToAxon(std::uint32_t chip, std::uint32_t core_id, std::uint32_t axon) {
+  const CoreSlice* core = impl_->FindCore(core_id);
+  if (core != nullptr && static_cast<int>(chip) != core->location.chip) {
+    return InvalidArgumentError(Cat("SendToAxon: chip ", chip, " but core ", core_id,
+                                    " is on chip ", core->location.chip));
+  }
+  return impl_->QueueHost(core_id, axon, "SendToAxon");
+}
+
+void Engine::Step() { impl_->Step(); }
+std::uint32_t Engine::current_step() const { return impl_->step; }
+
+std::span<const std::uint64_t> Engine::output_spike_counts() const {
+  return impl_->output_counts;
+}
+std::span<const std::uint8_t> Engine::last_step_output_spikes() const {
+  return impl_->last_output;
+}
+void Engine::ClearOutputCounts() {
+  std::fill(impl_->output_counts.begin(), impl_->output_counts.end(), 0);
+}
+
+std::span<const std::uint64_t> Engine::layer_spike_counts() const {
+  return std::span<const std::uint64_t>(impl_->layer_counts).first(impl_->num_layers);
+}
+void Engine::ClearLayerCounts() {
+  std::fill(impl_->layer_counts.begin(), impl_->layer_counts.end(), 0);
+}
+
+std::span<const std::uint32_t> Engine::last_step_spikes() const {
+  return std::span<const std::uint32_t>(impl_->spikes).first(impl_->spikes_size);
+}
+
+CompartmentAddress Engine::Address(std::uint32_t global_compartment) const {
+  const auto& cores = impl_->cores;
+  assert(global_compartment < num_compartments());
+  // The last core whose range starts at or before the index (empty cores
+  // share a start with the next one, hence the loop over ties).
+  auto it = std::upper_bound(cores.begin(), cores.end(), global_compartment,
+                             [](std::uint32_t g, const CoreSlice& c) { return g < c.comp_begin; });
+  while (it != cores.begin()) {
+    --it;
+    if (global_compartment < it->comp_end) return {it->id, global_compartment - it->comp_begin};
+  }
+  return {};
+}
+
+Status Engine::ResetCompartments(std::uint32_t core_id, std::uint32_t first, std::uint32_t count) {
+  Impl& e = *impl_;
+  const CoreSlice* core = e.FindCore(core_id);
+  if (core == nullptr) {
+    return InvalidArgumentError(Cat("ResetCompartments: core ", core_id, " does not exist"));
+  }
+  const std::uint32_t n = core->comp_end - core->comp_begin;
+  if (std::uint64_t{first} + count > n) {
+    return InvalidArgumentError(Cat("ResetCompartments: compartments ", first, "+", count,
+                                    " not within core ", core_id, "'s ", n, " compartments"));
+  }
+  const std::uint32_t b = core->comp_begin + first;
+  std::fill_n(e.u.begin() + b, count, 0);
+  std::fill_n(e.v.begin() + b, count, 0);
+  std::fill_n(e.refractory.begin() + b, count, 0);
+  e.counters[static_cast<std::size_t>(core - e.cores.data())][Counter::kCompartmentsReset] += count;
+  return OkStatus();
+}
+
+void Engine::ResetState() {
+  Impl& e = *impl_;
+  std::fill(e.u.begin(), e.u.end(), 0);
+  std::fill(e.v.begin(), e.v.end(), 0);
+  std::fill(e.refractory.begin(), e.refractory.end(), 0);
+  std::fill(e.q.begin(), e.q.end(), 0);
+  std::fill(e.last_spike_step.begin(), e.last_spike_step.end(), 0);
+  std::fill(e.last_output.begin(), e.last_output.end(), 0);
+  e.pending_size = 0;
+  e.host_size = 0;
+  e.spikes_size = 0;
+  e.step = 0;
+  ClearOutputCounts();
+  ClearLayerCounts();
+  ResetCounters();
+}
+
+StatusOr<loihi::CompartmentState> Engine::compartment_state(std::uint32_t core_id,
+                                                            std::uint32_t compartment) const {
+  const CoreSlice* core = impl_->FindCore(core_id);
+  if (core == nullptr) {
+    return InvalidArgumentError(Cat("compartment_state: core ", core_id, " does not exist"));
+  }
+  if (compartment >= core->comp_end - core->comp_begin) {
+    return InvalidArgumentError(Cat("compartment_state: compartment ", compartment, " >= core ",
+                                    core_id, "'s ", core->comp_end - core->comp_begin,
+                                    " compartments"));
+  }
+  const std::uint32_t g = core->comp_begin + compartment;
+  return loihi::CompartmentState{impl_->u[g], impl_->v[g], impl_->refractory[g]};
+}
+
+std::span<const CoreCounters> Engine::counters() const { return impl_->counters; }
+void Engine::ResetCounters() {
+  for (CoreCounters& c : impl_->counters) c.value.fill(0);
+}
+
+std::uint32_t Engine::num_cores() const { return static_cast<std::uint32_t>(impl_->cores.size()); }
+std::uint32_t Engine::num_compartments() const {
+  return static_cast<std::uint32_t>(impl_->u.size());
+}
+std::uint32_t Engine::num_inputs() const { return impl_->num_inputs; }
+std::uint32_t Engine::num_outputs() const { return impl_->num_outputs; }
+std::uint32_t Engine::num_layers() const { return impl_->num_layers; }
+std::uint32_t Engine::tiles_in_use() const { return impl_->tiles_in_use; }
+
+std::size_t Engine::memory_bytes() const {
+  const Impl& e = *impl_;
+  auto b = [](const auto& vec) { return vec.capacity() * sizeof(vec[0]); };
+  return sizeof(Impl) + b(e.cores) + b(e.id_to_index) + b(e.u) + b(e.v) + b(e.refractory) +
+         b(e.q) + b(e.profile_index) + b(e.out_offset) + b(e.route) + b(e.layer_slot) +
+         b(e.last_spike_step) + b(e.profiles) + b(e.out_target) + b(e.syn_offset) +
+         b(e.dense_base) + b(e.axon_core) + b(e.weight) + b(e.target) + b(e.input_offset) +
+         b(e.input_axon) + b(e.output_compartment) + b(e.pending) + b(e.host) + b(e.spikes) +
+         b(e.output_counts) + b(e.last_output) + b(e.layer_counts) + b(e.counters);
+}
+
+}  // namespace sddpg::runtime

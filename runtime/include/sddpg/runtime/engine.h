@@ -1,0 +1,201 @@
+// The functional emulator of a compiled lnet Program: bit-exact compartment
+// arithmetic (loihi_model/arithmetic.h, never re-implemented here), spike
+// delivery through the compiled axon tables and synapse lists, and per-core
+// event counters (counters.h). It models WHAT the chip computes, not WHEN:
+// a cycle-level timing model is a separate layer that reads the same
+// counters and per-step spike lists (gem5's functional / timing split), and
+// running the functional engine alone changes no timing state.
+//
+// Like TFLite Micro's MicroInterpreter, Create() validates and prepares
+// everything once; Step() then neither allocates nor re-checks, makes no
+// virtual calls, and touches only flat structure-of-arrays state: all cores'
+// compartments (u, v, refractory, q, profile) and input axons are flattened
+// into global arrays with a per-core slice table (nengo-loihi style). Each
+// Engine is independent; use one per thread.
+//
+// ---------------------------------------------------------------- timesteps
+//
+// Steps are numbered 1, 2, ...; current_step() is the number of the last step
+// run (0 after Create or ResetState). Step() runs step s = current_step() + 1
+// on every core in LOIHI.md order:
+//
+//   (1) deliver: every message sent at step s-1 (by a compartment's output
+//       axons, or by the host) adds SynapticInput(weight, weight_exp) for each
+//       synapse of its target input axon's list to that compartment's q;
+//   (2) update: every compartment runs loihi::StepCompartment(q, profile) and
+//       q is cleared;
+//   (3) emit: each spiking compartment queues one message per output-axon
+//       entry for delivery at step s+1; output-port and layer spikes are
+//       counted; finally the host spikes sent at step s join that queue.
+//
+// Host spikes (SendInput, SendToAxon, SendHostSpike) are "sent at step s"
+// when they are queued before the Step() call that runs step s, i.e. while
+// current_step() == s - 1. They behave exactly like a spike a compartment
+// emitted at step s: delivered in step s+1's phase (1).
+//
+//   current_step():     0              1              2
+//   host:         Send(x)  Step()  ...   Step()  ...  Step()
+//                          |step 1       |step 2      |step 3
+//                          | x queued    | x delivered|
+//                          | for step 2  | relay fires|
+//
+// So a relay compartment (dU = dV = 4095, weight 120, vth_mant 60) fed by a
+// host spike sent at step s spikes at step s+1, and a network with a relay
+// and 4 layers whose inputs are sent at steps 1..T counts outputs at
+// 6..T+5 (lnet EpochSchedule). A host loop over one epoch reads:
+//
+//   for (s = 1; s <= epoch_length; ++s) {
+//     if (s in input_window) SendInput(i) for each input i that fires;
+//     SendToAxon(...) for each bias train whose window contains s;
+//     Step();                       // now current_step() == s
+//     if (s in output_window) read last_step_output_spikes();
+//     ResetCompartments(...) for each ResetAction with step == s;
+//   }
+//
+// ---------------------------------------------------------------- choices
+//
+// - The dendritic accumulator is summed modulo 2^32 and wrapped to 21 bits +
+//   sign by StepCompartment: wrapping is modular, so the result equals
+//   wrapping the exact sum (arithmetic.h WrapSigned).
+// - A compartment update is "active" when, before it, the accumulated q
+//   (after the 21-bit wrap), u, v, the refractory counter or the profile's
+//   bias is non-zero; otherwise it is "inactive": StepCompartment would leave
+//   the all-zero state unchanged and cannot spike (vth >= 0, vmin <= 0 <=
+//   vmax), so the engine skips the arithmetic and only counts the visit.
+// - Routing is XY dimension ordered between tile coordinates: |dx|
+//   east-west hops then |dy| north-south hops; a message to a core of the
+//   same tile (including its own core) counts one messages_within_tile and no
+//   hop. A message to another chip counts one inter-chip hop plus the |dx| +
+//   |dy| hops between the two tile coordinates (a simplification: the real
+//   path would run to the chip's edge and back in). Host spikes count no hops
+//   (the x86-to-core path is the host model's business). Hop totals are
+//   precomputed per compartment at Create, not per spike.
+
+#ifndef SDDPG_RUNTIME_ENGINE_H_
+#define SDDPG_RUNTIME_ENGINE_H_
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include "sddpg/base/status.h"
+#include "sddpg/formats/lnet.h"
+#include "sddpg/loihi_model/arithmetic.h"
+#include "sddpg/runtime/counters.h"
+
+namespace sddpg::runtime {
+
+struct EngineOptions {
+  // How v is clipped (nengo-loihi per-core exponents, or Lava's +-(2^23 - 1)).
+  loihi::VoltageLimitMode voltage_limit_mode = loihi::VoltageLimitMode::kNengoLoihi;
+  // Where negative weight exponents round. Only kPerSynapse (nengo-loihi,
+  // loihi::SynapticInput) is implemented; kPerAccumulatedSum is accepted for
+  // programs without negative exponents (where both agree) and Unimplemented
+  // otherwise.
+  loihi::WeightExpRounding weight_exp_rounding = loihi::WeightExpRounding::kPerSynapse;
+  // Host spikes that may be queued for one step (all Send* calls between two
+  // Step() calls). 0 picks max(64, total input axons of the program): every
+  // axon once per step. The queue is allocated at Create, so Send* never
+  // allocates; beyond the capacity it returns ResourceExhausted.
+  std::uint32_t max_host_spikes_per_step = 0;
+};
+
+// Where a flattened (global) compartment index lives.
+struct CompartmentAddress {
+  std::uint32_t core_id = 0;      // Program Core.id
+  std::uint32_t compartment = 0;  // local to that core
+  friend bool operator==(const CompartmentAddress&, const CompartmentAddress&) = default;
+};
+
+class Engine {
+ public:
+  // Runs formats::ValidateProgram (its codes and messages), then prepares
+  // the flat tables. The engine keeps no reference to `program`.
+  static StatusOr<Engine> Create(const formats::Program& program,
+                                 const EngineOptions& options = {});
+
+  Engine(Engine&&) noexcept;
+  Engine& operator=(Engine&&) noexcept;
+  ~Engine();
+
+  // ------------------------------------------------------------ host input
+  // All three queue spikes "sent at the next step" (see the diagram above).
+  // None allocates. Codes: InvalidArgument for an unknown input / core / chip
+  // or an axon out of range (the message names it), ResourceExhausted when
+  // the step's host queue is full (nothing is queued then).
+
+  // Network input `input_index`: one spike to every InputPort of that input.
+  Status SendInput(std::uint32_t input_index);
+  // One spike to input axon `axon` of the core with logical id `core_id`.
+  Status SendHostSpike(std::uint32_t core_id, std::uint32_t axon);
+  // As SendHostSpike, for an (chip, core, axon) triple as BiasSpikeTrain and
+  // InputPort hold it; `chip` must be the core's chip.
+  Status SendToAxon(std::uint32_t chip, std::uint32_t core_id, std::uint32_t axon);
+
+  // ----------------------------------------------------------------- steps
+  // Runs one timestep (phases above). No allocation, no checks.
+  void Step();
+  // The number of the last step run; 0 after Create / ResetState.
+  std::uint32_t current_step() const;
+
+  // --------------------------------------------------------------- outputs
+  // Spikes per network output (indexed by OutputPort.output) since the last
+  // ClearOutputCounts (or Create / ResetState).
+  std::span<const std::uint64_t> output_spike_counts() const;
+  // 1 for each output whose compartment spiked in the last step, else 0.
+  std::span<const std::uint8_t> last_step_output_spikes() const;
+  void ClearOutputCounts();
+
+  // Spikes of the compartments of Neuron slices, per Program.layers index,
+  // since the last ClearLayerCounts (relay and bias compartments excluded).
+  std::span<const std::uint64_t> layer_spike_counts() const;
+  void ClearLayerCounts();
+
+  // Global indices (see Address) of the compartments that spiked in the last
+  // step, in ascending order; for tracing and for a timing model.
+  std::span<const std::uint32_t> last_step_spikes() const;
+  CompartmentAddress Address(std::uint32_t global_compartment) const;
+
+  // ----------------------------------------------------------------- state
+  // Hard reset of compartments first..first+count-1 of a core, as the
+  // embedded x86 does: u = v = 0, refractory cleared (messages in flight are
+  // kept). Counts compartments_reset. InvalidArgument for an unknown core or
+  // a range outside the core.
+  Status ResetCompartments(std::uint32_t core_id, std::uint32_t first, std::uint32_t count);
+  // Everything back to the state after Create: compartments, messages in
+  // flight, queued host spikes, the step counter, output and layer counts
+  // and the counters.
+  void ResetState();
+
+  // State of one compartment (tests, tracing). InvalidArgument when it does
+  // not exist.
+  StatusOr<loihi::CompartmentState> compartment_state(std::uint32_t core_id,
+                                                      std::uint32_t compartment) const;
+
+  // -------------------------------------------------------------- counters
+  // One entry per core, in Program.cores order.
+  std::span<const CoreCounters> counters() const;
+  void ResetCounters();
+
+  // ------------------------------------------------------------- geometry
+  std::uint32_t num_cores() const;
+  std::uint32_t num_compartments() const;  // over all cores
+  std::uint32_t num_inputs() const;
+  std::uint32_t num_outputs() const;
+  std::uint32_t num_layers() const;
+  // Tiles (over all chips) holding at least one core of the program: what
+  // the end-of-step barrier spans.
+  std::uint32_t tiles_in_use() const;
+  // Bytes held by the engine's tables and state (capacity, not size).
+  std::size_t memory_bytes() const;
+
+ private:
+  struct Impl;
+  explicit Engine(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace sddpg::runtime
+
+#endif  // SDDPG_RUNTIME_ENGINE_H_

@@ -1,0 +1,52 @@
+// Random feed-forward Programs for tests and benchmarks, shaped like the
+// compiled SAN (spec/SDDPG.md): one core of input relays, then fully
+// connected layers, each split over cores of at most compartments_per_core
+// compartments, every synapse list dense and mixed-sign 8-bit. The result
+// passes formats::ValidateProgram (synapse_bits follow nengo-loihi's
+// accounting via loihi::SynapseListBits).
+//
+// Deterministic across platforms: the generator uses its own splitmix64
+// stream and integer arithmetic only (no <random> distributions, whose
+// output is implementation-defined).
+#ifndef SDDPG_RUNTIME_SYNTHETIC_PROGRAM_H_
+#define SDDPG_RUNTIME_SYNTHETIC_PROGRAM_H_
+
+#include <cstdint>
+#include <vector>
+
+#include "sddpg/base/status.h"
+#include "sddpg/formats/lnet.h"
+
+namespace sddpg::runtime {
+
+struct SyntheticProgramSpec {
+  std::uint32_t num_inputs = 24;
+  std::vector<std::uint32_t> layer_sizes = {256, 256, 256, 2};
+  // A layer of n neurons takes ceil(n / compartments_per_core) cores.
+  std::uint32_t compartments_per_core = 256;
+  // Hidden-layer weights: uniform over the even integers in
+  // [weight_min, weight_max] (mixed 8-bit weights are multiples of 2).
+  int weight_min = -60;
+  int weight_max = 100;
+  int weight_exp = 0;
+  // Layer neurons' profile.
+  int decay_u = 2047;  // retains 2048/4096
+  int decay_v = 1024;  // retains 3072/4096
+  int vth_mant = 400;
+  // Relays: dU = dV = 4095, this weight from their input axon, vth_mant 60,
+  // so one host spike makes the relay spike one step later.
+  int relay_weight = 120;
+  std::uint32_t timesteps = 5;
+  std::uint64_t seed = 1;
+};
+
+// Core ids are 0 (relays), 1, 2, ... in layer order; core k sits on chip
+// k / 128, tile ((k / 4) % 8, (k / 32) % 4), core k % 4 of its tile.
+// Network input i enters relay i; the last layer's neurons are the outputs.
+// InvalidArgument for an empty or zero-sized spec, or when a core would
+// exceed a hardware limit (ValidateProgram's message).
+StatusOr<formats::Program> MakeSyntheticProgram(const SyntheticProgramSpec& spec);
+
+}  // namespace sddpg::runtime
+
+#endif  // SDDPG_RUNTIME_SYNTHETIC_PROGRAM_H_
