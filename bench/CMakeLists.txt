@@ -4,3 +4,8 @@ find_package(benchmark REQUIRED)
 add_executable(engine_bench engine_bench.cc)
 target_compile_options(engine_bench PRIVATE ${SDDPG_WARNINGS})
 target_link_libraries(engine_bench PRIVATE benchmark::benchmark sddpg_loihi::runtime)
+
+add_executable(compile_bench compile_bench.cc)
+target_compile_options(compile_bench PRIVATE ${SDDPG_WARNINGS})
+target_compile_definitions(compile_bench PRIVATE SDDPG_REFERENCE_DIR="${SDDPG_REFERENCE_DIR}")
+target_link_libraries(compile_bench PRIVATE benchmark::benchmark sddpg_loihi::compiler)

@@ -168,24 +168,64 @@ Status NoFit(const Network& net, int population, int first) {
 }
 
 // The largest count (1..limit) of neurons from `first` that still fit `core`;
-// 0 if not even one does. Costs grow with the count, so bisect.
+// 0 if not even one does. Grows the slice one neuron at a time, keeping each
+// synapse list's entry count and target span, so the whole scan costs one
+// pass over the slice's weights rather than one per candidate size.
 StatusOr<int> LargestFit(const CoreBuild& core, const Network& net, int population, int first,
                          int limit) {
-  auto fits = [&](int count) {
-    return Fits(core, net.CostOf(population, first, count),
-                net.ProfilesOf(population, first, count));
-  };
-  if (!fits(1)) return 0;
-  int lo = 1, hi = limit;
-  while (lo < hi) {
-    const int mid = lo + (hi - lo + 1) / 2;
-    if (fits(mid)) {
-      lo = mid;
-    } else {
-      hi = mid - 1;
+  if (population < kFirstLayerPopulation) {
+    int count = 0;
+    while (count < limit && Fits(core, net.CostOf(population, first, count + 1),
+                                 net.ProfilesOf(population, first, count + 1))) {
+      ++count;
     }
+    return count;
   }
-  return lo;
+  const int layer = population - kFirstLayerPopulation;
+  const QuantizedLayer& q = net.layers[layer];
+  const int sources = net.SourceCount(layer);
+  const int lists_per_source = net.sign == SignHandling::kMixed ? 1 : 2;
+  struct ListState {
+    int entries = 0;
+    int lo = 0;
+    int hi = 0;
+    std::int64_t bits = 0;
+  };
+  std::vector<ListState> lists(static_cast<std::size_t>(sources) * lists_per_source);
+  std::set<ProfileKey> profiles = core.profiles;
+  SliceCost cost = core.cost;
+  int count = 0;
+  for (; count < limit; ++count) {
+    const int target = first + count;
+    SliceCost next = cost;
+    next.compartments += 1;
+    for (int src = 0; src < sources; ++src) {
+      const std::int32_t w = net.Weight(layer, target, src);
+      if (w == 0) continue;
+      const int sign_index = lists_per_source == 1 ? 0 : (w > 0 ? 0 : 1);
+      ListState& l = lists[static_cast<std::size_t>(src) * lists_per_source + sign_index];
+      if (l.entries == 0) {
+        next.input_axons += 1;
+        l.lo = count;
+      }
+      l.hi = count;
+      l.entries += 1;
+      const int span = l.hi - l.lo;
+      const std::int64_t bits = std::min(
+          *loihi::SynapseListBits(span + 1, kWeightBits, loihi::SynapseEncoding::kDense, 0),
+          *loihi::SynapseListBits(l.entries, kWeightBits, loihi::SynapseEncoding::kSparse, span));
+      next.synapse_bits += bits - l.bits;
+      l.bits = bits;
+    }
+    profiles.insert({q.report.decay_u, q.report.decay_v, q.neuron_vth_mant[target]});
+    if (next.compartments > Limits().compartments || next.input_axons > Limits().input_axons ||
+        next.synapse_bits > Limits().synapse_bits ||
+        static_cast<int>(profiles.size()) > Limits().compartment_profiles) {
+      break;
+    }
+    cost = next;
+  }
+  return count;
 }
 
 // Fewest cores: fill each core with as much of the network, in order, as fits.

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <concepts>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -77,11 +78,20 @@ std::string CoreName(const lnet::CoreT& core) { return Cat("core ", core.id); }
 
 std::string Range(std::int64_t lo, std::int64_t hi) { return Cat(lo, "..", hi); }
 
-Status FieldRange(const std::string& where, const char* field, std::int64_t value, std::int64_t lo,
+// `where` is the message prefix, or a callable making it: checks that run per
+// synapse build their message only when a check fails.
+inline const std::string& WhereText(const std::string& where) { return where; }
+template <typename MakeWhere>
+requires std::invocable<const MakeWhere&> std::string WhereText(const MakeWhere& make_where) {
+  return make_where();
+}
+
+template <typename Where>
+Status FieldRange(const Where& where, const char* field, std::int64_t value, std::int64_t lo,
                   std::int64_t hi) {
   if (value < lo || value > hi) {
     return InvalidArgumentError(
-        Cat(where, ": ", field, " ", value, " out of range ", Range(lo, hi)));
+        Cat(WhereText(where), ": ", field, " ", value, " out of range ", Range(lo, hi)));
   }
   return OkStatus();
 }
@@ -294,19 +304,20 @@ class Validator {
   }
 
   // An input axon named by (chip, core id, axon) from a port, train or edge.
-  Status CheckAxonRef(const std::string& where, std::uint32_t chip, std::uint32_t core_id,
+  template <typename Where>
+  Status CheckAxonRef(const Where& where, std::uint32_t chip, std::uint32_t core_id,
                       std::uint32_t axon) const {
     const auto it = by_id_.find(core_id);
     if (it == by_id_.end()) {
-      return InvalidArgumentError(Cat(where, ": core ", core_id, " does not exist"));
+      return InvalidArgumentError(Cat(WhereText(where), ": core ", core_id, " does not exist"));
     }
     const lnet::CoreT& target = *it->second;
     if (target.location->chip() != chip) {
-      return InvalidArgumentError(Cat(where, ": chip ", chip, " but core ", core_id, " is on chip ",
-                                      target.location->chip()));
+      return InvalidArgumentError(Cat(WhereText(where), ": chip ", chip, " but core ", core_id,
+                                      " is on chip ", target.location->chip()));
     }
     if (axon >= target.num_input_axons) {
-      return InvalidArgumentError(Cat(where, ": axon ", axon, " >= core ", core_id,
+      return InvalidArgumentError(Cat(WhereText(where), ": axon ", axon, " >= core ", core_id,
                                       "'s num_input_axons (", target.num_input_axons, ")"));
     }
     return OkStatus();
@@ -356,8 +367,9 @@ class Validator {
     for (std::uint32_t c = 0; c < core.num_compartments; ++c) {
       for (std::uint32_t e = core.out_axon_offset[c]; e < core.out_axon_offset[c + 1]; ++e) {
         const lnet::AxonTarget& t = core.out_axons[e];
-        RETURN_IF_ERROR(CheckAxonRef(Cat(name, ": compartment ", c, " output axon ", e), t.chip(),
-                                     t.core(), t.axon()));
+        RETURN_IF_ERROR(
+            CheckAxonRef([&] { return Cat(name, ": compartment ", c, " output axon ", e); },
+                         t.chip(), t.core(), t.axon()));
       }
     }
     return CheckSlices(core);
@@ -382,24 +394,24 @@ class Validator {
     std::set<std::tuple<int, int, int, int>> formats;
     for (std::uint32_t a = 0; a < core.num_input_axons; ++a) {
       const lnet::SynapseFormat& f = core.axon_format[a];
-      const std::string where = Cat(name, ": input axon ", a);
+      const auto where = [&] { return Cat(name, ": input axon ", a); };
       const int sign = static_cast<int>(f.sign_mode());
       if (sign < static_cast<int>(lnet::SignMode::Mixed) ||
           sign > static_cast<int>(lnet::SignMode::Inhibitory)) {
-        return InvalidArgumentError(Cat(where, ": sign_mode ", sign,
+        return InvalidArgumentError(Cat(where(), ": sign_mode ", sign,
                                         " is not Mixed (1), Excitatory (2) or Inhibitory (3)"));
       }
       const int encoding = static_cast<int>(f.encoding());
       if (encoding != static_cast<int>(lnet::SynapseEncoding::Dense) &&
           encoding != static_cast<int>(lnet::SynapseEncoding::Sparse)) {
         return InvalidArgumentError(
-            Cat(where, ": encoding ", encoding, " is not Dense (0) or Sparse (1)"));
+            Cat(where(), ": encoding ", encoding, " is not Dense (0) or Sparse (1)"));
       }
       RETURN_IF_ERROR(FieldRange(where, "weight_exp", f.weight_exp(), loihi::kWeightExpMin,
                                  loihi::kWeightExpMax));
       if (!IsValidWeightBits(f.weight_bits())) {
         return InvalidArgumentError(
-            Cat(where, ": weight_bits ", f.weight_bits(), " is not one of 0,1,2,3,4,5,6,8"));
+            Cat(where(), ": weight_bits ", f.weight_bits(), " is not one of 0,1,2,3,4,5,6,8"));
       }
       formats.emplace(sign, f.weight_exp(), f.weight_bits(), encoding);
 
@@ -409,14 +421,14 @@ class Validator {
       const std::uint32_t end = core.axon_synapse_offset[a + 1];
       for (std::uint32_t s = first; s < end; ++s) {
         const lnet::Synapse& syn = core.synapses[s];
-        const std::string at = Cat(where, " synapse ", s);
+        const auto at = [&] { return Cat(where(), " synapse ", s); };
         if (syn.compartment() >= core.num_compartments) {
-          return InvalidArgumentError(Cat(at, ": compartment ", syn.compartment(),
+          return InvalidArgumentError(Cat(at(), ": compartment ", syn.compartment(),
                                           " >= num_compartments (", core.num_compartments, ")"));
         }
         if (dense && s > first && syn.compartment() != core.synapses[s - 1].compartment() + 1) {
           return InvalidArgumentError(
-              Cat(at, ": Dense list targets compartment ", syn.compartment(), " after ",
+              Cat(at(), ": Dense list targets compartment ", syn.compartment(), " after ",
                   core.synapses[s - 1].compartment(),
                   " (dense lists target consecutive compartments; use Sparse)"));
         }
@@ -424,12 +436,12 @@ class Validator {
         RETURN_IF_ERROR(FieldRange(at, "weight", w, loihi::kWeightMin, loihi::kWeightMax));
         if ((f.sign_mode() == lnet::SignMode::Excitatory && w < 0) ||
             (f.sign_mode() == lnet::SignMode::Inhibitory && w > 0)) {
-          return InvalidArgumentError(Cat(at, ": weight ", w, " has the wrong sign for an ",
+          return InvalidArgumentError(Cat(at(), ": weight ", w, " has the wrong sign for an ",
                                           SignModeName(f.sign_mode()), " axon"));
         }
         if (w % step != 0) {
-          return InvalidArgumentError(Cat(at, ": weight ", w, " is not a multiple of ", step, " (",
-                                          SignModeName(f.sign_mode()), ", ", f.weight_bits(),
+          return InvalidArgumentError(Cat(at(), ": weight ", w, " is not a multiple of ", step,
+                                          " (", SignModeName(f.sign_mode()), ", ", f.weight_bits(),
                                           " weight bits)"));
         }
       }

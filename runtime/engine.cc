@@ -40,6 +40,15 @@ struct CoreSlice {
   std::uint32_t comp_end = 0;
   std::uint32_t axon_begin = 0;
   std::uint32_t num_axons = 0;
+  std::uint32_t run_begin = 0;  // this core's ProfileRuns
+  std::uint32_t run_end = 0;
+};
+
+// Consecutive compartments of one core that share a profile.
+struct ProfileRun {
+  std::uint32_t begin = 0;  // global compartment
+  std::uint32_t end = 0;
+  std::uint32_t profile = 0;  // index into Impl::profiles
 };
 
 struct Profile {
@@ -54,10 +63,19 @@ struct Profile {
 // dense inner loop uses GCC vector types so it is vectorised at any -O level
 // rather than depending on the auto-vectoriser's cost model. Adds are
 // unsigned: q is summed modulo 2^32 and StepCompartment wraps it to 22 bits.
+//
+// The update phase is multi-versioned the same way, and the vectoriser's cost
+// model is raised to "dynamic" for it (GCC's -O2 default, "very cheap",
+// refuses any loop that needs an epilogue); both kernels are plain loops, so
+// no SIMD intrinsics or extra dependency are needed.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
 #define SDDPG_DELIVER_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#define SDDPG_UPDATE_CLONES                                                    \
+  __attribute__((optimize("tree-vectorize", "vect-cost-model=dynamic"),        \
+                 target_clones("arch=x86-64-v4", "avx2", "default")))
 #else
 #define SDDPG_DELIVER_CLONES
+#define SDDPG_UPDATE_CLONES
 #endif
 
 typedef std::uint32_t U32x16 __attribute__((vector_size(64)));
@@ -102,6 +120,35 @@ void DeliverMessages(const std::uint32_t* __restrict messages, std::size_t n,
   }
 }
 
+// Phase (2) over a run of compartments sharing one profile, with the
+// profile's parameters loop-invariant so the loop vectorises. Inactive
+// compartments (see engine.h) go through StepCompartment too: it leaves their
+// all-zero state unchanged, and computing it is cheaper than a branch.
+// Writes 1 to spiked[i] for each compartment that spiked; returns the number
+// of active updates.
+SDDPG_UPDATE_CLONES
+std::uint32_t UpdateRun(std::uint32_t n, const loihi::StepParams& params, bool has_bias,
+                        std::uint32_t* __restrict q, std::int32_t* __restrict u,
+                        std::int32_t* __restrict v, std::uint8_t* __restrict refractory,
+                        std::uint8_t* __restrict spiked) {
+  const loihi::StepParams p = params;
+  const std::uint32_t bias_active = has_bias ? 1 : 0;
+  std::uint32_t active = 0;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    const std::int32_t qw = loihi::WrapQ(static_cast<std::int32_t>(q[i]));
+    q[i] = 0;
+    std::int32_t ui = u[i];
+    std::int32_t vi = v[i];
+    std::uint8_t ri = refractory[i];
+    active += ((qw | ui | vi | ri) != 0 ? 1u : 0u) | bias_active;
+    spiked[i] = loihi::StepCompartment(qw, p, ui, vi, ri) ? 1 : 0;
+    u[i] = ui;
+    v[i] = vi;
+    refractory[i] = ri;
+  }
+  return active;
+}
+
 }  // namespace
 
 struct Engine::Impl {
@@ -119,7 +166,8 @@ struct Engine::Impl {
   std::vector<std::int32_t> v;
   std::vector<std::uint8_t> refractory;
   std::vector<std::uint32_t> q;
-  std::vector<std::uint32_t> profile_index;
+  std::vector<std::uint8_t> spiked;  // scratch of the update phase
+  std::vector<ProfileRun> runs;
   std::vector<std::uint32_t> out_offset;  // +1
   std::vector<RouteTotals> route;
   std::vector<std::uint32_t> layer_slot;       // num_layers = not in a Neuron slice
@@ -198,44 +246,63 @@ void Engine::Impl::Step() {
   std::int32_t* const vv = v.data();
   std::uint8_t* const rr = refractory.data();
   std::uint32_t* const qq = q.data();
-  const std::uint32_t* const pidx = profile_index.data();
-  const Profile* const prof = profiles.data();
+  std::uint8_t* const fired = spiked.data();
+  std::uint32_t* const sp = spikes.data();
   std::uint32_t* const out = pending.data();
   for (std::size_t k = 0; k < cores.size(); ++k) {
     const CoreSlice& core = cores[k];
     CoreCounters& cc = counters[k];
     std::uint64_t active = 0;
+    for (std::uint32_t r = core.run_begin; r < core.run_end; ++r) {
+      const ProfileRun& run = runs[r];
+      const Profile& p = profiles[run.profile];
+      const std::uint32_t b = run.begin;
+      active += UpdateRun(run.end - b, p.params, p.has_bias, qq + b, uu + b, vv + b, rr + b,
+                          fired + b);
+    }
+    // Branch-free compaction of the spiking compartments (firing is too
+    // irregular for a branch to predict), then the emission per spike.
+    const std::size_t first_spike = spikes_size;
     for (std::uint32_t c = core.comp_begin; c < core.comp_end; ++c) {
-      const std::int32_t qw = loihi::WrapQ(static_cast<std::int32_t>(qq[c]));
-      qq[c] = 0;
-      const Profile& p = prof[pidx[c]];
-      if (qw == 0 && uu[c] == 0 && vv[c] == 0 && rr[c] == 0 && !p.has_bias) continue;
-      ++active;
-      if (!loihi::StepCompartment(qw, p.params, uu[c], vv[c], rr[c])) continue;
-      spikes[spikes_size++] = c;
+      sp[spikes_size] = c;
+      spikes_size += fired[c];
+    }
+    std::uint64_t messages = 0;
+    std::uint64_t east_west = 0;
+    std::uint64_t north_south = 0;
+    std::uint64_t inter_chip = 0;
+    std::uint64_t within_tile = 0;
+    for (std::size_t i = first_spike; i < spikes_size; ++i) {
+      const std::uint32_t c = sp[i];
       last_spike_step[c] = s;
       layer_counts[layer_slot[c]] += 1;
       const std::uint32_t ob = out_offset[c];
       const std::uint32_t n = out_offset[c + 1] - ob;
-      std::memcpy(out + pending_size, out_target.data() + ob, n * sizeof(std::uint32_t));
+      const std::uint32_t* tg = out_target.data() + ob;
+      for (std::uint32_t j = 0; j < n; ++j) out[pending_size + j] = tg[j];
       pending_size += n;
-      const RouteTotals& r = route[c];
-      cc.value[Idx(Counter::kSpikesOut)] += 1;
-      cc.value[Idx(Counter::kMessagesOut)] += n;
-      cc.value[Idx(Counter::kHopsEastWest)] += r.east_west;
-      cc.value[Idx(Counter::kHopsNorthSouth)] += r.north_south;
-      cc.value[Idx(Counter::kHopsInterChip)] += r.inter_chip;
-      cc.value[Idx(Counter::kMessagesWithinTile)] += r.within_tile;
+      messages += n;
+      const RouteTotals& rt = route[c];
+      east_west += rt.east_west;
+      north_south += rt.north_south;
+      inter_chip += rt.inter_chip;
+      within_tile += rt.within_tile;
     }
+    cc.value[Idx(Counter::kSpikesOut)] += spikes_size - first_spike;
+    cc.value[Idx(Counter::kMessagesOut)] += messages;
+    cc.value[Idx(Counter::kHopsEastWest)] += east_west;
+    cc.value[Idx(Counter::kHopsNorthSouth)] += north_south;
+    cc.value[Idx(Counter::kHopsInterChip)] += inter_chip;
+    cc.value[Idx(Counter::kMessagesWithinTile)] += within_tile;
     cc.value[Idx(Counter::kCompartmentUpdatesActive)] += active;
     cc.value[Idx(Counter::kCompartmentUpdatesInactive)] += (core.comp_end - core.comp_begin) - active;
     cc.value[Idx(Counter::kBarrierSyncs)] += 1;
   }
 
   for (std::size_t o = 0; o < output_compartment.size(); ++o) {
-    const std::uint8_t fired = last_spike_step[output_compartment[o]] == s ? 1 : 0;
-    last_output[o] = fired;
-    output_counts[o] += fired;
+    const std::uint8_t hit = last_spike_step[output_compartment[o]] == s ? 1 : 0;
+    last_output[o] = hit;
+    output_counts[o] += hit;
   }
 
   // Host spikes sent at step s travel with the spikes emitted at step s.
@@ -321,7 +388,7 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
   e.q.assign(total_comp, 0);
   e.last_spike_step.assign(total_comp, 0);
   e.layer_slot.assign(total_comp, e.num_layers);
-  e.profile_index.reserve(total_comp);
+  e.spiked.assign(total_comp, 0);
   e.out_offset.reserve(total_comp + 1);
   e.out_offset.push_back(0);
   e.route.reserve(total_comp);
@@ -357,8 +424,13 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
       e.profiles.push_back({*params, params->bias != 0});
     }
 
+    e.cores[k].run_begin = static_cast<std::uint32_t>(e.runs.size());
     for (std::uint32_t i = 0; i < c.num_compartments; ++i) {
-      e.profile_index.push_back(profile_base + c.compartment_profile[i]);
+      const std::uint32_t profile = profile_base + c.compartment_profile[i];
+      if (i == 0 || e.runs.back().profile != profile) {
+        e.runs.push_back({slice.comp_begin + i, slice.comp_begin + i, profile});
+      }
+      e.runs.back().end += 1;
       RouteTotals r;
       for (std::uint32_t j = c.out_axon_offset[i]; j < c.out_axon_offset[i + 1]; ++j) {
         const lnet::AxonTarget& t = c.out_axons[j];
@@ -378,6 +450,7 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
       e.route.push_back(r);
       e.out_offset.push_back(static_cast<std::uint32_t>(e.out_target.size()));
     }
+    e.cores[k].run_end = static_cast<std::uint32_t>(e.runs.size());
 
     for (std::uint32_t a = 0; a < c.num_input_axons; ++a) {
       const lnet::SynapseFormat& f = c.axon_format[a];
@@ -581,7 +654,7 @@ std::size_t Engine::memory_bytes() const {
   const Impl& e = *impl_;
   auto b = [](const auto& vec) { return vec.capacity() * sizeof(vec[0]); };
   return sizeof(Impl) + b(e.cores) + b(e.id_to_index) + b(e.u) + b(e.v) + b(e.refractory) +
-         b(e.q) + b(e.profile_index) + b(e.out_offset) + b(e.route) + b(e.layer_slot) +
+         b(e.q) + b(e.spiked) + b(e.runs) + b(e.out_offset) + b(e.route) + b(e.layer_slot) +
          b(e.last_spike_step) + b(e.profiles) + b(e.out_target) + b(e.syn_offset) +
          b(e.dense_base) + b(e.axon_core) + b(e.weight) + b(e.target) + b(e.input_offset) +
          b(e.input_axon) + b(e.output_compartment) + b(e.pending) + b(e.host) + b(e.spikes) +

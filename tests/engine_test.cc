@@ -205,7 +205,9 @@ TEST(EngineTest, RelayFedAtSteps1And3SpikesAtSteps2And4Only) {
   EXPECT_EQ(e.current_step(), 0u);
   std::vector<int> fired;
   for (std::uint32_t s = 1; s <= 6; ++s) {
-    if (s == 1 || s == 3) ASSERT_OK(e.SendInput(0));
+    if (s == 1 || s == 3) {
+      ASSERT_OK(e.SendInput(0));
+    }
     e.Step();
     EXPECT_EQ(e.current_step(), s);
     if (e.last_step_output_spikes()[0] != 0) fired.push_back(static_cast<int>(s));
@@ -277,7 +279,9 @@ TEST(EngineTest, ChainFollowsHandComputedDecays) {
       {300, 2437, false},   // step 8: u = 300;  v = trunc(2137.5) + 300
   };
   for (std::uint32_t s = 1; s <= 8; ++s) {
-    if (s <= 2) ASSERT_OK(e.SendInput(0));
+    if (s <= 2) {
+      ASSERT_OK(e.SendInput(0));
+    }
     e.Step();
     const Want& w = want[s - 1];
     EXPECT_EQ(State(e, 0, 1), (loihi::CompartmentState{w.u, w.v, 0})) << "step " << s;
@@ -292,7 +296,9 @@ TEST(EngineTest, ChainFollowsHandComputedDecays) {
 TEST(EngineTest, OutputAndLayerCountsAccumulateUntilCleared) {
   Engine e = MakeEngine(ChainProgram());
   for (int s = 1; s <= 8; ++s) {
-    if (s <= 2) ASSERT_OK(e.SendInput(0));
+    if (s <= 2) {
+      ASSERT_OK(e.SendInput(0));
+    }
     e.Step();
   }
   EXPECT_EQ(e.output_spike_counts()[0], 1u);
@@ -308,9 +314,13 @@ TEST(EngineTest, OutputAndLayerCountsAccumulateUntilCleared) {
   // step 11: u = 37 + 3200 = 3237, v = 1167 + 3237 = 4404 (1557 * 0.75 = 1167.75)
   // step 12: u = 1618 + 3200 = 4818, v = 3303 + 4818 = 8121 > 6400: spike
   for (int s = 9; s <= 12; ++s) {
-    if (s == 9 || s == 10) ASSERT_OK(e.SendInput(0));
+    if (s == 9 || s == 10) {
+      ASSERT_OK(e.SendInput(0));
+    }
     e.Step();
-    if (s == 11) EXPECT_EQ(State(e, 0, 1), (loihi::CompartmentState{3237, 4404, 0}));
+    if (s == 11) {
+      EXPECT_EQ(State(e, 0, 1), (loihi::CompartmentState{3237, 4404, 0}));
+    }
   }
   EXPECT_EQ(State(e, 0, 1), (loihi::CompartmentState{4818, 0, 0}));
   EXPECT_EQ(e.output_spike_counts()[0], 1u);
@@ -405,7 +415,9 @@ TEST(EngineTest, BiasEntersVoltageEveryStep) {
 TEST(EngineTest, ResetCompartmentsClearsUVAndCountsReset) {
   Engine e = MakeEngine(ChainProgram());
   for (int s = 1; s <= 3; ++s) {
-    if (s <= 2) ASSERT_OK(e.SendInput(0));
+    if (s <= 2) {
+      ASSERT_OK(e.SendInput(0));
+    }
     e.Step();
   }
   EXPECT_EQ(State(e, 0, 1), (loihi::CompartmentState{3200, 3200, 0}));
@@ -428,7 +440,9 @@ TEST(EngineTest, ResetClearsRefractoryHold) {
     ASSERT_OK(e.SendInput(0));
     e.Step();  // spike at 2, refractory counter 2
     EXPECT_EQ(State(e, 0, 0), (loihi::CompartmentState{7680, 0, 2}));
-    if (reset) ASSERT_OK(e.ResetCompartments(0, 0, 1));
+    if (reset) {
+      ASSERT_OK(e.ResetCompartments(0, 0, 1));
+    }
     e.Step();  // the step-2 host spike arrives
     EXPECT_EQ(e.last_step_output_spikes()[0], reset ? 1 : 0) << "reset " << reset;
     // Held: u = 7680 (q), v = 0, counter 1.  Reset: spikes again, counter 2.
@@ -449,7 +463,9 @@ TEST(EngineTest, ResetStateGivesIdenticalRerunAndEnginesAreDeterministic) {
     for (int s = 1; s <= 40; ++s) {
       for (std::uint32_t i = 0; i < e.num_inputs(); ++i) {
         x = x * 6364136223846793005ull + 1442695040888963407ull;
-        if ((x >> 62) == 0 && s % 10 <= 5) EXPECT_TRUE(e.SendInput(i).ok());
+        if ((x >> 62) == 0 && s % 10 <= 5) {
+          EXPECT_TRUE(e.SendInput(i).ok());
+        }
       }
       e.Step();
       auto sp = e.last_step_spikes();

@@ -24,15 +24,18 @@ struct SyntheticProgramSpec {
   std::vector<std::uint32_t> layer_sizes = {256, 256, 256, 2};
   // A layer of n neurons takes ceil(n / compartments_per_core) cores.
   std::uint32_t compartments_per_core = 256;
-  // Hidden-layer weights: uniform over the even integers in
-  // [weight_min, weight_max] (mixed 8-bit weights are multiples of 2).
-  int weight_min = -60;
+  // Layer weights: uniform over the even integers in [weight_min,
+  // weight_max] (mixed 8-bit weights are multiples of 2). With these defaults
+  // and vth_mant, inputs firing with probability 0.5 at steps 1..5 of a
+  // 10-step epoch (state reset after each epoch) give about 2 300 spikes and
+  // 340 000 synaptic ops per epoch: the reference SAN's load at T = 5.
+  int weight_min = -100;
   int weight_max = 100;
   int weight_exp = 0;
   // Layer neurons' profile.
   int decay_u = 2047;  // retains 2048/4096
   int decay_v = 1024;  // retains 3072/4096
-  int vth_mant = 400;
+  int vth_mant = 175;
   // Relays: dU = dV = 4095, this weight from their input axon, vth_mant 60,
   // so one host spike makes the relay spike one step later.
   int relay_weight = 120;
