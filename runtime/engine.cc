@@ -132,7 +132,6 @@ std::uint32_t UpdateRun(std::uint32_t n, const loihi::StepParams& params, bool h
                         std::int32_t* __restrict v, std::uint8_t* __restrict refractory,
                         std::uint8_t* __restrict spiked) {
   const loihi::StepParams p = params;
-  const std::uint32_t bias_active = has_bias ? 1 : 0;
   std::uint32_t active = 0;
   for (std::uint32_t i = 0; i < n; ++i) {
     const std::int32_t qw = loihi::WrapQ(static_cast<std::int32_t>(q[i]));
@@ -140,7 +139,7 @@ std::uint32_t UpdateRun(std::uint32_t n, const loihi::StepParams& params, bool h
     std::int32_t ui = u[i];
     std::int32_t vi = v[i];
     std::uint8_t ri = refractory[i];
-    active += ((qw | ui | vi | ri) != 0 ? 1u : 0u) | bias_active;
+    active += ((qw | ui | vi | ri) != 0) | has_bias;
     spiked[i] = loihi::StepCompartment(qw, p, ui, vi, ri) ? 1 : 0;
     u[i] = ui;
     v[i] = vi;
