@@ -2,7 +2,10 @@
 
 #include <algorithm>
 #include <cassert>
+#include <cstdint>
+#include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <set>
 #include <sstream>
 #include <string>
@@ -69,7 +72,8 @@ struct Profile {
 // refuses any loop that needs an epilogue); both kernels are plain loops, so
 // no SIMD intrinsics or extra dependency are needed.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
-#define SDDPG_DELIVER_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#define SDDPG_DELIVER_CLONES \
+  __attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
 #define SDDPG_UPDATE_CLONES                                                    \
   __attribute__((optimize("tree-vectorize", "vect-cost-model=dynamic"),        \
                  target_clones("arch=x86-64-v4", "avx2", "default")))
@@ -79,44 +83,106 @@ struct Profile {
 #endif
 
 typedef std::uint32_t U32x16 __attribute__((vector_size(64)));
+typedef std::int32_t I32x16 __attribute__((vector_size(64)));
+typedef std::int16_t I16x16 __attribute__((vector_size(32)));
+
+// Every SynapticInput is a multiple of 2^kWeightAlignShift, and divided by it
+// fits int16 (|w * 2^7| <= 32768). So the weights are stored as int16 in
+// units of 2^6 (half the bytes of the int32 inputs: delivery is bound by
+// reading them), q accumulates in those units, and the update shifts q back
+// before StepCompartment wraps it. Modulo 2^32 this is the exact sum x 2^6,
+// and the 22-bit wrap only sees the low bits, so the result is identical.
+// Create checks the division is exact for every weight.
+constexpr int kQUnitShift = loihi::kWeightAlignShift;
+
+// Sign-extends 16 stored weights to 32 bits, as unsigned (wrapping) lanes.
+__attribute__((always_inline)) inline U32x16 Widen(const std::int16_t* p) {
+  I16x16 w;
+  std::memcpy(&w, p, sizeof(w));
+  return reinterpret_cast<U32x16>(__builtin_convertvector(w, I32x16));
+}
 
 struct DeliveryTables {
   const std::uint32_t* syn_offset;  // per global axon, +1
   const std::uint32_t* dense_base;  // per global axon: first target, or kSparse
   const std::uint32_t* axon_core;   // per global axon: core index
-  const std::uint32_t* weight;      // per synapse: SynapticInput as two's complement
+  const std::int16_t* weight;       // per synapse: SynapticInput / 2^6
   const std::uint32_t* target;      // per synapse: global compartment
+  std::uint32_t* rows;              // scratch, one entry per message
 };
+
+// Consecutive messages whose dense lists cover the same compartments (the
+// common case: one source layer's spikes into one target core) are summed as
+// a block, column chunk by column chunk, so each q chunk stays in registers
+// over the whole block: one weight load and one add per 16 synaptic ops
+// instead of a load, add and store of q per message.
+constexpr std::uint32_t kChunk = 64;
 
 SDDPG_DELIVER_CLONES
 void DeliverMessages(const std::uint32_t* __restrict messages, std::size_t n,
                      const DeliveryTables& t, std::uint32_t* __restrict q,
                      CoreCounters* __restrict counters) {
-  for (std::size_t m = 0; m < n; ++m) {
+  std::uint32_t* __restrict rows = t.rows;
+  std::size_t m = 0;
+  while (m < n) {
     const std::uint32_t a = messages[m];
     const std::uint32_t begin = t.syn_offset[a];
     const std::uint32_t len = t.syn_offset[a + 1] - begin;
-    CoreCounters& cc = counters[t.axon_core[a]];
-    cc.value[Idx(Counter::kSynapticOps)] += len;
-    cc.value[Idx(Counter::kMessagesIn)] += 1;
-    const std::uint32_t* __restrict w = t.weight + begin;
     const std::uint32_t base = t.dense_base[a];
-    if (base != kSparse) {
-      std::uint32_t* __restrict qq = q + base;
-      std::uint32_t i = 0;
-      for (; i + 16 <= len; i += 16) {
-        U32x16 x;
-        U32x16 y;
-        std::memcpy(&x, qq + i, sizeof(x));
-        std::memcpy(&y, w + i, sizeof(y));
-        x += y;
-        std::memcpy(qq + i, &x, sizeof(x));
-      }
-      for (; i < len; ++i) qq[i] += w[i];
-    } else {
+    CoreCounters& cc = counters[t.axon_core[a]];
+    if (base == kSparse) {
+      cc.value[Idx(Counter::kSynapticOps)] += len;
+      cc.value[Idx(Counter::kMessagesIn)] += 1;
+      const std::int16_t* __restrict w = t.weight + begin;
       const std::uint32_t* __restrict tg = t.target + begin;
-      for (std::uint32_t i = 0; i < len; ++i) q[tg[i]] += w[i];
+      for (std::uint32_t i = 0; i < len; ++i) q[tg[i]] += static_cast<std::uint32_t>(w[i]);
+      ++m;
+      continue;
     }
+    std::size_t count = 0;
+    rows[count++] = begin;
+    std::size_t e = m + 1;
+    for (; e < n; ++e) {
+      const std::uint32_t b = messages[e];
+      const std::uint32_t off = t.syn_offset[b];
+      if (t.dense_base[b] != base || t.syn_offset[b + 1] - off != len) break;
+      rows[count++] = off;
+    }
+    cc.value[Idx(Counter::kSynapticOps)] += std::uint64_t{len} * count;
+    cc.value[Idx(Counter::kMessagesIn)] += count;
+    std::uint32_t* __restrict qq = q + base;
+    const std::int16_t* __restrict w = t.weight;
+    std::uint32_t j = 0;
+    for (; j + kChunk <= len; j += kChunk) {
+      U32x16 a0, a1, a2, a3;
+      std::memcpy(&a0, qq + j, sizeof(a0));
+      std::memcpy(&a1, qq + j + 16, sizeof(a1));
+      std::memcpy(&a2, qq + j + 32, sizeof(a2));
+      std::memcpy(&a3, qq + j + 48, sizeof(a3));
+      for (std::size_t r = 0; r < count; ++r) {
+        const std::int16_t* row = w + rows[r] + j;
+        a0 += Widen(row);
+        a1 += Widen(row + 16);
+        a2 += Widen(row + 32);
+        a3 += Widen(row + 48);
+      }
+      std::memcpy(qq + j, &a0, sizeof(a0));
+      std::memcpy(qq + j + 16, &a1, sizeof(a1));
+      std::memcpy(qq + j + 32, &a2, sizeof(a2));
+      std::memcpy(qq + j + 48, &a3, sizeof(a3));
+    }
+    for (; j + 16 <= len; j += 16) {
+      U32x16 acc;
+      std::memcpy(&acc, qq + j, sizeof(acc));
+      for (std::size_t r = 0; r < count; ++r) acc += Widen(w + rows[r] + j);
+      std::memcpy(qq + j, &acc, sizeof(acc));
+    }
+    for (; j < len; ++j) {
+      std::uint32_t acc = qq[j];
+      for (std::size_t r = 0; r < count; ++r) acc += static_cast<std::uint32_t>(w[rows[r] + j]);
+      qq[j] = acc;
+    }
+    m = e;
   }
 }
 
@@ -134,7 +200,7 @@ std::uint32_t UpdateRun(std::uint32_t n, const loihi::StepParams& params, bool h
   const loihi::StepParams p = params;
   std::uint32_t active = 0;
   for (std::uint32_t i = 0; i < n; ++i) {
-    const std::int32_t qw = loihi::WrapQ(static_cast<std::int32_t>(q[i]));
+    const std::int32_t qw = loihi::WrapQ(static_cast<std::int32_t>(q[i] << kQUnitShift));
     q[i] = 0;
     std::int32_t ui = u[i];
     std::int32_t vi = v[i];
@@ -146,6 +212,29 @@ std::uint32_t UpdateRun(std::uint32_t n, const loihi::StepParams& params, bool h
     refractory[i] = ri;
   }
   return active;
+}
+
+// Writes the indices c in [begin, end) with fired[c] != 0 to out, in order;
+// returns how many. Branch-free per compartment (firing is too irregular for a
+// branch to predict), skipping 8 silent compartments at a time.
+std::size_t CompactSpikes(const std::uint8_t* __restrict fired, std::uint32_t begin,
+                          std::uint32_t end, std::uint32_t* __restrict out) {
+  std::size_t n = 0;
+  std::uint32_t c = begin;
+  for (; c + 8 <= end; c += 8) {
+    std::uint64_t word;
+    std::memcpy(&word, fired + c, sizeof(word));
+    if (word == 0) continue;
+    for (std::uint32_t i = 0; i < 8; ++i) {
+      out[n] = c + i;
+      n += fired[c + i];
+    }
+  }
+  for (; c < end; ++c) {
+    out[n] = c;
+    n += fired[c];
+  }
+  return n;
 }
 
 }  // namespace
@@ -178,7 +267,7 @@ struct Engine::Impl {
   std::vector<std::uint32_t> syn_offset;  // +1
   std::vector<std::uint32_t> dense_base;
   std::vector<std::uint32_t> axon_core;
-  std::vector<std::uint32_t> weight;
+  std::vector<std::int16_t> weight;
   std::vector<std::uint32_t> target;
 
   // Ports.
@@ -188,6 +277,7 @@ struct Engine::Impl {
 
   // Queues, allocated to their maximum at Create; *_size is the used part.
   std::vector<std::uint32_t> pending;  // messages for the next step
+  std::vector<std::uint32_t> rows;     // delivery scratch, as large as pending
   std::size_t pending_size = 0;
   std::vector<std::uint32_t> host;  // host spikes sent at the next step
   std::size_t host_size = 0;
@@ -235,12 +325,11 @@ void Engine::Impl::Step() {
 
   // (1) deliver the messages sent at step s-1.
   const DeliveryTables tables{syn_offset.data(), dense_base.data(), axon_core.data(),
-                              weight.data(), target.data()};
+                              weight.data(),     target.data(),     rows.data()};
   DeliverMessages(pending.data(), pending_size, tables, q.data(), counters.data());
-  pending_size = 0;
-  spikes_size = 0;
 
-  // (2) update and (3) emit, core by core.
+  // (2) update and (3) emit, core by core. Sizes and counters live in locals
+  // so that stores through the array pointers cannot force them to memory.
   std::int32_t* const uu = u.data();
   std::int32_t* const vv = v.data();
   std::uint8_t* const rr = refractory.data();
@@ -248,9 +337,16 @@ void Engine::Impl::Step() {
   std::uint8_t* const fired = spiked.data();
   std::uint32_t* const sp = spikes.data();
   std::uint32_t* const out = pending.data();
+  const std::uint32_t* const out_off = out_offset.data();
+  const std::uint32_t* const out_tg = out_target.data();
+  const RouteTotals* const routes = route.data();
+  const std::uint32_t* const slot = layer_slot.data();
+  std::uint32_t* const last_spike = last_spike_step.data();
+  std::uint64_t* const layer_count = layer_counts.data();
+  std::size_t n_spikes = 0;
+  std::size_t n_out = 0;
   for (std::size_t k = 0; k < cores.size(); ++k) {
-    const CoreSlice& core = cores[k];
-    CoreCounters& cc = counters[k];
+    const CoreSlice core = cores[k];
     std::uint64_t active = 0;
     for (std::uint32_t r = core.run_begin; r < core.run_end; ++r) {
       const ProfileRun& run = runs[r];
@@ -259,55 +355,49 @@ void Engine::Impl::Step() {
       active += UpdateRun(run.end - b, p.params, p.has_bias, qq + b, uu + b, vv + b, rr + b,
                           fired + b);
     }
-    // Branch-free compaction of the spiking compartments (firing is too
-    // irregular for a branch to predict), then the emission per spike.
-    const std::size_t first_spike = spikes_size;
-    for (std::uint32_t c = core.comp_begin; c < core.comp_end; ++c) {
-      sp[spikes_size] = c;
-      spikes_size += fired[c];
-    }
+    const std::size_t first_spike = n_spikes;
+    n_spikes += CompactSpikes(fired, core.comp_begin, core.comp_end, sp + n_spikes);
     std::uint64_t messages = 0;
-    std::uint64_t east_west = 0;
-    std::uint64_t north_south = 0;
-    std::uint64_t inter_chip = 0;
-    std::uint64_t within_tile = 0;
-    for (std::size_t i = first_spike; i < spikes_size; ++i) {
+    RouteTotals hops;
+    for (std::size_t i = first_spike; i < n_spikes; ++i) {
       const std::uint32_t c = sp[i];
-      last_spike_step[c] = s;
-      layer_counts[layer_slot[c]] += 1;
-      const std::uint32_t ob = out_offset[c];
-      const std::uint32_t n = out_offset[c + 1] - ob;
-      const std::uint32_t* tg = out_target.data() + ob;
-      for (std::uint32_t j = 0; j < n; ++j) out[pending_size + j] = tg[j];
-      pending_size += n;
+      last_spike[c] = s;
+      layer_count[slot[c]] += 1;
+      const std::uint32_t ob = out_off[c];
+      const std::uint32_t n = out_off[c + 1] - ob;
+      for (std::uint32_t j = 0; j < n; ++j) out[n_out + j] = out_tg[ob + j];
+      n_out += n;
       messages += n;
-      const RouteTotals& rt = route[c];
-      east_west += rt.east_west;
-      north_south += rt.north_south;
-      inter_chip += rt.inter_chip;
-      within_tile += rt.within_tile;
+      const RouteTotals& rt = routes[c];
+      hops.east_west += rt.east_west;
+      hops.north_south += rt.north_south;
+      hops.inter_chip += rt.inter_chip;
+      hops.within_tile += rt.within_tile;
     }
-    cc.value[Idx(Counter::kSpikesOut)] += spikes_size - first_spike;
+    CoreCounters& cc = counters[k];
+    cc.value[Idx(Counter::kSpikesOut)] += n_spikes - first_spike;
     cc.value[Idx(Counter::kMessagesOut)] += messages;
-    cc.value[Idx(Counter::kHopsEastWest)] += east_west;
-    cc.value[Idx(Counter::kHopsNorthSouth)] += north_south;
-    cc.value[Idx(Counter::kHopsInterChip)] += inter_chip;
-    cc.value[Idx(Counter::kMessagesWithinTile)] += within_tile;
+    cc.value[Idx(Counter::kHopsEastWest)] += hops.east_west;
+    cc.value[Idx(Counter::kHopsNorthSouth)] += hops.north_south;
+    cc.value[Idx(Counter::kHopsInterChip)] += hops.inter_chip;
+    cc.value[Idx(Counter::kMessagesWithinTile)] += hops.within_tile;
     cc.value[Idx(Counter::kCompartmentUpdatesActive)] += active;
     cc.value[Idx(Counter::kCompartmentUpdatesInactive)] += (core.comp_end - core.comp_begin) - active;
     cc.value[Idx(Counter::kBarrierSyncs)] += 1;
   }
 
   for (std::size_t o = 0; o < output_compartment.size(); ++o) {
-    const std::uint8_t hit = last_spike_step[output_compartment[o]] == s ? 1 : 0;
+    const std::uint8_t hit = last_spike[output_compartment[o]] == s ? 1 : 0;
     last_output[o] = hit;
     output_counts[o] += hit;
   }
 
   // Host spikes sent at step s travel with the spikes emitted at step s.
-  std::memcpy(out + pending_size, host.data(), host_size * sizeof(std::uint32_t));
-  pending_size += host_size;
+  std::memcpy(out + n_out, host.data(), host_size * sizeof(std::uint32_t));
+  n_out += host_size;
   host_size = 0;
+  pending_size = n_out;
+  spikes_size = n_spikes;
 }
 
 // ------------------------------------------------------------------ Create
@@ -460,8 +550,14 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
       e.axon_core.push_back(static_cast<std::uint32_t>(k));
       for (std::uint32_t j = first; j < end; ++j) {
         const lnet::Synapse& syn = c.synapses[j];
-        e.weight.push_back(
-            static_cast<std::uint32_t>(loihi::SynapticInput(syn.weight(), f.weight_exp())));
+        const std::int32_t input = loihi::SynapticInput(syn.weight(), f.weight_exp());
+        const std::int32_t units = input / (std::int32_t{1} << kQUnitShift);
+        if (units * (std::int32_t{1} << kQUnitShift) != input || units < std::numeric_limits<std::int16_t>::min() ||
+            units > std::numeric_limits<std::int16_t>::max()) {
+          return InternalError(Cat("core ", c.id, " input axon ", a, ": synaptic input ", input,
+                                   " is not a 16-bit multiple of 2^", kQUnitShift));
+        }
+        e.weight.push_back(static_cast<std::int16_t>(units));
         e.target.push_back(slice.comp_begin + syn.compartment());
       }
       e.syn_offset.push_back(static_cast<std::uint32_t>(e.weight.size()));
@@ -499,6 +595,7 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
   // are at most all output axons plus the host's queue.
   e.host.assign(host_cap, 0);
   e.pending.assign(total_out + host_cap, 0);
+  e.rows.assign(total_out + host_cap, 0);
   e.spikes.assign(total_comp, 0);
   e.output_counts.assign(e.num_outputs, 0);
   e.last_output.assign(e.num_outputs, 0);
@@ -656,7 +753,7 @@ std::size_t Engine::memory_bytes() const {
          b(e.q) + b(e.spiked) + b(e.runs) + b(e.out_offset) + b(e.route) + b(e.layer_slot) +
          b(e.last_spike_step) + b(e.profiles) + b(e.out_target) + b(e.syn_offset) +
          b(e.dense_base) + b(e.axon_core) + b(e.weight) + b(e.target) + b(e.input_offset) +
-         b(e.input_axon) + b(e.output_compartment) + b(e.pending) + b(e.host) + b(e.spikes) +
+         b(e.input_axon) + b(e.output_compartment) + b(e.pending) + b(e.rows) + b(e.host) + b(e.spikes) +
          b(e.output_counts) + b(e.last_output) + b(e.layer_counts) + b(e.counters);
 }
 
