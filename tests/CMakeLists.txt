@@ -47,3 +47,5 @@ sddpg_add_test(loihi_model_test SOURCES loihi_arithmetic_test.cc synapse_memory_
 sddpg_add_test(compiler_test SOURCES compiler_test.cc DEPS sddpg_loihi::compiler)
 
 sddpg_add_test(engine_test SOURCES engine_test.cc energy_report_test.cc DEPS sddpg_loihi::runtime)
+
+sddpg_add_test(x86_host_test SOURCES x86_host_test.cc DEPS sddpg_loihi::x86_host)
