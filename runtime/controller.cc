@@ -1,0 +1,141 @@
+#include "sddpg/runtime/controller.h"
+
+#include <cmath>
+#include <vector>
+
+#include "sddpg/runtime/energy_report.h"
+
+namespace sddpg::runtime {
+
+std::string_view TimingModeName(TimingMode mode) {
+  return mode == TimingMode::kCycle ? "cycle" : "functional";
+}
+
+StatusOr<TimingMode> ParseTimingMode(std::string_view name) {
+  if (name == "cycle") return TimingMode::kCycle;
+  if (name == "functional") return TimingMode::kFunctional;
+  return InvalidArgumentError("unknown timing mode '" + std::string(name) +
+                              "', expected functional or cycle");
+}
+
+struct Controller::State {
+  ControllerConfig config;
+  Engine engine;
+  x86_host::EpochPlan plan;
+  x86_host::PoissonEncoder encoder;
+  x86_host::RateDecoder decoder;
+  const loihi::EnergyProfile* profile;
+  const loihi::BoardProfile* board;
+  const x86_host::HostModel* host;
+  x86_host::HostWork work;
+  // Buffers sized at Create so Act never allocates.
+  std::vector<float> clamped;
+  std::vector<std::uint8_t> spikes;
+  std::vector<int> counts;
+  std::vector<CoreCounters> before;
+};
+
+StatusOr<Controller> Controller::Create(const formats::Program& program,
+                                        const ControllerConfig& config) {
+  if (program.num_outputs < 2) {
+    return InvalidArgumentError("the controller drives two wheels: the program has " +
+                                std::to_string(program.num_outputs) + " outputs, expected 2");
+  }
+  ASSIGN_OR_RETURN(const loihi::EnergyProfile* profile,
+                   loihi::FindEnergyProfile(config.energy_profile));
+  ASSIGN_OR_RETURN(const loihi::BoardProfile* board, loihi::FindBoardProfile(config.board));
+  ASSIGN_OR_RETURN(Engine engine, Engine::Create(program, config.engine));
+  ASSIGN_OR_RETURN(x86_host::EpochPlan plan,
+                   x86_host::EpochPlan::FromProgram(program, config.reset));
+  auto state =
+      std::unique_ptr<State>(new State{config,
+                                       std::move(engine),
+                                       std::move(plan),
+                                       x86_host::PoissonEncoder(config.seed, config.rates),
+                                       x86_host::RateDecoder(config.decoder, config.noise_seed),
+                                       profile,
+                                       board,
+                                       &x86_host::CalibratedKapohoBayHost(),
+                                       {},
+                                       {},
+                                       {},
+                                       {},
+                                       {}});
+  state->clamped.resize(program.num_inputs);
+  state->spikes.resize(static_cast<std::size_t>(state->plan.timesteps()) * program.num_inputs);
+  state->counts.resize(program.num_outputs);
+  state->before.resize(state->engine.num_cores());
+  return Controller(std::move(state));
+}
+
+StatusOr<Controller> Controller::FromFile(const std::string& lnet_path,
+                                          const ControllerConfig& config) {
+  ASSIGN_OR_RETURN(const formats::Program program, formats::ReadProgramFile(lnet_path));
+  return Create(program, config);
+}
+
+Controller::Controller(std::unique_ptr<State> state) : state_(std::move(state)) {}
+Controller::Controller(Controller&&) noexcept = default;
+Controller& Controller::operator=(Controller&&) noexcept = default;
+Controller::~Controller() = default;
+
+ControllerStatus Controller::Act(std::span<const float> probabilities, ActResult* result) {
+  State& s = *state_;
+  if (probabilities.size() != s.clamped.size()) return ControllerStatus::kInvalidInput;
+  int clamped = 0;
+  for (std::size_t i = 0; i < probabilities.size(); ++i) {
+    const float p = probabilities[i];
+    const float safe = std::isnan(p) ? 0.0f : std::fmin(std::fmax(p, 0.0f), 1.0f);
+    clamped += (safe != p || std::isnan(p)) ? 1 : 0;
+    s.clamped[i] = safe;
+  }
+  const std::size_t n = s.clamped.size();
+  for (std::uint32_t t = 0; t < s.plan.timesteps(); ++t) {
+    s.encoder.Encode(s.clamped, std::span(s.spikes).subspan(t * n, n));
+  }
+  const ControllerStatus status = ActOnSpikes(s.spikes, result);
+  result->inputs_clamped = clamped;
+  return status;
+}
+
+ControllerStatus Controller::ActOnSpikes(std::span<const std::uint8_t> spikes, ActResult* result) {
+  State& s = *state_;
+  if (spikes.size() != s.spikes.size()) return ControllerStatus::kInvalidInput;
+  const auto counters = s.engine.counters();
+  std::copy(counters.begin(), counters.end(), s.before.begin());
+  x86_host::HostWork work;
+  if (!s.plan.Run(s.engine, spikes, s.counts, &work).ok()) return ControllerStatus::kInternal;
+  s.work += work;
+
+  *result = ActResult{};
+  result->counts[0] = s.counts[0];
+  result->counts[1] = s.counts[1];
+  result->command = s.decoder.Decode(s.counts, static_cast<int>(s.plan.timesteps()));
+  loihi::Picojoules chip{0};
+  const auto after = s.engine.counters();
+  for (std::size_t c = 0; c < after.size(); ++c) {
+    CoreCounters delta = after[c];
+    for (std::size_t k = 0; k < kNumCounters; ++k) delta.value[k] -= s.before[c].value[k];
+    chip = chip + ComputeCoreEnergy(delta, *s.profile, *s.board).total_pj();
+    result->synaptic_ops += delta[Counter::kSynapticOps];
+    result->spikes += delta[Counter::kSpikesOut];
+  }
+  result->chip_energy_uj = ToMicrojoules(chip);
+  const x86_host::HostCost host = x86_host::HostCostPerInference(*s.host, work, 1);
+  result->host_energy_uj = host.energy_uj;
+  result->host_time_us = host.time_us;
+  return ControllerStatus::kOk;
+}
+
+int Controller::num_inputs() const { return static_cast<int>(state_->plan.num_inputs()); }
+int Controller::num_outputs() const { return static_cast<int>(state_->plan.num_outputs()); }
+int Controller::timesteps() const { return static_cast<int>(state_->plan.timesteps()); }
+const Engine& Controller::engine() const { return state_->engine; }
+Engine& Controller::mutable_engine() { return state_->engine; }
+const loihi::EnergyProfile& Controller::energy_profile() const { return *state_->profile; }
+const loihi::BoardProfile& Controller::board() const { return *state_->board; }
+const x86_host::HostModel& Controller::host_model() const { return *state_->host; }
+const x86_host::HostWork& Controller::host_work() const { return state_->work; }
+const ControllerConfig& Controller::config() const { return state_->config; }
+
+}  // namespace sddpg::runtime

@@ -1,0 +1,77 @@
+// The run report of loihi-emu: energy per category, time per inference,
+// inferences per second and counters, per inference and per core, each
+// labelled with its basis (modelled with which profile, calibrated to what,
+// or measured), and the paper's measured row for the same T beside it.
+#ifndef SDDPG_RUNTIME_REPORT_H_
+#define SDDPG_RUNTIME_REPORT_H_
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "sddpg/formats/lnet.h"
+#include "sddpg/runtime/controller.h"
+#include "sddpg/runtime/counters.h"
+
+namespace sddpg::runtime {
+
+// SDDPG paper Table II, Loihi rows (SDDPG.md 7): measured on Kapoho Bay.
+struct PaperLoihiRow {
+  int timesteps;
+  double inferences_per_second;
+  double dynamic_uj_per_inference;
+};
+std::optional<PaperLoihiRow> PaperRowFor(int timesteps);
+
+struct RunSummary {
+  std::string program;
+  int inferences = 0;
+  int timesteps = 0;
+  int epoch_steps = 0;
+  std::string energy_profile;
+  std::string energy_basis;  // "modelled (profile sanafe, board kapoho_bay)"
+  std::string host_basis;    // "calibrated (...)"
+  std::string timing_basis;  // "modelled (cycle-level ...)" or "not modelled (--timing functional)"
+  std::string timing_mode;
+  std::string reset_policy;
+  // Per inference.
+  double synaptic_ops_uj = 0, compartment_updates_uj = 0, spike_routing_uj = 0, barrier_uj = 0;
+  double host_uj = 0;
+  double chip_us = 0, host_us = 0;
+  double synaptic_ops = 0, compartment_updates = 0, spikes = 0, hops = 0;
+  double static_uj = 0;  // static power x time per inference, kept apart
+  std::vector<CoreCounters> per_core_total;
+  std::vector<double> per_core_uj;  // dynamic chip energy per core per inference
+  std::optional<PaperLoihiRow> paper;
+
+  double chip_uj() const {
+    return synaptic_ops_uj + compartment_updates_uj + spike_routing_uj + barrier_uj;
+  }
+  double total_uj() const { return chip_uj() + host_uj; }
+  double total_us() const { return chip_us + host_us; }
+  double inferences_per_second() const { return total_us() > 0 ? 1e6 / total_us() : 0; }
+};
+
+// Accumulates what a Controller did over a run.
+class RunRecorder {
+ public:
+  RunRecorder(const formats::Program& program, const Controller& controller, TimingMode timing);
+  void EndInference(const ActResult& result);
+  RunSummary Summarize(const std::string& program_path) const;
+
+ private:
+  const Controller& controller_;
+  TimingMode timing_;
+  int timesteps_ = 0, epoch_steps_ = 0, inferences_ = 0;
+  std::string reset_policy_;
+  double chip_us_ = 0;
+};
+
+std::string FormatRunSummary(const RunSummary& summary);
+std::string RunSummaryJson(const RunSummary& summary);
+std::string RunSummarySvg(const RunSummary& summary);
+
+}  // namespace sddpg::runtime
+
+#endif  // SDDPG_RUNTIME_REPORT_H_

@@ -1,0 +1,155 @@
+// loihi-emu as a user runs it: the DESIGN.md contract, determinism and errors.
+#include <filesystem>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "cli_util.h"
+#include "sddpg/base/file_util.h"
+#include "sddpg/compiler/compile.h"
+#include "sddpg/formats/lnet.h"
+#include "sddpg/formats/traces.h"
+
+namespace sddpg {
+namespace {
+
+const std::string kEmu = LOIHI_EMU_PATH;
+
+// 2 inputs -> 2 outputs, output j reading input j with weight 1.
+std::string WriteTinyProgram(const std::string& dir) {
+  formats::SanModel model;
+  model.num_inputs = 2;
+  formats::SanLayer layer;
+  layer.dense = {"out", 2, 2, {1.0f, 0.0f, 0.0f, 1.0f}, {0.0f, 0.0f}};
+  model.layers = {layer};
+  auto compiled = compiler::Compile(model, {});
+  EXPECT_TRUE(compiled.ok());
+  const std::string path = dir + "/tiny.lnet";
+  EXPECT_TRUE(formats::WriteProgramFile(path, compiled->program).ok());
+  return path;
+}
+
+TEST(LoihiEmuTest, StatesRunFollowsTheContract) {
+  const std::string dir = testing::TestTempDir();
+  const std::string program = WriteTinyProgram(dir);
+  ASSERT_TRUE(
+      WriteFileAtomically(dir + "/states.csv", std::string("p0,p1\n1,0\n0,1\n0.5,0.5\n")).ok());
+  const auto r = testing::RunTool(kEmu,
+                                  "run " + program + " --states " + dir + "/states.csv --out " +
+                                      dir + "/actions.csv --report " + dir + "/report.json",
+                                  dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string actions = testing::Slurp(dir + "/actions.csv");
+  // p = 1 spikes at every one of T = 5 steps and drives its wheel to 5/5
+  // (0.5 m/s); p = 0 never spikes (0.05 m/s).
+  EXPECT_EQ(actions.substr(0, actions.find('\n', actions.find('\n') + 1) + 1),
+            "inference,count0,count1,left_mps,right_mps\n0,5,0,0.5,0.05\n")
+      << actions;
+  const auto report = nlohmann::json::parse(testing::Slurp(dir + "/report.json"));
+  EXPECT_EQ(report["inferences"], 3);
+  EXPECT_EQ(report["timesteps_per_inference"], 5);
+  EXPECT_EQ(report["energy_profile"], "sanafe");
+  for (const char* key :
+       {"total", "synaptic_ops", "compartment_updates", "spike_routing", "barrier", "x86_host"}) {
+    EXPECT_TRUE(report["energy_uj_per_inference"].contains(key)) << key;
+  }
+  for (const char* key : {"chip", "host", "total"}) {
+    EXPECT_TRUE(report["time_us_per_inference"].contains(key)) << key;
+  }
+  for (const char* key : {"synaptic_ops", "compartment_updates", "spikes", "hops"}) {
+    EXPECT_TRUE(report["counters_per_inference"].contains(key)) << key;
+  }
+  EXPECT_TRUE(report.contains("inferences_per_second"));
+  EXPECT_EQ(report["per_core"].size(), 1u);
+  EXPECT_NE(r.out.find("uJ"), std::string::npos);
+  EXPECT_NE(r.out.find("modelled"), std::string::npos);
+}
+
+TEST(LoihiEmuTest, SameSeedGivesByteIdenticalOutputs) {
+  const std::string dir = testing::TestTempDir();
+  const std::string program = WriteTinyProgram(dir);
+  ASSERT_TRUE(
+      WriteFileAtomically(dir + "/states.csv", std::string("p0,p1\n0.3,0.7\n0.5,0.5\n0.9,0.1\n"))
+          .ok());
+  for (const char* timing : {"functional", "cycle"}) {
+    std::string outputs[2];
+    for (int run = 0; run < 2; ++run) {
+      const std::string tag = std::to_string(run);
+      const auto r = testing::RunTool(
+          kEmu,
+          "run " + program + " --states " + dir + "/states.csv --seed 7 --timing " + timing +
+              " --out " + dir + "/a" + tag + ".csv --report " + dir + "/r" + tag + ".json",
+          dir);
+      ASSERT_EQ(r.exit_code, 0) << r.err;
+      outputs[run] =
+          testing::Slurp(dir + "/a" + tag + ".csv") + testing::Slurp(dir + "/r" + tag + ".json");
+    }
+    EXPECT_EQ(outputs[0], outputs[1]) << timing;
+  }
+}
+
+TEST(LoihiEmuTest, ExplicitSpikesAndLayerTrace) {
+  const std::string dir = testing::TestTempDir();
+  const std::string program = WriteTinyProgram(dir);
+  // Input 0 spikes at t = 1 only. In integer units (scale 255, vth 128 * 64 =
+  // 8192): u = 16320, v = 16320 spikes; u = 8160, v = 8160 does not (the
+  // float model's v = 0.5 is not > 0.5 either); u = 4080, v = 6120 + 4080 =
+  // 10200 spikes; then v = 2040, 2550: no more. So 2 of 5, left wheel
+  // 2/5 * 0.45 + 0.05 = 0.23 m/s, and the one layer fired 2 spikes.
+  std::string spikes = "inference,t,i0,i1\n";
+  for (int t = 1; t <= 5; ++t) spikes += "0," + std::to_string(t) + (t == 1 ? ",1,0\n" : ",0,0\n");
+  ASSERT_TRUE(WriteFileAtomically(dir + "/spikes.csv", spikes).ok());
+  const auto r = testing::RunTool(kEmu,
+                                  "run " + program + " --spikes " + dir + "/spikes.csv --out " +
+                                      dir + "/actions.csv --trace-layers --timing functional",
+                                  dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto actions = formats::ReadActionsCsv(dir + "/actions.csv", 2, 1);
+  ASSERT_TRUE(actions.ok()) << actions.status().ToString();
+  ASSERT_EQ(actions->rows.size(), 1u);
+  EXPECT_EQ(actions->rows[0].counts, (std::vector<int>{2, 0}));
+  EXPECT_NEAR(actions->rows[0].left_mps, 0.23, 1e-12);
+  EXPECT_NEAR(actions->rows[0].right_mps, 0.05, 1e-12);
+  EXPECT_EQ(actions->rows[0].layer_spikes, (std::vector<std::int64_t>{2}));
+}
+
+TEST(LoihiEmuTest, BadInputsGetOneClearError) {
+  const std::string dir = testing::TestTempDir();
+  const std::string program = WriteTinyProgram(dir);
+  ASSERT_TRUE(WriteFileAtomically(dir + "/wide.csv", std::string("p0,p1,p2\n0,0,0\n")).ok());
+  ASSERT_TRUE(WriteFileAtomically(dir + "/range.csv", std::string("p0,p1\n0.5,1.5\n")).ok());
+  struct Case {
+    std::string args, expect;
+  };
+  const Case cases[] = {
+      {"run " + program + " --states " + dir + "/wide.csv --out " + dir + "/o.csv", "wide.csv"},
+      {"run " + program + " --states " + dir + "/range.csv --out " + dir + "/o.csv",
+       "range.csv:2:2"},
+      {"run " + dir + "/missing.lnet --states " + dir + "/range.csv", "missing.lnet"},
+      {"run " + dir + "/wide.csv --states " + dir + "/range.csv --out " + dir + "/o.csv",
+       "not an lnet file"},
+  };
+  for (const Case& c : cases) {
+    const auto r = testing::RunTool(kEmu, c.args, dir);
+    EXPECT_NE(r.exit_code, 0) << c.args;
+    EXPECT_NE(r.err.find(c.expect), std::string::npos) << c.args << "\n" << r.err;
+    EXPECT_FALSE(std::filesystem::exists(dir + "/o.csv")) << c.args;
+  }
+}
+
+TEST(LoihiEmuTest, NewerSchemaVersionIsRefused) {
+  const std::string dir = testing::TestTempDir();
+  flatbuffers::FlatBufferBuilder fbb;
+  lnet::ProgramBuilder builder(fbb);
+  builder.add_schema_version(formats::kLnetSchemaVersion + 1);
+  fbb.Finish(builder.Finish(), formats::kLnetFileIdentifier);
+  const std::string path = dir + "/future.lnet";
+  ASSERT_TRUE(WriteFileAtomically(path, std::span(fbb.GetBufferPointer(), fbb.GetSize())).ok());
+  ASSERT_TRUE(WriteFileAtomically(dir + "/s.csv", std::string("p0,p1\n0,0\n")).ok());
+  const auto r = testing::RunTool(kEmu, "run " + path + " --states " + dir + "/s.csv", dir);
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.err.find("newer than this reader"), std::string::npos) << r.err;
+}
+
+}  // namespace
+}  // namespace sddpg

@@ -1,0 +1,84 @@
+#include "sddpg/x86_host/epoch.h"
+
+#include "sddpg/x86_host/channel.h"
+
+namespace sddpg::x86_host {
+
+std::string_view ResetPolicyName(ResetPolicy policy) {
+  switch (policy) {
+    case ResetPolicy::kStaggered:
+      return "staggered";
+    case ResetPolicy::kEpoch:
+      return "epoch";
+    case ResetPolicy::kNone:
+      return "none";
+  }
+  return "unknown";
+}
+
+StatusOr<ResetPolicy> ParseResetPolicy(std::string_view name) {
+  if (name == "staggered") return ResetPolicy::kStaggered;
+  if (name == "epoch") return ResetPolicy::kEpoch;
+  if (name == "none") return ResetPolicy::kNone;
+  return InvalidArgumentError("unknown reset policy '" + std::string(name) +
+                              "', expected staggered, epoch or none");
+}
+
+HostWork& HostWork::operator+=(const HostWork& o) {
+  steps += o.steps;
+  input_spikes += o.input_spikes;
+  bias_spikes += o.bias_spikes;
+  reset_writes += o.reset_writes;
+  compartments_reset += o.compartments_reset;
+  channel_words_in += o.channel_words_in;
+  channel_words_out += o.channel_words_out;
+  return *this;
+}
+
+StatusOr<EpochPlan> EpochPlan::FromProgram(const formats::Program& program, ResetPolicy policy) {
+  if (!program.schedule || !program.schedule->input_window || !program.schedule->output_window) {
+    return InvalidArgumentError("program has no epoch schedule");
+  }
+  const lnet::EpochScheduleT& s = *program.schedule;
+  EpochPlan plan;
+  plan.timesteps_ = s.timesteps;
+  plan.epoch_length_ = s.epoch_length;
+  plan.num_inputs_ = program.num_inputs;
+  plan.num_outputs_ = program.num_outputs;
+  plan.policy_ = policy;
+  plan.input_first_ = s.input_window->first();
+  if (s.input_window->last() - s.input_window->first() + 1 != s.timesteps) {
+    return InvalidArgumentError("input window " + std::to_string(s.input_window->first()) + ".." +
+                                std::to_string(s.input_window->last()) +
+                                " is not T = " + std::to_string(s.timesteps) + " steps long");
+  }
+  plan.output_first_ = s.output_window->first();
+  plan.output_last_ = s.output_window->last();
+  plan.channel_words_in_ =
+      static_cast<std::uint32_t>(PackedWords(static_cast<int>(program.num_inputs)));
+  plan.bias_at_step_.resize(s.epoch_length + 1);
+  plan.resets_at_step_.resize(s.epoch_length + 1);
+  for (const auto& train : s.bias_trains) {
+    for (std::uint32_t step = train->window->first(); step <= train->window->last(); ++step) {
+      plan.bias_at_step_[step].push_back({train->chip, train->core, train->axon});
+    }
+  }
+  switch (policy) {
+    case ResetPolicy::kStaggered:
+      for (const auto& r : s.resets) {
+        plan.resets_at_step_[r->step].push_back({r->core, r->first_compartment, r->count});
+      }
+      break;
+    case ResetPolicy::kEpoch:
+      for (const auto& core : program.cores) {
+        if (core->num_compartments == 0) continue;
+        plan.resets_at_step_[s.epoch_length].push_back({core->id, 0, core->num_compartments});
+      }
+      break;
+    case ResetPolicy::kNone:
+      break;
+  }
+  return plan;
+}
+
+}  // namespace sddpg::x86_host
