@@ -5,7 +5,8 @@
 //                       256-256-256-2 on 4 cores, dense lists, a 10-step epoch
 //                       with inputs firing with p = 0.5 at steps 1..5 and a
 //                       reset of every compartment after the epoch. Reports
-//                       inferences/s, synaptic ops/s and the per-inference load.
+//                       inferences/s, synaptic ops/s and the per-inference load
+//                       (/0: AVX-512 kernel when available, /1: AVX2, /2: portable).
 //  BM_RooflineInt32Rows the same accumulation the engine does per message
 //                       (a 256-wide row of pre-shifted int32 weights into int32
 //                       accumulators), with no engine around it: the ceiling
@@ -43,13 +44,17 @@ std::uint64_t Lcg(std::uint64_t& x) {
   return x >> 11;
 }
 
+// Arg 0: default kernel selection (AVX-512 here); 1: the AVX2 kernel a machine
+// without AVX-512 would run; 2: the portable kernel (no intrinsics).
 void BM_SanLikeInference(benchmark::State& state) {
   auto program = MakeSyntheticProgram(SyntheticProgramSpec{});
   if (!program.ok()) {
     state.SkipWithError(program.status().ToString().c_str());
     return;
   }
-  auto created = Engine::Create(*program);
+  EngineOptions options;
+  options.simd_path = static_cast<SimdPath>(state.range(0));
+  auto created = Engine::Create(*program, options);
   if (!created.ok()) {
     state.SkipWithError(created.status().ToString().c_str());
     return;
@@ -87,13 +92,12 @@ void BM_SanLikeInference(benchmark::State& state) {
   state.counters["inferences_per_s"] = benchmark::Counter(inf, benchmark::Counter::kIsRate);
   state.counters["synaptic_ops_per_s"] = benchmark::Counter(
       static_cast<double>(total[Counter::kSynapticOps]), benchmark::Counter::kIsRate);
-  state.counters["spikes_per_inference"] =
-      static_cast<double>(total[Counter::kSpikesOut]) / inf;
+  state.counters["spikes_per_inference"] = static_cast<double>(total[Counter::kSpikesOut]) / inf;
   state.counters["synaptic_ops_per_inference"] =
       static_cast<double>(total[Counter::kSynapticOps]) / inf;
   state.counters["engine_bytes"] = static_cast<double>(engine.memory_bytes());
 }
-BENCHMARK(BM_SanLikeInference);
+BENCHMARK(BM_SanLikeInference)->Arg(0)->Arg(1)->Arg(2);
 
 constexpr int kRowWidth = 256;
 constexpr int kRows = 256;

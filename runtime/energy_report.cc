@@ -21,9 +21,9 @@ EnergyBreakdown ComputeCoreEnergy(const CoreCounters& c, const loihi::EnergyProf
                                   const loihi::BoardProfile& board) {
   EnergyBreakdown e;
   e.synaptic_ops_pj = p.synaptic_op_pj * Count(c, Counter::kSynapticOps);
-  e.compartment_updates_pj = p.compartment_active_pj * Count(c, Counter::kCompartmentUpdatesActive) +
-                             p.compartment_inactive_pj *
-                                 Count(c, Counter::kCompartmentUpdatesInactive);
+  e.compartment_updates_pj =
+      p.compartment_active_pj * Count(c, Counter::kCompartmentUpdatesActive) +
+      p.compartment_inactive_pj * Count(c, Counter::kCompartmentUpdatesInactive);
   e.spike_routing_pj = p.spike_out_pj * Count(c, Counter::kSpikesOut) +
                        p.message_out_pj * Count(c, Counter::kMessagesOut) +
                        p.message_in_pj * Count(c, Counter::kMessagesIn) +
@@ -61,8 +61,8 @@ EnergyReport ComputeEnergyReport(std::span<const CoreCounters> counters,
   }
   if (inter_chip > 0) {
     r.inter_chip_note = std::to_string(inter_chip) + " inter-chip hops at " +
-                        std::to_string(board.inter_chip_hop_pj.value) +
-                        " pJ each, uncalibrated (" + std::string(board.source) + ")";
+                        std::to_string(board.inter_chip_hop_pj.value) + " pJ each, uncalibrated (" +
+                        std::string(board.source) + ")";
   }
   return r;
 }

@@ -5,12 +5,21 @@
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
 #include <limits>
 #include <set>
 #include <sstream>
 #include <string>
 #include <tuple>
 #include <utility>
+
+// The SIMD helpers below return vector types; GCC notes that their ABI would
+// differ under other -m flags. They are internal and always inlined.
+#if defined(__GNUC__)
+#pragma GCC diagnostic ignored "-Wpsabi"
+#endif
 
 namespace sddpg::runtime {
 namespace {
@@ -36,6 +45,15 @@ struct RouteTotals {
   std::uint32_t within_tile = 0;
 };
 
+// What phase (3) reads for a spiking compartment, in one 32-byte record.
+struct alignas(32) EmitInfo {
+  std::uint32_t out_begin = 0;   // its output axons: out_target[out_begin ..
+  std::uint32_t out_count = 0;   //   .. out_begin + out_count)
+  std::uint32_t layer_slot = 0;  // Program.layers index, num_layers if none
+  std::uint32_t unused = 0;
+  RouteTotals route;
+};
+
 struct CoreSlice {
   std::uint32_t id = 0;
   loihi::CoreLocation location;
@@ -59,32 +77,38 @@ struct Profile {
   bool has_bias = false;
 };
 
-// The delivery phase over all messages of one step: the only loop that runs
-// per synapse. GCC function multi-versioning compiles it for AVX-512, AVX2
-// and the x86-64 baseline and picks one at load time (ifunc), so the default
-// build runs on any x86-64 and still uses the widest vectors available. The
-// dense inner loop uses GCC vector types so it is vectorised at any -O level
-// rather than depending on the auto-vectoriser's cost model. Adds are
-// unsigned: q is summed modulo 2^32 and StepCompartment wraps it to 22 bits.
+// The delivery phase is the only loop that runs per synapse. Consecutive
+// messages whose dense lists cover the same compartments (the common case:
+// one source layer's spikes into one target core) are summed as a block,
+// column chunk by column chunk, so each chunk of q stays in registers over
+// the whole block: one weight load and one add per vector of synaptic ops
+// instead of a load, add and store of q per message. Adds are unsigned: q is
+// summed modulo 2^32 and StepCompartment wraps it to 22 bits.
 //
-// The update phase is multi-versioned the same way, and the vectoriser's cost
-// model is raised to "dynamic" for it (GCC's -O2 default, "very cheap",
-// refuses any loop that needs an epilogue); both kernels are plain loops, so
-// no SIMD intrinsics or extra dependency are needed.
+// The block kernel exists three times: AVX-512 and AVX2 ones with intrinsics
+// (GCC 12 lowers a generic int16 -> int32 widening into half-width pieces,
+// which costs a third of the speed) and a portable one (GCC vector types,
+// compiled for AVX2 and the x86-64 baseline by function multi-versioning).
+// Create picks one at run time with __builtin_cpu_supports,
+// so the default build runs on any x86-64 and still uses the widest vectors
+// available. The update phase is multi-versioned the same way, with the
+// vectoriser's cost model raised to "dynamic" (GCC's -O2 default, "very
+// cheap", refuses any loop that needs an epilogue).
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
-#define SDDPG_DELIVER_CLONES \
-  __attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
-#define SDDPG_UPDATE_CLONES                                                    \
-  __attribute__((optimize("tree-vectorize", "vect-cost-model=dynamic"),        \
+#define SDDPG_X86_DISPATCH 1
+#define SDDPG_BLOCK_CLONES __attribute__((target_clones("avx2", "default")))
+#define SDDPG_UPDATE_CLONES                                             \
+  __attribute__((optimize("tree-vectorize", "vect-cost-model=dynamic"), \
                  target_clones("arch=x86-64-v4", "avx2", "default")))
 #else
-#define SDDPG_DELIVER_CLONES
+#define SDDPG_X86_DISPATCH 0
+#define SDDPG_BLOCK_CLONES
 #define SDDPG_UPDATE_CLONES
 #endif
 
-typedef std::uint32_t U32x16 __attribute__((vector_size(64)));
-typedef std::int32_t I32x16 __attribute__((vector_size(64)));
-typedef std::int16_t I16x16 __attribute__((vector_size(32)));
+typedef std::uint32_t U32x8 __attribute__((vector_size(32)));
+typedef std::int32_t I32x8 __attribute__((vector_size(32)));
+typedef std::int16_t I16x8 __attribute__((vector_size(16)));
 
 // Every SynapticInput is a multiple of 2^kWeightAlignShift, and divided by it
 // fits int16 (|w * 2^7| <= 32768). So the weights are stored as int16 in
@@ -95,11 +119,137 @@ typedef std::int16_t I16x16 __attribute__((vector_size(32)));
 // Create checks the division is exact for every weight.
 constexpr int kQUnitShift = loihi::kWeightAlignShift;
 
-// Sign-extends 16 stored weights to 32 bits, as unsigned (wrapping) lanes.
-__attribute__((always_inline)) inline U32x16 Widen(const std::int16_t* p) {
-  I16x16 w;
-  std::memcpy(&w, p, sizeof(w));
-  return reinterpret_cast<U32x16>(__builtin_convertvector(w, I32x16));
+// Adds rows[0..count) of len int16 weights each (w + rows[r]) into qq[0..len).
+using BlockAddFn = void (*)(const std::int16_t* __restrict w, const std::uint32_t* rows,
+                            std::size_t count, std::uint32_t len, std::uint32_t* __restrict qq);
+
+__attribute__((always_inline)) inline U32x8 Widen8(const std::int16_t* p) {
+  I16x8 x;
+  std::memcpy(&x, p, sizeof(x));
+  return reinterpret_cast<U32x8>(__builtin_convertvector(x, I32x8));
+}
+
+SDDPG_BLOCK_CLONES
+void BlockAddPortable(const std::int16_t* __restrict w, const std::uint32_t* rows,
+                      std::size_t count, std::uint32_t len, std::uint32_t* __restrict qq) {
+  std::uint32_t j = 0;
+  for (; j + 32 <= len; j += 32) {
+    U32x8 a0, a1, a2, a3;
+    std::memcpy(&a0, qq + j, sizeof(a0));
+    std::memcpy(&a1, qq + j + 8, sizeof(a1));
+    std::memcpy(&a2, qq + j + 16, sizeof(a2));
+    std::memcpy(&a3, qq + j + 24, sizeof(a3));
+    for (std::size_t r = 0; r < count; ++r) {
+      const std::int16_t* row = w + rows[r] + j;
+      a0 += Widen8(row);
+      a1 += Widen8(row + 8);
+      a2 += Widen8(row + 16);
+      a3 += Widen8(row + 24);
+    }
+    std::memcpy(qq + j, &a0, sizeof(a0));
+    std::memcpy(qq + j + 8, &a1, sizeof(a1));
+    std::memcpy(qq + j + 16, &a2, sizeof(a2));
+    std::memcpy(qq + j + 24, &a3, sizeof(a3));
+  }
+  for (; j < len; ++j) {
+    std::uint32_t acc = qq[j];
+    for (std::size_t r = 0; r < count; ++r) acc += static_cast<std::uint32_t>(w[rows[r] + j]);
+    qq[j] = acc;
+  }
+}
+
+#if SDDPG_X86_DISPATCH
+// GCC 12's _mm512_cvtepi16_epi32 trips a false -Wmaybe-uninitialized on the
+// undefined source vector it passes internally.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+__attribute__((target("avx512f"))) void BlockAddAvx512(const std::int16_t* __restrict w,
+                                                       const std::uint32_t* rows, std::size_t count,
+                                                       std::uint32_t len,
+                                                       std::uint32_t* __restrict qq) {
+  auto widen = [](const std::int16_t* p) __attribute__((target("avx512f"))) {
+    return _mm512_cvtepi16_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)));
+  };
+  std::uint32_t j = 0;
+  for (; j + 64 <= len; j += 64) {
+    __m512i a0 = _mm512_loadu_si512(qq + j);
+    __m512i a1 = _mm512_loadu_si512(qq + j + 16);
+    __m512i a2 = _mm512_loadu_si512(qq + j + 32);
+    __m512i a3 = _mm512_loadu_si512(qq + j + 48);
+    for (std::size_t r = 0; r < count; ++r) {
+      const std::int16_t* row = w + rows[r] + j;
+      a0 = _mm512_add_epi32(a0, widen(row));
+      a1 = _mm512_add_epi32(a1, widen(row + 16));
+      a2 = _mm512_add_epi32(a2, widen(row + 32));
+      a3 = _mm512_add_epi32(a3, widen(row + 48));
+    }
+    _mm512_storeu_si512(qq + j, a0);
+    _mm512_storeu_si512(qq + j + 16, a1);
+    _mm512_storeu_si512(qq + j + 32, a2);
+    _mm512_storeu_si512(qq + j + 48, a3);
+  }
+  for (; j + 16 <= len; j += 16) {
+    __m512i a = _mm512_loadu_si512(qq + j);
+    for (std::size_t r = 0; r < count; ++r) a = _mm512_add_epi32(a, widen(w + rows[r] + j));
+    _mm512_storeu_si512(qq + j, a);
+  }
+  for (; j < len; ++j) {
+    std::uint32_t acc = qq[j];
+    for (std::size_t r = 0; r < count; ++r) acc += static_cast<std::uint32_t>(w[rows[r] + j]);
+    qq[j] = acc;
+  }
+}
+__attribute__((target("avx2"))) void BlockAddAvx2(const std::int16_t* __restrict w,
+                                                  const std::uint32_t* rows, std::size_t count,
+                                                  std::uint32_t len, std::uint32_t* __restrict qq) {
+  auto widen = [](const std::int16_t* p) __attribute__((target("avx2"))) {
+    return _mm256_cvtepi16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)));
+  };
+  auto load = [](const std::uint32_t* p) __attribute__((target("avx2"))) {
+    return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
+  };
+  auto store = [](std::uint32_t * p, __m256i x) __attribute__((target("avx2"))) {
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), x);
+  };
+  std::uint32_t j = 0;
+  for (; j + 32 <= len; j += 32) {
+    __m256i a0 = load(qq + j);
+    __m256i a1 = load(qq + j + 8);
+    __m256i a2 = load(qq + j + 16);
+    __m256i a3 = load(qq + j + 24);
+    for (std::size_t r = 0; r < count; ++r) {
+      const std::int16_t* row = w + rows[r] + j;
+      a0 = _mm256_add_epi32(a0, widen(row));
+      a1 = _mm256_add_epi32(a1, widen(row + 8));
+      a2 = _mm256_add_epi32(a2, widen(row + 16));
+      a3 = _mm256_add_epi32(a3, widen(row + 24));
+    }
+    store(qq + j, a0);
+    store(qq + j + 8, a1);
+    store(qq + j + 16, a2);
+    store(qq + j + 24, a3);
+  }
+  for (; j + 8 <= len; j += 8) {
+    __m256i a = load(qq + j);
+    for (std::size_t r = 0; r < count; ++r) a = _mm256_add_epi32(a, widen(w + rows[r] + j));
+    store(qq + j, a);
+  }
+  for (; j < len; ++j) {
+    std::uint32_t acc = qq[j];
+    for (std::size_t r = 0; r < count; ++r) acc += static_cast<std::uint32_t>(w[rows[r] + j]);
+    qq[j] = acc;
+  }
+}
+#pragma GCC diagnostic pop
+#endif
+
+BlockAddFn SelectBlockAdd(SimdPath path) {
+#if SDDPG_X86_DISPATCH
+  if (path == SimdPath::kAuto && __builtin_cpu_supports("avx512f")) return &BlockAddAvx512;
+  if (path != SimdPath::kPortable && __builtin_cpu_supports("avx2")) return &BlockAddAvx2;
+#endif
+  (void)path;
+  return &BlockAddPortable;
 }
 
 struct DeliveryTables {
@@ -109,16 +259,10 @@ struct DeliveryTables {
   const std::int16_t* weight;       // per synapse: SynapticInput / 2^6
   const std::uint32_t* target;      // per synapse: global compartment
   std::uint32_t* rows;              // scratch, one entry per message
+  std::uint8_t* touched;            // per core: set when a message arrives
+  BlockAddFn block_add;
 };
 
-// Consecutive messages whose dense lists cover the same compartments (the
-// common case: one source layer's spikes into one target core) are summed as
-// a block, column chunk by column chunk, so each q chunk stays in registers
-// over the whole block: one weight load and one add per 16 synaptic ops
-// instead of a load, add and store of q per message.
-constexpr std::uint32_t kChunk = 64;
-
-SDDPG_DELIVER_CLONES
 void DeliverMessages(const std::uint32_t* __restrict messages, std::size_t n,
                      const DeliveryTables& t, std::uint32_t* __restrict q,
                      CoreCounters* __restrict counters) {
@@ -129,7 +273,9 @@ void DeliverMessages(const std::uint32_t* __restrict messages, std::size_t n,
     const std::uint32_t begin = t.syn_offset[a];
     const std::uint32_t len = t.syn_offset[a + 1] - begin;
     const std::uint32_t base = t.dense_base[a];
-    CoreCounters& cc = counters[t.axon_core[a]];
+    const std::uint32_t core = t.axon_core[a];
+    t.touched[core] = 1;
+    CoreCounters& cc = counters[core];
     if (base == kSparse) {
       cc.value[Idx(Counter::kSynapticOps)] += len;
       cc.value[Idx(Counter::kMessagesIn)] += 1;
@@ -150,38 +296,7 @@ void DeliverMessages(const std::uint32_t* __restrict messages, std::size_t n,
     }
     cc.value[Idx(Counter::kSynapticOps)] += std::uint64_t{len} * count;
     cc.value[Idx(Counter::kMessagesIn)] += count;
-    std::uint32_t* __restrict qq = q + base;
-    const std::int16_t* __restrict w = t.weight;
-    std::uint32_t j = 0;
-    for (; j + kChunk <= len; j += kChunk) {
-      U32x16 a0, a1, a2, a3;
-      std::memcpy(&a0, qq + j, sizeof(a0));
-      std::memcpy(&a1, qq + j + 16, sizeof(a1));
-      std::memcpy(&a2, qq + j + 32, sizeof(a2));
-      std::memcpy(&a3, qq + j + 48, sizeof(a3));
-      for (std::size_t r = 0; r < count; ++r) {
-        const std::int16_t* row = w + rows[r] + j;
-        a0 += Widen(row);
-        a1 += Widen(row + 16);
-        a2 += Widen(row + 32);
-        a3 += Widen(row + 48);
-      }
-      std::memcpy(qq + j, &a0, sizeof(a0));
-      std::memcpy(qq + j + 16, &a1, sizeof(a1));
-      std::memcpy(qq + j + 32, &a2, sizeof(a2));
-      std::memcpy(qq + j + 48, &a3, sizeof(a3));
-    }
-    for (; j + 16 <= len; j += 16) {
-      U32x16 acc;
-      std::memcpy(&acc, qq + j, sizeof(acc));
-      for (std::size_t r = 0; r < count; ++r) acc += Widen(w + rows[r] + j);
-      std::memcpy(qq + j, &acc, sizeof(acc));
-    }
-    for (; j < len; ++j) {
-      std::uint32_t acc = qq[j];
-      for (std::size_t r = 0; r < count; ++r) acc += static_cast<std::uint32_t>(w[rows[r] + j]);
-      qq[j] = acc;
-    }
+    t.block_add(t.weight, rows, count, len, q + base);
     m = e;
   }
 }
@@ -241,6 +356,7 @@ std::size_t CompactSpikes(const std::uint8_t* __restrict fired, std::uint32_t be
 
 struct Engine::Impl {
   EngineOptions options;
+  BlockAddFn block_add = nullptr;
   std::uint32_t num_inputs = 0;
   std::uint32_t num_outputs = 0;
   std::uint32_t num_layers = 0;
@@ -255,10 +371,14 @@ struct Engine::Impl {
   std::vector<std::uint8_t> refractory;
   std::vector<std::uint32_t> q;
   std::vector<std::uint8_t> spiked;  // scratch of the update phase
+  // Per core: `quiet` when its last update found every compartment inactive
+  // (so all its state is zero); `touched` when a message arrived this step.
+  // A quiet core that nothing touched stays all-zero and cannot spike, so
+  // the update phase only counts its compartments as inactive.
+  std::vector<std::uint8_t> quiet;
+  std::vector<std::uint8_t> touched;
   std::vector<ProfileRun> runs;
-  std::vector<std::uint32_t> out_offset;  // +1
-  std::vector<RouteTotals> route;
-  std::vector<std::uint32_t> layer_slot;       // num_layers = not in a Neuron slice
+  std::vector<EmitInfo> emit;
   std::vector<std::uint32_t> last_spike_step;  // 0 = never
   std::vector<Profile> profiles;
   std::vector<std::uint32_t> out_target;  // global axon per output-axon entry
@@ -291,16 +411,18 @@ struct Engine::Impl {
   std::vector<CoreCounters> counters;
 
   const CoreSlice* FindCore(std::uint32_t id) const {
-    const auto it = std::lower_bound(
-        id_to_index.begin(), id_to_index.end(), id,
-        [](const std::pair<std::uint32_t, std::uint32_t>& e, std::uint32_t k) { return e.first < k; });
+    const auto it = std::lower_bound(id_to_index.begin(), id_to_index.end(), id,
+                                     [](const std::pair<std::uint32_t, std::uint32_t>& e,
+                                        std::uint32_t k) { return e.first < k; });
     if (it == id_to_index.end() || it->first != id) return nullptr;
     return &cores[it->second];
   }
 
   Status QueueHost(std::uint32_t core_id, std::uint32_t axon, const char* what) {
     const CoreSlice* core = FindCore(core_id);
-    if (core == nullptr) return InvalidArgumentError(Cat(what, ": core ", core_id, " does not exist"));
+    if (core == nullptr) {
+      return InvalidArgumentError(Cat(what, ": core ", core_id, " does not exist"));
+    }
     if (axon >= core->num_axons) {
       return InvalidArgumentError(Cat(what, ": axon ", axon, " >= core ", core_id,
                                       "'s num_input_axons (", core->num_axons, ")"));
@@ -324,8 +446,8 @@ void Engine::Impl::Step() {
   const std::uint32_t s = ++step;
 
   // (1) deliver the messages sent at step s-1.
-  const DeliveryTables tables{syn_offset.data(), dense_base.data(), axon_core.data(),
-                              weight.data(),     target.data(),     rows.data()};
+  const DeliveryTables tables{syn_offset.data(), dense_base.data(), axon_core.data(), weight.data(),
+                              target.data(),     rows.data(),       touched.data(),   block_add};
   DeliverMessages(pending.data(), pending_size, tables, q.data(), counters.data());
 
   // (2) update and (3) emit, core by core. Sizes and counters live in locals
@@ -337,23 +459,28 @@ void Engine::Impl::Step() {
   std::uint8_t* const fired = spiked.data();
   std::uint32_t* const sp = spikes.data();
   std::uint32_t* const out = pending.data();
-  const std::uint32_t* const out_off = out_offset.data();
+  const EmitInfo* const emits = emit.data();
   const std::uint32_t* const out_tg = out_target.data();
-  const RouteTotals* const routes = route.data();
-  const std::uint32_t* const slot = layer_slot.data();
   std::uint32_t* const last_spike = last_spike_step.data();
   std::uint64_t* const layer_count = layer_counts.data();
   std::size_t n_spikes = 0;
   std::size_t n_out = 0;
   for (std::size_t k = 0; k < cores.size(); ++k) {
     const CoreSlice core = cores[k];
+    CoreCounters& cc = counters[k];
+    if (quiet[k] && !touched[k]) {
+      cc.value[Idx(Counter::kCompartmentUpdatesInactive)] += core.comp_end - core.comp_begin;
+      cc.value[Idx(Counter::kBarrierSyncs)] += 1;
+      continue;
+    }
+    touched[k] = 0;
     std::uint64_t active = 0;
     for (std::uint32_t r = core.run_begin; r < core.run_end; ++r) {
       const ProfileRun& run = runs[r];
       const Profile& p = profiles[run.profile];
       const std::uint32_t b = run.begin;
-      active += UpdateRun(run.end - b, p.params, p.has_bias, qq + b, uu + b, vv + b, rr + b,
-                          fired + b);
+      active +=
+          UpdateRun(run.end - b, p.params, p.has_bias, qq + b, uu + b, vv + b, rr + b, fired + b);
     }
     const std::size_t first_spike = n_spikes;
     n_spikes += CompactSpikes(fired, core.comp_begin, core.comp_end, sp + n_spikes);
@@ -362,19 +489,20 @@ void Engine::Impl::Step() {
     for (std::size_t i = first_spike; i < n_spikes; ++i) {
       const std::uint32_t c = sp[i];
       last_spike[c] = s;
-      layer_count[slot[c]] += 1;
-      const std::uint32_t ob = out_off[c];
-      const std::uint32_t n = out_off[c + 1] - ob;
+      const EmitInfo& info = emits[c];
+      layer_count[info.layer_slot] += 1;
+      const std::uint32_t ob = info.out_begin;
+      const std::uint32_t n = info.out_count;
       for (std::uint32_t j = 0; j < n; ++j) out[n_out + j] = out_tg[ob + j];
       n_out += n;
       messages += n;
-      const RouteTotals& rt = routes[c];
+      const RouteTotals& rt = info.route;
       hops.east_west += rt.east_west;
       hops.north_south += rt.north_south;
       hops.inter_chip += rt.inter_chip;
       hops.within_tile += rt.within_tile;
     }
-    CoreCounters& cc = counters[k];
+    quiet[k] = active == 0 ? 1 : 0;
     cc.value[Idx(Counter::kSpikesOut)] += n_spikes - first_spike;
     cc.value[Idx(Counter::kMessagesOut)] += messages;
     cc.value[Idx(Counter::kHopsEastWest)] += hops.east_west;
@@ -382,7 +510,8 @@ void Engine::Impl::Step() {
     cc.value[Idx(Counter::kHopsInterChip)] += hops.inter_chip;
     cc.value[Idx(Counter::kMessagesWithinTile)] += hops.within_tile;
     cc.value[Idx(Counter::kCompartmentUpdatesActive)] += active;
-    cc.value[Idx(Counter::kCompartmentUpdatesInactive)] += (core.comp_end - core.comp_begin) - active;
+    cc.value[Idx(Counter::kCompartmentUpdatesInactive)] +=
+        (core.comp_end - core.comp_begin) - active;
     cc.value[Idx(Counter::kBarrierSyncs)] += 1;
   }
 
@@ -407,6 +536,7 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
   auto impl = std::make_unique<Impl>();
   Impl& e = *impl;
   e.options = options;
+  e.block_add = SelectBlockAdd(options.simd_path);
   e.num_inputs = program.num_inputs;
   e.num_outputs = program.num_outputs;
   e.num_layers = static_cast<std::uint32_t>(program.layers.size());
@@ -429,20 +559,20 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
   constexpr std::uint64_t kMax32 = 0xFFFFFFF0u;
   if (total_comp > kMax32 || total_axons > kMax32 || total_syn > kMax32 ||
       total_out + host_cap > kMax32 || total_profiles > kMax32) {
-    return ResourceExhaustedError(
-        Cat("program too large for the engine's 32-bit tables (", total_comp, " compartments, ",
-            total_axons, " input axons, ", total_syn, " synapses, ", total_out, " output axons)"));
+    return ResourceExhaustedError(Cat("program too large for the engine's 32-bit tables (",
+                                      total_comp, " compartments, ", total_axons, " input axons, ",
+                                      total_syn, " synapses, ", total_out, " output axons)"));
   }
 
   if (options.weight_exp_rounding == loihi::WeightExpRounding::kPerAccumulatedSum) {
     for (const auto& c : program.cores) {
       for (std::size_t a = 0; a < c->axon_format.size(); ++a) {
         if (c->axon_format[a].weight_exp() < 0) {
-          return UnimplementedError(Cat(
-              "core ", c->id, ": input axon ", a, ": weight_exp ",
-              static_cast<int>(c->axon_format[a].weight_exp()),
-              " < 0 with WeightExpRounding::kPerAccumulatedSum (Lava) is not implemented; "
-              "use kPerSynapse (nengo-loihi)"));
+          return UnimplementedError(
+              Cat("core ", c->id, ": input axon ", a, ": weight_exp ",
+                  static_cast<int>(c->axon_format[a].weight_exp()),
+                  " < 0 with WeightExpRounding::kPerAccumulatedSum (Lava) is not implemented; "
+                  "use kPerSynapse (nengo-loihi)"));
         }
       }
     }
@@ -476,11 +606,8 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
   e.refractory.assign(total_comp, 0);
   e.q.assign(total_comp, 0);
   e.last_spike_step.assign(total_comp, 0);
-  e.layer_slot.assign(total_comp, e.num_layers);
+  e.emit.reserve(total_comp);
   e.spiked.assign(total_comp, 0);
-  e.out_offset.reserve(total_comp + 1);
-  e.out_offset.push_back(0);
-  e.route.reserve(total_comp);
   e.out_target.reserve(total_out);
   e.profiles.reserve(total_profiles);
   e.syn_offset.reserve(total_axons + 1);
@@ -520,7 +647,10 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
         e.runs.push_back({slice.comp_begin + i, slice.comp_begin + i, profile});
       }
       e.runs.back().end += 1;
-      RouteTotals r;
+      EmitInfo info;
+      info.out_begin = static_cast<std::uint32_t>(e.out_target.size());
+      info.layer_slot = e.num_layers;
+      RouteTotals& r = info.route;
       for (std::uint32_t j = c.out_axon_offset[i]; j < c.out_axon_offset[i + 1]; ++j) {
         const lnet::AxonTarget& t = c.out_axons[j];
         const CoreSlice* dst = e.FindCore(t.core());
@@ -536,8 +666,8 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
         r.east_west += static_cast<std::uint32_t>(dx);
         r.north_south += static_cast<std::uint32_t>(dy);
       }
-      e.route.push_back(r);
-      e.out_offset.push_back(static_cast<std::uint32_t>(e.out_target.size()));
+      info.out_count = static_cast<std::uint32_t>(e.out_target.size()) - info.out_begin;
+      e.emit.push_back(info);
     }
     e.cores[k].run_end = static_cast<std::uint32_t>(e.runs.size());
 
@@ -552,7 +682,8 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
         const lnet::Synapse& syn = c.synapses[j];
         const std::int32_t input = loihi::SynapticInput(syn.weight(), f.weight_exp());
         const std::int32_t units = input / (std::int32_t{1} << kQUnitShift);
-        if (units * (std::int32_t{1} << kQUnitShift) != input || units < std::numeric_limits<std::int16_t>::min() ||
+        if (units * (std::int32_t{1} << kQUnitShift) != input ||
+            units < std::numeric_limits<std::int16_t>::min() ||
             units > std::numeric_limits<std::int16_t>::max()) {
           return InternalError(Cat("core ", c.id, " input axon ", a, ": synaptic input ", input,
                                    " is not a 16-bit multiple of 2^", kQUnitShift));
@@ -566,7 +697,7 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
     for (const auto& sl : c.slices) {
       if (sl->role != lnet::SliceRole::Neuron) continue;
       for (std::uint32_t i = 0; i < sl->count; ++i) {
-        e.layer_slot[slice.comp_begin + sl->first_compartment + i] = sl->layer;
+        e.emit[slice.comp_begin + sl->first_compartment + i].layer_slot = sl->layer;
       }
     }
   }
@@ -601,6 +732,8 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
   e.last_output.assign(e.num_outputs, 0);
   e.layer_counts.assign(std::size_t{e.num_layers} + 1, 0);
   e.counters.resize(e.cores.size());
+  e.quiet.assign(e.cores.size(), 0);
+  e.touched.assign(e.cores.size(), 0);
   for (std::size_t k = 0; k < e.cores.size(); ++k) e.counters[k].core_id = e.cores[k].id;
 
   return Engine(std::move(impl));
@@ -637,8 +770,8 @@ Status Engine::SendHostSpike(std::uint32_t core_id, std::uint32_t axon) {
 Status Engine::SendToAxon(std::uint32_t chip, std::uint32_t core_id, std::uint32_t axon) {
   const CoreSlice* core = impl_->FindCore(core_id);
   if (core != nullptr && static_cast<int>(chip) != core->location.chip) {
-    return InvalidArgumentError(Cat("SendToAxon: chip ", chip, " but core ", core_id,
-                                    " is on chip ", core->location.chip));
+    return InvalidArgumentError(
+        Cat("SendToAxon: chip ", chip, " but core ", core_id, " is on chip ", core->location.chip));
   }
   return impl_->QueueHost(core_id, axon, "SendToAxon");
 }
@@ -646,12 +779,8 @@ Status Engine::SendToAxon(std::uint32_t chip, std::uint32_t core_id, std::uint32
 void Engine::Step() { impl_->Step(); }
 std::uint32_t Engine::current_step() const { return impl_->step; }
 
-std::span<const std::uint64_t> Engine::output_spike_counts() const {
-  return impl_->output_counts;
-}
-std::span<const std::uint8_t> Engine::last_step_output_spikes() const {
-  return impl_->last_output;
-}
+std::span<const std::uint64_t> Engine::output_spike_counts() const { return impl_->output_counts; }
+std::span<const std::uint8_t> Engine::last_step_output_spikes() const { return impl_->last_output; }
 void Engine::ClearOutputCounts() {
   std::fill(impl_->output_counts.begin(), impl_->output_counts.end(), 0);
 }
@@ -712,6 +841,8 @@ void Engine::ResetState() {
   e.host_size = 0;
   e.spikes_size = 0;
   e.step = 0;
+  std::fill(e.quiet.begin(), e.quiet.end(), 0);
+  std::fill(e.touched.begin(), e.touched.end(), 0);
   ClearOutputCounts();
   ClearLayerCounts();
   ResetCounters();
@@ -749,12 +880,12 @@ std::uint32_t Engine::tiles_in_use() const { return impl_->tiles_in_use; }
 std::size_t Engine::memory_bytes() const {
   const Impl& e = *impl_;
   auto b = [](const auto& vec) { return vec.capacity() * sizeof(vec[0]); };
-  return sizeof(Impl) + b(e.cores) + b(e.id_to_index) + b(e.u) + b(e.v) + b(e.refractory) +
-         b(e.q) + b(e.spiked) + b(e.runs) + b(e.out_offset) + b(e.route) + b(e.layer_slot) +
-         b(e.last_spike_step) + b(e.profiles) + b(e.out_target) + b(e.syn_offset) +
-         b(e.dense_base) + b(e.axon_core) + b(e.weight) + b(e.target) + b(e.input_offset) +
-         b(e.input_axon) + b(e.output_compartment) + b(e.pending) + b(e.rows) + b(e.host) + b(e.spikes) +
-         b(e.output_counts) + b(e.last_output) + b(e.layer_counts) + b(e.counters);
+  return sizeof(Impl) + b(e.cores) + b(e.id_to_index) + b(e.u) + b(e.v) + b(e.refractory) + b(e.q) +
+         b(e.spiked) + b(e.runs) + b(e.emit) + b(e.last_spike_step) + b(e.profiles) +
+         b(e.out_target) + b(e.syn_offset) + b(e.dense_base) + b(e.axon_core) + b(e.weight) +
+         b(e.target) + b(e.input_offset) + b(e.input_axon) + b(e.output_compartment) +
+         b(e.pending) + b(e.rows) + b(e.host) + b(e.spikes) + b(e.output_counts) +
+         b(e.last_output) + b(e.layer_counts) + b(e.counters) + b(e.quiet) + b(e.touched);
 }
 
 }  // namespace sddpg::runtime

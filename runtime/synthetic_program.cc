@@ -138,10 +138,12 @@ StatusOr<formats::Program> MakeSyntheticProgram(const SyntheticProgramSpec& spec
       const int lo = spec.weight_min / 2;
       const int hi = spec.weight_max / 2;
       for (std::uint32_t a = 0; a < fan_in; ++a) {
-        c->axon_format.emplace_back(lnet::SignMode::Mixed, static_cast<std::int8_t>(spec.weight_exp),
-                                    8, lnet::SynapseEncoding::Dense);
+        c->axon_format.emplace_back(lnet::SignMode::Mixed,
+                                    static_cast<std::int8_t>(spec.weight_exp), 8,
+                                    lnet::SynapseEncoding::Dense);
         for (std::uint32_t j = 0; j < count; ++j) {
-          const int w = 2 * (lo + static_cast<int>(rng.Below(static_cast<std::uint64_t>(hi - lo + 1))));
+          const int w =
+              2 * (lo + static_cast<int>(rng.Below(static_cast<std::uint64_t>(hi - lo + 1))));
           c->synapses.emplace_back(static_cast<std::uint16_t>(j), static_cast<std::int16_t>(w));
         }
         c->axon_synapse_offset.push_back(static_cast<std::uint32_t>(c->synapses.size()));

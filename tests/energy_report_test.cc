@@ -64,7 +64,7 @@ TEST(EnergyReportTest, ReportSumsCoresAndSaysItIsModelled) {
   CoreCounters a = HandCore();
   CoreCounters b;
   b.core_id = 9;
-  b[Counter::kSynapticOps] = 10;             // 236 pJ
+  b[Counter::kSynapticOps] = 10;              // 236 pJ
   b[Counter::kCompartmentUpdatesActive] = 1;  // 81 pJ
   const std::vector<CoreCounters> cores = {a, b};
   const EnergyReport r =

@@ -55,10 +55,10 @@ using lnet::SynapseFormat;
     EXPECT_TRUE(HasSubstr(status_.message(), want_substr));     \
   } while (false)
 
-#define ASSERT_OK(expr)                                 \
-  do {                                                  \
-    const ::sddpg::Status s_ = (expr);                  \
-    ASSERT_TRUE(s_.ok()) << s_.ToString();              \
+#define ASSERT_OK(expr)                    \
+  do {                                     \
+    const ::sddpg::Status s_ = (expr);     \
+    ASSERT_TRUE(s_.ok()) << s_.ToString(); \
   } while (false)
 
 // ---------------------------------------------------------- builders
@@ -68,8 +68,8 @@ CompartmentProfile Prof(int du, int dv, int vth, int refract = 1, int bias_mant 
                         int bias_exp = 0) {
   return CompartmentProfile(static_cast<std::uint16_t>(du), static_cast<std::uint16_t>(dv), vth,
                             static_cast<std::int16_t>(bias_mant),
-                            static_cast<std::uint8_t>(bias_exp),
-                            static_cast<std::uint8_t>(refract), 23, 7);
+                            static_cast<std::uint8_t>(bias_exp), static_cast<std::uint8_t>(refract),
+                            23, 7);
 }
 const CompartmentProfile kRelay = Prof(4095, 4095, 60);
 
@@ -410,6 +410,25 @@ TEST(EngineTest, BiasEntersVoltageEveryStep) {
   EXPECT_EQ(e.counters()[0][Counter::kCompartmentUpdatesInactive], 0u);
 }
 
+TEST(EngineTest, VoltageLimitModeSelectsTheClip) {
+  // pos_vm_limit 0: nengo-loihi clips v to 2^9 - 1 = 511; Lava to 2^23 - 1.
+  // q = 100 * 64 = 6400; dU = dV = 4095, so v = u = 6400 before the clip.
+  formats::Program p = BaseProgram();
+  auto c = NewCore(0, {0, 0, 0, 0}, 1, {CompartmentProfile(4095, 4095, 100000, 0, 0, 1, 23, 0)});
+  AddAxon(*c, SignMode::Excitatory, 0, SynapseEncoding::Dense, {Synapse(0, 100)});
+  p.cores.push_back(std::move(c));
+  for (const auto mode : {loihi::VoltageLimitMode::kNengoLoihi, loihi::VoltageLimitMode::kLava}) {
+    EngineOptions o;
+    o.voltage_limit_mode = mode;
+    Engine e = MakeEngine(p, o);
+    ASSERT_OK(e.SendHostSpike(0, 0));
+    e.Step();
+    e.Step();
+    const std::int32_t want_v = mode == loihi::VoltageLimitMode::kLava ? 6400 : 511;
+    EXPECT_EQ(State(e, 0, 0), (loihi::CompartmentState{6400, want_v, 0}));
+  }
+}
+
 // ----------------------------------------------------------------- reset
 
 TEST(EngineTest, ResetCompartmentsClearsUVAndCountsReset) {
@@ -490,6 +509,142 @@ TEST(EngineTest, ResetStateGivesIdenticalRerunAndEnginesAreDeterministic) {
   Engine b = MakeEngine(*program);
   EXPECT_EQ(run(b), t1);
   EXPECT_TRUE(std::equal(c1.begin(), c1.end(), b.counters().begin()));
+
+  // The portable delivery kernel gives the same spikes as the default one.
+  EngineOptions portable;
+  portable.simd_path = SimdPath::kPortable;
+  Engine c = MakeEngine(*program, portable);
+  EXPECT_EQ(run(c), t1);
+  EXPECT_TRUE(std::equal(c1.begin(), c1.end(), c.counters().begin()));
+}
+
+// A deliberately naive second back end: per-core state straight from the
+// Program, one StepCompartment per compartment per step, messages as
+// (core id, axon) pairs. The engine (flattened tables, int16 weight units,
+// block delivery, skipped quiet cores) must match it bit for bit.
+class NaiveReference {
+ public:
+  explicit NaiveReference(const formats::Program& p) : p_(p) {
+    for (const auto& c : p.cores) {
+      state_.emplace_back(c->num_compartments);
+      q_.emplace_back(c->num_compartments, 0);
+      std::vector<loihi::StepParams> params;
+      for (const auto& pr : c->profiles) {
+        loihi::CompartmentProfile cp;
+        cp.decay_u = pr.decay_u();
+        cp.decay_v = pr.decay_v();
+        cp.vth_mant = pr.vth_mant();
+        cp.bias_mant = pr.bias_mant();
+        cp.bias_exp = pr.bias_exp();
+        cp.refract_delay = pr.refract_delay();
+        cp.neg_vm_limit = pr.neg_vm_limit();
+        cp.pos_vm_limit = pr.pos_vm_limit();
+        params.push_back(loihi::MakeStepParams(cp).value());
+      }
+      params_.push_back(params);
+    }
+  }
+  std::size_t Index(std::uint32_t id) const {
+    for (std::size_t k = 0; k < p_.cores.size(); ++k) {
+      if (p_.cores[k]->id == id) return k;
+    }
+    return 0;
+  }
+  void SendInput(std::uint32_t input) {
+    for (const auto& port : p_.input_ports) {
+      if (port->input == input) host_.emplace_back(port->core, port->axon);
+    }
+  }
+  // Returns the spiking compartments as (core id, compartment), in core order.
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> Step() {
+    for (const auto& [id, axon] : pending_) {
+      const std::size_t k = Index(id);
+      const lnet::CoreT& c = *p_.cores[k];
+      for (std::uint32_t j = c.axon_synapse_offset[axon]; j < c.axon_synapse_offset[axon + 1];
+           ++j) {
+        q_[k][c.synapses[j].compartment()] +=
+            loihi::SynapticInput(c.synapses[j].weight(), c.axon_format[axon].weight_exp());
+      }
+    }
+    pending_.clear();
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> spikes;
+    for (std::size_t k = 0; k < p_.cores.size(); ++k) {
+      const lnet::CoreT& c = *p_.cores[k];
+      for (std::uint32_t i = 0; i < c.num_compartments; ++i) {
+        const bool fired =
+            loihi::StepCompartment(state_[k][i], q_[k][i], params_[k][c.compartment_profile[i]]);
+        q_[k][i] = 0;
+        if (!fired) continue;
+        spikes.emplace_back(c.id, i);
+        for (std::uint32_t j = c.out_axon_offset[i]; j < c.out_axon_offset[i + 1]; ++j) {
+          pending_.emplace_back(c.out_axons[j].core(), c.out_axons[j].axon());
+        }
+      }
+    }
+    pending_.insert(pending_.end(), host_.begin(), host_.end());
+    host_.clear();
+    return spikes;
+  }
+  const loihi::CompartmentState& state(std::size_t k, std::uint32_t i) const {
+    return state_[k][i];
+  }
+
+ private:
+  const formats::Program& p_;
+  std::vector<std::vector<loihi::CompartmentState>> state_;
+  std::vector<std::vector<std::int64_t>> q_;
+  std::vector<std::vector<loihi::StepParams>> params_;
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> pending_;
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> host_;
+};
+
+TEST(EngineTest, MatchesANaiveReferenceBitForBit) {
+  for (const int weight_exp : {0, -1, 2}) {
+    SyntheticProgramSpec spec;
+    spec.layer_sizes = {70, 50, 3};
+    spec.compartments_per_core = 37;  // odd sizes exercise the kernels' tails
+    spec.weight_exp = weight_exp;
+    spec.vth_mant = weight_exp == 2 ? 700 : 175;
+    spec.seed = 5 + static_cast<std::uint64_t>(weight_exp);
+    auto program = MakeSyntheticProgram(spec);
+    ASSERT_TRUE(program.ok()) << program.status().ToString();
+    for (const SimdPath path : {SimdPath::kAuto, SimdPath::kAvx2, SimdPath::kPortable}) {
+      EngineOptions o;
+      o.simd_path = path;
+      Engine e = MakeEngine(*program, o);
+      NaiveReference ref(*program);
+      std::uint64_t x = 99;
+      std::size_t spikes = 0;
+      for (int s = 1; s <= 60; ++s) {
+        if (s % 20 < 8) {
+          for (std::uint32_t i = 0; i < e.num_inputs(); ++i) {
+            x = x * 6364136223846793005ull + 1442695040888963407ull;
+            if ((x >> 63) != 0) {
+              ASSERT_OK(e.SendInput(i));
+              ref.SendInput(i);
+            }
+          }
+        }
+        e.Step();
+        const auto want = ref.Step();
+        std::vector<std::pair<std::uint32_t, std::uint32_t>> got;
+        for (std::uint32_t g : e.last_step_spikes()) {
+          const CompartmentAddress a = e.Address(g);
+          got.emplace_back(a.core_id, a.compartment);
+        }
+        ASSERT_EQ(got, want) << "exp " << weight_exp << " step " << s;
+        spikes += got.size();
+        for (std::size_t k = 0; k < program->cores.size(); ++k) {
+          const lnet::CoreT& c = *program->cores[k];
+          for (std::uint32_t i = 0; i < c.num_compartments; ++i) {
+            ASSERT_EQ(State(e, c.id, i), ref.state(k, i))
+                << "exp " << weight_exp << " step " << s << " core " << c.id << " c " << i;
+          }
+        }
+      }
+      EXPECT_GT(spikes, 200u) << "exp " << weight_exp;
+    }
+  }
 }
 
 // -------------------------------------------------------------- counters
@@ -503,8 +658,8 @@ formats::Program HopProgram() {
   formats::Program p = BaseProgram(2);
   auto a = NewCore(1, {0, 0, 0, 0}, 1, {kRelay});
   AddAxon(*a, SignMode::Excitatory, 0, SynapseEncoding::Dense, {Synapse(0, 120)});
-  SetOut(*a, 0, {AxonTarget(0, 2, 0), AxonTarget(0, 2, 1), AxonTarget(0, 3, 0),
-                 AxonTarget(1, 4, 0)});
+  SetOut(*a, 0,
+         {AxonTarget(0, 2, 0), AxonTarget(0, 2, 1), AxonTarget(0, 3, 0), AxonTarget(1, 4, 0)});
   auto b = NewCore(2, {0, 3, 2, 1}, 2, {Prof(2047, 1024, 100000)});
   AddAxon(*b, SignMode::Excitatory, 0, SynapseEncoding::Dense, {Synapse(0, 10), Synapse(1, 10)});
   AddAxon(*b, SignMode::Excitatory, 0, SynapseEncoding::Dense, {Synapse(1, 10)});
@@ -634,8 +789,7 @@ TEST(EngineTest, PerAccumulatedSumRoundingIsUnimplementedForNegativeExponents) {
   o.weight_exp_rounding = loihi::WeightExpRounding::kPerAccumulatedSum;
   EXPECT_TRUE(Engine::Create(RelayProgram(), o).ok());  // exponent 0: both agree
   formats::Program p = RelayProgram();
-  p.cores[0]->axon_format[0] =
-      SynapseFormat(SignMode::Excitatory, -1, 8, SynapseEncoding::Dense);
+  p.cores[0]->axon_format[0] = SynapseFormat(SignMode::Excitatory, -1, 8, SynapseEncoding::Dense);
   EXPECT_STATUS(Engine::Create(p, o).status(), StatusCode::kUnimplemented, "weight_exp -1");
 }
 

@@ -87,9 +87,7 @@ struct CoreCounters {
   std::uint32_t core_id = 0;
   std::array<std::uint64_t, kNumCounters> value{};
 
-  constexpr std::uint64_t operator[](Counter c) const {
-    return value[static_cast<std::size_t>(c)];
-  }
+  constexpr std::uint64_t operator[](Counter c) const { return value[static_cast<std::size_t>(c)]; }
   constexpr std::uint64_t& operator[](Counter c) { return value[static_cast<std::size_t>(c)]; }
 
   constexpr std::uint64_t compartment_updates() const {

@@ -54,14 +54,18 @@
 //
 // ---------------------------------------------------------------- choices
 //
-// - The dendritic accumulator is summed modulo 2^32 and wrapped to 21 bits +
-//   sign by StepCompartment: wrapping is modular, so the result equals
-//   wrapping the exact sum (arithmetic.h WrapSigned).
+// - The dendritic accumulator is summed modulo 2^32 (in units of 2^6: every
+//   SynapticInput is a multiple of the 6-bit alignment, so weights are kept
+//   as int16 and delivery reads half the bytes) and wrapped to 21 bits + sign
+//   by StepCompartment: wrapping is modular, so the result equals wrapping
+//   the exact sum (arithmetic.h WrapSigned).
 // - A compartment update is "active" when, before it, the accumulated q
 //   (after the 21-bit wrap), u, v, the refractory counter or the profile's
 //   bias is non-zero; otherwise it is "inactive": StepCompartment would leave
 //   the all-zero state unchanged and cannot spike (vth >= 0, vmin <= 0 <=
-//   vmax), so the engine skips the arithmetic and only counts the visit.
+//   vmax). The engine therefore skips a whole core whose previous update was
+//   all inactive and that received no message this step, and only counts its
+//   compartments as inactive updates.
 // - Routing is XY dimension ordered between tile coordinates: |dx|
 //   east-west hops then |dy| north-south hops; a message to a core of the
 //   same tile (including its own core) counts one messages_within_tile and no
@@ -86,6 +90,15 @@
 
 namespace sddpg::runtime {
 
+// Which delivery kernel to run, chosen at run time from what the CPU has (the
+// default build runs on any x86-64). The results are identical; the choices
+// exist so tests can check that and users can rule a path out.
+enum class SimdPath : std::uint8_t {
+  kAuto = 0,      // AVX-512, else AVX2, else the portable kernel
+  kAvx2 = 1,      // at most AVX2 (as on a machine without AVX-512)
+  kPortable = 2,  // GCC vector types only, no intrinsics
+};
+
 struct EngineOptions {
   // How v is clipped (nengo-loihi per-core exponents, or Lava's +-(2^23 - 1)).
   loihi::VoltageLimitMode voltage_limit_mode = loihi::VoltageLimitMode::kNengoLoihi;
@@ -99,6 +112,7 @@ struct EngineOptions {
   // axon once per step. The queue is allocated at Create, so Send* never
   // allocates; beyond the capacity it returns ResourceExhausted.
   std::uint32_t max_host_spikes_per_step = 0;
+  SimdPath simd_path = SimdPath::kAuto;
 };
 
 // Where a flattened (global) compartment index lives.
