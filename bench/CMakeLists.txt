@@ -9,3 +9,17 @@ add_executable(compile_bench compile_bench.cc)
 target_compile_options(compile_bench PRIVATE ${SDDPG_WARNINGS})
 target_compile_definitions(compile_bench PRIVATE SDDPG_REFERENCE_DIR="${SDDPG_REFERENCE_DIR}")
 target_link_libraries(compile_bench PRIVATE benchmark::benchmark sddpg_loihi::compiler)
+
+add_executable(timing_bench timing_bench.cc)
+target_compile_options(timing_bench PRIVATE ${SDDPG_WARNINGS})
+target_link_libraries(timing_bench PRIVATE benchmark::benchmark sddpg_loihi::runtime)
+
+add_executable(controller_bench controller_bench.cc)
+target_compile_options(controller_bench PRIVATE ${SDDPG_WARNINGS})
+target_compile_definitions(controller_bench PRIVATE SDDPG_REFERENCE_DIR="${SDDPG_REFERENCE_DIR}")
+target_link_libraries(controller_bench PRIVATE sddpg_loihi::runtime sddpg_loihi::compiler)
+
+add_executable(calibrate_host calibrate_host.cc)
+target_compile_options(calibrate_host PRIVATE ${SDDPG_WARNINGS})
+target_compile_definitions(calibrate_host PRIVATE SDDPG_REFERENCE_DIR="${SDDPG_REFERENCE_DIR}")
+target_link_libraries(calibrate_host PRIVATE sddpg_loihi::runtime sddpg_loihi::compiler)

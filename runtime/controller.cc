@@ -1,9 +1,11 @@
 #include "sddpg/runtime/controller.h"
 
 #include <cmath>
+#include <optional>
 #include <vector>
 
 #include "sddpg/runtime/energy_report.h"
+#include "sddpg/runtime/timing_model.h"
 
 namespace sddpg::runtime {
 
@@ -18,9 +20,33 @@ StatusOr<TimingMode> ParseTimingMode(std::string_view name) {
                               "', expected functional or cycle");
 }
 
+// The chip as the host's epoch loop sees it: the engine, with the timing
+// model observing every step when cycle timing is on.
+struct TimedChip {
+  Engine& engine;
+  TimingModel* timing;
+  bool timing_failed = false;
+
+  Status SendInput(std::uint32_t input) { return engine.SendInput(input); }
+  Status SendToAxon(std::uint32_t chip, std::uint32_t core, std::uint32_t axon) {
+    return engine.SendToAxon(chip, core, axon);
+  }
+  void Step() {
+    engine.Step();
+    if (timing != nullptr && !timing->Observe(engine).ok()) timing_failed = true;
+  }
+  std::span<const std::uint8_t> last_step_output_spikes() const {
+    return engine.last_step_output_spikes();
+  }
+  Status ResetCompartments(std::uint32_t core, std::uint32_t first, std::uint32_t count) {
+    return engine.ResetCompartments(core, first, count);
+  }
+};
+
 struct Controller::State {
   ControllerConfig config;
   Engine engine;
+  std::optional<TimingModel> timing;
   x86_host::EpochPlan plan;
   x86_host::PoissonEncoder encoder;
   x86_host::RateDecoder decoder;
@@ -50,6 +76,7 @@ StatusOr<Controller> Controller::Create(const formats::Program& program,
   auto state =
       std::unique_ptr<State>(new State{config,
                                        std::move(engine),
+                                       std::nullopt,
                                        std::move(plan),
                                        x86_host::PoissonEncoder(config.seed, config.rates),
                                        x86_host::RateDecoder(config.decoder, config.noise_seed),
@@ -61,6 +88,13 @@ StatusOr<Controller> Controller::Create(const formats::Program& program,
                                        {},
                                        {},
                                        {}});
+  if (config.timing == TimingMode::kCycle) {
+    TimingOptions timing;
+    timing.profile = *profile;
+    timing.board = *board;
+    ASSIGN_OR_RETURN(TimingModel model, TimingModel::Create(program, timing));
+    state->timing.emplace(std::move(model));
+  }
   state->clamped.resize(program.num_inputs);
   state->spikes.resize(static_cast<std::size_t>(state->plan.timesteps()) * program.num_inputs);
   state->counts.resize(program.num_outputs);
@@ -104,23 +138,29 @@ ControllerStatus Controller::ActOnSpikes(std::span<const std::uint8_t> spikes, A
   const auto counters = s.engine.counters();
   std::copy(counters.begin(), counters.end(), s.before.begin());
   x86_host::HostWork work;
-  if (!s.plan.Run(s.engine, spikes, s.counts, &work).ok()) return ControllerStatus::kInternal;
+  TimedChip chip{s.engine, s.timing ? &*s.timing : nullptr};
+  const double chip_ns_before = s.timing ? s.timing->totals().latency_ns.value : 0.0;
+  if (!s.plan.Run(chip, spikes, s.counts, &work).ok() || chip.timing_failed) {
+    return ControllerStatus::kInternal;
+  }
   s.work += work;
 
   *result = ActResult{};
   result->counts[0] = s.counts[0];
   result->counts[1] = s.counts[1];
   result->command = s.decoder.Decode(s.counts, static_cast<int>(s.plan.timesteps()));
-  loihi::Picojoules chip{0};
+  loihi::Picojoules chip_energy{0};
   const auto after = s.engine.counters();
   for (std::size_t c = 0; c < after.size(); ++c) {
     CoreCounters delta = after[c];
     for (std::size_t k = 0; k < kNumCounters; ++k) delta.value[k] -= s.before[c].value[k];
-    chip = chip + ComputeCoreEnergy(delta, *s.profile, *s.board).total_pj();
+    chip_energy = chip_energy + ComputeCoreEnergy(delta, *s.profile, *s.board).total_pj();
     result->synaptic_ops += delta[Counter::kSynapticOps];
     result->spikes += delta[Counter::kSpikesOut];
   }
-  result->chip_energy_uj = ToMicrojoules(chip);
+  result->chip_energy_uj = ToMicrojoules(chip_energy);
+  if (s.timing)
+    result->chip_time_us = (s.timing->totals().latency_ns.value - chip_ns_before) * 1e-3;
   const x86_host::HostCost host = x86_host::HostCostPerInference(*s.host, work, 1);
   result->host_energy_uj = host.energy_uj;
   result->host_time_us = host.time_us;

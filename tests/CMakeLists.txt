@@ -56,6 +56,7 @@ sddpg_add_test(controller_test SOURCES controller_test.cc
 # then flags the library's own new/delete pairs as mismatched (a false
 # positive: both sides are the replaced functions).
 target_compile_options(controller_test PRIVATE -Wno-mismatched-new-delete)
+target_compile_options(engine_test PRIVATE -Wno-mismatched-new-delete)
 
 sddpg_add_test(fidelity_test SOURCES fidelity_test.cc
                DEPS sddpg_loihi::runtime sddpg_loihi::compiler sddpg_loihi::x86_host)
@@ -68,3 +69,10 @@ sddpg_add_test(loihi_emu_cli_test SOURCES loihi_emu_cli_test.cc
                DEPS sddpg_loihi::compiler nlohmann_json::nlohmann_json)
 target_compile_definitions(loihi_emu_cli_test PRIVATE LOIHI_EMU_PATH="$<TARGET_FILE:loihi-emu>")
 add_dependencies(loihi_emu_cli_test loihi-emu)
+
+sddpg_add_test(nav_test SOURCES nav_world_test.cc nav_lidar_test.cc nav_robot_test.cc
+               DEPS sddpg_loihi::nav)
+sddpg_add_test(nav_eval_test SOURCES nav_eval_test.cc
+               DEPS sddpg_loihi::nav sddpg_loihi::compiler nlohmann_json::nlohmann_json)
+target_compile_definitions(nav_eval_test PRIVATE NAV_EVAL_PATH="$<TARGET_FILE:nav-eval>")
+add_dependencies(nav_eval_test nav-eval)

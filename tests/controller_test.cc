@@ -54,7 +54,27 @@ TEST(ControllerTest, DrivesTheWheelOfTheActiveInput) {
   EXPECT_DOUBLE_EQ(result.command.left_mps, 0.5);
   EXPECT_DOUBLE_EQ(result.command.right_mps, 0.05);
   EXPECT_GT(result.chip_energy_uj, 0.0);
+  EXPECT_GT(result.chip_time_us, 0.0);  // cycle timing is the default
   EXPECT_EQ(result.inputs_clamped, 0);
+}
+
+TEST(ControllerTest, FunctionalTimingGivesTheSameSpikesAndNoChipTime) {
+  ControllerConfig functional;
+  functional.timing = TimingMode::kFunctional;
+  auto a = Controller::Create(TinyProgram(), functional);
+  auto b = Controller::Create(TinyProgram(), {});
+  ASSERT_TRUE(a.ok() && b.ok());
+  ActResult ra, rb;
+  for (int i = 0; i < 20; ++i) {
+    const std::vector<float> p = {0.45f, 0.55f};
+    ASSERT_EQ(a->Act(p, &ra), ControllerStatus::kOk);
+    ASSERT_EQ(b->Act(p, &rb), ControllerStatus::kOk);
+    ASSERT_EQ(ra.counts[0], rb.counts[0]);
+    ASSERT_EQ(ra.counts[1], rb.counts[1]);
+    ASSERT_EQ(ra.chip_energy_uj, rb.chip_energy_uj);
+    ASSERT_EQ(ra.chip_time_us, 0.0);
+    ASSERT_GT(rb.chip_time_us, 0.0);
+  }
 }
 
 TEST(ControllerTest, BadObservationsAreClampedAndFlagged) {
