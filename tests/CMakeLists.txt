@@ -66,7 +66,7 @@ target_compile_definitions(fidelity_slow_test PRIVATE SDDPG_FIDELITY_SLOW=1)
 sddpg_add_test(timing_model_test SOURCES timing_model_test.cc DEPS sddpg_loihi::runtime)
 
 sddpg_add_test(loihi_emu_cli_test SOURCES loihi_emu_cli_test.cc
-               DEPS sddpg_loihi::compiler nlohmann_json::nlohmann_json)
+               DEPS sddpg_loihi::runtime sddpg_loihi::compiler nlohmann_json::nlohmann_json)
 target_compile_definitions(loihi_emu_cli_test PRIVATE LOIHI_EMU_PATH="$<TARGET_FILE:loihi-emu>")
 add_dependencies(loihi_emu_cli_test loihi-emu)
 

@@ -153,3 +153,72 @@ TEST(LoihiEmuTest, NewerSchemaVersionIsRefused) {
 
 }  // namespace
 }  // namespace sddpg
+
+#include "sddpg/formats/sddpg_checkpoint.h"
+#include "sddpg/runtime/dequantize.h"
+#include "sddpg/runtime/float_reference.h"
+#include "sddpg/x86_host/encoder.h"
+
+namespace sddpg {
+namespace {
+
+// Issue 5 acceptance: through the CLI, explicit spikes reproduce the
+// bit-exactness result: the same counts as the dequantized float reference
+// (binary units, runtime/dequantize.h) on at least 99.5 % of inferences.
+TEST(LoihiEmuTest, ExplicitSpikesMatchTheDequantizedFloatModel) {
+  const std::string weights = testing::ReferencePath("sddpg_bw_5_weights.p");
+  SDDPG_REQUIRE_REFERENCE(weights);
+  const std::string dir = testing::TestTempDir();
+  auto model = formats::ReadSddpgCheckpoint(weights, testing::ReferencePath("sddpg_bw_5_bias.p"));
+  ASSERT_TRUE(model.ok());
+  auto compiled = compiler::Compile(*model, {});
+  ASSERT_TRUE(compiled.ok());
+  ASSERT_TRUE(formats::WriteProgramFile(dir + "/net.lnet", compiled->program).ok());
+  auto layers = compiler::Quantize(*model, {});
+  ASSERT_TRUE(layers.ok());
+  auto dequantized = runtime::DequantizeModel(*model, *layers, runtime::DequantizeUnits::kBinary);
+  ASSERT_TRUE(dequantized.ok()) << dequantized.status().ToString();
+  auto reference = runtime::FloatReferenceExecutor::Create(*dequantized);
+  ASSERT_TRUE(reference.ok());
+
+  // 400 inferences of Poisson spikes from robot-like probabilities.
+  constexpr int kInferences = 400, kT = 5, kInputs = 24;
+  formats::SpikesTrace trace;
+  trace.num_inputs = kInputs;
+  trace.timesteps = kT;
+  trace.num_inferences = kInferences;
+  trace.spikes.resize(static_cast<std::size_t>(kInferences) * kT * kInputs);
+  x86_host::Xoshiro256 rng(99);
+  x86_host::PoissonEncoder encoder(5);
+  std::vector<float> p(kInputs);
+  for (int n = 0; n < kInferences; ++n) {
+    for (float& x : p) x = static_cast<float>(rng.NextUniform());
+    for (int t = 0; t < kT; ++t) {
+      encoder.Encode(p, std::span(trace.spikes).subspan((n * kT + t) * kInputs, kInputs));
+    }
+  }
+  ASSERT_TRUE(formats::WriteSpikesCsv(dir + "/spikes.csv", trace).ok());
+  const auto r =
+      testing::RunTool(kEmu,
+                       "run " + dir + "/net.lnet --spikes " + dir +
+                           "/spikes.csv --timing functional -q --out " + dir + "/actions.csv",
+                       dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto actions = formats::ReadActionsCsv(dir + "/actions.csv", 2);
+  ASSERT_TRUE(actions.ok()) << actions.status().ToString();
+  ASSERT_EQ(actions->rows.size(), static_cast<std::size_t>(kInferences));
+  int identical = 0;
+  runtime::FloatInference inference;
+  for (int n = 0; n < kInferences; ++n) {
+    ASSERT_TRUE(
+        reference
+            ->Run(std::span(trace.spikes).subspan(n * kT * kInputs, kT * kInputs), kT, &inference)
+            .ok());
+    const auto counts = inference.output_counts();
+    identical += actions->rows[n].counts[0] == counts[0] && actions->rows[n].counts[1] == counts[1];
+  }
+  EXPECT_GE(identical, kInferences * 995 / 1000) << identical << " of " << kInferences;
+}
+
+}  // namespace
+}  // namespace sddpg
