@@ -1,1 +1,3 @@
-# The robot-controller embedding and the navigation simulator arrive with issue 6.
+# Programs built on the public API: the robot-controller embedding and the
+# 2-D mapless navigation simulator with its evaluation (issue 6).
+add_subdirectory(nav)

@@ -1,0 +1,33 @@
+// Robot observation -> the SAN's 24 input probabilities (SDDPG.md 2).
+#ifndef SDDPG_NAV_OBSERVATION_H_
+#define SDDPG_NAV_OBSERVATION_H_
+
+#include <array>
+
+#include "sddpg/nav/lidar.h"
+
+namespace sddpg::nav {
+
+inline constexpr int kNetworkInputs = 24;
+
+struct Observation {
+  Pose pose;
+  Vec2 goal;
+  double linear_mps = 0;                     // achieved, as the odometry reports it
+  double angular_radps = 0;                  // achieved, counter-clockwise positive
+  std::array<double, kScanInputs> scan_m{};  // FrontChunks order, metres
+};
+
+// Angle from the robot's heading to the goal, wrapped to [-pi, pi]
+// (positive: goal to the left).
+double GoalDirection(const Pose& pose, Vec2 goal);
+double GoalDistance(const Pose& pose, Vec2 goal);
+
+// 0: max(g_dir, 0)/pi   1: max(-g_dir, 0)/pi   2: min(0.3/g_dis, 1)
+// 3: |v|/0.5   4: max(w, 0)/2   5: max(-w, 0)/2   6..23: clip(0.35/r, 0, 1)
+// Every value is clipped to [0, 1].
+std::array<float, kNetworkInputs> ObservationToProbabilities(const Observation& obs);
+
+}  // namespace sddpg::nav
+
+#endif  // SDDPG_NAV_OBSERVATION_H_

@@ -1,0 +1,187 @@
+#include "sddpg/nav/nav_controller.h"
+
+#include <cmath>
+#include <optional>
+#include <vector>
+
+#include "sddpg/runtime/float_reference.h"
+#include "sddpg/x86_host/encoder.h"
+
+namespace sddpg::nav {
+namespace {
+
+// The two streams must differ for the same seed; the constant is arbitrary.
+constexpr std::uint64_t kNoiseSeedMix = 0x5eed5eed5eedull;
+
+class EmulatorBackend final : public ActorBackend {
+ public:
+  EmulatorBackend(formats::Program program, const BackendOptions& options)
+      : program_(std::move(program)), options_(options) {}
+
+  BackendKind kind() const override { return BackendKind::kEmulator; }
+  bool models_energy() const override { return true; }
+
+  Status Reseed(std::uint64_t seed) override {
+    runtime::ControllerConfig config;
+    config.seed = seed;
+    config.noise_seed = seed ^ kNoiseSeedMix;
+    config.rates = options_.rates;
+    config.decoder.action_noise = options_.action_noise;
+    config.energy_profile = options_.energy_profile;
+    config.timing = options_.timing;
+    ASSIGN_OR_RETURN(runtime::Controller c, runtime::Controller::Create(program_, config));
+    controller_.emplace(std::move(c));
+    return OkStatus();
+  }
+
+  Status Act(std::span<const float> p, x86_host::WheelCommand* command,
+             double* energy_uj) override {
+    runtime::ActResult result;
+    if (controller_->Act(p, &result) != runtime::ControllerStatus::kOk) {
+      return InternalError("emulator: inference failed on " + std::to_string(p.size()) +
+                           " inputs (program expects " + std::to_string(controller_->num_inputs()) +
+                           ")");
+    }
+    *command = result.command;
+    *energy_uj = result.chip_energy_uj;
+    return OkStatus();
+  }
+
+ private:
+  formats::Program program_;
+  BackendOptions options_;
+  std::optional<runtime::Controller> controller_;
+};
+
+class FloatBackend final : public ActorBackend {
+ public:
+  FloatBackend(runtime::FloatReferenceExecutor executor, int timesteps,
+               const BackendOptions& options)
+      : executor_(std::move(executor)),
+        timesteps_(timesteps),
+        options_(options),
+        encoder_(options.seed, options.rates),
+        decoder_(MakeDecoderConfig(options), options.seed ^ kNoiseSeedMix),
+        spikes_(static_cast<std::size_t>(timesteps) * executor_.num_inputs()) {}
+
+  BackendKind kind() const override { return BackendKind::kFloat; }
+  bool models_energy() const override { return false; }
+
+  Status Reseed(std::uint64_t seed) override {
+    encoder_ = x86_host::PoissonEncoder(seed, options_.rates);
+    decoder_ = x86_host::RateDecoder(MakeDecoderConfig(options_), seed ^ kNoiseSeedMix);
+    return OkStatus();
+  }
+
+  Status Act(std::span<const float> p, x86_host::WheelCommand* command,
+             double* energy_uj) override {
+    const int n = executor_.num_inputs();
+    if (static_cast<int>(p.size()) != n) {
+      return InvalidArgumentError("float backend: " + std::to_string(p.size()) +
+                                  " inputs, the model has " + std::to_string(n));
+    }
+    for (int t = 0; t < timesteps_; ++t) {
+      encoder_.Encode(p, std::span(spikes_).subspan(static_cast<std::size_t>(t) * n, n));
+    }
+    RETURN_IF_ERROR(executor_.Run(spikes_, timesteps_, &inference_));
+    *command = decoder_.Decode(inference_.output_counts(), timesteps_);
+    *energy_uj = 0;
+    return OkStatus();
+  }
+
+ private:
+  static x86_host::DecoderConfig MakeDecoderConfig(const BackendOptions& options) {
+    x86_host::DecoderConfig c;
+    c.action_noise = options.action_noise;
+    return c;
+  }
+  runtime::FloatReferenceExecutor executor_;
+  int timesteps_;
+  BackendOptions options_;
+  x86_host::PoissonEncoder encoder_;
+  x86_host::RateDecoder decoder_;
+  std::vector<std::uint8_t> spikes_;
+  runtime::FloatInference inference_;
+};
+
+Status CheckOptions(const BackendOptions& options) {
+  if (!(options.action_noise >= 0 && options.action_noise <= 1)) {
+    return InvalidArgumentError("action noise " + std::to_string(options.action_noise) +
+                                " is outside [0, 1]");
+  }
+  return OkStatus();
+}
+
+}  // namespace
+
+std::string_view BackendName(BackendKind kind) {
+  return kind == BackendKind::kEmulator ? "emulator" : "float";
+}
+
+StatusOr<BackendKind> ParseBackendName(std::string_view name) {
+  if (name == "emulator") return BackendKind::kEmulator;
+  if (name == "float") return BackendKind::kFloat;
+  return InvalidArgumentError("unknown backend \"" + std::string(name.substr(0, 32)) +
+                              "\" (expected emulator or float)");
+}
+
+StatusOr<std::unique_ptr<ActorBackend>> MakeEmulatorBackend(formats::Program program,
+                                                            const BackendOptions& options) {
+  RETURN_IF_ERROR(CheckOptions(options));
+  if (program.num_inputs != kNetworkInputs) {
+    return InvalidArgumentError("program has " + std::to_string(program.num_inputs) +
+                                " inputs; the navigation observation has " +
+                                std::to_string(kNetworkInputs));
+  }
+  auto backend = std::make_unique<EmulatorBackend>(std::move(program), options);
+  RETURN_IF_ERROR(backend->Reseed(options.seed));
+  return std::unique_ptr<ActorBackend>(std::move(backend));
+}
+
+StatusOr<std::unique_ptr<ActorBackend>> MakeFloatBackend(const formats::SanModel& model,
+                                                         const BackendOptions& options) {
+  RETURN_IF_ERROR(CheckOptions(options));
+  if (model.num_inputs != kNetworkInputs || model.num_outputs() != 2) {
+    return InvalidArgumentError("model is " + model.ShapeString() +
+                                "; the navigation controller needs 24 inputs and 2 outputs");
+  }
+  ASSIGN_OR_RETURN(runtime::FloatReferenceExecutor executor,
+                   runtime::FloatReferenceExecutor::Create(model));
+  return std::unique_ptr<ActorBackend>(
+      std::make_unique<FloatBackend>(std::move(executor), model.timesteps, options));
+}
+
+Status SanNavController::configure(std::unique_ptr<ActorBackend> backend) {
+  if (backend == nullptr) return InvalidArgumentError("configure: no backend");
+  backend_ = std::move(backend);
+  updates_ = off_period_ = 0;
+  return OkStatus();
+}
+
+Status SanNavController::reset(std::uint64_t seed) {
+  if (backend_ == nullptr) return InvalidArgumentError("reset: controller is not configured");
+  updates_ = off_period_ = 0;
+  last_error_ = OkStatus();
+  return backend_->Reseed(seed);
+}
+
+ControllerReturn SanNavController::update(const Observation& observation, double period_s,
+                                          NavCommand* command) {
+  if (backend_ == nullptr) {
+    last_error_ = InvalidArgumentError("update: controller is not configured");
+    return ControllerReturn::kError;
+  }
+  ++updates_;
+  if (!(std::abs(period_s - 0.1) <= 0.01)) ++off_period_;
+  last_ = ObservationToProbabilities(observation);
+  x86_host::WheelCommand wheels;
+  double energy = 0;
+  if (Status s = backend_->Act(last_, &wheels, &energy); !s.ok()) {
+    last_error_ = std::move(s);
+    return ControllerReturn::kError;
+  }
+  *command = {wheels.left_mps, wheels.right_mps, wheels.linear_mps, wheels.angular_radps, energy};
+  return ControllerReturn::kOk;
+}
+
+}  // namespace sddpg::nav

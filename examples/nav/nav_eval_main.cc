@@ -1,0 +1,285 @@
+// nav-eval: closed-loop evaluation of the spiking controller in the 2-D
+// simulator of a Gazebo world (DESIGN.md "nav-eval"), and the episode
+// generator for the SDDPG training environments (SDDPG.md 4).
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "sddpg/base/file_util.h"
+#include "sddpg/formats/checkpoint.h"
+#include "sddpg/formats/lnet.h"
+#include "sddpg/formats/traces.h"
+#include "sddpg/nav/episodes.h"
+#include "sddpg/nav/evaluation.h"
+#include "sddpg/nav/nav_controller.h"
+#include "sddpg/nav/world.h"
+
+namespace {
+
+using sddpg::Status;
+using sddpg::StatusOr;
+namespace nav = sddpg::nav;
+namespace formats = sddpg::formats;
+
+struct Args {
+  std::string world;
+  std::string episodes;
+  std::string model;
+  std::string out;
+  std::string backend = "emulator";
+  std::vector<std::string> checkpoint;
+  std::uint64_t seed = 1;
+  double action_noise = 0.01;
+  double lidar_noise = 0.01;
+  double velocity_lag = 0.0;
+  int max_steps = 1000;
+  std::string energy_profile = "sanafe";
+  std::string record_states;
+  std::string generate;  // env1..env4, all, or 1..4
+  int count = 50;
+  bool quiet = false;
+};
+
+StatusOr<std::vector<int>> ParseEnvList(const std::string& text) {
+  if (text == "all") return std::vector<int>{1, 2, 3, 4};
+  std::string t = text;
+  if (t.starts_with("env")) t = t.substr(3);
+  if (t.size() == 1 && t[0] >= '1' && t[0] <= '4') return std::vector<int>{t[0] - '0'};
+  return sddpg::InvalidArgumentError("--generate: unknown environment \"" + text +
+                                     "\" (expected env1, env2, env3, env4 or all)");
+}
+
+Status Generate(const Args& args) {
+  ASSIGN_OR_RETURN(const nav::World world, nav::ReadWorldFile(args.world));
+  ASSIGN_OR_RETURN(const std::vector<int> envs, ParseEnvList(args.generate));
+  const nav::SegmentIndex index(world);
+  std::vector<nav::EpisodeSpec> all;
+  for (int env : envs) {
+    ASSIGN_OR_RETURN(const nav::TrainingEnv spec, nav::GetTrainingEnv(env));
+    ASSIGN_OR_RETURN(const std::vector<nav::EpisodeSpec> episodes,
+                     nav::GenerateEpisodes(index, spec, args.count, args.seed));
+    all.insert(all.end(), episodes.begin(), episodes.end());
+  }
+  const std::string text = nav::FormatEpisodesCsv(all);
+  if (args.episodes.empty()) {
+    std::cout << text;
+    return sddpg::OkStatus();
+  }
+  RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.episodes, text));
+  if (!args.quiet) {
+    std::cerr << "nav-eval: wrote " << all.size() << " episodes (" << args.generate << ", seed "
+              << args.seed << ") to " << args.episodes << "\n";
+  }
+  return sddpg::OkStatus();
+}
+
+void Progress(int done, int total, const nav::EvalSummary& s) {
+  constexpr int kWidth = 30;
+  const int filled = total > 0 ? done * kWidth / total : kWidth;
+  std::fprintf(stderr, "\r[%s%s] %d/%d  success %d  collision %d  timeout %d",
+               std::string(filled, '#').c_str(), std::string(kWidth - filled, ' ').c_str(), done,
+               total, s.success, s.collision, s.timeout);
+  if (done == total) std::fputc('\n', stderr);
+  std::fflush(stderr);
+}
+
+Status Evaluate(const Args& args) {
+  ASSIGN_OR_RETURN(const nav::BackendKind kind, nav::ParseBackendName(args.backend));
+  if (args.episodes.empty()) return sddpg::InvalidArgumentError("--episodes is required");
+  if (args.out.empty()) return sddpg::InvalidArgumentError("--out DIR is required");
+  if (args.max_steps < 1) {
+    return sddpg::InvalidArgumentError("--max-steps must be >= 1, got " +
+                                       std::to_string(args.max_steps));
+  }
+  ASSIGN_OR_RETURN(const nav::World world, nav::ReadWorldFile(args.world));
+  ASSIGN_OR_RETURN(const std::vector<nav::EpisodeSpec> episodes,
+                   nav::ReadEpisodesCsv(args.episodes));
+
+  nav::BackendOptions options;
+  options.seed = args.seed;
+  options.action_noise = args.action_noise;
+  options.energy_profile = args.energy_profile;
+  std::unique_ptr<nav::ActorBackend> backend;
+  if (kind == nav::BackendKind::kEmulator) {
+    if (args.model.empty()) {
+      return sddpg::InvalidArgumentError("--backend emulator needs --model NET.lnet");
+    }
+    ASSIGN_OR_RETURN(formats::Program program, formats::ReadProgramFile(args.model));
+    ASSIGN_OR_RETURN(backend, nav::MakeEmulatorBackend(std::move(program), options));
+  } else {
+    if (args.checkpoint.empty()) {
+      return sddpg::InvalidArgumentError(
+          "--backend float needs --checkpoint WEIGHTS.p BIAS.p (the float model to run)");
+    }
+    ASSIGN_OR_RETURN(const formats::ActorModel actor,
+                     formats::LoadActorCheckpoint(args.checkpoint));
+    if (!std::holds_alternative<formats::SanModel>(actor)) {
+      return sddpg::InvalidArgumentError("--checkpoint " + args.checkpoint.front() +
+                                         " holds a non-spiking actor; the float backend runs a "
+                                         "SAN (SDDPG weights/bias pickles)");
+    }
+    ASSIGN_OR_RETURN(backend, nav::MakeFloatBackend(std::get<formats::SanModel>(actor), options));
+  }
+  const bool energy_modelled = backend->models_energy();
+  nav::SanNavController controller;
+  RETURN_IF_ERROR(controller.configure(std::move(backend)));
+
+  nav::SimConfig sim_config;
+  sim_config.lidar.noise_sd_m = args.lidar_noise;
+  sim_config.robot.velocity_lag_s = args.velocity_lag;
+  sim_config.max_steps = args.max_steps;
+  const nav::Simulator sim(world, sim_config);
+
+  std::error_code ec;
+  std::filesystem::create_directories(args.out, ec);
+  if (ec || !std::filesystem::is_directory(args.out)) {
+    return sddpg::InvalidArgumentError("--out " + args.out + ": cannot create directory (" +
+                                       ec.message() + ")");
+  }
+
+  const bool tty = isatty(STDERR_FILENO) != 0 && !args.quiet;
+  std::vector<float> states;
+  std::vector<float>* states_ptr = args.record_states.empty() ? nullptr : &states;
+  std::vector<nav::EpisodeResult> results;
+  results.reserve(episodes.size());
+  const auto t0 = std::chrono::steady_clock::now();
+  for (std::size_t n = 0; n < episodes.size(); ++n) {
+    ASSIGN_OR_RETURN(nav::EpisodeResult r,
+                     sim.RunEpisode(episodes[n], controller,
+                                    nav::EpisodeSeed(args.seed, static_cast<int>(n)), states_ptr));
+    results.push_back(std::move(r));
+    if (tty)
+      Progress(static_cast<int>(n + 1), static_cast<int>(episodes.size()),
+               nav::Summarize(results, energy_modelled));
+  }
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const nav::EvalSummary summary = nav::Summarize(results, energy_modelled);
+
+  // Every output is built before the first is written.
+  nlohmann::ordered_json extra;
+  extra["backend"] = args.backend;
+  extra["model"] = kind == nav::BackendKind::kEmulator ? args.model : "";
+  extra["checkpoint"] = args.checkpoint;
+  extra["world"] = args.world;
+  extra["episodes_file"] = args.episodes;
+  extra["seed"] = args.seed;
+  extra["action_noise"] = args.action_noise;
+  extra["lidar_noise_sd_m"] = args.lidar_noise;
+  extra["velocity_lag_s"] = args.velocity_lag;
+  extra["max_steps"] = args.max_steps;
+  if (energy_modelled) extra["energy_profile"] = args.energy_profile;
+  const std::string csv = nav::FormatResultsCsv(results);
+  const std::string json = nav::FormatSummaryJson(summary, extra.dump());
+  const std::string routes = nav::RoutesSvg(world, episodes, results);
+  const std::string heatmap = nav::HeatmapSvg(world, results);
+  std::string states_text;
+  if (states_ptr != nullptr) {
+    formats::StatesTrace trace;
+    trace.num_inputs = nav::kNetworkInputs;
+    trace.probabilities = std::move(states);
+    ASSIGN_OR_RETURN(states_text, formats::FormatStatesCsv(trace));
+  }
+  const std::filesystem::path dir(args.out);
+  RETURN_IF_ERROR(sddpg::WriteFileAtomically((dir / "episodes.csv").string(), csv));
+  RETURN_IF_ERROR(sddpg::WriteFileAtomically((dir / "summary.json").string(), json));
+  RETURN_IF_ERROR(sddpg::WriteFileAtomically((dir / "routes.svg").string(), routes));
+  RETURN_IF_ERROR(sddpg::WriteFileAtomically((dir / "heatmap.svg").string(), heatmap));
+  if (states_ptr != nullptr) {
+    RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.record_states, states_text));
+  }
+  if (!args.quiet) {
+    std::fprintf(stderr,
+                 "nav-eval: %zu episodes (%s): %d success, %d collision, %d timeout "
+                 "(success rate %.3f); %lld inferences in %.1f s wall (measured)\n",
+                 results.size(), args.backend.c_str(), summary.success, summary.collision,
+                 summary.timeout, summary.success_rate, static_cast<long long>(summary.inferences),
+                 wall_s);
+  }
+  return sddpg::OkStatus();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "nav-eval: drives a simulated TurtleBot (2-D, differential drive, 720-beam lidar) with the\n"
+      "spiking actor in closed loop, episode by episode, in a Gazebo SDF world. The emulator\n"
+      "backend runs the compiled program (.lnet) on the emulated chip; the float backend runs the\n"
+      "checkpoint in float32 with the same encoder and decoder. With --generate it instead\n"
+      "samples start/goal episodes for the SDDPG training environments."};
+  app.set_version_flag("--version", "nav-eval 0.1.0");
+  Args args;
+  app.add_option("--world", args.world, "Gazebo SDF world (1.4-1.6)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  app.add_option("--episodes", args.episodes,
+                 "EPISODES.csv (start_x,start_y,start_yaw,goal_x,goal_y): read to evaluate, "
+                 "written with --generate (stdout if omitted)");
+  app.add_option("--model", args.model, "Compiled program (.lnet) for the emulator backend");
+  app.add_option("--out", args.out,
+                 "Output directory: episodes.csv, summary.json, routes.svg, heatmap.svg");
+  app.add_option("--backend", args.backend, "emulator (the chip) or float (the checkpoint)")
+      ->check(CLI::IsMember({"emulator", "float"}))
+      ->capture_default_str();
+  app.add_option("--checkpoint", args.checkpoint, "WEIGHTS.p BIAS.p for --backend float")
+      ->expected(1, 2);
+  app.add_option("--seed", args.seed,
+                 "Seed of the Poisson encoder, action noise and lidar noise (and of --generate)")
+      ->capture_default_str();
+  app.add_option("--action-noise", args.action_noise, "e in a = (1-e) a + e N(0,1)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  app.add_option("--lidar-noise", args.lidar_noise, "Lidar range noise sd (m); 0 for none")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  app.add_option("--velocity-lag", args.velocity_lag,
+                 "First-order lag time constant (s) of the achieved speeds; 0 = none")
+      ->check(CLI::Range(0.0, 100.0))
+      ->capture_default_str();
+  app.add_option("--max-steps", args.max_steps, "Steps before a timeout")->capture_default_str();
+  app.add_option("--energy-profile", args.energy_profile, "Chip energy profile (emulator)")
+      ->check(CLI::IsMember({"davies2018", "sanafe"}))
+      ->capture_default_str();
+  app.add_option("--record-states", args.record_states,
+                 "Write every step's 24 input probabilities as STATES.csv (p0..p23), the "
+                 "loihi-emu --states format");
+  auto* gen = app.add_option("--generate", args.generate,
+                             "Sample episodes instead: env1|env2|env3|env4|all (SDDPG.md 4)");
+  app.add_option("--count", args.count, "Episodes per environment with --generate")
+      ->check(CLI::Range(1, nav::kMaxEpisodes))
+      ->capture_default_str();
+  // The brief's spelling: --generate-episodes N --env E.
+  int generate_n = 0;
+  std::string env;
+  auto* gen_n = app.add_option("--generate-episodes", generate_n,
+                               "Same as --generate ENV --count N, with --env 1..4|all")
+                    ->check(CLI::Range(1, nav::kMaxEpisodes));
+  app.add_option("--env", env, "Environment for --generate-episodes: 1..4 or all");
+  gen->excludes(gen_n);
+  app.add_flag("-q,--quiet", args.quiet, "Print nothing on success");
+  try {
+    app.parse(argc, argv);
+    if (generate_n > 0) {
+      if (env.empty()) throw CLI::RequiredError("--env (with --generate-episodes)");
+      args.generate = env;
+      args.count = generate_n;
+    }
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  const Status status = args.generate.empty() ? Evaluate(args) : Generate(args);
+  if (!status.ok()) {
+    std::cerr << "nav-eval: error: " << status.message() << "\n";
+    return 1;
+  }
+  return 0;
+}

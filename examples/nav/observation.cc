@@ -1,0 +1,41 @@
+#include "sddpg/nav/observation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace sddpg::nav {
+namespace {
+float Prob(double v) { return static_cast<float>(std::clamp(v, 0.0, 1.0)); }
+}  // namespace
+
+double GoalDirection(const Pose& pose, Vec2 goal) {
+  const double bearing = std::atan2(goal.y - pose.y, goal.x - pose.x);
+  // remainder() gives the representative in [-pi, pi] exactly, with no
+  // drift for large accumulated yaws.
+  return std::remainder(bearing - pose.yaw, 2 * std::numbers::pi);
+}
+
+double GoalDistance(const Pose& pose, Vec2 goal) {
+  return std::hypot(goal.x - pose.x, goal.y - pose.y);
+}
+
+std::array<float, kNetworkInputs> ObservationToProbabilities(const Observation& obs) {
+  std::array<float, kNetworkInputs> p{};
+  const double dir = GoalDirection(obs.pose, obs.goal);
+  const double dis = GoalDistance(obs.pose, obs.goal);
+  // Written as branches, not max(-x, 0), which yields -0 for x = 0.
+  p[0] = dir > 0 ? Prob(dir / std::numbers::pi) : 0.0f;
+  p[1] = dir < 0 ? Prob(-dir / std::numbers::pi) : 0.0f;
+  p[2] = dis > 0 ? Prob(0.3 / dis) : 1.0f;
+  p[3] = Prob(std::abs(obs.linear_mps) / 0.5);
+  p[4] = obs.angular_radps > 0 ? Prob(obs.angular_radps / 2.0) : 0.0f;
+  p[5] = obs.angular_radps < 0 ? Prob(-obs.angular_radps / 2.0) : 0.0f;
+  for (int k = 0; k < kScanInputs; ++k) {
+    const double r = obs.scan_m[k];
+    p[6 + k] = r > 0 ? Prob(0.35 / r) : 1.0f;
+  }
+  return p;
+}
+
+}  // namespace sddpg::nav

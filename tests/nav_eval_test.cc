@@ -1,0 +1,184 @@
+// End to end: the reference checkpoint, compiled here, drives the simulated
+// robot through nav-eval on the emulator and on the float backend.
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "sddpg/base/file_util.h"
+#include "sddpg/compiler/compile.h"
+#include "sddpg/formats/lnet.h"
+#include "sddpg/formats/sddpg_checkpoint.h"
+#include "sddpg/formats/traces.h"
+#include "test_util.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using sddpg::testing::ReferencePath;
+
+std::string Slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+int RunNavEval(const std::string& args, const std::string& log) {
+  const std::string cmd = std::string(NAV_EVAL_PATH) + " " + args + " >" + log + " 2>&1";
+  const int rc = std::system(cmd.c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+class NavEvalTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    world_ = ReferencePath("training_worlds.world");
+    weights_ = ReferencePath("sddpg_bw_5_weights.p");
+    bias_ = ReferencePath("sddpg_bw_5_bias.p");
+    for (const auto& p : {world_, weights_, bias_}) {
+      if (!fs::exists(p)) GTEST_SKIP() << "reference data not found at " << p;
+    }
+    dir_ = sddpg::testing::TestTempDir();
+    const auto model = sddpg::formats::ReadSddpgCheckpoint(weights_, bias_);
+    ASSERT_TRUE(model.ok()) << model.status().ToString();
+    const auto compiled = sddpg::compiler::Compile(*model, {});
+    ASSERT_TRUE(compiled.ok()) << compiled.status().ToString();
+    lnet_ = dir_ + "/net.lnet";
+    ASSERT_TRUE(sddpg::formats::WriteProgramFile(lnet_, compiled->program).ok());
+  }
+  std::string world_, weights_, bias_, dir_, lnet_;
+};
+
+TEST_F(NavEvalTest, EmulatorAndFloatDriveToGoals) {
+  const std::string episodes = dir_ + "/episodes.csv";
+  ASSERT_EQ(
+      RunNavEval("--world " + world_ + " --generate env1 --count 4 --seed 3 --episodes " + episodes,
+                 dir_ + "/gen.log"),
+      0)
+      << Slurp(dir_ + "/gen.log");
+  const std::string ep_text = Slurp(episodes);
+  EXPECT_EQ(ep_text.rfind("start_x,start_y,start_yaw,goal_x,goal_y\n8,8,", 0), 0u) << ep_text;
+  // The other spelling gives the same file.
+  ASSERT_EQ(RunNavEval("--world " + world_ + " --generate-episodes 4 --env 1 --seed 3 --episodes " +
+                           dir_ + "/episodes2.csv",
+                       dir_ + "/gen2.log"),
+            0);
+  EXPECT_EQ(Slurp(dir_ + "/episodes2.csv"), ep_text);
+
+  const std::string out = dir_ + "/emu";
+  const std::string states = dir_ + "/states.csv";
+  ASSERT_EQ(RunNavEval("--world " + world_ + " --episodes " + episodes + " --model " + lnet_ +
+                           " --out " + out + " --seed 5 --record-states " + states,
+                       dir_ + "/emu.log"),
+            0)
+      << Slurp(dir_ + "/emu.log");
+  for (const char* f : {"episodes.csv", "summary.json", "routes.svg", "heatmap.svg"}) {
+    EXPECT_TRUE(fs::exists(out + "/" + f)) << f;
+  }
+  // episodes.csv: header plus one well-formed row per episode.
+  std::istringstream csv(Slurp(out + "/episodes.csv"));
+  std::string line;
+  std::getline(csv, line);
+  EXPECT_EQ(line, "episode,outcome,steps,path_m,time_s,energy_uj");
+  int rows = 0, successes = 0;
+  long total_steps = 0;
+  while (std::getline(csv, line)) {
+    std::istringstream fields(line);
+    std::string episode, outcome, steps, path, time, energy;
+    std::getline(fields, episode, ',');
+    std::getline(fields, outcome, ',');
+    std::getline(fields, steps, ',');
+    std::getline(fields, path, ',');
+    std::getline(fields, time, ',');
+    std::getline(fields, energy, ',');
+    EXPECT_EQ(std::stoi(episode), rows);
+    EXPECT_TRUE(outcome == "success" || outcome == "collision" || outcome == "timeout") << line;
+    EXPECT_GT(std::stoi(steps), 0);
+    EXPECT_NEAR(std::stod(time), std::stoi(steps) * 0.1, 1e-9);
+    EXPECT_GT(std::stod(path), 0);
+    EXPECT_GT(std::stod(energy), 0);  // modelled chip energy
+    successes += outcome == "success";
+    total_steps += std::stoi(steps);
+    ++rows;
+  }
+  EXPECT_EQ(rows, 4);
+  EXPECT_GE(successes, 1) << "the published SAN should reach goals in the empty room";
+
+  const auto summary = nlohmann::json::parse(Slurp(out + "/summary.json"));
+  EXPECT_EQ(summary["success"].get<int>(), successes);
+  EXPECT_EQ(summary["success"].get<int>() + summary["collision"].get<int>() +
+                summary["timeout"].get<int>(),
+            4);
+  EXPECT_DOUBLE_EQ(summary["success_rate"].get<double>(), successes / 4.0);
+  EXPECT_GT(summary["mean_path_m_success"].get<double>(), 0.4);
+  EXPECT_GT(summary["energy_uj_per_inference"].get<double>(), 0);
+  EXPECT_EQ(summary["inferences"].get<long>(), total_steps);
+  EXPECT_NE(Slurp(out + "/routes.svg").find("<polyline"), std::string::npos);
+
+  // Every inference's 24 probabilities, readable by loihi-emu's reader.
+  const auto trace = sddpg::formats::ReadStatesCsv(states, 24);
+  ASSERT_TRUE(trace.ok()) << trace.status().ToString();
+  EXPECT_EQ(trace->num_rows(), total_steps);
+
+  // Same seed, identical episodes.csv.
+  ASSERT_EQ(RunNavEval("--world " + world_ + " --episodes " + episodes + " --model " + lnet_ +
+                           " --out " + dir_ + "/emu2 --seed 5 -q",
+                       dir_ + "/emu2.log"),
+            0);
+  EXPECT_EQ(Slurp(dir_ + "/emu2/episodes.csv"), Slurp(out + "/episodes.csv"));
+
+  // The float model on the same episodes.
+  ASSERT_EQ(RunNavEval("--world " + world_ + " --episodes " + episodes +
+                           " --backend float --checkpoint " + weights_ + " " + bias_ + " --out " +
+                           dir_ + "/float --seed 5",
+                       dir_ + "/float.log"),
+            0)
+      << Slurp(dir_ + "/float.log");
+  const auto fsum = nlohmann::json::parse(Slurp(dir_ + "/float/summary.json"));
+  EXPECT_GE(fsum["success"].get<int>(), 1);
+  EXPECT_TRUE(fsum["energy_uj_per_inference"].is_null());
+  EXPECT_EQ(fsum["backend"], "float");
+}
+
+TEST_F(NavEvalTest, BadInputsWriteNothing) {
+  const std::string bad = dir_ + "/bad.csv";
+  ASSERT_TRUE(sddpg::WriteFileAtomically(bad, std::string("start_x,start_y\n1,2\n")).ok());
+  const std::string out = dir_ + "/out";
+  EXPECT_NE(
+      RunNavEval("--world " + world_ + " --episodes " + bad + " --model " + lnet_ + " --out " + out,
+                 dir_ + "/bad.log"),
+      0);
+  const std::string log = Slurp(dir_ + "/bad.log");
+  EXPECT_NE(log.find("nav-eval: error: " + bad + ":1: expected the header"), std::string::npos)
+      << log;
+  EXPECT_FALSE(fs::exists(out));
+  // Float backend without a checkpoint.
+  const std::string good = dir_ + "/good.csv";
+  ASSERT_TRUE(sddpg::WriteFileAtomically(
+                  good, std::string("start_x,start_y,start_yaw,goal_x,goal_y\n8,8,0,9,9\n"))
+                  .ok());
+  EXPECT_NE(
+      RunNavEval("--world " + world_ + " --episodes " + good + " --backend float --out " + out,
+                 dir_ + "/bad2.log"),
+      0);
+  EXPECT_NE(Slurp(dir_ + "/bad2.log").find("--checkpoint"), std::string::npos);
+  EXPECT_FALSE(fs::exists(out));
+  // A model file that is not a program.
+  EXPECT_NE(
+      RunNavEval("--world " + world_ + " --episodes " + good + " --model " + good + " --out " + out,
+                 dir_ + "/bad3.log"),
+      0);
+  EXPECT_NE(Slurp(dir_ + "/bad3.log").find("nav-eval: error: " + good), std::string::npos)
+      << Slurp(dir_ + "/bad3.log");
+  EXPECT_FALSE(fs::exists(out));
+  // An unknown environment.
+  EXPECT_NE(RunNavEval("--world " + world_ + " --generate env9", dir_ + "/bad4.log"), 0);
+  EXPECT_NE(Slurp(dir_ + "/bad4.log").find("unknown environment \"env9\""), std::string::npos);
+}
+
+}  // namespace

@@ -1,0 +1,232 @@
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <numeric>
+
+#include <gtest/gtest.h>
+
+#include "sddpg/nav/lidar.h"
+#include "sddpg/nav/observation.h"
+#include "test_util.h"
+
+namespace sddpg::nav {
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180;
+
+World OneWall() {
+  // A vertical wall at x = 2 from y = -10 to 10.
+  World w;
+  w.segments = {{{2, -10}, {2, 10}}};
+  w.min = {2, -10};
+  w.max = {2, 10};
+  return w;
+}
+
+TEST(NavLidar, BeamAnglesAndRanges) {
+  const World world = OneWall();
+  const SegmentIndex index(world);
+  const Lidar lidar(index, {0.15, 40.0, 0.0});
+  std::array<double, kLidarBeams> r;
+  lidar.Scan({0, 0, 0}, nullptr, &r);
+  // Beam 719 is at 360 deg: straight ahead, 2 m to the wall.
+  EXPECT_NEAR(r[719], 2.0, 1e-12);
+  // Beam 119 at 60 deg CCW: 2 / cos 60 = 4 m.
+  EXPECT_NEAR(r[119], 4.0, 1e-9);
+  // Beam 659 at 330 deg (30 deg to the right): 2 / cos 30.
+  EXPECT_NEAR(r[659], 2.0 / std::cos(30 * kDeg), 1e-9);
+  // Beam 179 (90 deg) runs parallel to the wall; beam 359 (180 deg) points
+  // away: both read the maximum range.
+  EXPECT_EQ(r[179], 40.0);
+  EXPECT_EQ(r[359], 40.0);
+  // A robot turned 90 deg left sees the wall on its right: beam 539 (270 deg).
+  lidar.Scan({0, 0, 90 * kDeg}, nullptr, &r);
+  EXPECT_NEAR(r[539], 2.0, 1e-9);
+  // Beyond 40 m the wall is out of range; within 0.15 m ranges clip up.
+  lidar.Scan({-39, 0, 0}, nullptr, &r);
+  EXPECT_EQ(r[719], 40.0);
+  lidar.Scan({1.9, 0, 0}, nullptr, &r);
+  EXPECT_EQ(r[719], 0.15);
+}
+
+TEST(NavLidar, NoiseIsSeededAndSmall) {
+  const World world = OneWall();
+  const SegmentIndex index(world);
+  const Lidar lidar(index, {0.15, 40.0, 0.01});
+  std::array<double, kLidarBeams> a, b;
+  x86_host::Xoshiro256 rng_a(3), rng_b(3);
+  lidar.Scan({0, 0, 0}, &rng_a, &a);
+  lidar.Scan({0, 0, 0}, &rng_b, &b);
+  EXPECT_EQ(a, b);
+  EXPECT_NE(a[719], 2.0);
+  EXPECT_NEAR(a[719], 2.0, 0.06);  // 6 sd
+  // The sample sd over the beams that hit the wall is about 0.01.
+  double sum2 = 0;
+  int n = 0;
+  for (int i = 0; i < kLidarBeams; ++i) {
+    const double angle = (i + 1) * 0.5 * kDeg;
+    if (std::cos(angle) > 0.3) {
+      const double err = a[i] - 2.0 / std::cos(angle);
+      sum2 += err * err;
+      ++n;
+    }
+  }
+  EXPECT_NEAR(std::sqrt(sum2 / n), 0.01, 0.002);
+}
+
+TEST(NavLidar, IndexMatchesBruteForceOnTrainingWorld) {
+  const std::string path = sddpg::testing::ReferencePath("training_worlds.world");
+  SDDPG_REQUIRE_REFERENCE(path);
+  const StatusOr<World> world = ReadWorldFile(path);
+  ASSERT_TRUE(world.ok()) << world.status().ToString();
+  for (const double cell : {2.0, 0.3}) {
+    SCOPED_TRACE(cell);
+    const SegmentIndex index(*world, cell);
+    x86_host::Xoshiro256 rng(42);
+    int hits = 0;
+    for (int pose = 0; pose < 200; ++pose) {
+      // Poses anywhere, also outside the walls and the grid.
+      const Vec2 o{-20 + 40 * rng.NextUniform(), -20 + 40 * rng.NextUniform()};
+      const double yaw = 2 * std::numbers::pi * rng.NextUniform();
+      for (int i = 0; i < kLidarBeams; ++i) {
+        const double a = yaw + (i + 1) * 0.5 * kDeg;
+        const Vec2 d{std::cos(a), std::sin(a)};
+        const double fast = index.Cast(o, d, 40.0);
+        const double slow = index.CastBruteForce(o, d, 40.0);
+        ASSERT_EQ(fast, slow) << "pose " << pose << " beam " << i;
+        hits += std::isfinite(fast);
+      }
+      // Along the axes and through grid corners too.
+      for (const Vec2 d : {Vec2{1, 0}, Vec2{0, 1}, Vec2{-1, 0}, Vec2{0, -1},
+                           Vec2{std::sqrt(0.5), std::sqrt(0.5)}}) {
+        const Vec2 corner{std::round(o.x), std::round(o.y)};
+        ASSERT_EQ(index.Cast(corner, d, 40.0), index.CastBruteForce(corner, d, 40.0));
+      }
+    }
+    EXPECT_GT(hits, 200 * kLidarBeams / 2);
+    // Nearest-obstacle queries agree with a scan of every segment.
+    for (int k = 0; k < 2000; ++k) {
+      const Vec2 p{-16 + 32 * rng.NextUniform(), -16 + 32 * rng.NextUniform()};
+      double brute = std::numeric_limits<double>::infinity();
+      for (const Segment& s : world->segments) brute = std::min(brute, PointSegmentDistance(p, s));
+      const double near = index.NearestWithin(p, 0.5);
+      if (brute < 0.5) {
+        EXPECT_EQ(near, brute);
+      } else {
+        EXPECT_TRUE(std::isinf(near));
+      }
+    }
+  }
+}
+
+TEST(NavLidar, ChunkMedianAndOrder) {
+  std::array<double, kLidarBeams> r;
+  // Chunk c holds 20 + c, 21 + c, ... in a scrambled order: the median of
+  // k + c for k = 0..19 is c + 9.5 (the mean of the 10th and 11th values).
+  for (int c = 0; c < kLidarChunks; ++c) {
+    for (int k = 0; k < kBeamsPerChunk; ++k) r[c * kBeamsPerChunk + k] = c + (k * 7) % 20;
+  }
+  const auto chunks = ChunkMedians(r);
+  for (int c = 0; c < kLidarChunks; ++c) EXPECT_EQ(chunks[c], c + 9.5) << c;
+  // A near outlier replacing the 15 moves chunk 0's median by one rank only:
+  // {0.15, 0..14, 16..19} has 8 and 9 as its 10th and 11th values.
+  r[5] = 0.15;
+  EXPECT_EQ(ChunkMedians(r)[0], 8.5);
+  std::array<double, kLidarChunks> ids;
+  std::iota(ids.begin(), ids.end(), 0.0);
+  const auto front = FrontChunks(ids);
+  const double expected[kScanInputs] = {8,  7,  6,  5,  4,  3,  2,  1,  0,
+                                        35, 34, 33, 32, 31, 30, 29, 28, 27};
+  for (int k = 0; k < kScanInputs; ++k) EXPECT_EQ(front[k], expected[k]) << k;
+}
+
+TEST(NavObservation, GoalBehindLeft) {
+  Observation obs;
+  obs.pose = {0, 0, 0};
+  obs.goal = {-1, 1};  // 135 deg to the left, sqrt(2) m away
+  obs.scan_m.fill(40);
+  const auto p = ObservationToProbabilities(obs);
+  EXPECT_FLOAT_EQ(p[0], 0.75f);
+  EXPECT_EQ(p[1], 0.0f);
+  EXPECT_FLOAT_EQ(p[2], 0.21213203f);  // 0.3 / sqrt(2)
+  // Robot facing +y at (1, 1), goal at the origin: bearing -135 deg, relative
+  // -225 deg, which wraps to +135 deg: behind on the left again.
+  obs.pose = {1, 1, 90 * kDeg};
+  obs.goal = {0, 0};
+  const auto q = ObservationToProbabilities(obs);
+  EXPECT_FLOAT_EQ(q[0], 0.75f);
+  EXPECT_EQ(q[1], 0.0f);
+  // Behind on the right: -90 deg -> input 1 = 0.5.
+  obs.pose = {0, 0, 0};
+  obs.goal = {0, -0.2};
+  const auto r = ObservationToProbabilities(obs);
+  EXPECT_EQ(r[0], 0.0f);
+  EXPECT_FLOAT_EQ(r[1], 0.5f);
+  EXPECT_EQ(r[2], 1.0f);  // 0.3 / 0.2 clipped
+  obs.goal = {0, 0};
+  EXPECT_EQ(ObservationToProbabilities(obs)[2], 1.0f);
+}
+
+TEST(NavObservation, SpeedsAndScan) {
+  Observation obs;
+  obs.pose = {0, 0, 0};
+  obs.goal = {3, 0};  // dead ahead: both direction inputs 0, distance 0.1
+  obs.linear_mps = 0.25;
+  obs.angular_radps = -1.0;
+  obs.scan_m.fill(40);
+  obs.scan_m[0] = 0.7;   // leftmost (chunk 8)
+  obs.scan_m[9] = 0.2;   // chunk 35, just right of ahead
+  obs.scan_m[17] = 3.5;  // rightmost (chunk 27)
+  auto p = ObservationToProbabilities(obs);
+  EXPECT_EQ(p[0], 0.0f);
+  EXPECT_EQ(p[1], 0.0f);
+  EXPECT_FLOAT_EQ(p[2], 0.1f);
+  EXPECT_FLOAT_EQ(p[3], 0.5f);
+  EXPECT_EQ(p[4], 0.0f);
+  EXPECT_FLOAT_EQ(p[5], 0.5f);
+  EXPECT_FLOAT_EQ(p[6], 0.5f);   // 0.35 / 0.7
+  EXPECT_EQ(p[15], 1.0f);        // 0.35 / 0.2 clipped
+  EXPECT_FLOAT_EQ(p[23], 0.1f);  // 0.35 / 3.5
+  EXPECT_FLOAT_EQ(p[7], 0.00875f);
+  obs.linear_mps = 0.6;  // faster than 0.5 m/s clips
+  obs.angular_radps = 3.0;
+  p = ObservationToProbabilities(obs);
+  EXPECT_EQ(p[3], 1.0f);
+  EXPECT_EQ(p[4], 1.0f);
+  EXPECT_EQ(p[5], 0.0f);
+  EXPECT_FALSE(std::signbit(p[5]));  // +0, so STATES.csv never shows "-0"
+}
+
+TEST(NavObservation, LidarToInputsEndToEnd) {
+  // The wall 0.7 m ahead: chunks 0 and 35 straddle the heading, and their
+  // medians are 0.7 / cos of a few degrees, so inputs 14 and 15 are just
+  // under 0.5; chunk 8 (80.5..90 deg) sees the wall up to 88.5 deg (beyond,
+  // 0.7 / cos > 40 m), so its median is that of the 85 and 85.5 deg beams.
+  World world;
+  world.segments = {{{0.7, -10}, {0.7, 10}}};
+  world.min = {0.7, -10};
+  world.max = {0.7, 10};
+  const SegmentIndex index(world);
+  const Lidar lidar(index, {0.15, 40.0, 0.0});
+  std::array<double, kLidarBeams> r;
+  lidar.Scan({0, 0, 0}, nullptr, &r);
+  Observation obs;
+  obs.goal = {5, 0};
+  obs.scan_m = FrontChunks(ChunkMedians(r));
+  const auto p = ObservationToProbabilities(obs);
+  // Chunk 0 covers beams 0..19 (0.5..10 deg); median of 5 and 5.5 deg.
+  const double m0 = 0.5 * (0.7 / std::cos(5.0 * kDeg) + 0.7 / std::cos(5.5 * kDeg));
+  EXPECT_FLOAT_EQ(p[14], static_cast<float>(0.35 / m0));
+  // Chunk 35 covers 350.5..360 deg: median of 355 and 355.5 deg (4.5, 5 right).
+  const double m35 = 0.5 * (0.7 / std::cos(5.0 * kDeg) + 0.7 / std::cos(4.5 * kDeg));
+  EXPECT_FLOAT_EQ(p[15], static_cast<float>(0.35 / m35));
+  const double m8 = 0.5 * (0.7 / std::cos(85.0 * kDeg) + 0.7 / std::cos(85.5 * kDeg));
+  EXPECT_FLOAT_EQ(p[6], static_cast<float>(0.35 / m8));
+  // Chunk 27 (270.5..280 deg, i.e. 80..89.5 deg to the right) mirrors it:
+  // the 10th and 11th smallest ranges are at 84.5 and 85 deg right.
+  const double m27 = 0.5 * (0.7 / std::cos(84.5 * kDeg) + 0.7 / std::cos(85.0 * kDeg));
+  EXPECT_FLOAT_EQ(p[23], static_cast<float>(0.35 / m27));
+}
+
+}  // namespace
+}  // namespace sddpg::nav
