@@ -10,6 +10,7 @@
 //   q_step * steps(T) + q_inference = measured(T) - chip(T),  T in {5, 50}.
 //
 //   calibrate_host STATES.csv [energy-profile]
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -88,9 +89,34 @@ int main(int argc, char** argv) {
     *per_step = ((m50 - c50) - (m5 - c5)) / (chip[3].steps - chip[0].steps);
     *per_inference = (m5 - c5) - *per_step * chip[0].steps;
   };
+  // Host costs cannot be negative: when the exact solution has a negative
+  // constant, fit the other alone (least squares over both points), and
+  // when that is negative too, the host costs nothing and the chip model
+  // alone already exceeds the measurement.
+  auto nonnegative = [&](double m5, double c5, double m50, double c50, double* per_step,
+                         double* per_inference) {
+    solve(m5, c5, m50, c50, per_step, per_inference);
+    if (*per_step >= 0 && *per_inference >= 0) return;
+    const double r5 = m5 - c5, r50 = m50 - c50;
+    const double s0 = chip[0].steps, s3 = chip[3].steps;
+    const double step_only = std::max(0.0, (s0 * r5 + s3 * r50) / (s0 * s0 + s3 * s3));
+    const double inference_only = std::max(0.0, (r5 + r50) / 2);
+    auto sse = [&](double a, double b) {
+      return (a * s0 + b - r5) * (a * s0 + b - r5) + (a * s3 + b - r50) * (a * s3 + b - r50);
+    };
+    if (sse(step_only, 0) <= sse(0, inference_only)) {
+      *per_step = step_only;
+      *per_inference = 0;
+    } else {
+      *per_step = 0;
+      *per_inference = inference_only;
+    }
+  };
   double step_us, inference_us, step_uj, inference_uj;
-  solve(measured_us(5), chip[0].chip_us, measured_us(50), chip[3].chip_us, &step_us, &inference_us);
-  solve(measured_uj(5), chip[0].chip_uj, measured_uj(50), chip[3].chip_uj, &step_uj, &inference_uj);
+  nonnegative(measured_us(5), chip[0].chip_us, measured_us(50), chip[3].chip_us, &step_us,
+              &inference_us);
+  nonnegative(measured_uj(5), chip[0].chip_uj, measured_uj(50), chip[3].chip_uj, &step_uj,
+              &inference_uj);
   std::printf(
       "states: %s (%d rows), chip profile %s, reference deployment (9 cores, truncate, "
       "dU 2048, no resets)\n",

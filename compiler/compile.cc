@@ -194,12 +194,8 @@ struct Router {
         net.ListsInto(layer, src, s.first, s.count, &lists);
         for (const TargetList& list : lists) {
           const int span = list.targets.back() - list.targets.front();
-          const std::int64_t sparse =
-              *loihi::SynapseListBits(static_cast<std::int64_t>(list.targets.size()), kWeightBits,
-                                      loihi::SynapseEncoding::kSparse, span);
-          const std::int64_t dense =
-              *loihi::SynapseListBits(span + 1, kWeightBits, loihi::SynapseEncoding::kDense, 0);
-          const bool use_dense = dense <= sparse;
+          const bool use_dense =
+              EncodeList(static_cast<std::int64_t>(list.targets.size()), span, net.encoding).dense;
           entries.clear();
           if (use_dense) {
             std::size_t next = 0;
@@ -248,6 +244,7 @@ std::vector<std::string> OptionStrings(const CompileOptions& o) {
           "sign_mode=" + std::string(SignHandlingName(o.sign_handling)),
           "reference_decays=" + std::string(o.reference_decays ? "true" : "false"),
           "placement=" + std::string(PlacementName(o.placement)),
+          "synapse_encoding=" + std::string(SynapseEncodingChoiceName(o.synapse_encoding)),
           "spread_cores=" + std::to_string(o.spread_cores),
           "chips=" + std::to_string(o.max_chips),
           "relay_weight=" + std::to_string(o.relay_weight),
@@ -278,6 +275,7 @@ StatusOr<CompileResult> Compile(const formats::SanModel& model, const CompileOpt
   Network net;
   net.num_inputs = model.num_inputs;
   net.sign = options.sign_handling;
+  net.encoding = options.synapse_encoding;
   net.relay_weight = options.relay_weight;
   net.relay_vth_mant = options.relay_vth_mant;
   ASSIGN_OR_RETURN(net.layers, Quantize(timed, options));

@@ -17,27 +17,25 @@ namespace {
 
 constexpr int kWeightBits = 8;
 
-struct ListCost {
-  std::int64_t bits = 0;
-  bool dense = false;
-};
+}  // namespace
 
-// Cheaper of the two encodings for a list whose targets (relative indices,
-// ascending) are `targets`: sparse pays index bits per entry; dense covers
-// first..last and fills the gaps with zero weights.
-ListCost CostOfList(const std::vector<int>& targets) {
+ListEncoding EncodeList(std::int64_t entries, int span, SynapseEncodingChoice choice) {
   // Targets of one core span at most 1024 compartments, so both encodings
   // exist (sparse indices reach 4095).
-  const int span = targets.back() - targets.front();
   const std::int64_t sparse =
-      *loihi::SynapseListBits(static_cast<std::int64_t>(targets.size()), kWeightBits,
-                              loihi::SynapseEncoding::kSparse, span);
+      *loihi::SynapseListBits(entries, kWeightBits, loihi::SynapseEncoding::kSparse, span);
   const std::int64_t dense =
       *loihi::SynapseListBits(span + 1, kWeightBits, loihi::SynapseEncoding::kDense, 0);
-  return dense <= sparse ? ListCost{dense, true} : ListCost{sparse, false};
+  switch (choice) {
+    case SynapseEncodingChoice::kSparse:
+      return {sparse, false};
+    case SynapseEncodingChoice::kDense:
+      return {dense, true};
+    case SynapseEncodingChoice::kAuto:
+      break;
+  }
+  return dense <= sparse ? ListEncoding{dense, true} : ListEncoding{sparse, false};
 }
-
-}  // namespace
 
 int Network::SourceCount(int layer) const {
   return (layer == 0 ? num_inputs : layers[layer - 1].report.outputs) + 1;  // + bias neuron
@@ -87,7 +85,9 @@ SliceCost Network::CostOf(int population, int first, int count) const {
   for (int s = 0; s < SourceCount(layer); ++s) {
     ListsInto(layer, s, first, count, &lists);
     for (const TargetList& list : lists) {
-      const ListCost c = CostOfList(list.targets);
+      const int span = list.targets.back() - list.targets.front();
+      const ListEncoding c =
+          EncodeList(static_cast<std::int64_t>(list.targets.size()), span, encoding);
       cost.input_axons += 1;
       cost.synapse_bits += c.bits;
       cost.synapses += c.dense ? list.targets.back() - list.targets.front() + 1
@@ -211,9 +211,7 @@ StatusOr<int> LargestFit(const CoreBuild& core, const Network& net, int populati
       l.hi = count;
       l.entries += 1;
       const int span = l.hi - l.lo;
-      const std::int64_t bits = std::min(
-          *loihi::SynapseListBits(span + 1, kWeightBits, loihi::SynapseEncoding::kDense, 0),
-          *loihi::SynapseListBits(l.entries, kWeightBits, loihi::SynapseEncoding::kSparse, span));
+      const std::int64_t bits = EncodeList(l.entries, span, net.encoding).bits;
       next.synapse_bits += bits - l.bits;
       l.bits = bits;
     }

@@ -31,6 +31,14 @@ struct TargetList {
   std::vector<std::int32_t> weights;
 };
 
+// The bits of one list of `entries` non-zero targets spanning
+// first..first+span, and whether it is stored dense, under `choice`.
+struct ListEncoding {
+  std::int64_t bits = 0;
+  bool dense = false;
+};
+ListEncoding EncodeList(std::int64_t entries, int span, SynapseEncodingChoice choice);
+
 struct SliceCost {
   std::int64_t compartments = 0;
   std::int64_t input_axons = 0;
@@ -44,6 +52,7 @@ struct Network {
   int num_inputs = 0;
   std::vector<QuantizedLayer> layers;
   SignHandling sign = SignHandling::kSplit;
+  SynapseEncodingChoice encoding = SynapseEncodingChoice::kAuto;
   int relay_weight = 120;
   int relay_vth_mant = 60;
 

@@ -70,6 +70,18 @@ std::string_view ScalingName(Scaling s) {
 std::string_view SignHandlingName(SignHandling s) {
   return s == SignHandling::kMixed ? "mixed" : "split";
 }
+std::string_view SynapseEncodingChoiceName(SynapseEncodingChoice e) {
+  switch (e) {
+    case SynapseEncodingChoice::kAuto:
+      return "auto";
+    case SynapseEncodingChoice::kSparse:
+      return "sparse";
+    case SynapseEncodingChoice::kDense:
+      return "dense";
+  }
+  return "unknown";
+}
+
 std::string_view PlacementName(Placement p) {
   switch (p) {
     case Placement::kPack:

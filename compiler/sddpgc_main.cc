@@ -129,6 +129,12 @@ int main(int argc, char** argv) {
            {"reference", compiler::Placement::kReference}},
           "pack: fewest cores; spread: balance synaptic work over cores; reference: the 9-core "
           "layout of the SDDPG deployment");
+  AddEnum(compile, "--synapse-encoding", compile_args.options.synapse_encoding,
+          {{"auto", compiler::SynapseEncodingChoice::kAuto},
+           {"sparse", compiler::SynapseEncodingChoice::kSparse},
+           {"dense", compiler::SynapseEncodingChoice::kDense}},
+          "auto: fewest synapse-memory bits per list (dense lists store zero weights, which the "
+          "chip reads as synaptic ops); sparse: only non-zero weights; dense: always dense");
   compile
       ->add_option("--spread-cores", compile_args.options.spread_cores,
                    "Cores to spread over with --placement spread (0: one per 64 neurons)")

@@ -34,11 +34,18 @@ enum class Scaling { kPerLayer, kPerNeuron };
 // target core, which loses one LSB (weights are multiples of 2).
 enum class SignHandling { kSplit, kMixed };
 enum class Placement { kPack, kSpread, kReference };
+// How a synapse list is stored. kAuto: whichever costs fewer synapse-memory
+// bits (dense covers first..last target and stores zero weights in the
+// gaps, which the chip then reads as synaptic ops); kSparse: only the
+// non-zero weights, with index bits (fewer synaptic ops, as SANA-FE
+// counts them); kDense: always dense.
+enum class SynapseEncodingChoice { kAuto, kSparse, kDense };
 
 std::string_view WeightRoundingName(WeightRounding r);
 std::string_view ScalingName(Scaling s);
 std::string_view SignHandlingName(SignHandling s);
 std::string_view PlacementName(Placement p);
+std::string_view SynapseEncodingChoiceName(SynapseEncodingChoice e);
 
 struct CompileOptions {
   int timesteps = 5;
@@ -53,6 +60,7 @@ struct CompileOptions {
   // 2047/4096 per step instead of d_c = 1/2).
   bool reference_decays = false;
   Placement placement = Placement::kPack;
+  SynapseEncodingChoice synapse_encoding = SynapseEncodingChoice::kAuto;
   // kSpread: the number of cores to spread the layers over (0 = one core per
   // 64 neurons of each layer).
   int spread_cores = 0;

@@ -16,6 +16,7 @@
 #define SDDPG_X86_HOST_HOST_MODEL_H_
 
 #include <string>
+#include <string_view>
 
 #include "sddpg/x86_host/epoch.h"
 
@@ -33,9 +34,11 @@ struct HostModel {
   double reset_compartment_energy_uj = 0;
 };
 
-// Calibrated to SDDPG Table II (Kapoho Bay, T = 5 and T = 50); see the .cc
-// for the derivation and docs/FIDELITY.md for the residuals at T = 10, 25.
-const HostModel& CalibratedKapohoBayHost();
+// Calibrated to SDDPG Table II (Kapoho Bay, T = 5 and T = 50) together with
+// the chip model of `energy_profile` ("davies2018" or "sanafe"; the chip part
+// differs, so the host part does too); see the .cc for the derivation and
+// docs/FIDELITY.md for the residuals at T = 10, 25.
+const HostModel& CalibratedKapohoBayHost(std::string_view energy_profile);
 
 struct HostCost {
   double time_us = 0;
