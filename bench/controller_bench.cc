@@ -25,8 +25,8 @@ int main(int argc, char** argv) {
   }
   auto compiled = sddpg::compiler::Compile(*model, {});
   if (!compiled.ok()) return 1;
-  for (const auto timing : {sddpg::runtime::TimingMode::kFunctional,
-                            sddpg::runtime::TimingMode::kCycle}) {
+  for (const auto timing :
+       {sddpg::runtime::TimingMode::kFunctional, sddpg::runtime::TimingMode::kCycle}) {
     sddpg::runtime::ControllerConfig config;
     config.timing = timing;
     auto controller = sddpg::runtime::Controller::Create(compiled->program, config);
@@ -48,10 +48,11 @@ int main(int argc, char** argv) {
                   .count();
     }
     std::sort(us.begin(), us.end());
-    std::printf("Controller::Act, reference SAN T=5, timing %s, %d calls (measured wall clock): "
-                "median %.1f us, p99 %.1f us, max %.1f us\n",
-                std::string(sddpg::runtime::TimingModeName(timing)).c_str(), calls,
-                us[calls / 2], us[static_cast<std::size_t>(calls * 0.99)], us.back());
+    std::printf(
+        "Controller::Act, reference SAN T=5, timing %s, %d calls (measured wall clock): "
+        "median %.1f us, p99 %.1f us, max %.1f us\n",
+        std::string(sddpg::runtime::TimingModeName(timing)).c_str(), calls, us[calls / 2],
+        us[static_cast<std::size_t>(calls * 0.99)], us.back());
   }
   return 0;
 }

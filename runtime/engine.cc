@@ -9,6 +9,7 @@
 #include <immintrin.h>
 #endif
 #include <limits>
+#include <map>
 #include <set>
 #include <sstream>
 #include <string>
@@ -30,9 +31,6 @@ std::string Cat(const Args&... args) {
   (os << ... << args);
   return os.str();
 }
-
-// dense_base value of an axon whose list is sparse.
-constexpr std::uint32_t kSparse = 0xFFFFFFFFu;
 
 constexpr std::size_t Idx(Counter c) { return static_cast<std::size_t>(c); }
 
@@ -252,53 +250,111 @@ BlockAddFn SelectBlockAdd(SimdPath path) {
   return &BlockAddPortable;
 }
 
+// Dense lists of the same target range and length form one delivery group:
+// every message into a group is summed by one BlockAdd call. The compiled
+// program gives each source an excitatory and an inhibitory list per target
+// core, so a spike's messages alternate between groups and only a bucketing
+// of the whole step's messages (addition modulo 2^32 commutes, so the order
+// of delivery cannot change q) lets the block kernel see more than one row.
+struct DeliveryGroup {
+  std::uint32_t base = 0;  // first target compartment (global)
+  std::uint32_t len = 0;   // padded row length, a multiple of kRowPad
+  std::uint32_t core = 0;  // core index
+};
+
+// Dense rows are zero-padded to whole vectors so the kernels never run their
+// scalar tails; q has kRowPad slack entries past the last compartment, and
+// adding the padding's zeros to a neighbour's q leaves it unchanged.
+constexpr std::uint32_t kRowPad = 16;
+constexpr std::uint32_t kNoGroup = 0xFFFFFFFFu;
+// A sparse list becomes a dense row when the row is at most this many
+// targets per synapse of the list.
+constexpr std::uint32_t kMaxRowWidthPerSynapse = 4;
+
 struct DeliveryTables {
-  const std::uint32_t* syn_offset;  // per global axon, +1
-  const std::uint32_t* dense_base;  // per global axon: first target, or kSparse
-  const std::uint32_t* axon_core;   // per global axon: core index
-  const std::int16_t* weight;       // per synapse: SynapticInput / 2^6
-  const std::uint32_t* target;      // per synapse: global compartment
-  std::uint32_t* rows;              // scratch, one entry per message
-  std::uint8_t* touched;            // per core: set when a message arrives
+  const std::uint32_t* syn_offset;   // per global axon, +1 (sparse lists)
+  const std::uint32_t* axon_group;   // per global axon: group, or kNoGroup if sparse
+  const std::uint32_t* dense_row;    // per global axon: its row in dense_weight
+  const std::uint32_t* axon_core;    // per global axon: core index
+  const std::uint32_t* axon_ops;     // per global axon: its list's length
+  const std::int16_t* weight;        // per synapse: SynapticInput / 2^6
+  const std::uint32_t* target;       // per synapse: global compartment
+  const std::int16_t* dense_weight;  // padded dense rows
+  const DeliveryGroup* groups;
+  std::uint32_t* group_count;         // per group, all zero between steps
+  const std::uint32_t* bucket_begin;  // per group: its slice of bucket
+  std::uint32_t* bucket;              // messages filed by group
+  std::uint32_t* active;              // scratch: groups with messages this step
+  std::uint32_t* rows;                // scratch, one entry per message
+  std::uint8_t* touched;              // per core: set when a message arrives
   BlockAddFn block_add;
 };
 
-void DeliverMessages(const std::uint32_t* __restrict messages, std::size_t n,
+// Adds one message's list to q (host spikes, and every sparse list).
+inline void DeliverOne(std::uint32_t a, const DeliveryTables& t, std::uint32_t* __restrict q,
+                       CoreCounters* __restrict counters) {
+  const std::uint32_t core = t.axon_core[a];
+  t.touched[core] = 1;
+  CoreCounters& cc = counters[core];
+  cc.value[Idx(Counter::kSynapticOps)] += t.axon_ops[a];
+  cc.value[Idx(Counter::kMessagesIn)] += 1;
+  const std::uint32_t g = t.axon_group[a];
+  if (g != kNoGroup) {
+    const DeliveryGroup& grp = t.groups[g];
+    t.block_add(t.dense_weight, t.dense_row + a, 1, grp.len, q + grp.base);
+    return;
+  }
+  const std::uint32_t begin = t.syn_offset[a];
+  const std::uint32_t len = t.syn_offset[a + 1] - begin;
+  const std::int16_t* __restrict w = t.weight + begin;
+  const std::uint32_t* __restrict tg = t.target + begin;
+  for (std::uint32_t i = 0; i < len; ++i) q[tg[i]] += static_cast<std::uint32_t>(w[i]);
+}
+
+// messages[0, n_emitted) were emitted by compartments, [n_emitted, n) by the
+// host. Each compartment spikes at most once a step, so the emitted messages
+// into group g are at most the output-axon entries that target it: that is
+// the size of g's bucket, and one pass files every message without a count
+// pass first. Host spikes (few, and unbounded per axon) go one by one.
+void DeliverMessages(const std::uint32_t* __restrict messages, std::size_t n_emitted, std::size_t n,
                      const DeliveryTables& t, std::uint32_t* __restrict q,
                      CoreCounters* __restrict counters) {
   std::uint32_t* __restrict rows = t.rows;
-  std::size_t m = 0;
-  while (m < n) {
+  std::uint32_t* __restrict count = t.group_count;
+  std::uint32_t* __restrict bucket = t.bucket;
+  const std::uint32_t* __restrict bucket_begin = t.bucket_begin;
+  std::uint32_t* __restrict active = t.active;
+  std::size_t n_active = 0;
+  for (std::size_t m = 0; m < n_emitted; ++m) {
     const std::uint32_t a = messages[m];
-    const std::uint32_t begin = t.syn_offset[a];
-    const std::uint32_t len = t.syn_offset[a + 1] - begin;
-    const std::uint32_t base = t.dense_base[a];
-    const std::uint32_t core = t.axon_core[a];
-    t.touched[core] = 1;
-    CoreCounters& cc = counters[core];
-    if (base == kSparse) {
-      cc.value[Idx(Counter::kSynapticOps)] += len;
-      cc.value[Idx(Counter::kMessagesIn)] += 1;
-      const std::int16_t* __restrict w = t.weight + begin;
-      const std::uint32_t* __restrict tg = t.target + begin;
-      for (std::uint32_t i = 0; i < len; ++i) q[tg[i]] += static_cast<std::uint32_t>(w[i]);
-      ++m;
+    const std::uint32_t g = t.axon_group[a];
+    if (g == kNoGroup) {
+      DeliverOne(a, t, q, counters);
       continue;
     }
-    std::size_t count = 0;
-    rows[count++] = begin;
-    std::size_t e = m + 1;
-    for (; e < n; ++e) {
-      const std::uint32_t b = messages[e];
-      const std::uint32_t off = t.syn_offset[b];
-      if (t.dense_base[b] != base || t.syn_offset[b + 1] - off != len) break;
-      rows[count++] = off;
-    }
-    cc.value[Idx(Counter::kSynapticOps)] += std::uint64_t{len} * count;
-    cc.value[Idx(Counter::kMessagesIn)] += count;
-    t.block_add(t.weight, rows, count, len, q + base);
-    m = e;
+    const std::uint32_t c = count[g]++;
+    if (c == 0) active[n_active++] = g;
+    bucket[bucket_begin[g] + c] = a;
   }
+  for (std::size_t i = 0; i < n_active; ++i) {
+    const std::uint32_t g = active[i];
+    const DeliveryGroup& grp = t.groups[g];
+    const std::uint32_t c = count[g];
+    count[g] = 0;
+    const std::uint32_t* __restrict in = bucket + bucket_begin[g];
+    std::uint64_t ops = 0;
+    for (std::uint32_t r = 0; r < c; ++r) {
+      const std::uint32_t a = in[r];
+      rows[r] = t.dense_row[a];
+      ops += t.axon_ops[a];
+    }
+    t.touched[grp.core] = 1;
+    CoreCounters& cc = counters[grp.core];
+    cc.value[Idx(Counter::kSynapticOps)] += ops;
+    cc.value[Idx(Counter::kMessagesIn)] += c;
+    t.block_add(t.dense_weight, rows, c, grp.len, q + grp.base);
+  }
+  for (std::size_t m = n_emitted; m < n; ++m) DeliverOne(messages[m], t, q, counters);
 }
 
 // Phase (2) over a run of compartments sharing one profile, with the
@@ -385,10 +441,18 @@ struct Engine::Impl {
 
   // Input axons and synapses, global index.
   std::vector<std::uint32_t> syn_offset;  // +1
-  std::vector<std::uint32_t> dense_base;
+  std::vector<std::uint32_t> axon_group;  // kNoGroup for sparse lists
+  std::vector<std::uint32_t> dense_row;   // offset into dense_weight
+  std::vector<std::uint32_t> axon_ops;    // list length per axon
   std::vector<std::uint32_t> axon_core;
   std::vector<std::int16_t> weight;
   std::vector<std::uint32_t> target;
+  std::vector<std::int16_t> dense_weight;  // dense rows padded to kRowPad
+  std::vector<DeliveryGroup> groups;
+  std::vector<std::uint32_t> group_count;
+  std::vector<std::uint32_t> bucket_begin;
+  std::vector<std::uint32_t> bucket;
+  std::vector<std::uint32_t> active_groups;
 
   // Ports.
   std::vector<std::uint32_t> input_offset;  // +1
@@ -399,6 +463,7 @@ struct Engine::Impl {
   std::vector<std::uint32_t> pending;  // messages for the next step
   std::vector<std::uint32_t> rows;     // delivery scratch, as large as pending
   std::size_t pending_size = 0;
+  std::size_t pending_emitted = 0;  // pending[0, pending_emitted) came from compartments
   std::vector<std::uint32_t> host;  // host spikes sent at the next step
   std::size_t host_size = 0;
   std::vector<std::uint32_t> spikes;  // compartments that spiked last step
@@ -446,9 +511,12 @@ void Engine::Impl::Step() {
   const std::uint32_t s = ++step;
 
   // (1) deliver the messages sent at step s-1.
-  const DeliveryTables tables{syn_offset.data(), dense_base.data(), axon_core.data(), weight.data(),
-                              target.data(),     rows.data(),       touched.data(),   block_add};
-  DeliverMessages(pending.data(), pending_size, tables, q.data(), counters.data());
+  const DeliveryTables tables{
+      syn_offset.data(),    axon_group.data(),  dense_row.data(),    axon_core.data(),
+      axon_ops.data(),      weight.data(),      target.data(),       dense_weight.data(),
+      groups.data(),        group_count.data(), bucket_begin.data(), bucket.data(),
+      active_groups.data(), rows.data(),        touched.data(),      block_add};
+  DeliverMessages(pending.data(), pending_emitted, pending_size, tables, q.data(), counters.data());
 
   // (2) update and (3) emit, core by core. Sizes and counters live in locals
   // so that stores through the array pointers cannot force them to memory.
@@ -524,6 +592,7 @@ void Engine::Impl::Step() {
   // Host spikes sent at step s travel with the spikes emitted at step s.
   std::memcpy(out + n_out, host.data(), host_size * sizeof(std::uint32_t));
   n_out += host_size;
+  pending_emitted = n_out - host_size;
   host_size = 0;
   pending_size = n_out;
   spikes_size = n_spikes;
@@ -604,7 +673,7 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
   e.u.assign(total_comp, 0);
   e.v.assign(total_comp, 0);
   e.refractory.assign(total_comp, 0);
-  e.q.assign(total_comp, 0);
+  e.q.assign(total_comp + kRowPad, 0);
   e.last_spike_step.assign(total_comp, 0);
   e.emit.reserve(total_comp);
   e.spiked.assign(total_comp, 0);
@@ -612,7 +681,12 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
   e.profiles.reserve(total_profiles);
   e.syn_offset.reserve(total_axons + 1);
   e.syn_offset.push_back(0);
-  e.dense_base.reserve(total_axons);
+  e.axon_group.reserve(total_axons);
+  e.dense_row.reserve(total_axons);
+  e.axon_ops.reserve(total_axons);  // (base, padded length) -> group index.
+  std::map<std::pair<std::uint32_t, std::uint32_t>, std::uint32_t> group_index;
+  std::vector<std::int16_t> units_scratch;
+  std::vector<bool> seen_scratch;
   e.axon_core.reserve(total_axons);
   e.weight.reserve(total_syn);
   e.target.reserve(total_syn);
@@ -675,9 +749,12 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
       const lnet::SynapseFormat& f = c.axon_format[a];
       const std::uint32_t first = c.axon_synapse_offset[a];
       const std::uint32_t end = c.axon_synapse_offset[a + 1];
-      const bool dense = f.encoding() == lnet::SynapseEncoding::Dense && end > first;
-      e.dense_base.push_back(dense ? slice.comp_begin + c.synapses[first].compartment() : kSparse);
       e.axon_core.push_back(static_cast<std::uint32_t>(k));
+      e.axon_ops.push_back(end - first);
+      // The list's weights in SynapticInput units and its target range.
+      std::uint32_t lo = std::numeric_limits<std::uint32_t>::max();
+      std::uint32_t hi = 0;
+      units_scratch.clear();
       for (std::uint32_t j = first; j < end; ++j) {
         const lnet::Synapse& syn = c.synapses[j];
         const std::int32_t input = loihi::SynapticInput(syn.weight(), f.weight_exp());
@@ -688,8 +765,67 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
           return InternalError(Cat("core ", c.id, " input axon ", a, ": synaptic input ", input,
                                    " is not a 16-bit multiple of 2^", kQUnitShift));
         }
-        e.weight.push_back(static_cast<std::int16_t>(units));
-        e.target.push_back(slice.comp_begin + syn.compartment());
+        units_scratch.push_back(static_cast<std::int16_t>(units));
+        lo = std::min<std::uint32_t>(lo, syn.compartment());
+        hi = std::max<std::uint32_t>(hi, syn.compartment());
+      }
+      // Dense rows cost one vector add per 16 targets and are summed as
+      // blocks; sparse scatters cost a dependent scalar add each. So a list
+      // becomes a dense row over its target slice (shared by all lists into
+      // that slice, which makes them one group) unless that row would be
+      // much longer than the list. Duplicate targets stay sparse (their sum
+      // might not fit int16).
+      bool as_row = end > first;
+      std::uint32_t row_lo = lo;
+      std::uint32_t row_end = hi + 1;
+      if (as_row) {
+        for (const auto& sl : c.slices) {
+          if (lo >= sl->first_compartment && hi < sl->first_compartment + sl->count) {
+            row_lo = sl->first_compartment;
+            row_end = sl->first_compartment + sl->count;
+            break;
+          }
+        }
+        if (row_end - row_lo > kMaxRowWidthPerSynapse * (end - first)) {
+          row_lo = lo;
+          row_end = hi + 1;
+          if (row_end - row_lo > kMaxRowWidthPerSynapse * (end - first)) as_row = false;
+        }
+      }
+      if (as_row) {
+        const std::uint32_t padded = (row_end - row_lo + kRowPad - 1) / kRowPad * kRowPad;
+        const std::uint32_t base = slice.comp_begin + row_lo;
+        const auto [it, added] = group_index.try_emplace(
+            std::make_pair(base, padded), static_cast<std::uint32_t>(e.groups.size()));
+        if (added) e.groups.push_back({base, padded, static_cast<std::uint32_t>(k)});
+        const auto row = static_cast<std::uint32_t>(e.dense_weight.size());
+        e.dense_weight.resize(std::size_t{row} + padded, 0);
+        std::vector<bool>& seen = seen_scratch;
+        seen.assign(padded, false);
+        for (std::uint32_t j = first; j < end && as_row; ++j) {
+          const std::uint32_t col = c.synapses[j].compartment() - row_lo;
+          if (seen[col]) as_row = false;
+          seen[col] = true;
+          e.dense_weight[row + col] = units_scratch[j - first];
+        }
+        if (as_row) {
+          e.axon_group.push_back(it->second);
+          e.dense_row.push_back(row);
+        } else {
+          e.dense_weight.resize(row);
+          if (added) {
+            e.groups.pop_back();
+            group_index.erase(it);
+          }
+        }
+      }
+      if (!as_row) {
+        e.axon_group.push_back(kNoGroup);
+        e.dense_row.push_back(0);
+        for (std::uint32_t j = first; j < end; ++j) {
+          e.weight.push_back(units_scratch[j - first]);
+          e.target.push_back(slice.comp_begin + c.synapses[j].compartment());
+        }
       }
       e.syn_offset.push_back(static_cast<std::uint32_t>(e.weight.size()));
     }
@@ -734,6 +870,15 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
   e.counters.resize(e.cores.size());
   e.quiet.assign(e.cores.size(), 0);
   e.touched.assign(e.cores.size(), 0);
+  e.group_count.assign(e.groups.size(), 0);
+  // Bucket sizes: the output-axon entries into each group.
+  e.bucket_begin.assign(e.groups.size() + 1, 0);
+  for (const std::uint32_t a : e.out_target) {
+    if (e.axon_group[a] != kNoGroup) e.bucket_begin[e.axon_group[a] + 1] += 1;
+  }
+  for (std::size_t g = 0; g < e.groups.size(); ++g) e.bucket_begin[g + 1] += e.bucket_begin[g];
+  e.bucket.assign(e.bucket_begin.back(), 0);
+  e.active_groups.assign(e.groups.size(), 0);
   for (std::size_t k = 0; k < e.cores.size(); ++k) e.counters[k].core_id = e.cores[k].id;
 
   return Engine(std::move(impl));
@@ -838,6 +983,7 @@ void Engine::ResetState() {
   std::fill(e.last_spike_step.begin(), e.last_spike_step.end(), 0);
   std::fill(e.last_output.begin(), e.last_output.end(), 0);
   e.pending_size = 0;
+  e.pending_emitted = 0;
   e.host_size = 0;
   e.spikes_size = 0;
   e.step = 0;
@@ -882,10 +1028,12 @@ std::size_t Engine::memory_bytes() const {
   auto b = [](const auto& vec) { return vec.capacity() * sizeof(vec[0]); };
   return sizeof(Impl) + b(e.cores) + b(e.id_to_index) + b(e.u) + b(e.v) + b(e.refractory) + b(e.q) +
          b(e.spiked) + b(e.runs) + b(e.emit) + b(e.last_spike_step) + b(e.profiles) +
-         b(e.out_target) + b(e.syn_offset) + b(e.dense_base) + b(e.axon_core) + b(e.weight) +
-         b(e.target) + b(e.input_offset) + b(e.input_axon) + b(e.output_compartment) +
-         b(e.pending) + b(e.rows) + b(e.host) + b(e.spikes) + b(e.output_counts) +
-         b(e.last_output) + b(e.layer_counts) + b(e.counters) + b(e.quiet) + b(e.touched);
+         b(e.out_target) + b(e.syn_offset) + b(e.axon_group) + b(e.dense_row) + b(e.axon_ops) +
+         b(e.axon_core) + b(e.weight) + b(e.target) + b(e.dense_weight) + b(e.groups) +
+         b(e.group_count) + b(e.bucket_begin) + b(e.bucket) + b(e.active_groups) +
+         b(e.input_offset) + b(e.input_axon) + b(e.output_compartment) + b(e.pending) + b(e.rows) +
+         b(e.host) + b(e.spikes) + b(e.output_counts) + b(e.last_output) + b(e.layer_counts) +
+         b(e.counters) + b(e.quiet) + b(e.touched);
 }
 
 }  // namespace sddpg::runtime
