@@ -46,11 +46,11 @@ sddpg_add_test(loihi_model_test SOURCES loihi_arithmetic_test.cc synapse_memory_
 
 sddpg_add_test(compiler_test SOURCES compiler_test.cc DEPS sddpg_loihi::compiler)
 
-sddpg_add_test(engine_test SOURCES engine_test.cc energy_report_test.cc DEPS sddpg_loihi::runtime)
+sddpg_add_test(engine_test SOURCES engine_test.cc energy_report_test.cc alloc_counter.cc DEPS sddpg_loihi::runtime)
 
 sddpg_add_test(x86_host_test SOURCES x86_host_test.cc DEPS sddpg_loihi::x86_host)
 
-sddpg_add_test(controller_test SOURCES controller_test.cc
+sddpg_add_test(controller_test SOURCES controller_test.cc alloc_counter.cc
                DEPS sddpg_loihi::runtime sddpg_loihi::compiler)
 # These tests replace the global operator new to count allocations; GCC 12
 # then flags the library's own new/delete pairs as mismatched (a false
@@ -63,7 +63,8 @@ sddpg_add_test(fidelity_test SOURCES fidelity_test.cc
 sddpg_add_test(fidelity_slow_test SOURCES fidelity_test.cc
                DEPS sddpg_loihi::runtime sddpg_loihi::compiler sddpg_loihi::x86_host LABELS slow)
 target_compile_definitions(fidelity_slow_test PRIVATE SDDPG_FIDELITY_SLOW=1)
-sddpg_add_test(timing_model_test SOURCES timing_model_test.cc DEPS sddpg_loihi::runtime)
+sddpg_add_test(timing_model_test SOURCES timing_model_test.cc alloc_counter.cc DEPS sddpg_loihi::runtime)
+target_compile_options(timing_model_test PRIVATE -Wno-mismatched-new-delete)
 
 sddpg_add_test(loihi_emu_cli_test SOURCES loihi_emu_cli_test.cc
                DEPS sddpg_loihi::runtime sddpg_loihi::compiler nlohmann_json::nlohmann_json)

@@ -10,20 +10,10 @@
 
 #include <gtest/gtest.h>
 
+#include "alloc_counter.h"
 #include "sddpg/compiler/compile.h"
 #include "sddpg/formats/sddpg_checkpoint.h"
 #include "test_util.h"
-
-// Counts every heap allocation in this test binary.
-static std::atomic<long> g_allocations{0};
-void* operator new(std::size_t size) {
-  ++g_allocations;
-  if (void* p = std::malloc(size ? size : 1)) return p;
-  throw std::bad_alloc();
-}
-// The array forms default to these.
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace sddpg::runtime {
 namespace {
@@ -113,11 +103,14 @@ TEST(ControllerTest, NoAllocationPerCall) {
   ActResult result;
   const std::vector<float> p = {0.4f, 0.8f};
   ASSERT_EQ(controller->Act(p, &result), ControllerStatus::kOk);  // warm up
-  const long before = g_allocations.load();
-  for (int i = 0; i < 10000; ++i) {
-    if (controller->Act(p, &result) != ControllerStatus::kOk) FAIL();
-  }
-  EXPECT_EQ(g_allocations.load() - before, 0);
+  testing::g_allocs = 0;
+  testing::g_count_allocs = true;
+  bool all_ok = true;
+  for (int i = 0; i < 10000; ++i)
+    all_ok = all_ok && controller->Act(p, &result) == ControllerStatus::kOk;
+  testing::g_count_allocs = false;
+  EXPECT_TRUE(all_ok);
+  EXPECT_EQ(testing::g_allocs.load(), 0);
 }
 
 class ReferenceControllerTest : public ::testing::Test {

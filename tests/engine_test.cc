@@ -12,25 +12,9 @@
 #include <string>
 #include <vector>
 
+#include "alloc_counter.h"
 #include "sddpg/loihi_model/synapse_memory.h"
 #include "sddpg/runtime/synthetic_program.h"
-
-// ------------------------------------------------ allocation counting
-// Replaces the global operator new for this test binary; counting is on only
-// inside the no-allocation test.
-namespace {
-std::atomic<bool> g_count_allocs{false};
-std::atomic<long> g_allocs{0};
-}  // namespace
-
-void* operator new(std::size_t n) {
-  if (g_count_allocs.load(std::memory_order_relaxed)) g_allocs.fetch_add(1);
-  void* p = std::malloc(n == 0 ? 1 : n);
-  if (p == nullptr) throw std::bad_alloc();
-  return p;
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace sddpg::runtime {
 namespace {
@@ -752,8 +736,8 @@ TEST(EngineTest, StepDoesNotAllocate) {
   auto program = MakeSyntheticProgram(SyntheticProgramSpec{});
   ASSERT_TRUE(program.ok()) << program.status().ToString();
   Engine e = MakeEngine(*program);
-  g_allocs = 0;
-  g_count_allocs = true;
+  testing::g_allocs = 0;
+  testing::g_count_allocs = true;
   std::uint64_t spikes = 0;
   for (int s = 1; s <= 1000; ++s) {
     if (s % 10 <= 5) {
@@ -768,8 +752,8 @@ TEST(EngineTest, StepDoesNotAllocate) {
       e.ClearOutputCounts();
     }
   }
-  g_count_allocs = false;
-  EXPECT_EQ(g_allocs.load(), 0);
+  testing::g_count_allocs = false;
+  EXPECT_EQ(testing::g_allocs.load(), 0);
   EXPECT_GT(spikes, 1000u);
 }
 

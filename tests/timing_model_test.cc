@@ -28,23 +28,9 @@
 #include <string>
 #include <vector>
 
+#include "alloc_counter.h"
 #include "sddpg/loihi_model/synapse_memory.h"
 #include "sddpg/runtime/synthetic_program.h"
-
-// ------------------------------------------------ allocation counting
-namespace {
-std::atomic<bool> g_count_allocs{false};
-std::atomic<long> g_allocs{0};
-}  // namespace
-
-void* operator new(std::size_t n) {
-  if (g_count_allocs.load(std::memory_order_relaxed)) g_allocs.fetch_add(1);
-  void* p = std::malloc(n == 0 ? 1 : n);
-  if (p == nullptr) throw std::bad_alloc();
-  return p;
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace sddpg::runtime {
 namespace {
@@ -744,8 +730,8 @@ TEST(TimingModelTest, ObserveDoesNotAllocate) {
   TimingModel t = MakeTiming(*p, Sanafe());
   RunSan(e, &t, *p, 1, nullptr, nullptr);  // warm up
   std::uint64_t x = 99;
-  g_allocs = 0;
-  g_count_allocs = true;
+  testing::g_allocs = 0;
+  testing::g_count_allocs = true;
   for (std::uint32_t s = 1; s <= 10; ++s) {
     if (s <= 5) {
       for (std::uint32_t i = 0; i < e.num_inputs(); ++i) {
@@ -756,8 +742,8 @@ TEST(TimingModelTest, ObserveDoesNotAllocate) {
     e.Step();
     (void)t.Observe(e);
   }
-  g_count_allocs = false;
-  EXPECT_EQ(g_allocs.load(), 0);
+  testing::g_count_allocs = false;
+  EXPECT_EQ(testing::g_allocs.load(), 0);
   EXPECT_GT(t.totals().messages, 0u);
   EXPECT_GT(t.memory_bytes(), 0u);
 }
