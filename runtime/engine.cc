@@ -271,6 +271,19 @@ constexpr std::uint32_t kNoGroup = 0xFFFFFFFFu;
 // targets per synapse of the list.
 constexpr std::uint32_t kMaxRowWidthPerSynapse = 4;
 
+// What a spike delivers into one group, or through one sparse axon. A
+// compartment's output axons into the same group (its excitatory and
+// inhibitory lists into one slice) always arrive together, so their rows are
+// summed at Create into one row: half the messages and half the adds.
+struct EmittedMessage {
+  std::uint32_t group = kNoGroup;  // kNoGroup: the sparse axon `axon`
+  std::uint32_t row = 0;           // in dense_weight
+  std::uint32_t ops = 0;           // synaptic ops (sum of the lists' lengths)
+  std::uint32_t messages = 0;      // output axons merged
+  std::uint32_t axon = 0;          // the first merged axon (the only one if sparse)
+  std::uint32_t core = 0;          // target core index
+};
+
 struct DeliveryTables {
   const std::uint32_t* syn_offset;   // per global axon, +1 (sparse lists)
   const std::uint32_t* axon_group;   // per global axon: group, or kNoGroup if sparse
@@ -282,6 +295,7 @@ struct DeliveryTables {
   const std::int16_t* dense_weight;  // padded dense rows
   const DeliveryGroup* groups;
   std::uint32_t* group_count;         // per group, all zero between steps
+  const EmittedMessage* vms;          // what pending[0, n_emitted) index
   const std::uint32_t* bucket_begin;  // per group: its slice of bucket
   std::uint32_t* bucket;              // messages filed by group
   std::uint32_t* active;              // scratch: groups with messages this step
@@ -326,15 +340,15 @@ void DeliverMessages(const std::uint32_t* __restrict messages, std::size_t n_emi
   std::uint32_t* __restrict active = t.active;
   std::size_t n_active = 0;
   for (std::size_t m = 0; m < n_emitted; ++m) {
-    const std::uint32_t a = messages[m];
-    const std::uint32_t g = t.axon_group[a];
+    const std::uint32_t v = messages[m];
+    const std::uint32_t g = t.vms[v].group;
     if (g == kNoGroup) {
-      DeliverOne(a, t, q, counters);
+      DeliverOne(t.vms[v].axon, t, q, counters);
       continue;
     }
     const std::uint32_t c = count[g]++;
     if (c == 0) active[n_active++] = g;
-    bucket[bucket_begin[g] + c] = a;
+    bucket[bucket_begin[g] + c] = v;
   }
   for (std::size_t i = 0; i < n_active; ++i) {
     const std::uint32_t g = active[i];
@@ -343,15 +357,17 @@ void DeliverMessages(const std::uint32_t* __restrict messages, std::size_t n_emi
     count[g] = 0;
     const std::uint32_t* __restrict in = bucket + bucket_begin[g];
     std::uint64_t ops = 0;
+    std::uint64_t msgs = 0;
     for (std::uint32_t r = 0; r < c; ++r) {
-      const std::uint32_t a = in[r];
-      rows[r] = t.dense_row[a];
-      ops += t.axon_ops[a];
+      const EmittedMessage& vm = t.vms[in[r]];
+      rows[r] = vm.row;
+      ops += vm.ops;
+      msgs += vm.messages;
     }
     t.touched[grp.core] = 1;
     CoreCounters& cc = counters[grp.core];
     cc.value[Idx(Counter::kSynapticOps)] += ops;
-    cc.value[Idx(Counter::kMessagesIn)] += c;
+    cc.value[Idx(Counter::kMessagesIn)] += msgs;
     t.block_add(t.dense_weight, rows, c, grp.len, q + grp.base);
   }
   for (std::size_t m = n_emitted; m < n; ++m) DeliverOne(messages[m], t, q, counters);
@@ -451,6 +467,8 @@ struct Engine::Impl {
   std::vector<DeliveryGroup> groups;
   std::vector<std::uint32_t> group_count;
   std::vector<std::uint32_t> bucket_begin;
+  std::vector<std::uint32_t> vm_offset;  // per compartment +1: its emitted messages
+  std::vector<EmittedMessage> vms;
   std::vector<std::uint32_t> bucket;
   std::vector<std::uint32_t> active_groups;
 
@@ -512,10 +530,11 @@ void Engine::Impl::Step() {
 
   // (1) deliver the messages sent at step s-1.
   const DeliveryTables tables{
-      syn_offset.data(),    axon_group.data(),  dense_row.data(),    axon_core.data(),
-      axon_ops.data(),      weight.data(),      target.data(),       dense_weight.data(),
-      groups.data(),        group_count.data(), bucket_begin.data(), bucket.data(),
-      active_groups.data(), rows.data(),        touched.data(),      block_add};
+      syn_offset.data(), axon_group.data(),    dense_row.data(), axon_core.data(),
+      axon_ops.data(),   weight.data(),        target.data(),    dense_weight.data(),
+      groups.data(),     group_count.data(),   vms.data(),       bucket_begin.data(),
+      bucket.data(),     active_groups.data(), rows.data(),      touched.data(),
+      block_add};
   DeliverMessages(pending.data(), pending_emitted, pending_size, tables, q.data(), counters.data());
 
   // (2) update and (3) emit, core by core. Sizes and counters live in locals
@@ -528,7 +547,7 @@ void Engine::Impl::Step() {
   std::uint32_t* const sp = spikes.data();
   std::uint32_t* const out = pending.data();
   const EmitInfo* const emits = emit.data();
-  const std::uint32_t* const out_tg = out_target.data();
+  const std::uint32_t* const vm_first = vm_offset.data();
   std::uint32_t* const last_spike = last_spike_step.data();
   std::uint64_t* const layer_count = layer_counts.data();
   std::size_t n_spikes = 0;
@@ -559,11 +578,11 @@ void Engine::Impl::Step() {
       last_spike[c] = s;
       const EmitInfo& info = emits[c];
       layer_count[info.layer_slot] += 1;
-      const std::uint32_t ob = info.out_begin;
-      const std::uint32_t n = info.out_count;
-      for (std::uint32_t j = 0; j < n; ++j) out[n_out + j] = out_tg[ob + j];
-      n_out += n;
-      messages += n;
+      const std::uint32_t vb = vm_first[c];
+      const std::uint32_t vn = vm_first[c + 1] - vb;
+      for (std::uint32_t j = 0; j < vn; ++j) out[n_out + j] = vb + j;
+      n_out += vn;
+      messages += info.out_count;
       const RouteTotals& rt = info.route;
       hops.east_west += rt.east_west;
       hops.north_south += rt.north_south;
@@ -871,10 +890,52 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
   e.quiet.assign(e.cores.size(), 0);
   e.touched.assign(e.cores.size(), 0);
   e.group_count.assign(e.groups.size(), 0);
-  // Bucket sizes: the output-axon entries into each group.
+  // Each compartment's emitted messages, merging its rows per group where
+  // the sum fits int16.
+  e.vm_offset.assign(total_comp + 1, 0);
+  e.vms.reserve(total_out);
+  for (std::uint32_t c = 0; c < total_comp; ++c) {
+    const std::size_t own = e.vms.size();
+    const EmitInfo& info = e.emit[c];
+    for (std::uint32_t j = info.out_begin; j < info.out_begin + info.out_count; ++j) {
+      const std::uint32_t a = e.out_target[j];
+      const std::uint32_t g = e.axon_group[a];
+      EmittedMessage* merged = nullptr;
+      if (g != kNoGroup) {
+        for (std::size_t i = own; i < e.vms.size(); ++i) {
+          if (e.vms[i].group == g) merged = &e.vms[i];
+        }
+      }
+      if (merged != nullptr) {
+        const std::uint32_t len = e.groups[g].len;
+        bool fits = true;
+        for (std::uint32_t i = 0; i < len && fits; ++i) {
+          const std::int32_t sum =
+              std::int32_t{e.dense_weight[merged->row + i]} + e.dense_weight[e.dense_row[a] + i];
+          fits = sum >= std::numeric_limits<std::int16_t>::min() &&
+                 sum <= std::numeric_limits<std::int16_t>::max();
+        }
+        if (fits) {
+          const auto row = static_cast<std::uint32_t>(e.dense_weight.size());
+          e.dense_weight.resize(std::size_t{row} + len);
+          for (std::uint32_t i = 0; i < len; ++i) {
+            e.dense_weight[row + i] = static_cast<std::int16_t>(e.dense_weight[merged->row + i] +
+                                                                e.dense_weight[e.dense_row[a] + i]);
+          }
+          merged->row = row;
+          merged->ops += e.axon_ops[a];
+          merged->messages += 1;
+          continue;
+        }
+      }
+      e.vms.push_back({g, e.dense_row[a], e.axon_ops[a], 1, a, e.axon_core[a]});
+    }
+    e.vm_offset[c + 1] = static_cast<std::uint32_t>(e.vms.size());
+  }
+  // Bucket sizes: the emitted messages into each group.
   e.bucket_begin.assign(e.groups.size() + 1, 0);
-  for (const std::uint32_t a : e.out_target) {
-    if (e.axon_group[a] != kNoGroup) e.bucket_begin[e.axon_group[a] + 1] += 1;
+  for (const EmittedMessage& vm : e.vms) {
+    if (vm.group != kNoGroup) e.bucket_begin[vm.group + 1] += 1;
   }
   for (std::size_t g = 0; g < e.groups.size(); ++g) e.bucket_begin[g + 1] += e.bucket_begin[g];
   e.bucket.assign(e.bucket_begin.back(), 0);
@@ -1030,10 +1091,10 @@ std::size_t Engine::memory_bytes() const {
          b(e.spiked) + b(e.runs) + b(e.emit) + b(e.last_spike_step) + b(e.profiles) +
          b(e.out_target) + b(e.syn_offset) + b(e.axon_group) + b(e.dense_row) + b(e.axon_ops) +
          b(e.axon_core) + b(e.weight) + b(e.target) + b(e.dense_weight) + b(e.groups) +
-         b(e.group_count) + b(e.bucket_begin) + b(e.bucket) + b(e.active_groups) +
-         b(e.input_offset) + b(e.input_axon) + b(e.output_compartment) + b(e.pending) + b(e.rows) +
-         b(e.host) + b(e.spikes) + b(e.output_counts) + b(e.last_output) + b(e.layer_counts) +
-         b(e.counters) + b(e.quiet) + b(e.touched);
+         b(e.group_count) + b(e.bucket_begin) + b(e.vm_offset) + b(e.vms) + b(e.bucket) +
+         b(e.active_groups) + b(e.input_offset) + b(e.input_axon) + b(e.output_compartment) +
+         b(e.pending) + b(e.rows) + b(e.host) + b(e.spikes) + b(e.output_counts) +
+         b(e.last_output) + b(e.layer_counts) + b(e.counters) + b(e.quiet) + b(e.touched);
 }
 
 }  // namespace sddpg::runtime

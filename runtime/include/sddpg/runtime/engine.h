@@ -66,6 +66,14 @@
 //   vmax). The engine therefore skips a whole core whose previous update was
 //   all inactive and that received no message this step, and only counts its
 //   compartments as inactive updates.
+// - Delivery is bucketed per step, not run message by message: every
+//   synapse list becomes (at Create) a zero-padded dense row over its target
+//   slice, unless that row would be over 4x the list's length (then it stays
+//   a scalar scatter); lists into the same row range form a group, and all of
+//   a step's messages into one group are summed in one pass over q. A
+//   compartment's lists into one group (the compiler's excitatory and
+//   inhibitory halves) are pre-summed into one row. Since q is summed modulo
+//   2^32, none of this changes a result or a counter.
 // - Routing is XY dimension ordered between tile coordinates: |dx|
 //   east-west hops then |dy| north-south hops; a message to a core of the
 //   same tile (including its own core) counts one messages_within_tile and no
