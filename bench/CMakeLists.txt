@@ -23,3 +23,8 @@ add_executable(calibrate_host calibrate_host.cc)
 target_compile_options(calibrate_host PRIVATE ${SDDPG_WARNINGS})
 target_compile_definitions(calibrate_host PRIVATE SDDPG_REFERENCE_DIR="${SDDPG_REFERENCE_DIR}")
 target_link_libraries(calibrate_host PRIVATE sddpg_loihi::runtime sddpg_loihi::compiler)
+
+add_executable(lidar_bench lidar_bench.cc)
+target_compile_options(lidar_bench PRIVATE ${SDDPG_WARNINGS})
+target_compile_definitions(lidar_bench PRIVATE SDDPG_REFERENCE_DIR="${SDDPG_REFERENCE_DIR}")
+target_link_libraries(lidar_bench PRIVATE benchmark::benchmark sddpg_loihi::nav)
