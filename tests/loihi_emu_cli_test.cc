@@ -36,9 +36,15 @@ TEST(LoihiEmuTest, StatesRunFollowsTheContract) {
       WriteFileAtomically(dir + "/states.csv", std::string("p0,p1\n1,0\n0,1\n0.5,0.5\n")).ok());
   const auto r = testing::RunTool(kEmu,
                                   "run " + program + " --states " + dir + "/states.csv --out " +
-                                      dir + "/actions.csv --report " + dir + "/report.json",
+                                      dir + "/actions.csv --report " + dir + "/report.json" +
+                                      " --report-svg " + dir + "/energy.svg",
                                   dir);
   ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string svg = testing::Slurp(dir + "/energy.svg");
+  EXPECT_EQ(svg.rfind("<svg", 0), 0u) << svg.substr(0, 80);
+  EXPECT_NE(svg.find("synaptic ops"), std::string::npos);
+  EXPECT_NE(svg.find("core 0"), std::string::npos);
+  EXPECT_NE(svg.find("</svg>"), std::string::npos);
   const std::string actions = testing::Slurp(dir + "/actions.csv");
   // p = 1 spikes at every one of T = 5 steps and drives its wheel to 5/5
   // (0.5 m/s); p = 0 never spikes (0.05 m/s).
