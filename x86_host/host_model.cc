@@ -46,11 +46,11 @@ HostCost HostCostPerInference(const HostModel& model, const HostWork& work,
   if (inferences == 0) return {};
   const double n = static_cast<double>(inferences);
   HostCost cost;
-  cost.time_us = (model.step_time_us * static_cast<double>(work.steps) +
-                  model.inference_time_us * n +
-                  model.reset_write_time_us * static_cast<double>(work.reset_writes) +
-                  model.reset_compartment_time_us * static_cast<double>(work.compartments_reset)) /
-                 n;
+  cost.time_us =
+      (model.step_time_us * static_cast<double>(work.steps) + model.inference_time_us * n +
+       model.reset_write_time_us * static_cast<double>(work.reset_writes) +
+       model.reset_compartment_time_us * static_cast<double>(work.compartments_reset)) /
+      n;
   cost.energy_uj =
       (model.step_energy_uj * static_cast<double>(work.steps) + model.inference_energy_uj * n +
        model.reset_compartment_energy_uj * static_cast<double>(work.compartments_reset)) /

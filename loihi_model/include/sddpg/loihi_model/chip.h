@@ -11,7 +11,7 @@ namespace sddpg::loihi {
 inline constexpr int kCoresPerTile = 4;
 inline constexpr int kMeshTilesX = 8;
 inline constexpr int kMeshTilesY = 4;
-inline constexpr int kTilesPerChip = kMeshTilesX * kMeshTilesY;  // 32
+inline constexpr int kTilesPerChip = kMeshTilesX * kMeshTilesY;      // 32
 inline constexpr int kCoresPerChip = kTilesPerChip * kCoresPerTile;  // 128
 inline constexpr int kEmbeddedX86CoresPerChip = 3;
 inline constexpr int kKapohoBayChips = 2;
@@ -43,12 +43,12 @@ constexpr bool IsValidLocation(const CoreLocation& loc, int num_chips) {
 }
 
 // Number-format ranges of the fields a program sets (LOIHI.md).
-inline constexpr int kDecayMax = 4095;               // dU, dV: 12 bit
-inline constexpr int kVthMantMax = (1 << 17) - 1;    // threshold mantissa
-inline constexpr int kBiasMantMin = -(1 << 12);      // 13-bit signed
+inline constexpr int kDecayMax = 4095;             // dU, dV: 12 bit
+inline constexpr int kVthMantMax = (1 << 17) - 1;  // threshold mantissa
+inline constexpr int kBiasMantMin = -(1 << 12);    // 13-bit signed
 inline constexpr int kBiasMantMax = (1 << 12) - 1;
 inline constexpr int kBiasExpMax = 7;
-inline constexpr int kWeightMin = -256;              // 8-bit magnitude with sign
+inline constexpr int kWeightMin = -256;  // 8-bit magnitude with sign
 inline constexpr int kWeightMax = 255;
 inline constexpr int kWeightExpMin = -7;
 inline constexpr int kWeightExpMax = 7;
