@@ -47,8 +47,11 @@ if(FUZZ)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+# GCC 12 at -O2/-O3 reports -Wrestrict on ordinary std::string concatenation
+# inside libstdc++ (GCC bug 105329, fixed in 13); it is off for GCC < 13 only.
 set(SDDPG_WARNINGS -Wall -Wextra -Wpedantic -Wno-missing-field-initializers
-    $<$<CXX_COMPILER_ID:GNU>:-Wshadow=local>)
+    $<$<CXX_COMPILER_ID:GNU>:-Wshadow=local>
+    $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_LESS:$<CXX_COMPILER_VERSION>,13>>:-Wno-restrict>)
 
 # sddpg_add_library(name SOURCES ... PUBLIC_DEPS ... PRIVATE_DEPS ...)
 # One library per stage; public headers live in <stage>/include/sddpg/<stage>/.
