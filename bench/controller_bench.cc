@@ -1,5 +1,6 @@
 // Wall-clock latency of runtime::Controller::Act on the reference SAN (T = 5),
 // as a 10 Hz control loop sees it: median, p99 and maximum over 100 000 calls.
+//   controller_bench [CALLS] [STATES.csv]
 // Results: docs/PERFORMANCE.md.
 #include <algorithm>
 #include <chrono>
@@ -11,6 +12,7 @@
 
 #include "sddpg/compiler/compile.h"
 #include "sddpg/formats/sddpg_checkpoint.h"
+#include "sddpg/formats/traces.h"
 #include "sddpg/runtime/controller.h"
 
 int main(int argc, char** argv) {
@@ -31,13 +33,27 @@ int main(int argc, char** argv) {
     config.timing = timing;
     auto controller = sddpg::runtime::Controller::Create(compiled->program, config);
     if (!controller.ok()) return 1;
-    // Robot-like inputs: one goal-direction term, goal and speed terms, scans.
-    std::mt19937 rng(1);
-    std::uniform_real_distribution<float> u(0.0f, 1.0f);
-    std::vector<std::vector<float>> inputs(64, std::vector<float>(24));
-    for (auto& p : inputs) {
-      for (float& x : p) x = u(rng);
-      p[1] = 0.0f;
+    // Inputs: the rows of STATES.csv when given (e.g. nav-eval
+    // --record-states), else uniform random probabilities (busier than a
+    // robot's: about 60 input spikes per inference instead of about 19).
+    std::vector<std::vector<float>> inputs;
+    if (argc > 2) {
+      auto states = sddpg::formats::ReadStatesCsv(argv[2], 24);
+      if (!states.ok()) {
+        std::fprintf(stderr, "%s\n", states.status().ToString().c_str());
+        return 1;
+      }
+      for (int r = 0; r < states->num_rows(); ++r) {
+        inputs.emplace_back(states->Row(r).begin(), states->Row(r).end());
+      }
+    } else {
+      std::mt19937 rng(1);
+      std::uniform_real_distribution<float> u(0.0f, 1.0f);
+      inputs.assign(64, std::vector<float>(24));
+      for (auto& p : inputs) {
+        for (float& x : p) x = u(rng);
+        p[1] = 0.0f;
+      }
     }
     std::vector<double> us(calls);
     sddpg::runtime::ActResult result;
