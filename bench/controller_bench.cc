@@ -65,10 +65,10 @@ int main(int argc, char** argv) {
     }
     std::sort(us.begin(), us.end());
     std::printf(
-        "Controller::Act, reference SAN T=5, timing %s, %d calls (measured wall clock): "
-        "median %.1f us, p99 %.1f us, max %.1f us\n",
-        std::string(sddpg::runtime::TimingModeName(timing)).c_str(), calls, us[calls / 2],
-        us[static_cast<std::size_t>(calls * 0.99)], us.back());
+        "Controller::Act, reference SAN T=5, %s inputs, timing %s, %d calls (measured wall "
+        "clock): median %.1f us, p99 %.1f us, max %.1f us\n",
+        argc > 2 ? argv[2] : "random", std::string(sddpg::runtime::TimingModeName(timing)).c_str(),
+        calls, us[calls / 2], us[static_cast<std::size_t>(calls * 0.99)], us.back());
   }
   return 0;
 }
