@@ -28,3 +28,7 @@ add_executable(lidar_bench lidar_bench.cc)
 target_compile_options(lidar_bench PRIVATE ${SDDPG_WARNINGS})
 target_compile_definitions(lidar_bench PRIVATE SDDPG_REFERENCE_DIR="${SDDPG_REFERENCE_DIR}")
 target_link_libraries(lidar_bench PRIVATE benchmark::benchmark sddpg_loihi::nav)
+
+add_executable(full_chip_bench full_chip_bench.cc)
+target_compile_options(full_chip_bench PRIVATE ${SDDPG_WARNINGS})
+target_link_libraries(full_chip_bench PRIVATE benchmark::benchmark sddpg_loihi::runtime)

@@ -130,21 +130,38 @@ StatusOr<formats::Program> MakeSyntheticProgram(const SyntheticProgramSpec& spec
       c->num_input_axons = fan_in;
       c->profiles = {lnet::CompartmentProfile(
           static_cast<std::uint16_t>(spec.decay_u), static_cast<std::uint16_t>(spec.decay_v),
-          spec.vth_mant, 0, 0, 1, loihi::kNegVmLimitMax, loihi::kPosVmLimitMax)};
+          spec.vth_mant, static_cast<std::int16_t>(spec.bias_mant), 0, 1, loihi::kNegVmLimitMax,
+          loihi::kPosVmLimitMax)};
       c->compartment_profile.assign(count, 0);
       c->axon_synapse_offset.push_back(0);
+      const bool sparse = spec.synapses_per_list > 0 && spec.synapses_per_list < count;
       auto bits = loihi::SynapseListBits(count, 8, loihi::SynapseEncoding::kDense, 0);
       if (!bits.ok()) return bits.status();
       const int lo = spec.weight_min / 2;
       const int hi = spec.weight_max / 2;
+      std::vector<std::uint32_t> targets(count);
       for (std::uint32_t a = 0; a < fan_in; ++a) {
-        c->axon_format.emplace_back(lnet::SignMode::Mixed,
-                                    static_cast<std::int8_t>(spec.weight_exp), 8,
-                                    lnet::SynapseEncoding::Dense);
-        for (std::uint32_t j = 0; j < count; ++j) {
+        c->axon_format.emplace_back(
+            lnet::SignMode::Mixed, static_cast<std::int8_t>(spec.weight_exp), 8,
+            sparse ? lnet::SynapseEncoding::Sparse : lnet::SynapseEncoding::Dense);
+        std::uint32_t entries = count;
+        for (std::uint32_t j = 0; j < count; ++j) targets[j] = j;
+        if (sparse) {
+          // A partial Fisher-Yates shuffle picks the k targets, kept in order.
+          entries = spec.synapses_per_list;
+          for (std::uint32_t j = 0; j < entries; ++j) {
+            std::swap(targets[j], targets[j + rng.Below(count - j)]);
+          }
+          std::sort(targets.begin(), targets.begin() + entries);
+          bits = loihi::SynapseListBits(entries, 8, loihi::SynapseEncoding::kSparse,
+                                        static_cast<int>(targets[entries - 1] - targets[0]));
+          if (!bits.ok()) return bits.status();
+        }
+        for (std::uint32_t e = 0; e < entries; ++e) {
           const int w =
               2 * (lo + static_cast<int>(rng.Below(static_cast<std::uint64_t>(hi - lo + 1))));
-          c->synapses.emplace_back(static_cast<std::uint16_t>(j), static_cast<std::int16_t>(w));
+          c->synapses.emplace_back(static_cast<std::uint16_t>(targets[e]),
+                                   static_cast<std::int16_t>(w));
         }
         c->axon_synapse_offset.push_back(static_cast<std::uint32_t>(c->synapses.size()));
         c->synapse_bits += static_cast<std::uint64_t>(*bits);

@@ -41,6 +41,14 @@ struct SyntheticProgramSpec {
   int relay_weight = 120;
   std::uint32_t timesteps = 5;
   std::uint64_t seed = 1;
+  // 0: every list is dense over its whole target core. k > 0: every source
+  // reaches k distinct random targets per core through a sparse list, which
+  // keeps wide layers within a core's synapse memory (the full-chip bench).
+  std::uint32_t synapses_per_list = 0;
+  // Layer neurons' voltage bias (mantissa, exponent 0): a constant drive that
+  // makes them fire on their own, e.g. about every 10th step for 3000 with
+  // the default decays and threshold.
+  int bias_mant = 0;
 };
 
 // Core ids are 0 (relays), 1, 2, ... in layer order; core k sits on chip
