@@ -32,3 +32,8 @@ target_link_libraries(lidar_bench PRIVATE benchmark::benchmark sddpg_loihi::nav)
 add_executable(full_chip_bench full_chip_bench.cc)
 target_compile_options(full_chip_bench PRIVATE ${SDDPG_WARNINGS})
 target_link_libraries(full_chip_bench PRIVATE benchmark::benchmark sddpg_loihi::runtime)
+
+add_executable(ddpg_bench ddpg_bench.cc)
+target_compile_options(ddpg_bench PRIVATE ${SDDPG_WARNINGS})
+target_compile_definitions(ddpg_bench PRIVATE SDDPG_REFERENCE_DIR="${SDDPG_REFERENCE_DIR}")
+target_link_libraries(ddpg_bench PRIVATE benchmark::benchmark sddpg_loihi::runtime)

@@ -77,3 +77,5 @@ sddpg_add_test(nav_eval_test SOURCES nav_eval_test.cc
                DEPS sddpg_loihi::nav sddpg_loihi::compiler nlohmann_json::nlohmann_json)
 target_compile_definitions(nav_eval_test PRIVATE NAV_EVAL_PATH="$<TARGET_FILE:nav-eval>")
 add_dependencies(nav_eval_test nav-eval)
+
+sddpg_add_test(ann_executor_test SOURCES ann_executor_test.cc DEPS sddpg_loihi::runtime)
