@@ -1,6 +1,7 @@
 // Energy report: counters x profile, checked against sums done by hand with
 // the Table 2 / SANA-FE numbers quoted in LOIHI.md.
 #include "sddpg/runtime/energy_report.h"
+#include "status_matchers.h"
 
 #include <gtest/gtest.h>
 
@@ -10,10 +11,7 @@
 namespace sddpg::runtime {
 namespace {
 
-::testing::AssertionResult HasSubstr(const std::string& text, const std::string& substr) {
-  if (text.find(substr) != std::string::npos) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << "text: " << text << "\nlacks: " << substr;
-}
+using ::sddpg::testing::HasSubstr;
 
 CoreCounters HandCore() {
   CoreCounters c;

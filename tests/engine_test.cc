@@ -15,6 +15,7 @@
 #include "alloc_counter.h"
 #include "sddpg/loihi_model/synapse_memory.h"
 #include "sddpg/runtime/synthetic_program.h"
+#include "status_matchers.h"
 
 namespace sddpg::runtime {
 namespace {
@@ -26,24 +27,7 @@ using lnet::Synapse;
 using lnet::SynapseEncoding;
 using lnet::SynapseFormat;
 
-::testing::AssertionResult HasSubstr(const std::string& text, const std::string& substr) {
-  if (text.find(substr) != std::string::npos) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << "message: " << text << "\nlacks:   " << substr;
-}
-
-#define EXPECT_STATUS(status_expr, want_code, want_substr)      \
-  do {                                                          \
-    const ::sddpg::Status status_ = (status_expr);              \
-    ASSERT_FALSE(status_.ok()) << "expected an error";          \
-    EXPECT_EQ(status_.code(), want_code) << status_.ToString(); \
-    EXPECT_TRUE(HasSubstr(status_.message(), want_substr));     \
-  } while (false)
-
-#define ASSERT_OK(expr)                    \
-  do {                                     \
-    const ::sddpg::Status s_ = (expr);     \
-    ASSERT_TRUE(s_.ok()) << s_.ToString(); \
-  } while (false)
+using ::sddpg::testing::HasSubstr;
 
 // ---------------------------------------------------------- builders
 

@@ -14,6 +14,7 @@
 
 #include "flatbuffers/flatbuffers.h"
 #include "sddpg/base/file_util.h"
+#include "status_matchers.h"
 #include "test_util.h"
 
 namespace sddpg::formats {
@@ -27,18 +28,7 @@ using lnet::Synapse;
 using lnet::SynapseEncoding;
 using lnet::SynapseFormat;
 
-::testing::AssertionResult HasSubstr(const std::string& text, const std::string& substr) {
-  if (text.find(substr) != std::string::npos) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << "message: " << text << "\nlacks:   " << substr;
-}
-
-#define EXPECT_STATUS(status_expr, want_code, want_substr)      \
-  do {                                                          \
-    const ::sddpg::Status status_ = (status_expr);              \
-    ASSERT_FALSE(status_.ok()) << "expected an error";          \
-    EXPECT_EQ(status_.code(), want_code) << status_.ToString(); \
-    EXPECT_TRUE(HasSubstr(status_.message(), want_substr));     \
-  } while (false)
+using ::sddpg::testing::HasSubstr;
 
 constexpr auto kInvalid = StatusCode::kInvalidArgument;
 constexpr auto kExhausted = StatusCode::kResourceExhausted;

@@ -11,17 +11,13 @@
 #include <gtest/gtest.h>
 
 #include "sddpg/base/file_util.h"
+#include "status_matchers.h"
 #include "test_util.h"
 
 namespace sddpg::formats {
 namespace {
 
-// gmock is not linked into the tests; a plain substring predicate keeps the
-// failure message readable.
-::testing::AssertionResult HasSubstr(const std::string& text, const std::string& substr) {
-  if (text.find(substr) != std::string::npos) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << "message: " << text << "\nlacks:   " << substr;
-}
+using ::sddpg::testing::HasSubstr;
 
 // Asserts that a StatusOr failed with `want_code` and a message containing
 // `want_substr`.
