@@ -214,8 +214,9 @@ struct Router {
           }
           const std::uint32_t axon = AddAxon(*core, list.sign, use_dense, entries, &bits);
           const bool is_bias = src == inputs;
-          const int pop = is_bias ? kBiasPopulation : source_pop;
-          const int neuron = is_bias ? layer : src;
+          const bool is_recurrent = src > inputs;
+          const int pop = is_bias ? kBiasPopulation : (is_recurrent ? s.population : source_pop);
+          const int neuron = is_bias ? layer : (is_recurrent ? src - inputs - 1 : src);
           fanout[pop][neuron].emplace_back(static_cast<std::uint16_t>(loc.chip), id, axon);
         }
       }
@@ -230,6 +231,39 @@ struct Router {
     return OkStatus();
   }
 };
+
+// A recurrent layer's spikes of its last step T reach it one step later,
+// after its reset, and Loihi cannot drop a message in flight. The schedule
+// resets such a layer twice (after step T, and after the step that stray
+// input arrives), which clears it only if that input alone cannot make a
+// neuron fire from rest: u = v = q, so sum of the positive recurrent
+// weights <= vth_mant (both in integer weight units, q = w * 2^6, vth =
+// vth_mant * 2^6, and a spike needs v > vth).
+Status CheckRecurrentLayersSettle(const Network& net) {
+  for (const QuantizedLayer& q : net.layers) {
+    if (q.recurrent_weights.empty()) continue;
+    const int n = q.report.outputs;
+    for (int target = 0; target < n; ++target) {
+      std::int64_t excitation = 0;
+      for (int source = 0; source < n; ++source) {
+        excitation +=
+            std::max(0, q.recurrent_weights[static_cast<std::size_t>(target) * n + source]);
+      }
+      if (excitation > q.neuron_vth_mant[target]) {
+        return UnimplementedError(
+            q.report.name + " neuron " + std::to_string(target) +
+            ": its recurrent weights add up to " + std::to_string(excitation) +
+            " (integer units), above its threshold mantissa " +
+            std::to_string(q.neuron_vth_mant[target]) +
+            "; the layer's spikes of step T, which arrive after its reset, could make it fire "
+            "again, and the next inference would not start from rest (the chip cannot drop a "
+            "spike in flight). A recurrent layer needs its positive recurrent weights per neuron "
+            "to sum to at most V_th.");
+      }
+    }
+  }
+  return OkStatus();
+}
 
 lnet::WeightRounding ToLnet(WeightRounding r) {
   return r == WeightRounding::kTruncate ? lnet::WeightRounding::Truncate
@@ -279,6 +313,7 @@ StatusOr<CompileResult> Compile(const formats::SanModel& model, const CompileOpt
   net.relay_weight = options.relay_weight;
   net.relay_vth_mant = options.relay_vth_mant;
   ASSIGN_OR_RETURN(net.layers, Quantize(timed, options));
+  RETURN_IF_ERROR(CheckRecurrentLayersSettle(net));
 
   // Partition and Place.
   ASSIGN_OR_RETURN(const std::vector<CoreBuild> builds, Partition(net, options));
@@ -317,19 +352,31 @@ StatusOr<CompileResult> Compile(const formats::SanModel& model, const CompileOpt
   // its last one: nothing it still holds leaks into later steps, and it
   // starts the next epoch from zero like the float model. Relays and bias
   // neurons clear themselves (dU = dV = 4095) and need no reset.
+  //
+  // A recurrent layer's spike at step s reaches it at s+1, which is exactly
+  // o(t-1) of its next algorithmic step; its spikes of step k+T+2 arrive at
+  // k+T+3, after the reset, so it is cleared a second time at the end of
+  // k+T+3 (CheckRecurrentLayersSettle guarantees it cannot fire then). For
+  // the last layer that step is step 1 of the next epoch, when the layer is
+  // still idle (it starts at step k+3 >= 4).
   for (std::uint32_t k = 0; k < layers; ++k) {
+    const bool recurrent = !net.layers[k].recurrent_weights.empty();
     for (std::uint32_t id = 0; id < builds.size(); ++id) {
       for (const SliceOnCore& s : builds[id].slices) {
         if (s.population != kFirstLayerPopulation + static_cast<int>(k)) continue;
-        auto reset = std::make_unique<lnet::ResetActionT>();
-        reset->step = k + T + 2;
-        reset->core = id;
-        reset->first_compartment = static_cast<std::uint32_t>(s.first_compartment);
-        reset->count = static_cast<std::uint32_t>(s.count);
-        schedule.resets.push_back(std::move(reset));
+        for (int pass = 0; pass < (recurrent ? 2 : 1); ++pass) {
+          auto reset = std::make_unique<lnet::ResetActionT>();
+          reset->step = (k + T + 2 + pass - 1) % schedule.epoch_length + 1;
+          reset->core = id;
+          reset->first_compartment = static_cast<std::uint32_t>(s.first_compartment);
+          reset->count = static_cast<std::uint32_t>(s.count);
+          schedule.resets.push_back(std::move(reset));
+        }
       }
     }
   }
+  std::stable_sort(schedule.resets.begin(), schedule.resets.end(),
+                   [](const auto& a, const auto& b) { return a->step < b->step; });
   const int out_pop = net.NumPopulations() - 1;
   for (int j = 0; j < model.num_outputs(); ++j) {
     auto port = std::make_unique<lnet::OutputPortT>();
@@ -381,9 +428,11 @@ StatusOr<CompileResult> Compile(const formats::SanModel& model, const CompileOpt
     report.layers.push_back(std::move(layer_report));
   }
   program.provenance = std::make_unique<lnet::ProvenanceT>();
-  program.provenance->source_files = model.provenance.source_files;
-  program.provenance->source_format = model.provenance.format;
-  program.provenance->conversions = model.provenance.conversions;
+  if (options.source_provenance) {
+    program.provenance->source_files = model.provenance.source_files;
+    program.provenance->source_format = model.provenance.format;
+    program.provenance->conversions = model.provenance.conversions;
+  }
   program.provenance->conversions.push_back(
       std::string(ScalingName(options.scaling)) + " rescaling to 8-bit weights (" +
       std::string(WeightRoundingName(options.weight_rounding)) + ", " +

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "lnet_inspect.h"
+#include "sddpg/base/text_format.h"
 #include "sddpg/formats/checkpoint.h"
 
 namespace sddpg::compiler {
@@ -28,16 +29,6 @@ Range RangeOf(const std::vector<float>& values) {
     r.max = std::max(r.max, v);
   }
   return r;
-}
-
-std::string Fixed(double value, int precision = 6) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof(buffer), "%.*f", precision, value);
-  return buffer;
-}
-
-std::string Pad(const std::string& text, std::size_t width) {
-  return text.size() >= width ? text + " " : text + std::string(width - text.size(), ' ');
 }
 
 template <typename Model>
@@ -70,10 +61,10 @@ void PrintLayerRow(const formats::DenseLayer& dense, std::size_t index, const st
                    std::ostream& out) {
   const Range w = RangeOf(dense.weights);
   const Range b = RangeOf(dense.bias);
-  out << Pad(std::to_string(index), 7) << Pad(dense.name, 8)
-      << Pad(std::to_string(dense.outputs) + " x " + std::to_string(dense.inputs), 12)
-      << Pad(Fixed(w.min), 12) << Pad(Fixed(w.max), 12) << Pad(Fixed(b.min), 12)
-      << Pad(Fixed(b.max), 12) << extra << "\n";
+  out << PadCell(std::to_string(index), 7) << PadCell(dense.name, 8)
+      << PadCell(std::to_string(dense.outputs) + " x " + std::to_string(dense.inputs), 12)
+      << PadCell(FormatFixed(w.min, 6), 12) << PadCell(FormatFixed(w.max, 6), 12)
+      << PadCell(FormatFixed(b.min, 6), 12) << PadCell(FormatFixed(b.max, 6), 12) << extra << "\n";
 }
 
 ordered_json SanJson(const formats::SanModel& model, bool timesteps_assumed) {
@@ -110,21 +101,23 @@ void PrintSan(const formats::SanModel& model, bool timesteps_assumed, std::ostre
       << (timesteps_assumed ? " timesteps (assumed: the file does not record T; set --timesteps)"
                             : " timesteps")
       << "\n";
-  out << Pad("layer", 7) << Pad("name", 8) << Pad("out x in", 12) << Pad("weight min", 12)
-      << Pad("weight max", 12) << Pad("bias min", 12) << Pad("bias max", 12) << "V_th  d_c   d_v\n";
+  out << PadCell("layer", 7) << PadCell("name", 8) << PadCell("out x in", 12)
+      << PadCell("weight min", 12) << PadCell("weight max", 12) << PadCell("bias min", 12)
+      << PadCell("bias max", 12) << "V_th  d_c   d_v\n";
   for (std::size_t k = 0; k < model.layers.size(); ++k) {
     const formats::LifParams& n = model.layers[k].neuron;
-    PrintLayerRow(
-        model.layers[k].dense, k,
-        Fixed(n.threshold, 3) + " " + Fixed(n.current_decay, 3) + " " + Fixed(n.voltage_decay, 3),
-        out);
+    PrintLayerRow(model.layers[k].dense, k,
+                  FormatFixed(n.threshold, 3) + " " + FormatFixed(n.current_decay, 3) + " " +
+                      FormatFixed(n.voltage_decay, 3),
+                  out);
   }
 }
 
 void PrintAnn(const formats::AnnModel& model, std::ostream& out) {
   out << "deep (non-spiking) actor network " << model.ShapeString() << "\n";
-  out << Pad("layer", 7) << Pad("name", 8) << Pad("out x in", 12) << Pad("weight min", 12)
-      << Pad("weight max", 12) << Pad("bias min", 12) << Pad("bias max", 12) << "activation\n";
+  out << PadCell("layer", 7) << PadCell("name", 8) << PadCell("out x in", 12)
+      << PadCell("weight min", 12) << PadCell("weight max", 12) << PadCell("bias min", 12)
+      << PadCell("bias max", 12) << "activation\n";
   for (std::size_t k = 0; k < model.layers.size(); ++k) {
     PrintLayerRow(model.layers[k].dense, k,
                   std::string(formats::ActivationName(model.layers[k].activation)), out);

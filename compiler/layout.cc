@@ -38,14 +38,18 @@ ListEncoding EncodeList(std::int64_t entries, int span, SynapseEncodingChoice ch
 }
 
 int Network::SourceCount(int layer) const {
-  return (layer == 0 ? num_inputs : layers[layer - 1].report.outputs) + 1;  // + bias neuron
+  const QuantizedLayer& q = layers[layer];
+  const int recurrent = q.recurrent_weights.empty() ? 0 : q.report.outputs;
+  return (layer == 0 ? num_inputs : layers[layer - 1].report.outputs) + 1 + recurrent;
 }
 
 std::int32_t Network::Weight(int layer, int target, int source) const {
   const QuantizedLayer& q = layers[layer];
   const int inputs = q.report.inputs;
-  return source < inputs ? q.weights[static_cast<std::size_t>(target) * inputs + source]
-                         : q.bias[target];
+  if (source < inputs) return q.weights[static_cast<std::size_t>(target) * inputs + source];
+  if (source == inputs) return q.bias[target];
+  return q.recurrent_weights[static_cast<std::size_t>(target) * q.report.outputs +
+                             (source - inputs - 1)];
 }
 
 // The synapse lists that source `source` of layer `layer` needs on a core that

@@ -47,7 +47,8 @@ struct SliceCost {
 };
 
 // The quantized network after lowering. Layer k's sources are the previous
-// population's neurons (the relays for k = 0) followed by bias neuron k.
+// population's neurons (the relays for k = 0), then bias neuron k, then (for
+// a recurrent layer) layer k's own neurons.
 struct Network {
   int num_inputs = 0;
   std::vector<QuantizedLayer> layers;
@@ -60,8 +61,9 @@ struct Network {
   int PopulationSize(int population) const;
   std::string PopulationName(int population) const;
   int SourceCount(int layer) const;
-  // Integer weight from source `source` (a previous-layer neuron, or the bias
-  // neuron at index SourceCount - 1) to neuron `target` of `layer`.
+  // Integer weight from source `source` (a previous-layer neuron, the bias
+  // neuron at index `inputs`, or a neuron of the layer itself after it) to
+  // neuron `target` of `layer`.
   std::int32_t Weight(int layer, int target, int source) const;
   void ListsInto(int layer, int source, int first, int count, std::vector<TargetList>* lists) const;
   // Core resources a slice of `count` neurons from `first` needs on its own.

@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <string>
 
+#include "sddpg/base/text_format.h"
 #include "sddpg/formats/lnet.h"
 #include "sddpg/loihi_model/chip.h"
 
@@ -15,10 +16,6 @@ std::string Percent(double used, double limit) {
   char buffer[32];
   std::snprintf(buffer, sizeof(buffer), "%.1f%%", 100.0 * used / limit);
   return buffer;
-}
-
-std::string Cell(const std::string& text, std::size_t width) {
-  return text.size() >= width ? text + " " : text + std::string(width - text.size(), ' ');
 }
 
 std::string UsedOf(std::uint64_t used, std::uint64_t limit) {
@@ -141,44 +138,44 @@ Status PrintProgram(const std::string& path, std::ostream& out) {
 
   out << "layers (integer units per float unit = scale; thresholds are mantissas, vth = "
          "vth_mant * 64)\n";
-  out << Cell("layer", 8) << Cell("shape", 12) << Cell("scale", 12) << Cell("vth_mant", 10)
-      << Cell("dU", 6) << Cell("dV", 6) << Cell("d_c eff", 10) << Cell("d_v eff", 10)
-      << Cell("rounding", 10) << "scaling\n";
+  out << PadCell("layer", 8) << PadCell("shape", 12) << PadCell("scale", 12)
+      << PadCell("vth_mant", 10) << PadCell("dU", 6) << PadCell("dV", 6) << PadCell("d_c eff", 10)
+      << PadCell("d_v eff", 10) << PadCell("rounding", 10) << "scaling\n";
   for (const auto& layer : program.layers) {
     char scale[32], dc[32], dv[32];
     std::snprintf(scale, sizeof(scale), "%.4f", layer->scale);
     std::snprintf(dc, sizeof(dc), "%.6f", layer->effective_current_decay);
     std::snprintf(dv, sizeof(dv), "%.6f", layer->effective_voltage_decay);
-    out << Cell(layer->name, 8)
-        << Cell(std::to_string(layer->outputs) + " x " + std::to_string(layer->inputs), 12)
-        << Cell(scale, 12) << Cell(std::to_string(layer->vth_mant), 10)
-        << Cell(std::to_string(layer->decay_u), 6) << Cell(std::to_string(layer->decay_v), 6)
-        << Cell(dc, 10) << Cell(dv, 10) << Cell(RoundingName(layer->weight_rounding), 10)
+    out << PadCell(layer->name, 8)
+        << PadCell(std::to_string(layer->outputs) + " x " + std::to_string(layer->inputs), 12)
+        << PadCell(scale, 12) << PadCell(std::to_string(layer->vth_mant), 10)
+        << PadCell(std::to_string(layer->decay_u), 6) << PadCell(std::to_string(layer->decay_v), 6)
+        << PadCell(dc, 10) << PadCell(dv, 10) << PadCell(RoundingName(layer->weight_rounding), 10)
         << ScalingName(layer->scaling) << "\n";
   }
 
   out << "\ncores (count and % of the per-core limit)\n";
-  out << Cell("core", 6) << Cell("chip:x,y:c", 12) << Cell("compartments", 16)
-      << Cell("input axons", 16) << Cell("output axons", 16) << "synapse bits\n";
+  out << PadCell("core", 6) << PadCell("chip:x,y:c", 12) << PadCell("compartments", 16)
+      << PadCell("input axons", 16) << PadCell("output axons", 16) << "synapse bits\n";
   std::uint64_t total_cx = 0, total_in = 0, total_out = 0, total_bits = 0;
   for (const auto& core : program.cores) {
     const lnet::CoreLocation& loc = *core->location;
     const std::string where = std::to_string(loc.chip()) + ":" + std::to_string(loc.tile_x()) +
                               "," + std::to_string(loc.tile_y()) + ":" +
                               std::to_string(loc.core_in_tile());
-    out << Cell(std::to_string(core->id), 6) << Cell(where, 12)
-        << Cell(UsedOf(core->num_compartments, limits.compartments), 16)
-        << Cell(UsedOf(core->num_input_axons, limits.input_axons), 16)
-        << Cell(UsedOf(OutputAxons(*core), limits.output_axons), 16)
+    out << PadCell(std::to_string(core->id), 6) << PadCell(where, 12)
+        << PadCell(UsedOf(core->num_compartments, limits.compartments), 16)
+        << PadCell(UsedOf(core->num_input_axons, limits.input_axons), 16)
+        << PadCell(UsedOf(OutputAxons(*core), limits.output_axons), 16)
         << UsedOf(core->synapse_bits, limits.synapse_bits) << "\n";
     total_cx += core->num_compartments;
     total_in += core->num_input_axons;
     total_out += OutputAxons(*core);
     total_bits += core->synapse_bits;
   }
-  out << Cell("total", 18) << Cell(std::to_string(total_cx), 16)
-      << Cell(std::to_string(total_in), 16) << Cell(std::to_string(total_out), 16) << total_bits
-      << "\n";
+  out << PadCell("total", 18) << PadCell(std::to_string(total_cx), 16)
+      << PadCell(std::to_string(total_in), 16) << PadCell(std::to_string(total_out), 16)
+      << total_bits << "\n";
 
   if (program.schedule) {
     const auto& s = *program.schedule;

@@ -120,9 +120,18 @@ StatusOr<std::vector<QuantizedLayer>> Quantize(const formats::SanModel& model,
     for (int n = 0; n < dense.outputs; ++n) {
       float m = std::fabs(dense.bias[n]);
       for (int i = 0; i < dense.inputs; ++i) m = std::max(m, std::fabs(dense.Weight(n, i)));
+      // The scale must cover the recurrent weights too: they share the
+      // neuron's integer units.
+      if (layer.recurrent.has_value()) {
+        for (int i = 0; i < dense.outputs; ++i) {
+          m = std::max(m, std::fabs(layer.recurrent->Weight(n, i)));
+        }
+      }
       own[n] = m > 0 ? w_max / m : 0.0;
     }
-    const float layer_max = std::max(dense.MaxAbsWeight(), dense.MaxAbsBias());
+    const float layer_max =
+        std::max({dense.MaxAbsWeight(), dense.MaxAbsBias(),
+                  layer.recurrent.has_value() ? layer.recurrent->MaxAbsWeight() : 0.0f});
     if (layer_max == 0) return InvalidArgumentError(r.name + ": every weight and bias is zero");
     const double layer_scale = w_max / layer_max;
     for (double& s : own) s = s > 0 ? s : layer_scale;  // an all-zero neuron keeps any scale
@@ -155,6 +164,13 @@ StatusOr<std::vector<QuantizedLayer>> Quantize(const formats::SanModel& model,
         q.weights[static_cast<std::size_t>(n) * dense.inputs + i] = quantize(dense.Weight(n, i));
       }
       q.bias[n] = quantize(dense.bias[n]);
+      if (layer.recurrent.has_value()) {
+        q.recurrent_weights.resize(static_cast<std::size_t>(dense.outputs) * dense.outputs);
+        for (int i = 0; i < dense.outputs; ++i) {
+          q.recurrent_weights[static_cast<std::size_t>(n) * dense.outputs + i] =
+              quantize(layer.recurrent->Weight(n, i));
+        }
+      }
       worst_q = std::max(worst_q, std::max(positive, negative) << loihi::kWeightAlignShift);
       const long vth = std::lround(s * layer.neuron.threshold);
       if (vth < 0 || vth > loihi::kVthMantMax) {
@@ -164,7 +180,8 @@ StatusOr<std::vector<QuantizedLayer>> Quantize(const formats::SanModel& model,
       }
       q.neuron_vth_mant[n] = static_cast<std::int32_t>(vth);
     }
-    r.mean_abs_error = error_sum / static_cast<double>(dense.weights.size() + dense.bias.size());
+    r.mean_abs_error = error_sum / static_cast<double>(dense.weights.size() + dense.bias.size() +
+                                                       q.recurrent_weights.size());
     r.worst_case_q = worst_q;
     const auto smallest = std::min_element(q.neuron_scale.begin(), q.neuron_scale.end());
     r.scale = *smallest;

@@ -3,15 +3,12 @@
 
 #include <nlohmann/json.hpp>
 
+#include "sddpg/base/text_format.h"
 #include "sddpg/compiler/compile.h"
 #include "sddpg/loihi_model/chip.h"
 
 namespace sddpg::compiler {
 namespace {
-
-std::string Cell(const std::string& text, std::size_t width) {
-  return text.size() >= width ? text + " " : text + std::string(width - text.size(), ' ');
-}
 
 std::string Format(const char* format, double value) {
   char buffer[64];
@@ -39,23 +36,26 @@ std::string FormatCompileReport(const CompileReport& r) {
          std::string(WeightRoundingName(r.options.weight_rounding)) + ", " +
          std::string(SignHandlingName(r.options.sign_handling)) +
          " sign groups); errors are |w_int/scale - w| in float units\n";
-  out += Cell("layer", 8) + Cell("shape", 11) + Cell("scale", 10) + Cell("vth_mant", 9) +
-         Cell("dU/dV", 10) + Cell("d_c,d_v kept", 17) + Cell("zeroed", 8) + Cell("clipped", 8) +
-         Cell("max err", 10) + Cell("mean err", 10) + "cores\n";
+  out += PadCell("layer", 8) + PadCell("shape", 11) + PadCell("scale", 10) +
+         PadCell("vth_mant", 9) + PadCell("dU/dV", 10) + PadCell("d_c,d_v kept", 17) +
+         PadCell("zeroed", 8) + PadCell("clipped", 8) + PadCell("max err", 10) +
+         PadCell("mean err", 10) + "cores\n";
   for (const LayerReport& l : r.layers) {
-    out +=
-        Cell(l.name, 8) + Cell(std::to_string(l.outputs) + "x" + std::to_string(l.inputs), 11) +
-        Cell(Format("%.4f", l.scale), 10) +
-        Cell(std::to_string(l.vth_mant) +
-                 (l.distinct_thresholds > 1 ? "+" + std::to_string(l.distinct_thresholds - 1) : ""),
-             9) +
-        Cell(std::to_string(l.decay_u) + "/" + std::to_string(l.decay_v), 10) +
-        Cell(Format("%.6f", l.effective_current_decay) + "," +
-                 Format("%.4f", l.effective_voltage_decay),
-             17) +
-        Cell(std::to_string(l.weights_rounded_to_zero), 8) +
-        Cell(std::to_string(l.values_clipped), 8) + Cell(Format("%.2e", l.max_abs_error), 10) +
-        Cell(Format("%.2e", l.mean_abs_error), 10) + std::to_string(l.cores) + "\n";
+    out += PadCell(l.name, 8) +
+           PadCell(std::to_string(l.outputs) + "x" + std::to_string(l.inputs), 11) +
+           PadCell(Format("%.4f", l.scale), 10) +
+           PadCell(std::to_string(l.vth_mant) +
+                       (l.distinct_thresholds > 1 ? "+" + std::to_string(l.distinct_thresholds - 1)
+                                                  : ""),
+                   9) +
+           PadCell(std::to_string(l.decay_u) + "/" + std::to_string(l.decay_v), 10) +
+           PadCell(Format("%.6f", l.effective_current_decay) + "," +
+                       Format("%.4f", l.effective_voltage_decay),
+                   17) +
+           PadCell(std::to_string(l.weights_rounded_to_zero), 8) +
+           PadCell(std::to_string(l.values_clipped), 8) +
+           PadCell(Format("%.2e", l.max_abs_error), 10) +
+           PadCell(Format("%.2e", l.mean_abs_error), 10) + std::to_string(l.cores) + "\n";
   }
   if (r.options.scaling == Scaling::kPerNeuron) {
     out +=
@@ -64,27 +64,28 @@ std::string FormatCompileReport(const CompileReport& r) {
   }
 
   out += "\ncores (count and % of the per-core limit)\n";
-  out += Cell("core", 5) + Cell("chip:x,y:c", 11) + Cell("compartments", 14) +
-         Cell("input axons", 14) + Cell("output axons", 14) + Cell("synapse bits", 18) + "holds\n";
+  out += PadCell("core", 5) + PadCell("chip:x,y:c", 11) + PadCell("compartments", 14) +
+         PadCell("input axons", 14) + PadCell("output axons", 14) + PadCell("synapse bits", 18) +
+         "holds\n";
   std::uint64_t cx = 0, in = 0, outx = 0, bits = 0, syn = 0;
   for (const CoreReport& c : r.cores) {
-    out += Cell(std::to_string(c.id), 5) +
-           Cell(std::to_string(c.chip) + ":" + std::to_string(c.tile_x) + "," +
-                    std::to_string(c.tile_y) + ":" + std::to_string(c.core_in_tile),
-                11) +
-           Cell(UsedOf(c.compartments, lim.compartments), 14) +
-           Cell(UsedOf(c.input_axons, lim.input_axons), 14) +
-           Cell(UsedOf(c.output_axons, lim.output_axons), 14) +
-           Cell(UsedOf(c.synapse_bits, lim.synapse_bits), 18) + c.contents + "\n";
+    out += PadCell(std::to_string(c.id), 5) +
+           PadCell(std::to_string(c.chip) + ":" + std::to_string(c.tile_x) + "," +
+                       std::to_string(c.tile_y) + ":" + std::to_string(c.core_in_tile),
+                   11) +
+           PadCell(UsedOf(c.compartments, lim.compartments), 14) +
+           PadCell(UsedOf(c.input_axons, lim.input_axons), 14) +
+           PadCell(UsedOf(c.output_axons, lim.output_axons), 14) +
+           PadCell(UsedOf(c.synapse_bits, lim.synapse_bits), 18) + c.contents + "\n";
     cx += c.compartments;
     in += c.input_axons;
     outx += c.output_axons;
     bits += c.synapse_bits;
     syn += c.synapses;
   }
-  out += Cell("total", 16) + Cell(std::to_string(cx), 14) + Cell(std::to_string(in), 14) +
-         Cell(std::to_string(outx), 14) + Cell(std::to_string(bits), 18) + std::to_string(syn) +
-         " synapses stored\n";
+  out += PadCell("total", 16) + PadCell(std::to_string(cx), 14) + PadCell(std::to_string(in), 14) +
+         PadCell(std::to_string(outx), 14) + PadCell(std::to_string(bits), 18) +
+         std::to_string(syn) + " synapses stored\n";
   for (const std::string& w : r.warnings) out += "warning: " + w + "\n";
   return out;
 }

@@ -1,17 +1,22 @@
 // sddpgc: the SDDPG-to-Loihi compiler's command line.
 #include <iostream>
 #include <map>
+#include <optional>
 #include <string>
 #include <variant>
 #include <vector>
 
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 
+#include "convert_cli.h"
+#include "export_nir_cli.h"
 #include "inspect.h"
 #include "sddpg/base/file_util.h"
 #include "sddpg/compiler/compile.h"
 #include "sddpg/formats/checkpoint.h"
 #include "sddpg/formats/lnet.h"
+#include "verify_cli.h"
 
 namespace {
 
@@ -26,37 +31,38 @@ struct CompileArgs {
   std::string format;
   compiler::CompileOptions options;
   bool quiet = false;
+  std::string verify_states;  // --verify STATES.csv
+  int verify_limit = 1000;
+  double nir_dt_s = sddpg::formats::kDefaultNirDtSeconds;  // --nir-dt for a .nir input
 };
 
-Status RunCompile(const CompileArgs& args) {
-  formats::CheckpointOptions load;
-  load.timesteps = args.options.timesteps;
-  load.torch_is_spiking = true;  // compiling means the fcN state_dict is a SAN
-  if (!args.format.empty()) {
-    ASSIGN_OR_RETURN(load.format, formats::ParseFileFormatName(args.format));
-  }
-  ASSIGN_OR_RETURN(formats::ActorModel actor, formats::LoadActorCheckpoint(args.inputs, load));
-  auto* model = std::get_if<formats::SanModel>(&actor);
-  if (model == nullptr) return sddpg::InternalError("checkpoint did not load as a spiking actor");
-  if (load.format == formats::FileFormat::kTorchLegacy ||
-      load.format == formats::FileFormat::kTorchZip ||
-      (load.format == formats::FileFormat::kUnknown &&
-       model->provenance.format.rfind("torch", 0) == 0)) {
-    model->provenance.conversions.push_back(
-        "PyTorch fcN state_dict read as a spiking actor with SDDPG neuron defaults");
-  }
+Status RunCompile(const CompileArgs& args, bool* verify_failed) {
+  ASSIGN_OR_RETURN(
+      formats::SanModel loaded,
+      compiler::LoadSpikingModel(args.inputs, args.format, args.options.timesteps, args.nir_dt_s));
+  const formats::SanModel* model = &loaded;
   auto compiled = compiler::Compile(*model, args.options);
   if (!compiled.ok()) {
     return compiled.status().WithContext(
         args.inputs.size() == 2 ? args.inputs[0] + " + " + args.inputs[1] : args.inputs[0]);
   }
-  // Serialize everything first: no output file unless all outputs can be made.
+  // Serialize and verify first: no output file unless all outputs can be made.
   ASSIGN_OR_RETURN(const std::vector<std::uint8_t> bytes,
                    formats::SerializeProgram(compiled->program));
+  std::optional<sddpg::runtime::VerifyReport> verified;
+  if (!args.verify_states.empty()) {
+    ASSIGN_OR_RETURN(verified, compiler::QuickVerify(compiled->program, *model, args.verify_states,
+                                                     args.verify_limit));
+  }
+  std::string report_json = compiler::CompileReportJson(compiled->report);
+  if (verified) {
+    nlohmann::ordered_json merged = nlohmann::ordered_json::parse(report_json);
+    merged["verify"] = nlohmann::ordered_json::parse(sddpg::runtime::VerifyReportJson(*verified));
+    report_json = merged.dump(2) + "\n";
+  }
   RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.output, bytes));
   if (!args.report_path.empty()) {
-    Status written =
-        sddpg::WriteFileAtomically(args.report_path, compiler::CompileReportJson(compiled->report));
+    Status written = sddpg::WriteFileAtomically(args.report_path, report_json);
     if (!written.ok()) {
       std::remove(args.output.c_str());
       return written;
@@ -65,7 +71,9 @@ Status RunCompile(const CompileArgs& args) {
   if (!args.quiet) {
     std::cout << compiler::FormatCompileReport(compiled->report) << "wrote " << args.output << " ("
               << bytes.size() << " bytes)\n";
+    if (verified) std::cout << "\n" << sddpg::runtime::FormatVerifyReport(*verified);
   }
+  if (verified && !verified->passed()) *verify_failed = true;
   return sddpg::OkStatus();
 }
 
@@ -147,6 +155,91 @@ int main(int argc, char** argv) {
   compile->add_option("--report", compile_args.report_path,
                       "Also write the resource report as JSON to this file");
   compile->add_flag("-q,--quiet", compile_args.quiet, "Print nothing on success");
+  compile->add_flag("!--no-source-provenance", compile_args.options.source_provenance,
+                    "Leave the source files, their format and the import conversions out of the "
+                    "program, so that one network compiles to the same bytes from any file "
+                    "format (e.g. the SDDPG pickles and their NIR export)");
+  compiler::AddNirDtOption(compile, &compile_args.nir_dt_s);
+  compiler::ExportNirArgs export_nir_args;
+  CLI::App* export_nir = compiler::AddExportNirCommand(app, &export_nir_args);
+  compiler::ConvertArgs convert_args;
+  CLI::App* convert = compiler::AddConvertCommand(app, &convert_args);
+  compile
+      ->add_option("--verify", compile_args.verify_states,
+                   "Also run a quick verify (as `sddpgc verify`, default criteria) of the new "
+                   "program against the checkpoint on these states; its report is printed and "
+                   "added to --report as \"verify\". The program is still written when a "
+                   "criterion fails, but the exit code is 2.")
+      ->check(CLI::ExistingFile);
+  compile
+      ->add_option("--verify-limit", compile_args.verify_limit,
+                   "Use at most this many states for --verify")
+      ->check(CLI::Range(1, 100000000))
+      ->capture_default_str();
+
+  compiler::VerifyArgs verify_args;
+  CLI::App* verify = app.add_subcommand(
+      "verify",
+      "Run NET.lnet on the emulator, its own integers dequantized (exact arithmetic) and the "
+      "float checkpoint on identical Poisson input spikes drawn from STATES.csv, and report "
+      "per-layer spike-count agreement, identical-output fraction, action error and the worst "
+      "inferences. Exit 0 when every criterion holds, 2 when one fails, 1 on bad input.");
+  verify->add_option("program", verify_args.program_path, "The compiled program (.lnet)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  verify
+      ->add_option("--checkpoint", verify_args.checkpoint,
+                   "The float checkpoint it was compiled from: WEIGHTS.p BIAS.p, MODEL.pt or "
+                   "MODEL.nir")
+      ->required()
+      ->check(CLI::ExistingFile);
+  verify
+      ->add_option("--format", verify_args.format,
+                   "Override checkpoint content detection: sddpg, torch or nir")
+      ->check(CLI::IsMember({"sddpg", "torch", "nir"}));
+  verify
+      ->add_option("--states", verify_args.states_path,
+                   "Input probabilities, header p0,...; one inference per row (e.g. nav-eval "
+                   "--record-states)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  verify->add_option("--seed", verify_args.options.seed, "Seed of the Poisson encoder")
+      ->capture_default_str();
+  verify->add_flag("--full-precision-rates", verify_args.full_precision_rates,
+                   "Spike with probability p itself instead of the host's 1/100 rates");
+  verify
+      ->add_option("--reset", verify_args.reset,
+                   "Host reset policy for the emulator: staggered, epoch or none")
+      ->check(CLI::IsMember({"staggered", "epoch", "none"}))
+      ->capture_default_str();
+  verify
+      ->add_option("--limit", verify_args.options.max_inferences,
+                   "Use at most this many states (0: all)")
+      ->check(CLI::NonNegativeNumber);
+  verify->add_option("--worst", verify_args.options.worst, "Worst inferences to list")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  verify
+      ->add_option("--max-action-error", verify_args.options.max_mean_action_error,
+                   "Fail when the mean |action difference| (emulator vs float, [0,1] action "
+                   "scale) exceeds this")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  verify
+      ->add_option("--min-identical", verify_args.options.min_identical_outputs,
+                   "Fail when fewer inferences than this fraction have output counts identical "
+                   "to the float checkpoint's")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  verify
+      ->add_option("--min-emulator-agreement", verify_args.options.min_emulator_agreement,
+                   "Fail when the emulator's outputs equal its dequantized integers' on fewer "
+                   "inferences than this fraction")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  compiler::AddNirDtOption(verify, &verify_args.nir_dt_s);
+  verify->add_flag("--json", verify_args.json, "Print the report as JSON instead of tables");
+  verify->add_option("--report", verify_args.report_path, "Also write the JSON report here");
 
   sddpg::compiler::InspectOptions inspect_options;
   std::vector<std::string> inspect_paths;
@@ -177,11 +270,24 @@ int main(int argc, char** argv) {
   }
 
   if (compile->parsed()) {
-    const Status status = RunCompile(compile_args);
+    bool verify_failed = false;
+    const Status status = RunCompile(compile_args, &verify_failed);
     if (!status.ok()) {
       std::cerr << "sddpgc compile: error: " << status.message() << "\n";
       return 1;
     }
+    if (verify_failed) return compiler::kVerifyFailedExitCode;
+  }
+  if (export_nir->parsed()) return compiler::RunExportNirCommand(export_nir_args);
+  if (convert->parsed()) return compiler::RunConvertCommand(convert_args);
+  if (verify->parsed()) {
+    bool passed = false;
+    const Status status = compiler::RunVerify(verify_args, std::cout, &passed);
+    if (!status.ok()) {
+      std::cerr << "sddpgc verify: error: " << status.message() << "\n";
+      return 1;
+    }
+    if (!passed) return compiler::kVerifyFailedExitCode;
   }
   if (inspect->parsed()) {
     const Status status = sddpg::compiler::RunInspect(inspect_paths, inspect_options, std::cout);

@@ -14,9 +14,9 @@ add_custom_target(sddpg_lnet_schema DEPENDS ${LNET_GENERATED})
 
 sddpg_add_library(formats
   SOURCES ndarray.cc pickle.cc san_model.cc sddpg_checkpoint.cc torch_pt.cc lnet.cc traces.cc
-          checkpoint.cc ${LNET_GENERATED}
+          checkpoint.cc nir.cc ${LNET_GENERATED}
   PUBLIC_DEPS sddpg_loihi::base sddpg_loihi::loihi_model flatbuffers::flatbuffers
-  PRIVATE_DEPS PkgConfig::LIBZIP)
+  PRIVATE_DEPS PkgConfig::LIBZIP hdf5::hdf5)
 target_include_directories(sddpg_formats PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/include>)
 add_dependencies(sddpg_formats sddpg_lnet_schema)

@@ -4,6 +4,7 @@
 #include <cstring>
 
 #include "sddpg/base/file_util.h"
+#include "sddpg/formats/nir.h"
 #include "sddpg/formats/sddpg_checkpoint.h"
 #include "sddpg/formats/torch_pt.h"
 
@@ -93,8 +94,16 @@ StatusOr<ActorModel> LoadActorCheckpoint(const std::vector<std::string>& paths,
       ASSIGN_OR_RETURN(AnnModel model, StateDictToAnnModel(state, paths[0]));
       return ActorModel(std::move(model));
     }
-    case FileFormat::kNirHdf5:
-      return UnimplementedError(paths[0] + ": NIR import is not available yet (issue 9)");
+    case FileFormat::kNirHdf5: {
+      if (paths.size() != 1) {
+        return InvalidArgumentError(paths[1] + ": a NIR model is one file; got " +
+                                    std::to_string(paths.size()) + " files");
+      }
+      NirImportOptions nir;
+      nir.timesteps = options.timesteps;
+      ASSIGN_OR_RETURN(SanModel model, ReadNirModel(paths[0], nir));
+      return ActorModel(std::move(model));
+    }
     case FileFormat::kLnet:
       return InvalidArgumentError(paths[0] + ": is a compiled program (lnet), not a checkpoint");
     case FileFormat::kUnknown:

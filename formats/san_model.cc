@@ -38,6 +38,38 @@ Status ValidateChain(int num_inputs, const Layers& layers) {
   return OkStatus();
 }
 
+// The recurrent matrix is square over the layer's outputs and carries no
+// bias of its own.
+Status ValidateRecurrent(const SanLayer& layer, const std::string& what) {
+  if (!layer.recurrent.has_value()) return OkStatus();
+  const DenseLayer& rec = *layer.recurrent;
+  const int n = layer.dense.outputs;
+  if (rec.inputs != n || rec.outputs != n) {
+    return InvalidArgumentError(what + ": recurrent weights have shape (" +
+                                std::to_string(rec.outputs) + ", " + std::to_string(rec.inputs) +
+                                "), expected (" + std::to_string(n) + ", " + std::to_string(n) +
+                                ") (outputs x outputs)");
+  }
+  if (rec.weights.size() != static_cast<std::size_t>(n) * n) {
+    return InvalidArgumentError(what + ": recurrent weights hold " +
+                                std::to_string(rec.weights.size()) + " values, expected " +
+                                std::to_string(n) + " x " + std::to_string(n));
+  }
+  if (!rec.bias.empty()) {
+    return InvalidArgumentError(what + ": recurrent weights carry a bias of length " +
+                                std::to_string(rec.bias.size()) +
+                                "; expected none (the layer's one bias is dense.bias)");
+  }
+  for (std::size_t i = 0; i < rec.weights.size(); ++i) {
+    if (!std::isfinite(rec.weights[i])) {
+      return InvalidArgumentError(what + ": recurrent weight [" + std::to_string(i / n) + ", " +
+                                  std::to_string(i % n) + "] is not finite (" +
+                                  std::to_string(rec.weights[i]) + ")");
+    }
+  }
+  return OkStatus();
+}
+
 }  // namespace
 
 float DenseLayer::MaxAbsWeight() const { return MaxAbs(weights); }
@@ -93,6 +125,7 @@ Status SanModel::Validate() const {
   for (std::size_t k = 0; k < layers.size(); ++k) {
     const LifParams& n = layers[k].neuron;
     const std::string what = "layer " + std::to_string(k);
+    RETURN_IF_ERROR(ValidateRecurrent(layers[k], what));
     if (!(std::isfinite(n.threshold) && n.threshold > 0.0f)) {
       return InvalidArgumentError(what + ": threshold " + std::to_string(n.threshold) +
                                   " must be finite and > 0");

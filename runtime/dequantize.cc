@@ -30,6 +30,12 @@ Status CheckLayers(const formats::SanModel& source,
           " values, expected " + std::to_string(d.weights.size()) + "/" + std::to_string(outputs) +
           "/" + std::to_string(outputs) + "/" + std::to_string(outputs));
     }
+    const std::size_t recurrent = source.layers[k].recurrent.has_value() ? outputs * outputs : 0;
+    if (q.recurrent_weights.size() != recurrent) {
+      return InvalidArgumentError("quantized layer " + std::to_string(k) + ": " +
+                                  std::to_string(q.recurrent_weights.size()) +
+                                  " recurrent weights, expected " + std::to_string(recurrent));
+    }
     for (std::size_t n = 0; n < outputs; ++n) {
       if (!(q.neuron_scale[n] > 0) || !std::isfinite(q.neuron_scale[n])) {
         return InvalidArgumentError(
@@ -94,6 +100,12 @@ StatusOr<formats::SanModel> DequantizeModel(const formats::SanModel& source,
         layer.dense.weights[at] = static_cast<float>(q.weights[at] * factor[n]);
       }
       layer.dense.bias[n] = static_cast<float>(q.bias[n] * factor[n]);
+      if (layer.recurrent.has_value()) {
+        for (int i = 0; i < outputs; ++i) {
+          const std::size_t at = static_cast<std::size_t>(n) * outputs + i;
+          layer.recurrent->weights[at] = static_cast<float>(q.recurrent_weights[at] * factor[n]);
+        }
+      }
     }
     layer.neuron.threshold = static_cast<float>(threshold);
     layer.neuron.current_decay = static_cast<float>(q.report.effective_current_decay);
@@ -108,8 +120,9 @@ StatusOr<formats::SanModel> DequantizeModel(const formats::SanModel& source,
 struct QuantizedReferenceExecutor::State {
   struct Layer {
     int inputs = 0, outputs = 0;
-    std::vector<std::int32_t> weights;  // outputs x inputs, q units (w * 2^6)
-    std::vector<std::int32_t> bias;     // q units
+    std::vector<std::int32_t> weights;    // outputs x inputs, q units (w * 2^6)
+    std::vector<std::int32_t> bias;       // q units
+    std::vector<std::int32_t> recurrent;  // outputs x outputs, q units; empty if none
     std::vector<loihi::StepParams> params;
     std::vector<std::int32_t> u, v;
     std::vector<std::uint8_t> refractory;
@@ -143,6 +156,10 @@ StatusOr<QuantizedReferenceExecutor> QuantizedReferenceExecutor::Create(
     }
     l.bias.resize(q.bias.size());
     for (std::size_t i = 0; i < q.bias.size(); ++i) l.bias[i] = loihi::SynapticInput(q.bias[i], 0);
+    l.recurrent.resize(q.recurrent_weights.size());
+    for (std::size_t i = 0; i < q.recurrent_weights.size(); ++i) {
+      l.recurrent[i] = loihi::SynapticInput(q.recurrent_weights[i], 0);
+    }
     for (int n = 0; n < l.outputs; ++n) {
       loihi::CompartmentProfile profile;
       profile.decay_u = q.report.decay_u;
@@ -227,6 +244,11 @@ Status QuantizedReferenceExecutor::Run(std::span<const std::uint8_t> input_spike
         const std::int32_t* row = l.weights.data() + static_cast<std::size_t>(n) * l.inputs;
         std::int64_t q = l.bias[n];
         for (int i = 0; i < l.inputs; ++i) q += previous[i] != 0 ? row[i] : 0;
+        if (!l.recurrent.empty()) {
+          // l.spikes still holds this layer's spikes of the previous step.
+          const std::int32_t* rec = l.recurrent.data() + static_cast<std::size_t>(n) * l.outputs;
+          for (int i = 0; i < l.outputs; ++i) q += l.spikes[i] != 0 ? rec[i] : 0;
+        }
         l.q[n] = q;
       }
       std::vector<int>& counts = out->neuron_spike_counts[k];

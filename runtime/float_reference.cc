@@ -9,6 +9,7 @@ using RowMajorMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eige
 struct FloatReferenceExecutor::State {
   struct Layer {
     RowMajorMatrix weights;
+    RowMajorMatrix recurrent;  // outputs x outputs; 0 x 0 for a feed-forward layer
     Eigen::VectorXf bias;
     formats::LifParams neuron;
     Eigen::VectorXf current, voltage, spikes;
@@ -30,6 +31,10 @@ StatusOr<FloatReferenceExecutor> FloatReferenceExecutor::Create(const formats::S
     layer.weights = Eigen::Map<const RowMajorMatrix>(source.dense.weights.data(),
                                                      source.dense.outputs, source.dense.inputs);
     layer.bias = Eigen::Map<const Eigen::VectorXf>(source.dense.bias.data(), source.dense.outputs);
+    if (source.recurrent.has_value()) {
+      layer.recurrent = Eigen::Map<const RowMajorMatrix>(
+          source.recurrent->weights.data(), source.dense.outputs, source.dense.outputs);
+    }
     layer.neuron = source.neuron;
     layer.current.resize(source.dense.outputs);
     layer.voltage.resize(source.dense.outputs);
@@ -85,6 +90,8 @@ Status FloatReferenceExecutor::Run(std::span<const std::uint8_t> input_spikes, i
       State::Layer& layer = s.layers[k];
       layer.current = layer.neuron.current_decay * layer.current;
       layer.current.noalias() += layer.weights * *previous;
+      // layer.spikes still holds o(t-1): the recurrent term.
+      if (layer.recurrent.size() > 0) layer.current.noalias() += layer.recurrent * layer.spikes;
       layer.current += layer.bias;
       // (1 - o(t-1)) is the reset: a neuron that spiked starts again from c(t).
       layer.voltage =

@@ -1,5 +1,6 @@
 // loihi-emu: runs a compiled program on the emulated chip, one inference per
 // input row, and reports spikes, actions, energy and time.
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
@@ -7,16 +8,19 @@
 #include <optional>
 #include <sstream>
 #include <string>
+#include <variant>
 #include <vector>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
 #include "sddpg/base/file_util.h"
+#include "sddpg/formats/checkpoint.h"
 #include "sddpg/formats/lnet.h"
 #include "sddpg/formats/traces.h"
 #include "sddpg/runtime/controller.h"
 #include "sddpg/runtime/energy_report.h"
+#include "sddpg/runtime/float_reference.h"
 #include "sddpg/runtime/report.h"
 
 namespace {
@@ -43,6 +47,15 @@ struct RunArgs {
   double action_noise = 0.0;
   bool quiet = false;
 };
+
+// The simulator's own speed on this machine, which the peer comparison
+// (bench/peers) reads; not the modelled chip time.
+void PrintWallTime(const std::string& what, int inferences, double wall_s) {
+  std::printf(
+      "%s wall time: %.3f s for %d inferences (%.0f inferences/s on this machine, "
+      "measured)\n",
+      what.c_str(), wall_s, inferences, wall_s > 0 ? inferences / wall_s : 0.0);
+}
 
 Status RunEmu(const RunArgs& args) {
   ASSIGN_OR_RETURN(const formats::Program program, formats::ReadProgramFile(args.program));
@@ -74,6 +87,7 @@ Status RunEmu(const RunArgs& args) {
   actions.num_layers = args.trace_layers ? static_cast<int>(program.layers.size()) : 0;
   actions.rows.reserve(inferences);
   const std::size_t spikes_per_inference = static_cast<std::size_t>(timesteps) * inputs;
+  const auto started = std::chrono::steady_clock::now();
   for (int n = 0; n < inferences; ++n) {
     runtime::ActResult result;
     controller.mutable_engine().ClearLayerCounts();
@@ -98,6 +112,8 @@ Status RunEmu(const RunArgs& args) {
     }
     actions.rows.push_back(std::move(row));
   }
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
 
   const runtime::RunSummary summary = recorder.Summarize(args.program);
   // Build every output first; write them only when all can be made.
@@ -112,7 +128,98 @@ Status RunEmu(const RunArgs& args) {
   if (!args.report_svg.empty()) {
     RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.report_svg, svg_text));
   }
-  if (!args.quiet) std::cout << runtime::FormatRunSummary(summary);
+  if (!args.quiet) {
+    std::cout << runtime::FormatRunSummary(summary);
+    PrintWallTime("emulator (" + args.timing + " timing)", inferences, wall_s);
+  }
+  return sddpg::OkStatus();
+}
+
+struct ReferenceArgs {
+  std::vector<std::string> checkpoint;
+  std::string states;
+  std::string spikes;
+  int timesteps = 5;
+  std::uint64_t seed = 1;
+  bool full_precision_rates = false;
+  std::string out;
+  bool trace_layers = false;
+  bool quiet = false;
+};
+
+// The float SAN (runtime::FloatReferenceExecutor, SDDPG.md 1) on the same
+// inputs as `run`: the yardstick, and the peer simulators' reference.
+Status RunReference(const ReferenceArgs& args) {
+  formats::CheckpointOptions load;
+  load.timesteps = args.timesteps;
+  load.torch_is_spiking = true;
+  ASSIGN_OR_RETURN(const formats::ActorModel actor,
+                   formats::LoadActorCheckpoint(args.checkpoint, load));
+  const auto* model = std::get_if<formats::SanModel>(&actor);
+  if (model == nullptr) return sddpg::InvalidArgumentError("checkpoint is not a spiking actor");
+  ASSIGN_OR_RETURN(runtime::FloatReferenceExecutor executor,
+                   runtime::FloatReferenceExecutor::Create(*model));
+  const int inputs = model->num_inputs;
+  const int timesteps = args.timesteps;
+  std::optional<formats::StatesTrace> states;
+  std::optional<formats::SpikesTrace> spikes;
+  if (!args.states.empty()) {
+    ASSIGN_OR_RETURN(states, formats::ReadStatesCsv(args.states, inputs));
+  } else {
+    ASSIGN_OR_RETURN(spikes, formats::ReadSpikesCsv(args.spikes, inputs, timesteps));
+  }
+  const int inferences = states ? states->num_rows() : spikes->num_inferences;
+  x86::PoissonEncoder encoder(args.seed, args.full_precision_rates
+                                             ? x86::RateQuantization::kFullPrecision
+                                             : x86::RateQuantization::kHundredths);
+  x86::RateDecoder decoder({}, 0);
+  const std::size_t per_inference = static_cast<std::size_t>(timesteps) * inputs;
+  std::vector<std::uint8_t> encoded(per_inference);
+  formats::ActionsTrace actions;
+  actions.num_outputs = model->num_outputs();
+  actions.num_layers = args.trace_layers ? static_cast<int>(model->layers.size()) : 0;
+  actions.rows.reserve(inferences);
+  runtime::FloatInference out;
+  double wall_s = 0;
+  for (int n = 0; n < inferences; ++n) {
+    std::span<const std::uint8_t> in;
+    if (states) {
+      for (int t = 0; t < timesteps; ++t) {
+        encoder.Encode(states->Row(n), std::span(encoded).subspan(t * inputs, inputs));
+      }
+      in = encoded;
+    } else {
+      in = std::span(spikes->spikes).subspan(n * per_inference, per_inference);
+    }
+    const auto started = std::chrono::steady_clock::now();
+    RETURN_IF_ERROR(executor.Run(in, timesteps, &out));
+    wall_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    formats::ActionRow row;
+    row.inference = n;
+    row.counts.assign(out.output_counts().begin(), out.output_counts().end());
+    if (row.counts.size() >= 2) {
+      const x86::WheelCommand c = decoder.Decode(row.counts, timesteps);
+      row.left_mps = c.left_mps;
+      row.right_mps = c.right_mps;
+    }
+    if (args.trace_layers) {
+      for (const auto& layer : out.neuron_spike_counts) {
+        long total = 0;
+        for (int c : layer) total += c;
+        row.layer_spikes.push_back(static_cast<std::uint64_t>(total));
+      }
+    }
+    actions.rows.push_back(std::move(row));
+  }
+  if (!args.out.empty()) {
+    ASSIGN_OR_RETURN(const std::string text, formats::FormatActionsCsv(actions));
+    RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.out, text));
+  }
+  if (!args.quiet) {
+    std::cout << "float reference: " << model->ShapeString() << ", T = " << timesteps << ", "
+              << inferences << " inferences\n";
+    PrintWallTime("float reference", inferences, wall_s);
+  }
   return sddpg::OkStatus();
 }
 
@@ -169,17 +276,49 @@ int main(int argc, char** argv) {
   run->add_flag("--trace-layers", args.trace_layers,
                 "Add per-layer spike counts per inference to ACTIONS.csv");
   run->add_flag("-q,--quiet", args.quiet, "Print nothing on success");
+
+  ReferenceArgs ref;
+  CLI::App* reference = app.add_subcommand(
+      "reference",
+      "Run the float SAN (float32, no delays, SDDPG.md 1) of a checkpoint on --states or "
+      "--spikes: the yardstick the emulator is verified against, with the same ACTIONS.csv "
+      "output (--trace-layers: whole-layer spike counts).");
+  reference->add_option("checkpoint", ref.checkpoint, "WEIGHTS.p BIAS.p, MODEL.pt or MODEL.nir")
+      ->required()
+      ->check(CLI::ExistingFile);
+  auto* ref_states = reference->add_option("--states", ref.states, "STATES.csv (Poisson-encoded)")
+                         ->check(CLI::ExistingFile);
+  auto* ref_spikes = reference->add_option("--spikes", ref.spikes, "SPIKES.csv (explicit spikes)")
+                         ->check(CLI::ExistingFile);
+  ref_states->excludes(ref_spikes);
+  ref_spikes->excludes(ref_states);
+  reference->add_option("--timesteps", ref.timesteps, "T, timesteps per inference")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  reference->add_option("--seed", ref.seed, "Poisson encoder seed for --states")
+      ->capture_default_str();
+  reference->add_flag("--full-precision-rates", ref.full_precision_rates,
+                      "Do not quantize input probabilities to 1/100");
+  reference->add_option("--out", ref.out,
+                        "ACTIONS.csv: inference,count0,count1,left_mps,right_mps");
+  reference->add_flag("--trace-layers", ref.trace_layers, "Add per-layer spike counts");
+  reference->add_flag("-q,--quiet", ref.quiet, "Print nothing on success");
   try {
     app.parse(argc, argv);
-    if (args.states.empty() && args.spikes.empty()) {
+    if (run->parsed() && args.states.empty() && args.spikes.empty()) {
+      throw CLI::RequiredError("one of --states or --spikes");
+    }
+    if (reference->parsed() && ref.states.empty() && ref.spikes.empty()) {
       throw CLI::RequiredError("one of --states or --spikes");
     }
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
-  const Status status = RunEmu(args);
+  const bool is_run = run->parsed();
+  const Status status = is_run ? RunEmu(args) : RunReference(ref);
   if (!status.ok()) {
-    std::cerr << "loihi-emu run: error: " << status.message() << "\n";
+    std::cerr << "loihi-emu " << (is_run ? "run" : "reference") << ": error: " << status.message()
+              << "\n";
     return 1;
   }
   return 0;

@@ -5,22 +5,11 @@
 
 #include <nlohmann/json.hpp>
 
+#include "sddpg/base/text_format.h"
 #include "sddpg/runtime/energy_report.h"
 
 namespace sddpg::runtime {
-namespace {
-
-std::string Fixed(double value, int precision) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof(buffer), "%.*f", precision, value);
-  return buffer;
-}
-
-std::string Cell(const std::string& text, std::size_t width) {
-  return text.size() >= width ? text + " " : text + std::string(width - text.size(), ' ');
-}
-
-}  // namespace
+namespace {}  // namespace
 
 std::optional<PaperLoihiRow> PaperRowFor(int timesteps) {
   static constexpr PaperLoihiRow kRows[] = {
@@ -93,7 +82,7 @@ std::string FormatRunSummary(const RunSummary& s) {
          " steps per inference), reset " + s.reset_policy + ", timing " + s.timing_mode + "\n\n";
   out += "energy per inference (dynamic)             uJ        basis\n";
   auto row = [&](const std::string& name, double uj, const std::string& basis) {
-    out += "  " + Cell(name, 40) + Cell(Fixed(uj, 3), 10) + basis + "\n";
+    out += "  " + PadCell(name, 40) + PadCell(FormatFixed(uj, 3), 10) + basis + "\n";
   };
   row("chip: synaptic ops", s.synaptic_ops_uj, s.energy_basis);
   row("chip: compartment updates", s.compartment_updates_uj, s.energy_basis);
@@ -101,23 +90,25 @@ std::string FormatRunSummary(const RunSummary& s) {
   row("chip: barrier", s.barrier_uj, "no published barrier energy: 0");
   row("host: embedded x86 + channel", s.host_uj, s.host_basis);
   row("total", s.total_uj(), "modelled chip + calibrated host");
-  out += "  (static: " + Fixed(s.static_uj, 1) +
+  out += "  (static: " + FormatFixed(s.static_uj, 1) +
          " uJ per inference at the board's idle power, reported apart as the paper does)\n\n";
   out += "time per inference                          us\n";
-  out += "  " + Cell("chip", 40) + Cell(Fixed(s.chip_us, 1), 10) + s.timing_basis + "\n";
-  out += "  " + Cell("host", 40) + Cell(Fixed(s.host_us, 1), 10) + s.host_basis + "\n";
-  out += "  " + Cell("total", 40) + Cell(Fixed(s.total_us(), 1), 10) + "\n";
-  out += "  " + Cell("inferences per second", 40) + Cell(Fixed(s.inferences_per_second(), 1), 10) +
-         "modelled\n\n";
-  out += "per inference: " + Fixed(s.synaptic_ops, 0) + " synaptic ops, " +
-         Fixed(s.compartment_updates, 0) + " compartment updates, " + Fixed(s.spikes, 1) +
-         " spikes, " + Fixed(s.hops, 1) + " hops (counted by the emulator)\n";
+  out +=
+      "  " + PadCell("chip", 40) + PadCell(FormatFixed(s.chip_us, 1), 10) + s.timing_basis + "\n";
+  out += "  " + PadCell("host", 40) + PadCell(FormatFixed(s.host_us, 1), 10) + s.host_basis + "\n";
+  out += "  " + PadCell("total", 40) + PadCell(FormatFixed(s.total_us(), 1), 10) + "\n";
+  out += "  " + PadCell("inferences per second", 40) +
+         PadCell(FormatFixed(s.inferences_per_second(), 1), 10) + "modelled\n\n";
+  out += "per inference: " + FormatFixed(s.synaptic_ops, 0) + " synaptic ops, " +
+         FormatFixed(s.compartment_updates, 0) + " compartment updates, " +
+         FormatFixed(s.spikes, 1) + " spikes, " + FormatFixed(s.hops, 1) +
+         " hops (counted by the emulator)\n";
   if (s.paper) {
     out += "\nSDDPG paper, Table II, Loihi T = " + std::to_string(s.paper->timesteps) + ": " +
-           Fixed(s.paper->dynamic_uj_per_inference, 2) + " uJ per inference, " +
-           Fixed(s.paper->inferences_per_second, 0) +
-           " inferences/s (measured on Kapoho Bay); this run: " + Fixed(s.total_uj(), 2) + " uJ, " +
-           Fixed(s.inferences_per_second(), 0) + " inferences/s (modelled)\n";
+           FormatFixed(s.paper->dynamic_uj_per_inference, 2) + " uJ per inference, " +
+           FormatFixed(s.paper->inferences_per_second, 0) +
+           " inferences/s (measured on Kapoho Bay); this run: " + FormatFixed(s.total_uj(), 2) +
+           " uJ, " + FormatFixed(s.inferences_per_second(), 0) + " inferences/s (modelled)\n";
   }
   return out;
 }
@@ -208,7 +199,7 @@ std::string RunSummarySvg(const RunSummary& s) {
     svg += "<rect x=\"" + std::to_string(left) + "\" y=\"" + std::to_string(y + 3) + "\" width=\"" +
            std::to_string(std::max(w, 1)) + "\" height=\"16\" fill=\"" + color + "\"/>\n";
     svg += "<text x=\"" + std::to_string(left + std::max(w, 1) + 6) + "\" y=\"" +
-           std::to_string(y + 15) + "\">" + Fixed(b.uj, 3) + "</text>\n";
+           std::to_string(y + 15) + "\">" + FormatFixed(b.uj, 3) + "</text>\n";
     y += row_height;
   }
   svg += "</svg>\n";

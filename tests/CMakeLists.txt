@@ -79,3 +79,16 @@ target_compile_definitions(nav_eval_test PRIVATE NAV_EVAL_PATH="$<TARGET_FILE:na
 add_dependencies(nav_eval_test nav-eval)
 
 sddpg_add_test(ann_executor_test SOURCES ann_executor_test.cc DEPS sddpg_loihi::runtime)
+sddpg_add_test(nir_test SOURCES nir_test.cc DEPS sddpg_loihi::compiler hdf5::hdf5)
+sddpg_add_test(recurrent_test SOURCES recurrent_test.cc
+               DEPS sddpg_loihi::runtime sddpg_loihi::compiler sddpg_loihi::x86_host)
+
+sddpg_add_test(verify_test SOURCES verify_test.cc DEPS sddpg_loihi::runtime sddpg_loihi::compiler
+               nlohmann_json::nlohmann_json)
+target_compile_definitions(verify_test PRIVATE SDDPGC_PATH="$<TARGET_FILE:sddpgc>"
+                           NAV_EVAL_PATH="$<TARGET_FILE:nav-eval>")
+add_dependencies(verify_test sddpgc nav-eval)
+sddpg_add_test(converter_test SOURCES converter_test.cc
+               DEPS sddpg_loihi::converter nlohmann_json::nlohmann_json)
+target_compile_definitions(converter_test PRIVATE SDDPGC_PATH="$<TARGET_FILE:sddpgc>")
+add_dependencies(converter_test sddpgc)

@@ -143,6 +143,30 @@ TEST_F(NavEvalTest, EmulatorAndFloatDriveToGoals) {
   EXPECT_GE(fsum["success"].get<int>(), 1);
   EXPECT_TRUE(fsum["energy_uj_per_inference"].is_null());
   EXPECT_EQ(fsum["backend"], "float");
+
+  // The deep DDPG actors on the same episodes: the paper's baseline in the
+  // same closed loop (22-value state form, and 24 Poisson rates).
+  for (const char* actor : {"ddpg.pt", "ddpg_poisson.pt"}) {
+    const std::string ddpg_out = dir_ + "/" + actor;
+    ASSERT_EQ(RunNavEval("--world " + world_ + " --episodes " + episodes +
+                             " --backend ddpg --checkpoint " + ReferencePath(actor) + " --out " +
+                             ddpg_out + " --seed 5",
+                         dir_ + "/ddpg.log"),
+              0)
+        << Slurp(dir_ + "/ddpg.log");
+    const auto dsum = nlohmann::json::parse(Slurp(ddpg_out + "/summary.json"));
+    EXPECT_GE(dsum["success"].get<int>(), 3) << actor;
+    EXPECT_EQ(dsum["backend"], "ddpg");
+    EXPECT_TRUE(dsum["energy_uj_per_inference"].is_null());
+  }
+  // A spiking checkpoint is refused by the ddpg backend, and vice versa.
+  EXPECT_EQ(
+      RunNavEval("--world " + world_ + " --episodes " + episodes + " --backend ddpg --checkpoint " +
+                     weights_ + " " + bias_ + " --out " + dir_ + "/wrong",
+                 dir_ + "/wrong.log"),
+      1);
+  EXPECT_NE(Slurp(dir_ + "/wrong.log").find("holds a spiking actor"), std::string::npos);
+  EXPECT_FALSE(fs::exists(dir_ + "/wrong/summary.json"));
 }
 
 TEST_F(NavEvalTest, BadInputsWriteNothing) {

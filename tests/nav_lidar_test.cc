@@ -197,6 +197,45 @@ TEST(NavObservation, SpeedsAndScan) {
   EXPECT_FALSE(std::signbit(p[5]));  // +0, so STATES.csv never shows "-0"
 }
 
+// The DDPG actor's 22 values for the same situation as above, by hand:
+// g_dir = 0, goal term 0.3 / 3 = 0.1, |v| / 0.5 = 0.5, w / 2 = -0.5 (signed),
+// then the 18 scan terms.
+TEST(NavObservation, DdpgStateFormByHandAndFromProbabilities) {
+  Observation obs;
+  obs.pose = {0, 0, 0};
+  obs.goal = {3, 0};
+  obs.linear_mps = 0.25;
+  obs.angular_radps = -1.0;
+  obs.scan_m.fill(40);
+  obs.scan_m[0] = 0.7;
+  obs.scan_m[17] = 3.5;
+  auto s = ObservationToDdpgState(obs);
+  EXPECT_EQ(s[0], 0.0f);
+  EXPECT_FLOAT_EQ(s[1], 0.1f);
+  EXPECT_FLOAT_EQ(s[2], 0.5f);
+  EXPECT_FLOAT_EQ(s[3], -0.5f);
+  EXPECT_FLOAT_EQ(s[4], 0.5f);   // 0.35 / 0.7
+  EXPECT_FLOAT_EQ(s[21], 0.1f);  // 0.35 / 3.5
+  EXPECT_FLOAT_EQ(s[5], 0.00875f);
+  // Goal behind on the right: g_dir = -3 pi / 4 -> -0.75; turning left at 1.5.
+  obs.goal = {-1, -1};
+  obs.angular_radps = 1.5;
+  s = ObservationToDdpgState(obs);
+  EXPECT_FLOAT_EQ(s[0], -0.75f);
+  EXPECT_FLOAT_EQ(s[3], 0.75f);
+  // Derived from the 24 probabilities it is the same, value for value, over a
+  // sweep of headings, turn rates and ranges.
+  for (int k = 0; k < 200; ++k) {
+    obs.pose = {0.1 * k, -0.05 * k, 0.37 * k};
+    obs.goal = {3.0 - 0.02 * k, 1.0 + 0.03 * k};
+    obs.linear_mps = 0.5 * (k % 11) / 10.0;
+    obs.angular_radps = 1.8 * ((k % 13) - 6) / 6.0;
+    for (int i = 0; i < kScanInputs; ++i) obs.scan_m[i] = 0.2 + 0.05 * ((k + i) % 40);
+    const auto p = ObservationToProbabilities(obs);
+    EXPECT_EQ(ProbabilitiesToDdpgState(p), ObservationToDdpgState(obs)) << k;
+  }
+}
+
 TEST(NavObservation, LidarToInputsEndToEnd) {
   // The wall 0.7 m ahead: chunks 0 and 35 straddle the heading, and their
   // medians are 0.7 / cos of a few degrees, so inputs 14 and 15 are just

@@ -154,3 +154,134 @@ TEST(SddpgcCompileTest, BadOptionIsRefused) {
 
 }  // namespace
 }  // namespace sddpg
+
+namespace sddpg {
+namespace {
+
+using testing::ReferencePath;
+using testing::RunTool;
+const std::string kSddpgcNir = SDDPGC_PATH;
+
+// ------------------------------------------------------- NIR (issue 9)
+
+// `sddpgc inspect NET.lnet` without its first two lines (the program's path
+// and the provenance, which name the source files).
+std::string InspectBody(const std::string& lnet, const std::string& dir) {
+  const auto r = RunTool(kSddpgcNir, "inspect " + lnet, dir);
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  std::string body = r.out;
+  for (int line = 0; line < 2; ++line) body.erase(0, body.find('\n') + 1);
+  return body;
+}
+
+TEST(SddpgcNirTest, ExportThenCompileMatchesThePickleCompile) {
+  const std::string weights = ReferencePath("sddpg_bw_5_weights.p");
+  SDDPG_REQUIRE_REFERENCE(weights);
+  const std::string dir = testing::TestTempDir();
+  const std::string pair = weights + " " + ReferencePath("sddpg_bw_5_bias.p");
+  auto r = RunTool(kSddpgcNir, "export-nir " + pair + " -o " + dir + "/t5.nir", dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("NIR graph 24-256-256-256-2, 4 CubaLIF layer(s), dt = 0.0001 s"),
+            std::string::npos)
+      << r.out;
+  r = RunTool(kSddpgcNir, "compile " + dir + "/t5.nir -o " + dir + "/from_nir.lnet", dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("(nir-hdf5)"), std::string::npos) << r.out;
+  r = RunTool(kSddpgcNir, "compile " + pair + " -o " + dir + "/from_pickles.lnet -q", dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string nir_body = InspectBody(dir + "/from_nir.lnet", dir);
+  EXPECT_NE(nir_body.find("layer0  256 x 24    466.1779    233"), std::string::npos) << nir_body;
+  EXPECT_EQ(nir_body, InspectBody(dir + "/from_pickles.lnet", dir));
+
+  // Without the source-dependent provenance the two programs are the same
+  // bytes: the acceptance test of the round trip.
+  r = RunTool(kSddpgcNir,
+              "compile " + dir + "/t5.nir --no-source-provenance -q -o " + dir + "/nir_bare.lnet",
+              dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = RunTool(kSddpgcNir,
+              "compile " + pair + " --no-source-provenance -q -o " + dir + "/pickles_bare.lnet",
+              dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string bare = testing::Slurp(dir + "/nir_bare.lnet");
+  EXPECT_GT(bare.size(), 700000u);
+  EXPECT_TRUE(bare == testing::Slurp(dir + "/pickles_bare.lnet"));
+  // And the provenance did name the sources when it was kept.
+  EXPECT_NE(testing::Slurp(dir + "/from_nir.lnet").find("t5.nir"), std::string::npos);
+  EXPECT_EQ(bare.find("t5.nir"), std::string::npos);
+
+  // The NIR export is the same float network: verifying the pickles' program
+  // against it gives exactly the figures of verifying against the pickles.
+  {
+    std::ofstream states(dir + "/states.csv");
+    states << "p0";
+    for (int i = 1; i < 24; ++i) states << ",p" << i;
+    states << "\n";
+    for (int n = 0; n < 30; ++n) {
+      states << 0.03 * n << ",0," << 0.2 + 0.02 * n << ",0.6,0.1,0";
+      for (int i = 6; i < 24; ++i) states << "," << 0.05 * ((n + i) % 9);
+      states << "\n";
+    }
+  }
+  const std::string verify =
+      "verify " + dir + "/from_pickles.lnet --states " + dir + "/states.csv --json --checkpoint ";
+  const auto via_nir = RunTool(kSddpgcNir, verify + dir + "/t5.nir", dir);
+  const auto via_pickles = RunTool(kSddpgcNir, verify + pair, dir);
+  EXPECT_NE(via_nir.out.find("\"inferences\": 30"), std::string::npos)
+      << via_nir.out << via_nir.err;
+  EXPECT_EQ(via_nir.out, via_pickles.out);
+  EXPECT_EQ(via_nir.exit_code, via_pickles.exit_code);
+}
+
+TEST(SddpgcNirTest, NirDtMustMatchTheExport) {
+  const std::string weights = ReferencePath("sddpg_bw_5_weights.p");
+  SDDPG_REQUIRE_REFERENCE(weights);
+  const std::string dir = testing::TestTempDir();
+  const std::string pair = weights + " " + ReferencePath("sddpg_bw_5_bias.p");
+  auto r =
+      RunTool(kSddpgcNir, "export-nir " + pair + " --nir-dt 0.001 -o " + dir + "/ms.nir -q", dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(r.out.empty()) << r.out;
+  // Read with its own dt the file gives the SDDPG decays (dU 2047, dV 1024) ...
+  r = RunTool(kSddpgcNir, "compile " + dir + "/ms.nir --nir-dt 0.001 -o " + dir + "/a.lnet", dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("layer0  256x24     466.1779  233      2047/1024 0.500000,0.7500"),
+            std::string::npos)
+      << r.out;
+  // ... and with snnTorch's default 1e-4 s other dynamics: d_c = 1 - 0.1/2 =
+  // 0.95 (dU 204), d_v = 1 - 0.1/4 = 0.975 (dV 102), and the gain
+  // (r dt/tau_mem)(w_in dt/tau_syn) = (4 * 0.1/4)(2 * 0.1/2) = 1/100 shrinks
+  // every weight, so the scale grows 100-fold (466.18 -> 46617.80).
+  r = RunTool(kSddpgcNir, "compile " + dir + "/ms.nir -o " + dir + "/b.lnet", dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("layer0  256x24     46617.7951 23309    204/102   0.949951,0.9751"),
+            std::string::npos)
+      << r.out;
+}
+
+TEST(SddpgcNirTest, ExportErrorsLeaveNoFile) {
+  const std::string dir = testing::TestTempDir();
+  ASSERT_TRUE(WriteFileAtomically(dir + "/junk.p", std::string("junk")).ok());
+  auto r = RunTool(kSddpgcNir, "export-nir " + dir + "/junk.p -o " + dir + "/out.nir", dir);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("sddpgc export-nir: error: "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("junk.p"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/out.nir"));
+  // A NIR file whose time constants are shorter than the given dt.
+  const std::string weights = ReferencePath("sddpg_bw_5_weights.p");
+  if (!std::filesystem::exists(weights)) return;
+  r = RunTool(kSddpgcNir,
+              "export-nir " + weights + " " + ReferencePath("sddpg_bw_5_bias.p") + " -o " + dir +
+                  "/t5.nir -q",
+              dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = RunTool(kSddpgcNir, "compile " + dir + "/t5.nir --nir-dt 0.01 -o " + dir + "/x.lnet", dir);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("node 'lif0': tau_syn = 0.0002 s is shorter than dt = 0.01 s"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/x.lnet"));
+}
+
+}  // namespace
+}  // namespace sddpg

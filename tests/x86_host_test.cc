@@ -92,6 +92,20 @@ TEST(RateDecoderTest, CountsToWheelSpeedsByHand) {
   EXPECT_DOUBLE_EQ(half.right_mps, 0.6 * 0.45 + 0.05);
 }
 
+// A sigmoid pair goes through the same mapping: 0.25 -> 0.25 * 0.45 + 0.05.
+TEST(RateDecoderTest, ActionsDecodeLikeCounts) {
+  RateDecoder decoder({}, 1);
+  const WheelCommand c = decoder.DecodeActions(0.25, 1.0);
+  EXPECT_DOUBLE_EQ(c.left_mps, 0.1625);
+  EXPECT_DOUBLE_EQ(c.right_mps, 0.5);
+  EXPECT_DOUBLE_EQ(c.angular_radps, (0.5 - 0.1625) / 0.25);
+  const WheelCommand same = decoder.Decode(std::vector<int>{2, 3}, 5);
+  const WheelCommand direct = decoder.DecodeActions(0.4, 0.6);
+  EXPECT_DOUBLE_EQ(same.left_mps, direct.left_mps);
+  EXPECT_DOUBLE_EQ(same.right_mps, direct.right_mps);
+  EXPECT_DOUBLE_EQ(decoder.DecodeActions(1.7, -0.2).left_action, 1.0);  // clipped
+}
+
 TEST(RateDecoderTest, NoiseIsSeededAndClipped) {
   DecoderConfig config;
   config.action_noise = 0.5;

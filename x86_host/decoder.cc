@@ -12,10 +12,15 @@ double RateDecoder::Speed(double action) const {
 
 WheelCommand RateDecoder::Decode(std::span<const int> counts, int timesteps) {
   assert(counts.size() >= 2 && timesteps > 0);
+  return DecodeActions(static_cast<double>(counts[0]) / timesteps,
+                       static_cast<double>(counts[1]) / timesteps);
+}
+
+WheelCommand RateDecoder::DecodeActions(double left_action, double right_action) {
   WheelCommand c;
-  double action[2];
+  double action[2] = {left_action, right_action};
   for (int j = 0; j < 2; ++j) {
-    double a = static_cast<double>(counts[j]) / timesteps;
+    double a = action[j];
     if (config_.action_noise > 0) {
       a = (1.0 - config_.action_noise) * a + config_.action_noise * noise_.NextGaussian();
     }

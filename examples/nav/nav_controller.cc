@@ -1,9 +1,12 @@
 #include "sddpg/nav/nav_controller.h"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <optional>
 #include <vector>
 
+#include "sddpg/runtime/ann_executor.h"
 #include "sddpg/runtime/float_reference.h"
 #include "sddpg/x86_host/encoder.h"
 
@@ -104,6 +107,63 @@ class FloatBackend final : public ActorBackend {
   runtime::FloatInference inference_;
 };
 
+class DdpgBackend final : public ActorBackend {
+ public:
+  DdpgBackend(runtime::AnnExecutor executor, const BackendOptions& options)
+      : executor_(std::move(executor)),
+        options_(options),
+        encoder_(options.seed, options.rates),
+        decoder_(MakeDecoderConfig(options), options.seed ^ kNoiseSeedMix),
+        input_(executor_.num_inputs()),
+        spikes_(kNetworkInputs) {}
+
+  BackendKind kind() const override { return BackendKind::kDdpg; }
+  bool models_energy() const override { return false; }
+
+  Status Reseed(std::uint64_t seed) override {
+    encoder_ = x86_host::PoissonEncoder(seed, options_.rates);
+    decoder_ = x86_host::RateDecoder(MakeDecoderConfig(options_), seed ^ kNoiseSeedMix);
+    return OkStatus();
+  }
+
+  Status Act(std::span<const float> p, x86_host::WheelCommand* command,
+             double* energy_uj) override {
+    if (p.size() != kNetworkInputs) {
+      return InvalidArgumentError("ddpg backend: " + std::to_string(p.size()) +
+                                  " probabilities, expected " + std::to_string(kNetworkInputs));
+    }
+    if (executor_.num_inputs() == kDdpgStateInputs) {
+      const auto state = ProbabilitiesToDdpgState(p);
+      std::copy(state.begin(), state.end(), input_.begin());
+    } else {
+      std::fill(input_.begin(), input_.end(), 0.0f);
+      for (int draw = 0; draw < kDdpgPoissonDraws; ++draw) {
+        encoder_.Encode(p, spikes_);
+        for (int i = 0; i < kNetworkInputs; ++i) input_[i] += spikes_[i];
+      }
+      for (float& v : input_) v /= kDdpgPoissonDraws;
+    }
+    RETURN_IF_ERROR(executor_.Run(input_, output_));
+    *command = decoder_.DecodeActions(output_[0], output_[1]);
+    *energy_uj = 0;
+    return OkStatus();
+  }
+
+ private:
+  static x86_host::DecoderConfig MakeDecoderConfig(const BackendOptions& options) {
+    x86_host::DecoderConfig c;
+    c.action_noise = options.action_noise;
+    return c;
+  }
+  runtime::AnnExecutor executor_;
+  BackendOptions options_;
+  x86_host::PoissonEncoder encoder_;
+  x86_host::RateDecoder decoder_;
+  std::vector<float> input_;
+  std::vector<std::uint8_t> spikes_;
+  std::array<float, 2> output_{};
+};
+
 Status CheckOptions(const BackendOptions& options) {
   if (!(options.action_noise >= 0 && options.action_noise <= 1)) {
     return InvalidArgumentError("action noise " + std::to_string(options.action_noise) +
@@ -115,14 +175,23 @@ Status CheckOptions(const BackendOptions& options) {
 }  // namespace
 
 std::string_view BackendName(BackendKind kind) {
-  return kind == BackendKind::kEmulator ? "emulator" : "float";
+  switch (kind) {
+    case BackendKind::kEmulator:
+      return "emulator";
+    case BackendKind::kFloat:
+      return "float";
+    case BackendKind::kDdpg:
+      return "ddpg";
+  }
+  return "unknown";
 }
 
 StatusOr<BackendKind> ParseBackendName(std::string_view name) {
   if (name == "emulator") return BackendKind::kEmulator;
   if (name == "float") return BackendKind::kFloat;
+  if (name == "ddpg") return BackendKind::kDdpg;
   return InvalidArgumentError("unknown backend \"" + std::string(name.substr(0, 32)) +
-                              "\" (expected emulator or float)");
+                              "\" (expected emulator, float or ddpg)");
 }
 
 StatusOr<std::unique_ptr<ActorBackend>> MakeEmulatorBackend(formats::Program program,
@@ -149,6 +218,25 @@ StatusOr<std::unique_ptr<ActorBackend>> MakeFloatBackend(const formats::SanModel
                    runtime::FloatReferenceExecutor::Create(model));
   return std::unique_ptr<ActorBackend>(
       std::make_unique<FloatBackend>(std::move(executor), model.timesteps, options));
+}
+
+StatusOr<std::unique_ptr<ActorBackend>> MakeDdpgBackend(const formats::AnnModel& model,
+                                                        const BackendOptions& options) {
+  RETURN_IF_ERROR(CheckOptions(options));
+  if ((model.num_inputs != kDdpgStateInputs && model.num_inputs != kNetworkInputs) ||
+      model.num_outputs() != 2) {
+    return InvalidArgumentError("DDPG actor is " + model.ShapeString() +
+                                "; the navigation controller needs 22 inputs (the state form, "
+                                "ddpg.pt) or 24 (Poisson rates, ddpg_poisson.pt) and 2 outputs");
+  }
+  if (model.layers.back().activation != formats::Activation::kSigmoid) {
+    return InvalidArgumentError(
+        "DDPG actor's output layer is " +
+        std::string(formats::ActivationName(model.layers.back().activation)) +
+        "; wheel actions need a sigmoid in [0, 1]");
+  }
+  ASSIGN_OR_RETURN(runtime::AnnExecutor executor, runtime::AnnExecutor::Create(model));
+  return std::unique_ptr<ActorBackend>(std::make_unique<DdpgBackend>(std::move(executor), options));
 }
 
 Status SanNavController::configure(std::unique_ptr<ActorBackend> backend) {

@@ -114,6 +114,19 @@ Status Evaluate(const Args& args) {
     }
     ASSIGN_OR_RETURN(formats::Program program, formats::ReadProgramFile(args.model));
     ASSIGN_OR_RETURN(backend, nav::MakeEmulatorBackend(std::move(program), options));
+  } else if (kind == nav::BackendKind::kDdpg) {
+    if (args.checkpoint.empty()) {
+      return sddpg::InvalidArgumentError(
+          "--backend ddpg needs --checkpoint MODEL.pt (the DDPG actor, e.g. ddpg.pt)");
+    }
+    ASSIGN_OR_RETURN(const formats::ActorModel actor,
+                     formats::LoadActorCheckpoint(args.checkpoint));
+    if (!std::holds_alternative<formats::AnnModel>(actor)) {
+      return sddpg::InvalidArgumentError("--checkpoint " + args.checkpoint.front() +
+                                         " holds a spiking actor; the ddpg backend runs the deep "
+                                         "DDPG actor (ddpg.pt or ddpg_poisson.pt)");
+    }
+    ASSIGN_OR_RETURN(backend, nav::MakeDdpgBackend(std::get<formats::AnnModel>(actor), options));
   } else {
     if (args.checkpoint.empty()) {
       return sddpg::InvalidArgumentError(
@@ -214,7 +227,9 @@ int main(int argc, char** argv) {
       "nav-eval: drives a simulated TurtleBot (2-D, differential drive, 720-beam lidar) with the\n"
       "spiking actor in closed loop, episode by episode, in a Gazebo SDF world. The emulator\n"
       "backend runs the compiled program (.lnet) on the emulated chip; the float backend runs the\n"
-      "checkpoint in float32 with the same encoder and decoder. With --generate it instead\n"
+      "checkpoint in float32 with the same encoder and decoder; the ddpg backend runs the deep\n"
+      "DDPG actor (ddpg.pt, ddpg_poisson.pt) for the paper's comparison. With --generate it "
+      "instead\n"
       "samples start/goal episodes for the SDDPG training environments."};
   app.set_version_flag("--version", "nav-eval 0.1.0");
   Args args;
@@ -227,10 +242,12 @@ int main(int argc, char** argv) {
   app.add_option("--model", args.model, "Compiled program (.lnet) for the emulator backend");
   app.add_option("--out", args.out,
                  "Output directory: episodes.csv, summary.json, routes.svg, heatmap.svg");
-  app.add_option("--backend", args.backend, "emulator (the chip) or float (the checkpoint)")
-      ->check(CLI::IsMember({"emulator", "float"}))
+  app.add_option("--backend", args.backend,
+                 "emulator (the chip), float (the SAN checkpoint) or ddpg (the deep actor)")
+      ->check(CLI::IsMember({"emulator", "float", "ddpg"}))
       ->capture_default_str();
-  app.add_option("--checkpoint", args.checkpoint, "WEIGHTS.p BIAS.p for --backend float")
+  app.add_option("--checkpoint", args.checkpoint,
+                 "WEIGHTS.p BIAS.p for --backend float, MODEL.pt for --backend ddpg")
       ->expected(1, 2);
   app.add_option("--seed", args.seed,
                  "Seed of the Poisson encoder, action noise and lidar noise (and of --generate)")

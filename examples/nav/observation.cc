@@ -38,4 +38,29 @@ std::array<float, kNetworkInputs> ObservationToProbabilities(const Observation& 
   return p;
 }
 
+std::array<float, kDdpgStateInputs> ObservationToDdpgState(const Observation& obs) {
+  std::array<float, kDdpgStateInputs> s{};
+  const double dis = GoalDistance(obs.pose, obs.goal);
+  s[0] = static_cast<float>(
+      std::clamp(GoalDirection(obs.pose, obs.goal) / std::numbers::pi, -1.0, 1.0));
+  s[1] = dis > 0 ? Prob(0.3 / dis) : 1.0f;
+  s[2] = Prob(std::abs(obs.linear_mps) / 0.5);
+  s[3] = static_cast<float>(std::clamp(obs.angular_radps / 2.0, -1.0, 1.0));
+  for (int k = 0; k < kScanInputs; ++k) {
+    const double r = obs.scan_m[k];
+    s[4 + k] = r > 0 ? Prob(0.35 / r) : 1.0f;
+  }
+  return s;
+}
+
+std::array<float, kDdpgStateInputs> ProbabilitiesToDdpgState(std::span<const float> p) {
+  std::array<float, kDdpgStateInputs> s{};
+  s[0] = p[0] - p[1];
+  s[1] = p[2];
+  s[2] = p[3];
+  s[3] = p[4] - p[5];
+  for (int k = 0; k < kScanInputs; ++k) s[4 + k] = p[6 + k];
+  return s;
+}
+
 }  // namespace sddpg::nav

@@ -65,6 +65,11 @@ struct CompileOptions {
   // 64 neurons of each layer).
   int spread_cores = 0;
   int max_chips = 2;  // Kapoho Bay, the board the paper ran on
+  // Record where the model came from (source files, their format, the
+  // importer's conversions) in the program's provenance. false keeps only
+  // the compiler and its options, so the same network compiles to the same
+  // bytes from any file format (e.g. SDDPG pickles and their NIR export).
+  bool source_provenance = true;
   // Relay compartments: the weight of a host spike and the threshold
   // mantissa; any weight above the threshold gives exactly one relay spike.
   int relay_weight = 120;
@@ -130,8 +135,11 @@ std::string CompileReportJson(const CompileReport& report);
 
 // The quantization pass alone (also used by tests and by dequantization).
 struct QuantizedLayer {
-  std::vector<std::int32_t> weights;          // outputs x inputs, row-major, integer units
-  std::vector<std::int32_t> bias;             // outputs
+  std::vector<std::int32_t> weights;  // outputs x inputs, row-major, integer units
+  std::vector<std::int32_t> bias;     // outputs
+  // outputs x outputs from the layer's own spikes of the previous step
+  // (SanLayer::recurrent), in the same units; empty for a feed-forward layer.
+  std::vector<std::int32_t> recurrent_weights;
   std::vector<double> neuron_scale;           // outputs: integer units per float unit
   std::vector<std::int32_t> neuron_vth_mant;  // outputs
   LayerReport report;

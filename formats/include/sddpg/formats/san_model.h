@@ -5,6 +5,7 @@
 #define SDDPG_FORMATS_SAN_MODEL_H_
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -40,6 +41,12 @@ struct LifParams {
 struct SanLayer {
   DenseLayer dense;
   LifParams neuron;
+  // Optional recurrent weights from this layer's own spikes of the previous
+  // step: outputs x outputs, bias empty (the layer has one bias, dense.bias).
+  // With them the current is
+  //   c(t) = d_c c(t-1) + W o_prev(t) + W_rec o(t-1) + b.
+  // The name is informational (importers record where the weights came from).
+  std::optional<DenseLayer> recurrent;
 };
 
 // Actions are spike_count / T; wheel speed = action * (max - min) + min.

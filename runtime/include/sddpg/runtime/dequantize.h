@@ -58,6 +58,9 @@ enum class DequantizeUnits : std::uint8_t {
 
 // `source` supplies the shape, names, T, decoding and V_th; `layers` is
 // compiler::Quantize(source, options) (the same integers Compile lowers).
+// Recurrent weights (QuantizedLayer::recurrent_weights) are dequantized with
+// their neuron's factor, like its weight row, and the integer reference adds
+// them from the layer's spikes of the previous step.
 // Decays are the effective hardware factors of each layer's report:
 // (4095 - dU) / 4096 and (4096 - dV) / 4096, so a --reference-decays program
 // (dU = 2048) dequantizes with d_c = 2047/4096. InvalidArgument when the

@@ -3,7 +3,8 @@
 //
 // Given explicit input spikes it runs T timesteps from zero state, every
 // layer in the same timestep (the float model has no synaptic delay):
-//   c(t) = d_c c(t-1) + W o_prev(t) + b
+//   c(t) = d_c c(t-1) + W o_prev(t) + W_rec o(t-1) + b   (W_rec: recurrent
+//                                                          layers only)
 //   v(t) = d_v v(t-1) (1 - o(t-1)) + c(t)
 //   o(t) = v(t) > V_th
 #ifndef SDDPG_RUNTIME_FLOAT_REFERENCE_H_

@@ -32,6 +32,9 @@ class RateDecoder {
 
   // counts[0] is the left wheel, counts[1] the right; action = count / T.
   WheelCommand Decode(std::span<const int> counts, int timesteps);
+  // The same from actions already in [0, 1] form, e.g. the DDPG actor's
+  // sigmoid pair (SDDPG.md 1: decoded exactly like the SAN's action).
+  WheelCommand DecodeActions(double left_action, double right_action);
   const DecoderConfig& config() const { return config_; }
 
  private:

@@ -45,7 +45,9 @@
 
 namespace sddpg::nav {
 
-enum class BackendKind { kEmulator, kFloat };
+// emulator: the compiled SAN on the emulated chip; float: the SAN checkpoint
+// in float32; ddpg: the deep (non-spiking) DDPG actor, the paper's baseline.
+enum class BackendKind { kEmulator, kFloat, kDdpg };
 std::string_view BackendName(BackendKind kind);
 StatusOr<BackendKind> ParseBackendName(std::string_view name);
 
@@ -82,6 +84,16 @@ StatusOr<std::unique_ptr<ActorBackend>> MakeEmulatorBackend(formats::Program pro
 // runtime::FloatReferenceExecutor.
 StatusOr<std::unique_ptr<ActorBackend>> MakeFloatBackend(const formats::SanModel& model,
                                                          const BackendOptions& options);
+
+// The deep DDPG actor (ReLU hidden layers, sigmoid output) on
+// runtime::AnnExecutor, its sigmoid pair decoded like the SAN's action. A
+// 22-input actor (ddpg.pt) sees ProbabilitiesToDdpgState of the observation;
+// a 24-input one (ddpg_poisson.pt, SDDPG.md 1) sees each probability replaced
+// by its Poisson spike count over `kDdpgPoissonDraws` draws of the encoder,
+// divided by that count. No energy model (the paper measured CPU/GPU power).
+inline constexpr int kDdpgPoissonDraws = 50;
+StatusOr<std::unique_ptr<ActorBackend>> MakeDdpgBackend(const formats::AnnModel& model,
+                                                        const BackendOptions& options);
 
 struct NavCommand {
   double left_mps = 0;

@@ -1,0 +1,78 @@
+// NIR (Neuromorphic Intermediate Representation, github neuromorphs/NIR)
+// import and export: the HDF5 graphs snnTorch, Norse, Sinabs, Rockpool, Spyx
+// and Lava-dl exchange, mapped onto the SDDPG two-state neuron.
+//
+// NIR is continuous-time and stores no time step; the mapping takes one
+// (`dt_s`, default 1e-4 s, the value snnTorch's export_to_nir hard-codes) and
+// discretises with forward Euler, current first and then the voltage with
+// the new current, exactly as snnTorch's Synaptic neuron steps:
+//   CubaLIF  tau_syn dI/dt = -I + w_in S,  tau_mem dv/dt = (v_leak - v) + r I
+//     d_c = 1 - dt / tau_syn,  d_v = 1 - dt / tau_mem,
+//     gain k = (r dt / tau_mem) (w_in dt / tau_syn), folded into the weights
+//     and the bias of the synapse node that feeds the neurons.
+//   LIF      tau dv/dt = (v_leak - v) + r I:  d_c = 0, d_v = 1 - dt/tau,
+//     k = r dt / tau.
+//   IF       dv/dt = r I (per step, as snnTorch reads it): d_c = 0, d_v = 1,
+//     k = r.
+// snnTorch's convention r = tau_mem / dt, w_in = tau_syn / dt gives k = 1,
+// so its weights are the SDDPG weights unchanged. docs/NIR.md has the
+// derivation, a worked example and every error.
+//
+// The reader never trusts the file: every dataset's class, rank, shape and
+// string length is checked, sizes are bounded, and HDF5's own error printing
+// is switched off. The HDF5 library is not thread-safe in Debian's serial
+// build: call these from one thread at a time.
+#ifndef SDDPG_FORMATS_NIR_H_
+#define SDDPG_FORMATS_NIR_H_
+
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "sddpg/base/status.h"
+#include "sddpg/formats/san_model.h"
+
+namespace sddpg::formats {
+
+inline constexpr double kDefaultNirDtSeconds = 1e-4;  // snnTorch's export_to_nir
+// |k - 1| at most this is float32 rounding of the k = 1 convention (snnTorch
+// stores float32 tau, r and w_in), and the weights are kept bit for bit.
+inline constexpr double kNirUnitGainTolerance = 1e-6;
+
+struct NirImportOptions {
+  double dt_s = kDefaultNirDtSeconds;
+  int timesteps = 5;  // T: NIR does not store it either
+};
+
+struct NirExportOptions {
+  double dt_s = kDefaultNirDtSeconds;
+};
+
+// Supported node types, as the error for any other type lists them.
+std::string_view NirSupportedNodeTypes();
+
+// Parses a NIR HDF5 file held in memory; `name` labels messages and the
+// provenance. InvalidArgument for a malformed file or graph, Unimplemented
+// for a well-formed graph the SDDPG network cannot represent (the message
+// names the node and the reason), DataLoss when HDF5 cannot decode data.
+StatusOr<SanModel> ParseNirModel(std::span<const std::uint8_t> file_bytes, const std::string& name,
+                                 const NirImportOptions& options = {});
+// Reads `path` (at most 1 GiB) and parses it.
+StatusOr<SanModel> ReadNirModel(const std::string& path, const NirImportOptions& options = {});
+
+// The model as a NIR 1.0 graph in snnTorch's layout: Input -> Affine ->
+// CubaLIF -> ... -> Output, a layer with recurrent weights as a NIRGraph
+// subgraph (Input, CubaLIF "lif", Linear "w_rec", Output) as snnTorch writes
+// RSynaptic. Weights and biases float32, gzip-compressed; neuron parameters
+// float64 so the decays survive the round trip. InvalidArgument when a decay
+// is 1 (tau would be infinite) or the model does not validate.
+StatusOr<std::vector<std::uint8_t>> SerializeNirModel(const SanModel& model,
+                                                      const NirExportOptions& options = {});
+// Serializes, then writes atomically (no partial file on failure).
+Status WriteNirModel(const SanModel& model, const std::string& path,
+                     const NirExportOptions& options = {});
+
+}  // namespace sddpg::formats
+
+#endif  // SDDPG_FORMATS_NIR_H_

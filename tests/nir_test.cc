@@ -1,0 +1,761 @@
+// NIR import and export (formats/nir.h). The import fixtures are written
+// here with the HDF5 C API in NIR's layout (root `version`, /node NIRGraph,
+// /node/nodes/<name>/{type, parameters}, /node/edges (E, 2) strings), so the
+// reader is checked against files it did not write; the expected models are
+// worked out by hand from docs/NIR.md's convention.
+#include <hdf5.h>
+
+#include <cmath>
+#include <cstring>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "sddpg/base/file_util.h"
+#include "sddpg/compiler/compile.h"
+#include "sddpg/formats/checkpoint.h"
+#include "sddpg/formats/lnet.h"
+#include "sddpg/formats/nir.h"
+#include "status_matchers.h"
+#include "test_util.h"
+
+namespace sddpg {
+namespace {
+
+using formats::NirImportOptions;
+using formats::ReadNirModel;
+using formats::SanModel;
+using Edges = std::vector<std::pair<std::string, std::string>>;
+
+constexpr double kDt = 1e-4;
+
+// Writes HDF5 objects at absolute paths, creating the groups on the way.
+class H5File {
+ public:
+  explicit H5File(const std::string& path) {
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+    file_ = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+    lcpl_ = H5Pcreate(H5P_LINK_CREATE);
+    H5Pset_create_intermediate_group(lcpl_, 1);
+    EXPECT_GE(file_, 0) << path;
+  }
+  ~H5File() {
+    H5Pclose(lcpl_);
+    H5Fclose(file_);
+  }
+
+  void Group(const std::string& path) {
+    const hid_t g = H5Gcreate2(file_, path.c_str(), lcpl_, H5P_DEFAULT, H5P_DEFAULT);
+    EXPECT_GE(g, 0) << path;
+    H5Gclose(g);
+  }
+
+  void Strings(const std::string& path, const std::vector<std::string>& values,
+               std::vector<hsize_t> dims) {
+    const hid_t type = H5Tcopy(H5T_C_S1);
+    H5Tset_size(type, H5T_VARIABLE);
+    H5Tset_cset(type, H5T_CSET_UTF8);
+    const hid_t space = dims.empty()
+                            ? H5Screate(H5S_SCALAR)
+                            : H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr);
+    const hid_t d = H5Dcreate2(file_, path.c_str(), type, space, lcpl_, H5P_DEFAULT, H5P_DEFAULT);
+    std::vector<const char*> p;
+    for (const auto& v : values) p.push_back(v.c_str());
+    EXPECT_GE(H5Dwrite(d, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, p.data()), 0) << path;
+    H5Dclose(d);
+    H5Sclose(space);
+    H5Tclose(type);
+  }
+  void String(const std::string& path, const std::string& value) { Strings(path, {value}, {}); }
+
+  template <typename T>
+  void Numbers(const std::string& path, const std::vector<T>& values, std::vector<hsize_t> dims,
+               hid_t file_type, hid_t mem_type, bool gzip = false) {
+    const hid_t space = dims.empty()
+                            ? H5Screate(H5S_SCALAR)
+                            : H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr);
+    const hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
+    if (gzip) {
+      H5Pset_chunk(dcpl, static_cast<int>(dims.size()), dims.data());
+      H5Pset_deflate(dcpl, 6);
+    }
+    const hid_t d = H5Dcreate2(file_, path.c_str(), file_type, space, lcpl_, dcpl, H5P_DEFAULT);
+    EXPECT_GE(H5Dwrite(d, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()), 0) << path;
+    H5Dclose(d);
+    H5Pclose(dcpl);
+    H5Sclose(space);
+  }
+  void Floats(const std::string& path, const std::vector<float>& v, std::vector<hsize_t> dims,
+              bool gzip = false) {
+    Numbers(path, v, dims, H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, gzip);
+  }
+  void Doubles(const std::string& path, const std::vector<double>& v, std::vector<hsize_t> dims) {
+    Numbers(path, v, dims, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE);
+  }
+  void Ints(const std::string& path, const std::vector<std::int64_t>& v) {
+    Numbers(path, v, {v.size()}, H5T_STD_I64LE, H5T_NATIVE_INT64);
+  }
+
+ private:
+  hid_t file_ = -1;
+  hid_t lcpl_ = -1;
+};
+
+// NIR nodes in the layout nir.write produces.
+class NirFile : public H5File {
+ public:
+  explicit NirFile(const std::string& path, const std::string& version = "0.2.0") : H5File(path) {
+    if (!version.empty()) String("/version", version);
+    Graph("/node");
+  }
+  void Graph(const std::string& g) {
+    String(g + "/type", "NIRGraph");
+    Group(g + "/nodes");
+  }
+  void Io(const std::string& g, const std::string& name, const std::string& type, std::int64_t n) {
+    String(g + "/nodes/" + name + "/type", type);
+    Ints(g + "/nodes/" + name + "/shape", {n});
+  }
+  void Affine(const std::string& g, const std::string& name, const std::vector<float>& w,
+              const std::vector<float>& b, bool gzip = false) {
+    const std::string p = g + "/nodes/" + name;
+    String(p + "/type", "Affine");
+    Floats(p + "/weight", w, {b.size(), w.size() / b.size()}, gzip);
+    Floats(p + "/bias", b, {b.size()}, gzip);
+  }
+  void Linear(const std::string& g, const std::string& name, const std::vector<float>& w,
+              hsize_t out) {
+    const std::string p = g + "/nodes/" + name;
+    String(p + "/type", "Linear");
+    Floats(p + "/weight", w, {out, w.size() / out});
+  }
+  // All neurons alike; `v_leak`, `v_reset` default to 0.
+  void CubaLif(const std::string& g, const std::string& name, hsize_t n, double tau_syn,
+               double tau_mem, double r, double w_in, double vth, double v_leak = 0,
+               double v_reset = 0) {
+    const std::string p = g + "/nodes/" + name;
+    String(p + "/type", "CubaLIF");
+    auto fill = [n](double v) { return std::vector<double>(n, v); };
+    Doubles(p + "/tau_syn", fill(tau_syn), {n});
+    Doubles(p + "/tau_mem", fill(tau_mem), {n});
+    Doubles(p + "/r", fill(r), {n});
+    Doubles(p + "/w_in", fill(w_in), {n});
+    Doubles(p + "/v_threshold", fill(vth), {n});
+    Doubles(p + "/v_leak", fill(v_leak), {n});
+    Doubles(p + "/v_reset", fill(v_reset), {n});
+  }
+  // snnTorch's Synaptic export, float32 as numpy leaves it: tau = dt/(1-a),
+  // r = tau_mem/dt, w_in = tau_syn/dt.
+  void SnnTorchSynaptic(const std::string& g, const std::string& name, hsize_t n, float alpha,
+                        float beta, float vth) {
+    const std::string p = g + "/nodes/" + name;
+    String(p + "/type", "CubaLIF");
+    const float tau_syn = static_cast<float>(kDt / (1.0f - alpha));
+    const float tau_mem = static_cast<float>(kDt / (1.0f - beta));
+    auto fill = [n](float v) { return std::vector<float>(n, v); };
+    Floats(p + "/tau_syn", fill(tau_syn), {n});
+    Floats(p + "/tau_mem", fill(tau_mem), {n});
+    Floats(p + "/r", fill(static_cast<float>(tau_mem / kDt)), {n});
+    Floats(p + "/w_in", fill(static_cast<float>(tau_syn / kDt)), {n});
+    Floats(p + "/v_threshold", fill(vth), {n});
+    Floats(p + "/v_leak", fill(0.0f), {n});
+  }
+  void Edges(const std::string& g, const sddpg::Edges& edges) {
+    std::vector<std::string> flat;
+    for (const auto& [a, b] : edges) {
+      flat.push_back(a);
+      flat.push_back(b);
+    }
+    Strings(g + "/edges", flat, {edges.size(), 2});
+  }
+};
+
+// The two-layer chain 3 -> 2 -> 1 of the tests below.
+const std::vector<float> kW1 = {0.5f, -0.25f, 0.125f, 1.5f, 0.75f, -2.0f};
+const std::vector<float> kB1 = {0.1f, -0.3f};
+const std::vector<float> kW2 = {0.7f, -0.9f};
+const std::vector<float> kB2 = {0.05f};
+
+void WriteChain(NirFile& f, bool gzip = false) {
+  f.Io("/node", "input", "Input", 3);
+  f.Affine("/node", "fc1", kW1, kB1, gzip);
+  f.SnnTorchSynaptic("/node", "lif1", 2, 0.5f, 0.75f, 0.5f);
+  f.Affine("/node", "fc2", kW2, kB2);
+  f.SnnTorchSynaptic("/node", "lif2", 1, 0.5f, 0.75f, 0.5f);
+  f.Io("/node", "output", "Output", 1);
+  f.Edges(
+      "/node",
+      {{"input", "fc1"}, {"fc1", "lif1"}, {"lif1", "fc2"}, {"fc2", "lif2"}, {"lif2", "output"}});
+}
+
+bool Mentions(const formats::Provenance& p, const std::string& text) {
+  for (const auto& c : p.conversions) {
+    if (c.find(text) != std::string::npos) return true;
+  }
+  return false;
+}
+
+TEST(NirImportTest, SnnTorchFeedForwardCubaLifChain) {
+  const std::string path = testing::TestTempDir() + "/chain.nir";
+  {
+    NirFile f(path);
+    WriteChain(f, /*gzip=*/true);
+  }
+  auto model = ReadNirModel(path);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  EXPECT_EQ(model->ShapeString(), "3-2-1");
+  EXPECT_EQ(model->timesteps, 5);
+  ASSERT_EQ(model->layers.size(), 2u);
+  // snnTorch's r = tau_mem/dt, w_in = tau_syn/dt: gain 1 (within float32
+  // rounding of the parameters), so the weights are the file's bit for bit.
+  EXPECT_EQ(model->layers[0].dense.weights, kW1);
+  EXPECT_EQ(model->layers[0].dense.bias, kB1);
+  EXPECT_EQ(model->layers[1].dense.weights, kW2);
+  EXPECT_EQ(model->layers[1].dense.bias, kB2);
+  EXPECT_EQ(model->layers[0].dense.name, "fc1");
+  for (const auto& layer : model->layers) {
+    EXPECT_NEAR(layer.neuron.current_decay, 0.5, 1e-7);
+    EXPECT_NEAR(layer.neuron.voltage_decay, 0.75, 1e-7);
+    EXPECT_EQ(layer.neuron.threshold, 0.5f);
+    EXPECT_FALSE(layer.recurrent.has_value());
+  }
+  EXPECT_EQ(model->provenance.format, "nir-hdf5");
+  ASSERT_EQ(model->provenance.source_files.size(), 1u);
+  EXPECT_EQ(model->provenance.source_files[0], path);
+  EXPECT_TRUE(Mentions(model->provenance, "dt = 0.0001 s"));
+  EXPECT_TRUE(Mentions(model->provenance, "weights and bias unchanged"));
+}
+
+TEST(NirImportTest, GainOfUnitResistanceIsFoldedIntoWeightsAndBias) {
+  // r = w_in = 1, tau_syn = 2 dt, tau_mem = 4 dt: d_c = 1 - 1/2, d_v = 1 - 1/4
+  // and k = (1 * 1/4)(1 * 1/2) = 1/8, exact in binary.
+  const std::string path = testing::TestTempDir() + "/gain.nir";
+  {
+    NirFile f(path);
+    f.Io("/node", "input", "Input", 3);
+    f.Affine("/node", "fc1", kW1, kB1);
+    f.CubaLif("/node", "lif1", 2, 2e-4, 4e-4, 1.0, 1.0, 0.25);
+    f.Io("/node", "output", "Output", 2);
+    f.Edges("/node", {{"input", "fc1"}, {"fc1", "lif1"}, {"lif1", "output"}});
+  }
+  auto model = ReadNirModel(path);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  const auto& layer = model->layers[0];
+  EXPECT_EQ(layer.neuron.current_decay, 0.5f);
+  EXPECT_EQ(layer.neuron.voltage_decay, 0.75f);
+  EXPECT_EQ(layer.neuron.threshold, 0.25f);
+  for (std::size_t i = 0; i < kW1.size(); ++i) EXPECT_EQ(layer.dense.weights[i], kW1[i] / 8);
+  for (std::size_t i = 0; i < kB1.size(); ++i) EXPECT_EQ(layer.dense.bias[i], kB1[i] / 8);
+  EXPECT_TRUE(Mentions(model->provenance, "0.125 folded into the weights and bias"));
+}
+
+TEST(NirImportTest, NirDtSetsTheDecays) {
+  // tau_syn = 2 ms, tau_mem = 4 ms read with dt = 1 ms: the SDDPG 0.5/0.75.
+  // Read with the default dt = 0.1 ms the same file decays far slower.
+  const std::string path = testing::TestTempDir() + "/dt.nir";
+  {
+    NirFile f(path);
+    f.Io("/node", "input", "Input", 3);
+    f.Affine("/node", "fc1", kW1, kB1);
+    f.CubaLif("/node", "lif1", 2, 2e-3, 4e-3, 4.0, 2.0, 0.5);
+    f.Io("/node", "output", "Output", 2);
+    f.Edges("/node", {{"input", "fc1"}, {"fc1", "lif1"}, {"lif1", "output"}});
+  }
+  NirImportOptions options;
+  options.dt_s = 1e-3;
+  options.timesteps = 10;
+  auto model = ReadNirModel(path, options);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  EXPECT_EQ(model->timesteps, 10);
+  EXPECT_EQ(model->layers[0].neuron.current_decay, 0.5f);
+  EXPECT_EQ(model->layers[0].neuron.voltage_decay, 0.75f);
+  EXPECT_EQ(model->layers[0].dense.weights, kW1);  // k = (4/4)(2/2) = 1
+  auto slow = ReadNirModel(path);
+  ASSERT_TRUE(slow.ok()) << slow.status().ToString();
+  EXPECT_EQ(slow->layers[0].neuron.current_decay, 0.95f);   // 1 - 0.1/2
+  EXPECT_EQ(slow->layers[0].neuron.voltage_decay, 0.975f);  // 1 - 0.1/4
+}
+
+TEST(NirImportTest, LifAndIfMapToZeroCurrentDecay) {
+  // LIF: c(t) = k x(t) with k = r dt/tau = 2 * 1/4; IF: v += r x, k = r = 3.
+  const std::string path = testing::TestTempDir() + "/lif_if.nir";
+  {
+    NirFile f(path);
+    f.Io("/node", "input", "Input", 3);
+    f.Affine("/node", "fc1", kW1, kB1);
+    const std::string lif = "/node/nodes/lif1";
+    f.String(lif + "/type", "LIF");
+    f.Doubles(lif + "/tau", {4e-4, 4e-4}, {2});
+    f.Doubles(lif + "/r", {2.0, 2.0}, {2});
+    f.Doubles(lif + "/v_leak", {0.0, 0.0}, {2});
+    f.Doubles(lif + "/v_threshold", {1.0, 1.0}, {2});
+    f.Affine("/node", "fc2", kW2, kB2);
+    const std::string ifn = "/node/nodes/if2";
+    f.String(ifn + "/type", "IF");
+    f.Doubles(ifn + "/r", {3.0}, {1});
+    f.Doubles(ifn + "/v_threshold", {2.0}, {1});
+    f.Io("/node", "output", "Output", 1);
+    f.Edges(
+        "/node",
+        {{"input", "fc1"}, {"fc1", "lif1"}, {"lif1", "fc2"}, {"fc2", "if2"}, {"if2", "output"}});
+  }
+  auto model = ReadNirModel(path);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  const auto& lif = model->layers[0];
+  EXPECT_EQ(lif.neuron.current_decay, 0.0f);
+  EXPECT_EQ(lif.neuron.voltage_decay, 0.75f);
+  for (std::size_t i = 0; i < kW1.size(); ++i) EXPECT_EQ(lif.dense.weights[i], kW1[i] * 0.5f);
+  const auto& ifl = model->layers[1];
+  EXPECT_EQ(ifl.neuron.current_decay, 0.0f);
+  EXPECT_EQ(ifl.neuron.voltage_decay, 1.0f);
+  EXPECT_EQ(ifl.neuron.threshold, 2.0f);
+  EXPECT_EQ(ifl.dense.weights[0], static_cast<float>(3.0 * 0.7f));
+  EXPECT_EQ(ifl.dense.bias[0], static_cast<float>(3.0 * 0.05f));
+}
+
+// snnTorch's RSynaptic: a NIRGraph node holding input -> lif <-> w_rec, lif -> output.
+TEST(NirImportTest, RecurrentSubgraphAsSnnTorchWritesIt) {
+  const std::string path = testing::TestTempDir() + "/rsyn.nir";
+  const std::vector<float> w_rec = {0.0f, 0.25f, -0.5f, 0.125f};
+  {
+    NirFile f(path);
+    f.Io("/node", "input", "Input", 3);
+    f.Affine("/node", "fc1", kW1, kB1);
+    const std::string g = "/node/nodes/rsyn1";
+    f.Graph(g);
+    f.Io(g, "input", "Input", 2);
+    f.SnnTorchSynaptic(g, "lif", 2, 0.5f, 0.75f, 0.5f);
+    f.Linear(g, "w_rec", w_rec, 2);
+    f.Io(g, "output", "Output", 2);
+    f.Edges(g, {{"input", "lif"}, {"lif", "w_rec"}, {"w_rec", "lif"}, {"lif", "output"}});
+    f.Io("/node", "output", "Output", 2);
+    f.Edges("/node", {{"input", "fc1"}, {"fc1", "rsyn1"}, {"rsyn1", "output"}});
+  }
+  auto model = ReadNirModel(path);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  ASSERT_EQ(model->layers.size(), 1u);
+  const auto& layer = model->layers[0];
+  EXPECT_EQ(layer.dense.weights, kW1);
+  EXPECT_EQ(layer.dense.bias, kB1);
+  ASSERT_TRUE(layer.recurrent.has_value());
+  EXPECT_EQ(layer.recurrent->weights, w_rec);
+  EXPECT_EQ(layer.recurrent->name, "rsyn1.w_rec");
+  EXPECT_TRUE(layer.recurrent->bias.empty());
+  EXPECT_TRUE(Mentions(model->provenance, "recurrent weights from 'rsyn1.lif' -> 'rsyn1.w_rec'"));
+}
+
+TEST(NirImportTest, RecurrentEdgesInOneGraphAndDottedNames) {
+  // The same recurrence flat in the top graph, with the Affine's bias added
+  // to the layer's: b = b_fc1 + b_rec. Edges name a subgraph node "sub.x".
+  const std::string path = testing::TestTempDir() + "/flat_rec.nir";
+  {
+    NirFile f(path);
+    f.Io("/node", "input", "Input", 3);
+    f.Affine("/node", "fc1", kW1, kB1);
+    f.SnnTorchSynaptic("/node", "lif1", 2, 0.5f, 0.75f, 0.5f);
+    f.Affine("/node", "rec", {1.0f, 0.0f, 0.0f, -1.0f}, {0.5f, 0.25f});
+    const std::string g = "/node/nodes/head";
+    f.Graph(g);
+    f.Io(g, "in", "Input", 2);
+    f.Affine(g, "fc2", kW2, kB2);
+    f.SnnTorchSynaptic(g, "lif2", 1, 0.5f, 0.75f, 0.5f);
+    f.Io(g, "out", "Output", 1);
+    f.Edges(g, {{"in", "fc2"}, {"fc2", "lif2"}, {"lif2", "out"}});
+    f.Io("/node", "output", "Output", 1);
+    f.Edges("/node", {{"input", "fc1"},
+                      {"fc1", "lif1"},
+                      {"lif1", "rec"},
+                      {"rec", "lif1"},
+                      {"lif1", "head.in"},
+                      {"head.out", "output"}});
+  }
+  auto model = ReadNirModel(path);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  ASSERT_EQ(model->layers.size(), 2u);
+  ASSERT_TRUE(model->layers[0].recurrent.has_value());
+  EXPECT_EQ(model->layers[0].recurrent->weights, (std::vector<float>{1.0f, 0.0f, 0.0f, -1.0f}));
+  EXPECT_EQ(model->layers[0].dense.bias[0], 0.1f + 0.5f);
+  EXPECT_EQ(model->layers[0].dense.bias[1], -0.3f + 0.25f);
+  EXPECT_EQ(model->layers[1].dense.name, "head.fc2");
+  EXPECT_EQ(model->layers[1].dense.weights, kW2);
+  EXPECT_FALSE(model->layers[1].recurrent.has_value());
+}
+
+TEST(NirImportTest, Float64WeightsAreRoundedToFloat32AndSaySo) {
+  const std::string path = testing::TestTempDir() + "/f64.nir";
+  {
+    NirFile f(path);
+    f.Io("/node", "input", "Input", 1);
+    f.String("/node/nodes/fc1/type", "Linear");
+    f.Doubles("/node/nodes/fc1/weight", {0.1}, {1, 1});
+    f.CubaLif("/node", "lif1", 1, 2e-4, 4e-4, 4.0, 2.0, 0.5);
+    f.Io("/node", "output", "Output", 1);
+    f.Edges("/node", {{"input", "fc1"}, {"fc1", "lif1"}, {"lif1", "output"}});
+  }
+  auto model = ReadNirModel(path);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  EXPECT_EQ(model->layers[0].dense.weights[0], 0.1f);
+  EXPECT_EQ(model->layers[0].dense.bias[0], 0.0f);
+  EXPECT_TRUE(Mentions(model->provenance, "rounded to float32"));
+}
+
+// ------------------------------------------------------------ error cases
+
+// A one-layer graph whose neuron node the callback writes.
+template <typename WriteNeuron>
+Status ImportOneLayer(const std::string& name, WriteNeuron write_neuron,
+                      const std::string& version = "0.2.0") {
+  const std::string path = testing::TestTempDir() + "/" + name + ".nir";
+  {
+    NirFile f(path, version);
+    f.Io("/node", "input", "Input", 3);
+    f.Affine("/node", "fc1", kW1, kB1);
+    write_neuron(f);
+    f.Io("/node", "output", "Output", 2);
+    f.Edges("/node", {{"input", "fc1"}, {"fc1", "lif1"}, {"lif1", "output"}});
+  }
+  return ReadNirModel(path).status();
+}
+
+TEST(NirImportErrorTest, UnsupportedNodeTypeIsNamedWithTheSupportedList) {
+  EXPECT_STATUS(ImportOneLayer("conv",
+                               [](NirFile& f) {
+                                 f.String("/node/nodes/lif1/type", "Conv2d");
+                                 f.Floats("/node/nodes/lif1/weight", {1.0f}, {1, 1, 1, 1});
+                               }),
+                StatusCode::kUnimplemented,
+                "node 'lif1' (/node/nodes/lif1) has type 'Conv2d', which has no counterpart in "
+                "the SDDPG network; supported: Input, Output, Affine, Linear, Scale, CubaLIF, "
+                "LIF, IF");
+}
+
+TEST(NirImportErrorTest, NonZeroLeakVoltage) {
+  EXPECT_STATUS(
+      ImportOneLayer("leak",
+                     [](NirFile& f) { f.CubaLif("/node", "lif1", 2, 2e-4, 4e-4, 4, 2, 0.5, 0.1); }),
+      StatusCode::kUnimplemented,
+      "node 'lif1' (CubaLIF): v_leak = 0.1 at neuron 0; only v_leak = 0");
+}
+
+TEST(NirImportErrorTest, NonZeroResetVoltage) {
+  EXPECT_STATUS(ImportOneLayer("reset",
+                               [](NirFile& f) {
+                                 f.CubaLif("/node", "lif1", 2, 2e-4, 4e-4, 4, 2, 0.5, 0, -0.2);
+                               }),
+                StatusCode::kUnimplemented,
+                "node 'lif1' (CubaLIF): v_reset = -0.2 at neuron 0; only v_reset = 0 is "
+                "supported (the SDDPG neuron resets v to 0 after a spike)");
+}
+
+TEST(NirImportErrorTest, ResetBySubtraction) {
+  EXPECT_STATUS(ImportOneLayer("subtract",
+                               [](NirFile& f) {
+                                 f.CubaLif("/node", "lif1", 2, 2e-4, 4e-4, 4, 2, 0.5);
+                                 f.String("/node/nodes/lif1/metadata/reset_mechanism", "subtract");
+                               }),
+                StatusCode::kUnimplemented,
+                "node 'lif1' (CubaLIF): /node/nodes/lif1/metadata/reset_mechanism = 'subtract': "
+                "reset by subtraction is not representable");
+}
+
+TEST(NirImportErrorTest, TimeConstantShorterThanDt) {
+  EXPECT_STATUS(
+      ImportOneLayer("fast",
+                     [](NirFile& f) { f.CubaLif("/node", "lif1", 2, 5e-5, 4e-4, 4, 2, 0.5); }),
+      StatusCode::kUnimplemented,
+      "node 'lif1': tau_syn = 5e-05 s is shorter than dt = 0.0001 s, so the decay "
+      "1 - dt/tau_syn = -1 is outside [0, 1]; pass the exporter's time step with "
+      "--nir-dt");
+}
+
+TEST(NirImportErrorTest, PerNeuronTimeConstants) {
+  EXPECT_STATUS(ImportOneLayer("per_neuron",
+                               [](NirFile& f) {
+                                 const std::string p = "/node/nodes/lif1";
+                                 f.String(p + "/type", "LIF");
+                                 f.Doubles(p + "/tau", {4e-4, 8e-4}, {2});
+                                 f.Doubles(p + "/r", {4, 8}, {2});
+                                 f.Doubles(p + "/v_leak", {0, 0}, {2});
+                                 f.Doubles(p + "/v_threshold", {1, 1}, {2});
+                               }),
+                StatusCode::kUnimplemented,
+                "node 'lif1' (LIF): tau differs across neurons (0.0004 at neuron 0, 0.0008 at "
+                "neuron 1); an SDDPG layer shares one value");
+}
+
+TEST(NirImportErrorTest, SkipConnectionIsNamed) {
+  const std::string path = testing::TestTempDir() + "/skip.nir";
+  {
+    NirFile f(path);
+    f.Io("/node", "input", "Input", 3);
+    f.Affine("/node", "fc1", kW1, kB1);
+    f.SnnTorchSynaptic("/node", "lif1", 2, 0.5f, 0.75f, 0.5f);
+    f.Affine("/node", "fc2", {1, 0, 0, 1}, {0, 0});
+    f.SnnTorchSynaptic("/node", "lif2", 2, 0.5f, 0.75f, 0.5f);
+    f.Affine("/node", "skip", {1, 1, 1, 1, 1, 1}, {0, 0});
+    f.Io("/node", "output", "Output", 2);
+    f.Edges("/node", {{"input", "fc1"},
+                      {"fc1", "lif1"},
+                      {"lif1", "fc2"},
+                      {"fc2", "lif2"},
+                      {"input", "skip"},
+                      {"skip", "lif2"},
+                      {"lif2", "output"}});
+  }
+  EXPECT_STATUS(ReadNirModel(path).status(), StatusCode::kUnimplemented,
+                "node 'lif2' receives input from 'input' ('input' -> 'skip'); only the previous "
+                "layer 'lif1' and the layer itself (recurrence) can feed a layer");
+}
+
+TEST(NirImportErrorTest, OutputMustReadNeurons) {
+  const std::string path = testing::TestTempDir() + "/readout.nir";
+  {
+    NirFile f(path);
+    f.Io("/node", "input", "Input", 3);
+    f.Affine("/node", "fc1", kW1, kB1);
+    f.SnnTorchSynaptic("/node", "lif1", 2, 0.5f, 0.75f, 0.5f);
+    f.Affine("/node", "fc2", kW2, kB2);
+    f.Io("/node", "output", "Output", 1);
+    f.Edges("/node", {{"input", "fc1"}, {"fc1", "lif1"}, {"lif1", "fc2"}, {"fc2", "output"}});
+  }
+  EXPECT_STATUS(ReadNirModel(path).status(), StatusCode::kUnimplemented,
+                "Output node 'output' reads 'fc2' (Affine), expected the last layer 'lif1'");
+}
+
+TEST(NirImportErrorTest, MalformedFiles) {
+  const std::string dir = testing::TestTempDir();
+  // Not HDF5 at all.
+  ASSERT_OK(WriteFileAtomically(dir + "/text.nir", std::string("hello, not hdf5")));
+  EXPECT_STATUS(ReadNirModel(dir + "/text.nir").status(), StatusCode::kInvalidArgument,
+                "not an HDF5 file");
+  // HDF5 without a version.
+  { NirFile f(dir + "/noversion.nir", ""); }
+  EXPECT_STATUS(ReadNirModel(dir + "/noversion.nir").status(), StatusCode::kInvalidArgument,
+                "without a root 'version' dataset");
+  // A missing parameter.
+  EXPECT_STATUS(ImportOneLayer("missing",
+                               [](NirFile& f) {
+                                 f.String("/node/nodes/lif1/type", "CubaLIF");
+                                 f.Doubles("/node/nodes/lif1/tau_syn", {2e-4, 2e-4}, {2});
+                               }),
+                StatusCode::kInvalidArgument, "/node/nodes/lif1: missing dataset 'tau_mem'");
+  // A parameter of the wrong type (a string where numbers belong).
+  EXPECT_STATUS(ImportOneLayer("wrongtype",
+                               [](NirFile& f) {
+                                 const std::string p = "/node/nodes/lif1";
+                                 f.String(p + "/type", "IF");
+                                 f.String(p + "/r", "4");
+                                 f.Doubles(p + "/v_threshold", {1, 1}, {2});
+                               }),
+                StatusCode::kInvalidArgument, "/node/nodes/lif1/r: is not numeric");
+  // A weight matrix that does not fit its input.
+  {
+    const std::string path = dir + "/shape.nir";
+    {
+      NirFile f(path);
+      f.Io("/node", "input", "Input", 4);
+      f.Affine("/node", "fc1", kW1, kB1);
+      f.CubaLif("/node", "lif1", 2, 2e-4, 4e-4, 4, 2, 0.5);
+      f.Io("/node", "output", "Output", 2);
+      f.Edges("/node", {{"input", "fc1"}, {"fc1", "lif1"}, {"lif1", "output"}});
+    }
+    EXPECT_STATUS(ReadNirModel(path).status(), StatusCode::kInvalidArgument,
+                  "node 'fc1' (Affine): weight has shape (2, 3), so it takes 3 inputs, but "
+                  "'input' gives 4");
+  }
+  // An edge to a node that does not exist.
+  {
+    const std::string path = dir + "/dangling.nir";
+    {
+      NirFile f(path);
+      f.Io("/node", "input", "Input", 3);
+      f.Io("/node", "output", "Output", 2);
+      f.Edges("/node", {{"input", "fc9"}});
+    }
+    EXPECT_STATUS(ReadNirModel(path).status(), StatusCode::kInvalidArgument,
+                  "edge (input -> fc9): there is no node named 'fc9'");
+  }
+  // Parameters of different lengths.
+  EXPECT_STATUS(ImportOneLayer("lengths",
+                               [](NirFile& f) {
+                                 f.String("/node/nodes/lif1/type", "IF");
+                                 f.Doubles("/node/nodes/lif1/r", {1, 1, 1}, {3});
+                                 f.Doubles("/node/nodes/lif1/v_threshold", {1, 1}, {2});
+                               }),
+                StatusCode::kInvalidArgument,
+                "node 'lif1' (IF): r has shape (3,) but v_threshold has (2,)");
+  // An old NIR.
+  EXPECT_STATUS(
+      ImportOneLayer(
+          "old", [](NirFile& f) { f.CubaLif("/node", "lif1", 2, 2e-4, 4e-4, 4, 2, 0.5); }, "0.1.0"),
+      StatusCode::kUnimplemented, "NIR version '0.1.0'");
+}
+
+// ------------------------------------------------------------------ export
+
+// Independent readers for what the exporter wrote.
+std::vector<std::string> ReadStringsAt(hid_t file, const std::string& path) {
+  const hid_t d = H5Dopen2(file, path.c_str(), H5P_DEFAULT);
+  EXPECT_GE(d, 0) << path;
+  const hid_t space = H5Dget_space(d);
+  const auto n = static_cast<std::size_t>(H5Sget_simple_extent_npoints(space));
+  const hid_t type = H5Tcopy(H5T_C_S1);
+  H5Tset_size(type, H5T_VARIABLE);
+  H5Tset_cset(type, H5T_CSET_UTF8);
+  std::vector<char*> p(n, nullptr);
+  EXPECT_GE(H5Dread(d, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, p.data()), 0) << path;
+  std::vector<std::string> out(p.begin(), p.end());
+  H5Dvlen_reclaim(type, space, H5P_DEFAULT, p.data());
+  H5Tclose(type);
+  H5Sclose(space);
+  H5Dclose(d);
+  return out;
+}
+
+std::vector<double> ReadDoublesAt(hid_t file, const std::string& path, bool* float32 = nullptr,
+                                  int* filters = nullptr) {
+  const hid_t d = H5Dopen2(file, path.c_str(), H5P_DEFAULT);
+  EXPECT_GE(d, 0) << path;
+  const hid_t space = H5Dget_space(d);
+  std::vector<double> v(static_cast<std::size_t>(H5Sget_simple_extent_npoints(space)));
+  EXPECT_GE(H5Dread(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()), 0) << path;
+  if (float32 != nullptr) {
+    const hid_t t = H5Dget_type(d);
+    *float32 = H5Tequal(t, H5T_IEEE_F32LE) > 0;
+    H5Tclose(t);
+  }
+  if (filters != nullptr) {
+    const hid_t dcpl = H5Dget_create_plist(d);
+    *filters = H5Pget_nfilters(dcpl);
+    H5Pclose(dcpl);
+  }
+  H5Sclose(space);
+  H5Dclose(d);
+  return v;
+}
+
+SanModel SmallModel() {
+  SanModel m;
+  m.num_inputs = 3;
+  m.timesteps = 5;
+  formats::SanLayer l0;
+  l0.dense = {"layer0", 3, 2, kW1, kB1};
+  formats::SanLayer l1;
+  l1.dense = {"layer1", 2, 1, kW2, kB2};
+  m.layers = {l0, l1};
+  m.provenance.format = "test";
+  return m;
+}
+
+TEST(NirExportTest, WritesSnnTorchsLayoutAndConvention) {
+  const std::string path = testing::TestTempDir() + "/small.nir";
+  ASSERT_OK(formats::WriteNirModel(SmallModel(), path));
+  const hid_t file = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  ASSERT_GE(file, 0);
+  EXPECT_EQ(ReadStringsAt(file, "/version"), std::vector<std::string>{"1.0.0"});
+  EXPECT_EQ(ReadStringsAt(file, "/node/type"), std::vector<std::string>{"NIRGraph"});
+  EXPECT_EQ(ReadStringsAt(file, "/node/edges"),
+            (std::vector<std::string>{"input", "layer0", "layer0", "lif0", "lif0", "layer1",
+                                      "layer1", "lif1", "lif1", "output"}));
+  EXPECT_EQ(ReadStringsAt(file, "/node/nodes/layer0/type"), std::vector<std::string>{"Affine"});
+  EXPECT_EQ(ReadStringsAt(file, "/node/nodes/lif0/type"), std::vector<std::string>{"CubaLIF"});
+  bool f32 = false;
+  int filters = 0;
+  const auto w = ReadDoublesAt(file, "/node/nodes/layer0/weight", &f32, &filters);
+  EXPECT_TRUE(f32);
+  EXPECT_EQ(filters, 1);  // gzip
+  for (std::size_t i = 0; i < kW1.size(); ++i) EXPECT_EQ(w[i], kW1[i]);
+  // d_c = 1/2, d_v = 3/4 at dt = 1e-4: tau_syn = 2 dt, tau_mem = 4 dt,
+  // r = tau_mem/dt = 4, w_in = tau_syn/dt = 2.
+  EXPECT_EQ(ReadDoublesAt(file, "/node/nodes/lif0/tau_syn"), (std::vector<double>(2, 2e-4)));
+  EXPECT_EQ(ReadDoublesAt(file, "/node/nodes/lif0/tau_mem"), (std::vector<double>(2, 4e-4)));
+  EXPECT_EQ(ReadDoublesAt(file, "/node/nodes/lif0/r"), (std::vector<double>(2, 4.0)));
+  EXPECT_EQ(ReadDoublesAt(file, "/node/nodes/lif0/w_in"), (std::vector<double>(2, 2.0)));
+  EXPECT_EQ(ReadDoublesAt(file, "/node/nodes/lif0/v_leak"), (std::vector<double>(2, 0.0)));
+  EXPECT_EQ(ReadDoublesAt(file, "/node/nodes/lif0/v_reset"), (std::vector<double>(2, 0.0)));
+  EXPECT_EQ(ReadDoublesAt(file, "/node/nodes/lif0/v_threshold"), (std::vector<double>(2, 0.5)));
+  EXPECT_EQ(ReadDoublesAt(file, "/node/nodes/input/shape"), std::vector<double>{3});
+  EXPECT_EQ(ReadDoublesAt(file, "/node/nodes/lif1/input_type/input"), std::vector<double>{1});
+  EXPECT_EQ(ReadDoublesAt(file, "/node/nodes/output/output_type/output"), std::vector<double>{1});
+  H5Fclose(file);
+}
+
+TEST(NirExportTest, RoundTripIsExactIncludingRecurrence) {
+  SanModel m = SmallModel();
+  // Decays as a --reference-decays program dequantizes them, and odd weights.
+  m.layers[0].neuron.current_decay = 2047.0f / 4096.0f;
+  m.layers[0].neuron.voltage_decay = 0.0f;
+  m.layers[1].neuron.threshold = 0.3f;
+  m.layers[0].dense.weights[2] = 1.17549435e-38f;  // smallest normal float
+  m.layers[0].dense.weights[3] = -3.4e38f;
+  formats::DenseLayer rec{"rec", 2, 2, {0.25f, -1.0f / 3.0f, 7.0f, 0.0f}, {}};
+  m.layers[0].recurrent = rec;
+  auto bytes = formats::SerializeNirModel(m);
+  ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+  auto back = formats::ParseNirModel(*bytes, "memory.nir");
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  ASSERT_EQ(back->layers.size(), 2u);
+  EXPECT_EQ(back->num_inputs, 3);
+  for (std::size_t k = 0; k < 2; ++k) {
+    const auto& a = m.layers[k];
+    const auto& b = back->layers[k];
+    EXPECT_EQ(a.dense.name, b.dense.name);
+    EXPECT_EQ(a.dense.weights, b.dense.weights);
+    EXPECT_EQ(a.dense.bias, b.dense.bias);
+    EXPECT_EQ(a.neuron.threshold, b.neuron.threshold);
+    EXPECT_NEAR(a.neuron.current_decay, b.neuron.current_decay, 1e-12);
+    EXPECT_NEAR(a.neuron.voltage_decay, b.neuron.voltage_decay, 1e-12);
+  }
+  ASSERT_TRUE(back->layers[0].recurrent.has_value());
+  EXPECT_EQ(back->layers[0].recurrent->weights, rec.weights);
+  EXPECT_FALSE(back->layers[1].recurrent.has_value());
+}
+
+TEST(NirExportTest, RefusesADecayOfOne) {
+  SanModel m = SmallModel();
+  m.layers[1].neuron.voltage_decay = 1.0f;
+  EXPECT_STATUS(formats::SerializeNirModel(m).status(), StatusCode::kInvalidArgument,
+                "layer 1: decay d_c = 0.5, d_v = 1; a decay of 1 needs an infinite NIR time "
+                "constant");
+}
+
+// The published checkpoint through NIR and back compiles to the same program.
+// The lnet's provenance table records where the model came from (pickle
+// pair vs .nir file and the NIR conversions) and so differs by design;
+// everything else (cores, synapses, schedule, quantization) must match byte
+// for byte, which the test checks by giving both the same provenance.
+TEST(NirExportTest, ReferenceCheckpointRoundTripCompilesToTheSameProgram) {
+  const std::string weights = testing::ReferencePath("sddpg_bw_5_weights.p");
+  SDDPG_REQUIRE_REFERENCE(weights);
+  auto loaded =
+      formats::LoadActorCheckpoint({weights, testing::ReferencePath("sddpg_bw_5_bias.p")});
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  const SanModel& original = std::get<SanModel>(*loaded);
+  const std::string path = testing::TestTempDir() + "/sddpg_t5.nir";
+  ASSERT_OK(formats::WriteNirModel(original, path));
+  auto imported = formats::LoadActorCheckpoint({path});
+  ASSERT_TRUE(imported.ok()) << imported.status().ToString();
+  SanModel round = std::get<SanModel>(*imported);
+  ASSERT_EQ(round.layers.size(), original.layers.size());
+  for (std::size_t k = 0; k < round.layers.size(); ++k) {
+    EXPECT_EQ(round.layers[k].dense.weights, original.layers[k].dense.weights) << k;
+    EXPECT_EQ(round.layers[k].dense.bias, original.layers[k].dense.bias) << k;
+    EXPECT_EQ(round.layers[k].neuron.current_decay, original.layers[k].neuron.current_decay);
+    EXPECT_EQ(round.layers[k].neuron.voltage_decay, original.layers[k].neuron.voltage_decay);
+    EXPECT_EQ(round.layers[k].neuron.threshold, original.layers[k].neuron.threshold);
+  }
+  EXPECT_EQ(round.provenance.format, "nir-hdf5");
+  round.provenance = original.provenance;
+  auto a = compiler::Compile(original, {});
+  auto b = compiler::Compile(round, {});
+  ASSERT_TRUE(a.ok() && b.ok());
+  auto bytes_a = formats::SerializeProgram(a->program);
+  auto bytes_b = formats::SerializeProgram(b->program);
+  ASSERT_TRUE(bytes_a.ok() && bytes_b.ok());
+  EXPECT_TRUE(*bytes_a == *bytes_b) << bytes_a->size() << " vs " << bytes_b->size() << " bytes";
+}
+
+}  // namespace
+}  // namespace sddpg
