@@ -141,7 +141,12 @@ def main():
                          "energy_uj": summary["energy_uj_per_inference"],
                          "inferences_per_second": emu_report["inferences_per_second"],
                          "conversion_action_error": None if conversion is None
-                         else conversion["mean_action_error"]})
+                         else conversion["mean_action_error"],
+                         "conversion_steering_error": None if conversion is None
+                         else conversion["steering_error"],
+                         "thresholds": None if conversion is None
+                         else [conversion["chosen_threshold"],
+                               conversion["chosen_output_threshold"]]})
     ddpg_rows = []
     for name in ["ddpg_poisson.pt", "ddpg.pt"]:
         nav_out = os.path.join(out, f"nav_{name}")
@@ -158,9 +163,12 @@ def main():
              "profile + calibrated host), inferences/s modelled (cycle timing + host) on "
              f"{a.calibration}+ calibration states; `bench/conversion/run`.", "",
              "| actor | T | success | collision | timeout | energy / inference | inferences/s "
-             "| conversion error (calibration) |", "|---|---|---|---|---|---|---|---|"]
+             "| calibration: action / steering error, thresholds hidden / output |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        conv = "" if r["conversion_action_error"] is None else f"{r['conversion_action_error']:.3f}"
+        conv = "" if r["conversion_action_error"] is None else (
+            f"{r['conversion_action_error']:.3f} / {r['conversion_steering_error']:.3f}, "
+            f"{r['thresholds'][0]:.1f} / {r['thresholds'][1]:.1f}")
         lines.append(f"| {r['label']} | {r['T']} | {r['success']} ({100 * r['success_rate']:.1f} %) "
                      f"| {r['collision']} | {r['timeout']} | {r['energy_uj']:.2f} uJ "
                      f"| {r['inferences_per_second']:.0f} | {conv} |")
