@@ -1450,7 +1450,8 @@ StatusOr<SanModel> ParseNirModel(std::span<const std::uint8_t> file_bytes, const
 
 StatusOr<SanModel> ReadNirModel(const std::string& path, const NirImportOptions& options) {
   ASSIGN_OR_RETURN(const std::vector<std::uint8_t> bytes, ReadFileBytes(path, kMaxNirFileBytes));
-  return ParseNirModel(bytes, path, options);
+  return options.isolate ? ParseNirModelIsolated(bytes, path, options)
+                         : ParseNirModel(bytes, path, options);
 }
 
 StatusOr<std::vector<std::uint8_t>> SerializeNirModel(const SanModel& model,

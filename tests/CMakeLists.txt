@@ -83,12 +83,21 @@ sddpg_add_test(nir_test SOURCES nir_test.cc DEPS sddpg_loihi::compiler hdf5::hdf
 sddpg_add_test(recurrent_test SOURCES recurrent_test.cc
                DEPS sddpg_loihi::runtime sddpg_loihi::compiler sddpg_loihi::x86_host)
 
+sddpg_add_test(trainer_test SOURCES trainer_networks_test.cc trainer_resume_test.cc
+               trainer_pickle_writer_test.cc DEPS sddpg_loihi::trainer sddpg_loihi::formats)
+
 sddpg_add_test(verify_test SOURCES verify_test.cc DEPS sddpg_loihi::runtime sddpg_loihi::compiler
                nlohmann_json::nlohmann_json)
 target_compile_definitions(verify_test PRIVATE SDDPGC_PATH="$<TARGET_FILE:sddpgc>"
                            NAV_EVAL_PATH="$<TARGET_FILE:nav-eval>")
 add_dependencies(verify_test sddpgc nav-eval)
+sddpg_add_test(trainer_cli_test SOURCES trainer_cli_test.cc DEPS sddpg_loihi::formats)
+target_compile_definitions(trainer_cli_test PRIVATE SDDPG_TRAIN_PATH="$<TARGET_FILE:sddpg-train>")
+add_dependencies(trainer_cli_test sddpg-train)
+
 sddpg_add_test(converter_test SOURCES converter_test.cc
                DEPS sddpg_loihi::converter nlohmann_json::nlohmann_json)
 target_compile_definitions(converter_test PRIVATE SDDPGC_PATH="$<TARGET_FILE:sddpgc>")
 add_dependencies(converter_test sddpgc)
+
+sddpg_add_test(nir_isolated_test SOURCES nir_isolated_test.cc DEPS sddpg_loihi::formats)

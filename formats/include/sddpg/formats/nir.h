@@ -43,6 +43,15 @@ inline constexpr double kNirUnitGainTolerance = 1e-6;
 struct NirImportOptions {
   double dt_s = kDefaultNirDtSeconds;
   int timesteps = 5;  // T: NIR does not store it either
+  // ReadNirModel parses in a child process with these limits, because
+  // Debian's libhdf5 1.10 can allocate without bound or loop forever on a
+  // corrupt variable-length string (found by fuzz_nir, docs/NIR.md): the
+  // child dies, the caller gets one ResourceExhausted error. Sanitizer
+  // builds skip the memory limit (their shadow memory needs the address
+  // space).
+  bool isolate = true;
+  std::uint64_t memory_limit_bytes = std::uint64_t{4} << 30;
+  int cpu_limit_s = 60;
 };
 
 struct NirExportOptions {
@@ -60,6 +69,12 @@ StatusOr<SanModel> ParseNirModel(std::span<const std::uint8_t> file_bytes, const
                                  const NirImportOptions& options = {});
 // Reads `path` (at most 1 GiB) and parses it.
 StatusOr<SanModel> ReadNirModel(const std::string& path, const NirImportOptions& options = {});
+// ParseNirModel in a forked child under options' limits; the model comes
+// back through a pipe in a bounds-checked binary form. ResourceExhausted
+// naming the limits when the child is killed or exceeds them.
+StatusOr<SanModel> ParseNirModelIsolated(std::span<const std::uint8_t> file_bytes,
+                                         const std::string& name,
+                                         const NirImportOptions& options = {});
 
 // The model as a NIR 1.0 graph in snnTorch's layout: Input -> Affine ->
 // CubaLIF -> ... -> Output, a layer with recurrent weights as a NIRGraph
