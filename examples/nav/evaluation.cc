@@ -218,7 +218,8 @@ std::string FormatSummaryJson(const EvalSummary& s, const std::string& extra_jso
     j["energy_source"] = "modelled: emulator event counters x energy profile (chip dynamic)";
   } else {
     j["energy_uj_per_inference"] = nullptr;
-    j["energy_source"] = s.energy_modelled ? "no inferences" : "not modelled (this backend has no energy model)";
+    j["energy_source"] =
+        s.energy_modelled ? "no inferences" : "not modelled (this backend has no energy model)";
   }
   if (!extra_json.empty()) {
     const nlohmann::ordered_json extra = nlohmann::ordered_json::parse(extra_json, nullptr, false);

@@ -56,25 +56,44 @@ class EmulatorBackend final : public ActorBackend {
   std::optional<runtime::Controller> controller_;
 };
 
-class FloatBackend final : public ActorBackend {
+// What the float and DDPG backends share: the host-side Poisson encoder and
+// rate decoder, restarted together on Reseed.
+class HostSideBackend : public ActorBackend {
  public:
-  FloatBackend(runtime::FloatReferenceExecutor executor, int timesteps,
-               const BackendOptions& options)
-      : executor_(std::move(executor)),
-        timesteps_(timesteps),
-        options_(options),
+  explicit HostSideBackend(const BackendOptions& options)
+      : options_(options),
         encoder_(options.seed, options.rates),
-        decoder_(MakeDecoderConfig(options), options.seed ^ kNoiseSeedMix),
-        spikes_(static_cast<std::size_t>(timesteps) * executor_.num_inputs()) {}
+        decoder_(DecoderConfigFor(options), options.seed ^ kNoiseSeedMix) {}
 
-  BackendKind kind() const override { return BackendKind::kFloat; }
   bool models_energy() const override { return false; }
 
   Status Reseed(std::uint64_t seed) override {
     encoder_ = x86_host::PoissonEncoder(seed, options_.rates);
-    decoder_ = x86_host::RateDecoder(MakeDecoderConfig(options_), seed ^ kNoiseSeedMix);
+    decoder_ = x86_host::RateDecoder(DecoderConfigFor(options_), seed ^ kNoiseSeedMix);
     return OkStatus();
   }
+
+ protected:
+  static x86_host::DecoderConfig DecoderConfigFor(const BackendOptions& options) {
+    x86_host::DecoderConfig c;
+    c.action_noise = options.action_noise;
+    return c;
+  }
+  BackendOptions options_;
+  x86_host::PoissonEncoder encoder_;
+  x86_host::RateDecoder decoder_;
+};
+
+class FloatBackend final : public HostSideBackend {
+ public:
+  FloatBackend(runtime::FloatReferenceExecutor executor, int timesteps,
+               const BackendOptions& options)
+      : HostSideBackend(options),
+        executor_(std::move(executor)),
+        timesteps_(timesteps),
+        spikes_(static_cast<std::size_t>(timesteps) * executor_.num_inputs()) {}
+
+  BackendKind kind() const override { return BackendKind::kFloat; }
 
   Status Act(std::span<const float> p, x86_host::WheelCommand* command,
              double* energy_uj) override {
@@ -93,38 +112,21 @@ class FloatBackend final : public ActorBackend {
   }
 
  private:
-  static x86_host::DecoderConfig MakeDecoderConfig(const BackendOptions& options) {
-    x86_host::DecoderConfig c;
-    c.action_noise = options.action_noise;
-    return c;
-  }
   runtime::FloatReferenceExecutor executor_;
   int timesteps_;
-  BackendOptions options_;
-  x86_host::PoissonEncoder encoder_;
-  x86_host::RateDecoder decoder_;
   std::vector<std::uint8_t> spikes_;
   runtime::FloatInference inference_;
 };
 
-class DdpgBackend final : public ActorBackend {
+class DdpgBackend final : public HostSideBackend {
  public:
   DdpgBackend(runtime::AnnExecutor executor, const BackendOptions& options)
-      : executor_(std::move(executor)),
-        options_(options),
-        encoder_(options.seed, options.rates),
-        decoder_(MakeDecoderConfig(options), options.seed ^ kNoiseSeedMix),
+      : HostSideBackend(options),
+        executor_(std::move(executor)),
         input_(executor_.num_inputs()),
         spikes_(kNetworkInputs) {}
 
   BackendKind kind() const override { return BackendKind::kDdpg; }
-  bool models_energy() const override { return false; }
-
-  Status Reseed(std::uint64_t seed) override {
-    encoder_ = x86_host::PoissonEncoder(seed, options_.rates);
-    decoder_ = x86_host::RateDecoder(MakeDecoderConfig(options_), seed ^ kNoiseSeedMix);
-    return OkStatus();
-  }
 
   Status Act(std::span<const float> p, x86_host::WheelCommand* command,
              double* energy_uj) override {
@@ -150,15 +152,7 @@ class DdpgBackend final : public ActorBackend {
   }
 
  private:
-  static x86_host::DecoderConfig MakeDecoderConfig(const BackendOptions& options) {
-    x86_host::DecoderConfig c;
-    c.action_noise = options.action_noise;
-    return c;
-  }
   runtime::AnnExecutor executor_;
-  BackendOptions options_;
-  x86_host::PoissonEncoder encoder_;
-  x86_host::RateDecoder decoder_;
   std::vector<float> input_;
   std::vector<std::uint8_t> spikes_;
   std::array<float, 2> output_{};
