@@ -24,7 +24,7 @@ class Writer {
   }
   void Floats(const std::vector<float>& v) {
     U64(v.size());
-    out_.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float));
+    if (!v.empty()) out_.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float));
   }
   void Dense(const DenseLayer& d) {
     Str(d.name);
@@ -72,6 +72,7 @@ class Reader {
  private:
   bool Take(void* p, std::size_t n) {
     if (n > in_.size() - at_) return false;
+    if (n == 0) return true;  // an empty vector's data() may be null
     std::memcpy(p, in_.data() + at_, n);
     at_ += n;
     return true;
