@@ -91,6 +91,12 @@ sddpg_add_test(verify_test SOURCES verify_test.cc DEPS sddpg_loihi::runtime sddp
 target_compile_definitions(verify_test PRIVATE SDDPGC_PATH="$<TARGET_FILE:sddpgc>"
                            NAV_EVAL_PATH="$<TARGET_FILE:nav-eval>")
 add_dependencies(verify_test sddpgc nav-eval)
+sddpg_add_test(verify_slow_test SOURCES verify_test.cc
+               DEPS sddpg_loihi::runtime sddpg_loihi::compiler nlohmann_json::nlohmann_json
+               LABELS slow)
+target_compile_definitions(verify_slow_test PRIVATE SDDPG_VERIFY_SLOW SDDPGC_PATH="$<TARGET_FILE:sddpgc>"
+                           NAV_EVAL_PATH="$<TARGET_FILE:nav-eval>")
+add_dependencies(verify_slow_test sddpgc nav-eval)
 sddpg_add_test(trainer_cli_test SOURCES trainer_cli_test.cc DEPS sddpg_loihi::formats)
 target_compile_definitions(trainer_cli_test PRIVATE SDDPG_TRAIN_PATH="$<TARGET_FILE:sddpg-train>")
 add_dependencies(trainer_cli_test sddpg-train)

@@ -202,8 +202,19 @@ class VerifyReferenceTest : public ::testing::Test {
   std::string dir_, weights_, bias_, checkpoint_;
 };
 
+// The default suite verifies a few hundred states; verify_slow_test (LABELS
+// slow) the acceptance run of at least 5 000 (13 episodes per
+// environment).
+#ifdef SDDPG_VERIFY_SLOW
+constexpr int kEpisodesPerEnv = 13;
+constexpr int kMinInferences = 5000;
+#else
+constexpr int kEpisodesPerEnv = 2;
+constexpr int kMinInferences = 100;
+#endif
+
 TEST_F(VerifyReferenceTest, ReferenceProgramPassesOnRobotStates) {
-  const std::string states = RecordStates(2);
+  const std::string states = RecordStates(kEpisodesPerEnv);
   const auto compile =
       RunTool(kSddpgc, "compile " + checkpoint_ + " -o " + dir_ + "/net.lnet -q", dir_);
   ASSERT_EQ(compile.exit_code, 0) << compile.err;
@@ -214,7 +225,7 @@ TEST_F(VerifyReferenceTest, ReferenceProgramPassesOnRobotStates) {
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
   EXPECT_NE(r.out.find("PASS"), std::string::npos) << r.out;
   const auto j = nlohmann::json::parse(testing::Slurp(dir_ + "/verify.json"));
-  EXPECT_GT(j["inferences"].get<int>(), 100);
+  EXPECT_GE(j["inferences"].get<int>(), kMinInferences);
   EXPECT_TRUE(j["passed"].get<bool>());
   // The emulator against its own integers in exact arithmetic: at least the
   // issue's 0.995 (docs/FIDELITY.md: every difference is a truncated decay).
