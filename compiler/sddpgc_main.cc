@@ -89,16 +89,16 @@ CLI::Option* AddEnum(CLI::App* app, const std::string& name, Enum& value,
 
 int main(int argc, char** argv) {
   CLI::App app{
-      "sddpgc: compiles a trained spiking actor network (SDDPG pickles, PyTorch .pt) into a\n"
+      "sddpgc: compiles a trained spiking actor network (SDDPG pickles, PyTorch .pt, NIR) into a\n"
       "Loihi-style program of cores, axons and synapses (.lnet), and inspects both."};
   app.require_subcommand(1);
   app.set_version_flag("--version", "sddpgc 0.1.0 (lnet schema 1)");
 
   CompileArgs compile_args;
-  CLI::App* compile = app.add_subcommand(
-      "compile",
-      "Compile WEIGHTS.p BIAS.p (SDDPG pickle pair) or MODEL.pt into NET.lnet, printing the "
-      "resource report. On error nothing is written.");
+  CLI::App* compile = app.add_subcommand("compile",
+                                         "Compile WEIGHTS.p BIAS.p (SDDPG pickle pair), MODEL.pt "
+                                         "or MODEL.nir into NET.lnet, printing the "
+                                         "resource report. On error nothing is written.");
   compile->add_option("checkpoint", compile_args.inputs, "WEIGHTS.p BIAS.p, or MODEL.pt")
       ->required()
       ->check(CLI::ExistingFile);
@@ -245,7 +245,8 @@ int main(int argc, char** argv) {
   std::vector<std::string> inspect_paths;
   CLI::App* inspect = app.add_subcommand(
       "inspect",
-      "Print what a checkpoint (WEIGHTS.p BIAS.p pair, or MODEL.pt) or a compiled NET.lnet "
+      "Print what a checkpoint (WEIGHTS.p BIAS.p pair, MODEL.pt or MODEL.nir) or a compiled "
+      "NET.lnet "
       "holds: per layer its shape, weight and bias ranges (float units, read from the file) "
       "and T; for a program its layers, scales, thresholds, decays, cores with their "
       "resources, and the epoch schedule.");
