@@ -19,3 +19,12 @@ void* operator new(std::size_t n) {
 }
 void operator delete(void* p) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+// The nothrow forms (std::stable_sort's temporary buffer uses them) must come
+// from the same malloc, or the deletes above free what another new allocated.
+void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
+  if (sddpg::testing::g_count_allocs.load(std::memory_order_relaxed)) {
+    sddpg::testing::g_allocs.fetch_add(1);
+  }
+  return std::malloc(n == 0 ? 1 : n);
+}
+void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
