@@ -4,6 +4,8 @@
 #include <string>
 #include <unordered_map>
 
+#include "sddpg/loihi_model/arithmetic.h"
+
 namespace sddpg::runtime {
 namespace {
 
@@ -133,18 +135,14 @@ StatusOr<std::vector<compiler::QuantizedLayer>> ExtractQuantizedLayers(
         const std::size_t t = core_index.at(target.core());
         const lnet::CoreT& target_core = *program.cores[t];
         const lnet::SynapseFormat& format = target_core.axon_format[target.axon()];
-        if (format.weight_exp() < 0) {
-          return UnimplementedError("core " + std::to_string(target_core.id) + " axon " +
-                                    std::to_string(target.axon()) + " has weight_exp " +
-                                    std::to_string(format.weight_exp()) +
-                                    ": fractional integer weights are not supported");
-        }
-        const std::int32_t unit = std::int32_t{1} << format.weight_exp();
         for (std::uint32_t s = target_core.axon_synapse_offset[target.axon()];
              s < target_core.axon_synapse_offset[target.axon() + 1]; ++s) {
           const lnet::Synapse& synapse = target_core.synapses[s];
           const Role to = roles[t][synapse.compartment()];
-          const std::int32_t weight = synapse.weight() * unit;
+          // The engine's arithmetic (per-synapse exponent rounding), back in
+          // integer units: every SynapticInput is a multiple of 2^6.
+          const std::int32_t weight = loihi::SynapticInput(synapse.weight(), format.weight_exp()) >>
+                                      loihi::kWeightAlignShift;
           if (to.kind != Role::kNeuron) {
             // Only the relays' own inputs land on a non-neuron, and those come
             // from the host, not from a compartment.

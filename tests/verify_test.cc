@@ -69,6 +69,32 @@ TEST(ExtractQuantizedLayersTest, ReadsTheIntegersBackFromTheCores) {
   EXPECT_EQ((*layers)[0].report.decay_v, 1024);
 }
 
+// A negative weight exponent halves a stored weight with the engine's
+// per-synapse floor: 255 -> 127, -128 -> -64, the bias 64 -> 32.
+TEST(ExtractQuantizedLayersTest, NegativeExponentsRoundLikeTheEngine) {
+  auto compiled = compiler::Compile(TwoLayerModel(), {});
+  ASSERT_OK(compiled.status());
+  // Every axon whose list lands on a layer-1 neuron gets weight_exp -1.
+  for (auto& core : compiled->program.cores) {
+    std::vector<bool> layer1(core->num_compartments, false);
+    for (const auto& slice : core->slices) {
+      if (slice->role != lnet::SliceRole::Neuron || slice->layer != 1) continue;
+      for (std::uint32_t i = 0; i < slice->count; ++i) layer1[slice->first_compartment + i] = true;
+    }
+    for (std::uint32_t a = 0; a < core->num_input_axons; ++a) {
+      const auto first = core->axon_synapse_offset[a], last = core->axon_synapse_offset[a + 1];
+      if (first == last || !layer1[core->synapses[first].compartment()]) continue;
+      const lnet::SynapseFormat f = core->axon_format[a];
+      core->axon_format[a] = lnet::SynapseFormat(f.sign_mode(), -1, f.weight_bits(), f.encoding());
+    }
+  }
+  auto layers = ExtractQuantizedLayers(compiled->program);
+  ASSERT_OK(layers.status());
+  EXPECT_EQ((*layers)[1].weights, (std::vector<std::int32_t>{127, -64}));
+  EXPECT_EQ((*layers)[1].bias, (std::vector<std::int32_t>{32}));
+  EXPECT_EQ((*layers)[0].weights, (std::vector<std::int32_t>{255, -128, 51, 153}));
+}
+
 // Mixed sign: one signed axon whose 8-bit weights step by 2, so the largest
 // magnitude is 254 and layer 0's scale 254 / 0.5 = 508: 0.5 -> 254 and every
 // weight read back is even and within one step of 508 w.

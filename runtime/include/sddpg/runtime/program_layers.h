@@ -15,8 +15,10 @@
 //    InputRelay of a network input, or a Bias neuron of a layer);
 //  - the weight from source compartment S to neuron N sums, over S's output
 //    axons and the synapses of each target axon's list that land on N,
-//    weight * 2^weight_exp (integer units, one unit adding 2^6 to q), so the
-//    excitatory and inhibitory halves of a split connection add up;
+//    loihi::SynapticInput(weight, weight_exp) / 2^6 (integer units, one unit
+//    adding 2^6 to q; a negative exponent rounds per synapse, as the engine
+//    does by default), so the excitatory and inhibitory halves of a split
+//    connection add up;
 //  - input relays feed layer 0, neurons of layer k feed layer k + 1 (or
 //    layer k itself: recurrent_weights, filled only when such synapses
 //    exist), bias neurons of layer k add to its bias once per step of their
@@ -37,11 +39,9 @@ namespace sddpg::runtime {
 // it unchanged); neuron_scale comes from the program's LayerQuantization.
 // Runs formats::ValidateProgram first. Unimplemented, naming the layer and
 // neuron, for what a SanModel cannot express: a neuron profile with a native
-// bias, a negative weight exponent (fractional integer weights), neurons of
-// one layer with different decays, a connection that skips a layer or runs
-// backwards, or a
-// layer neuron without a compartment. InvalidArgument when the slices do not
-// cover a layer's neurons exactly once.
+// bias, neurons of one layer with different decays, a connection that skips
+// a layer or runs backwards, or a layer neuron without a compartment. InvalidArgument when the
+// slices do not cover a layer's neurons exactly once.
 StatusOr<std::vector<compiler::QuantizedLayer>> ExtractQuantizedLayers(
     const formats::Program& program);
 
