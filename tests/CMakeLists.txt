@@ -15,7 +15,11 @@ function(sddpg_add_test name)
   if(ARG_LABELS)
     set(labels ${ARG_LABELS})
   endif()
-  gtest_discover_tests(${name} PROPERTIES LABELS "${labels}" DISCOVERY_TIMEOUT 60)
+  # The prefix keeps names unique when one source is built twice (a default
+  # and a slow variant): CTest would otherwise keep only one of two tests
+  # with the same name, and the default suite would silently lose it.
+  gtest_discover_tests(${name} TEST_PREFIX "${name}." PROPERTIES LABELS "${labels}"
+                       DISCOVERY_TIMEOUT 60)
 endfunction()
 file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
 
