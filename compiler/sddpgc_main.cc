@@ -38,10 +38,9 @@ struct CompileArgs {
 
 Status RunCompile(const CompileArgs& args, bool* verify_failed) {
   ASSIGN_OR_RETURN(
-      formats::SanModel loaded,
+      const formats::SanModel model,
       compiler::LoadSpikingModel(args.inputs, args.format, args.options.timesteps, args.nir_dt_s));
-  const formats::SanModel* model = &loaded;
-  auto compiled = compiler::Compile(*model, args.options);
+  auto compiled = compiler::Compile(model, args.options);
   if (!compiled.ok()) {
     return compiled.status().WithContext(
         args.inputs.size() == 2 ? args.inputs[0] + " + " + args.inputs[1] : args.inputs[0]);
@@ -51,7 +50,7 @@ Status RunCompile(const CompileArgs& args, bool* verify_failed) {
                    formats::SerializeProgram(compiled->program));
   std::optional<sddpg::runtime::VerifyReport> verified;
   if (!args.verify_states.empty()) {
-    ASSIGN_OR_RETURN(verified, compiler::QuickVerify(compiled->program, *model, args.verify_states,
+    ASSIGN_OR_RETURN(verified, compiler::QuickVerify(compiled->program, model, args.verify_states,
                                                      args.verify_limit));
   }
   std::string report_json = compiler::CompileReportJson(compiled->report);

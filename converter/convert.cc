@@ -182,12 +182,10 @@ StatusOr<ConversionResult> ConvertAnnToSan(const formats::AnnModel& ann,
   // One set of spikes for every grid point, so they differ only in alpha.
   std::vector<std::uint8_t> spikes(static_cast<std::size_t>(rows) * timesteps * inputs);
   x86_host::PoissonEncoder encoder(options.seed);
+  const std::size_t window = static_cast<std::size_t>(timesteps) * inputs;
   for (int n = 0; n < rows; ++n) {
-    for (int t = 0; t < timesteps; ++t) {
-      encoder.Encode(calibration.Row(n),
-                     std::span(spikes).subspan(
-                         (static_cast<std::size_t>(n) * timesteps + t) * inputs, inputs));
-    }
+    encoder.EncodeWindow(calibration.Row(n), timesteps,
+                         std::span(spikes).subspan(n * window, window));
   }
   double best = std::numeric_limits<double>::infinity();
   runtime::FloatInference inference;
@@ -200,10 +198,9 @@ StatusOr<ConversionResult> ConvertAnnToSan(const formats::AnnModel& ann,
       ASSIGN_OR_RETURN(runtime::FloatReferenceExecutor executor,
                        runtime::FloatReferenceExecutor::Create(san));
       double error = 0, steering = 0;
-      const std::size_t per_inference = static_cast<std::size_t>(timesteps) * inputs;
       for (int n = 0; n < rows; ++n) {
-        RETURN_IF_ERROR(executor.Run(std::span(spikes).subspan(n * per_inference, per_inference),
-                                     timesteps, &inference));
+        RETURN_IF_ERROR(
+            executor.Run(std::span(spikes).subspan(n * window, window), timesteps, &inference));
         for (int j = 0; j < outputs; ++j) {
           error += std::abs(inference.output_counts()[j] / static_cast<double>(timesteps) -
                             target[static_cast<std::size_t>(n) * outputs + j]);

@@ -123,10 +123,7 @@ ControllerStatus Controller::Act(std::span<const float> probabilities, ActResult
     clamped += (safe != p || std::isnan(p)) ? 1 : 0;
     s.clamped[i] = safe;
   }
-  const std::size_t n = s.clamped.size();
-  for (std::uint32_t t = 0; t < s.plan.timesteps(); ++t) {
-    s.encoder.Encode(s.clamped, std::span(s.spikes).subspan(t * n, n));
-  }
+  s.encoder.EncodeWindow(s.clamped, static_cast<int>(s.plan.timesteps()), s.spikes);
   const ControllerStatus status = ActOnSpikes(s.spikes, result);
   result->inputs_clamped = clamped;
   return status;

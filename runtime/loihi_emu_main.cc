@@ -184,9 +184,7 @@ Status RunReference(const ReferenceArgs& args) {
   for (int n = 0; n < inferences; ++n) {
     std::span<const std::uint8_t> in;
     if (states) {
-      for (int t = 0; t < timesteps; ++t) {
-        encoder.Encode(states->Row(n), std::span(encoded).subspan(t * inputs, inputs));
-      }
+      encoder.EncodeWindow(states->Row(n), timesteps, encoded);
       in = encoded;
     } else {
       in = std::span(spikes->spikes).subspan(n * per_inference, per_inference);

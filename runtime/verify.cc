@@ -215,11 +215,7 @@ StatusOr<VerifyReport> Verify(const formats::Program& program, const formats::Sa
   report.criteria = options;
   std::vector<WorstInference> worst;
   for (int n = 0; n < inferences; ++n) {
-    const std::span<const float> p = states.Row(n);
-    for (int t = 0; t < timesteps; ++t) {
-      encoder.Encode(
-          p, std::span<std::uint8_t>(spikes).subspan(static_cast<std::size_t>(t) * inputs, inputs));
-    }
+    encoder.EncodeWindow(states.Row(n), timesteps, spikes);
     for (auto& layer : emulator_counts) std::fill(layer.begin(), layer.end(), 0);
     RETURN_IF_ERROR(plan.Run(chip, spikes, output_counts, &work));
     RETURN_IF_ERROR(float_run.Run(spikes, timesteps, &float_out));

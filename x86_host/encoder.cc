@@ -53,4 +53,13 @@ void PoissonEncoder::Encode(std::span<const float> probabilities, std::span<std:
   }
 }
 
+void PoissonEncoder::EncodeWindow(std::span<const float> probabilities, int timesteps,
+                                  std::span<std::uint8_t> spikes) {
+  const std::size_t n = probabilities.size();
+  assert(spikes.size() == n * static_cast<std::size_t>(timesteps));
+  for (int t = 0; t < timesteps; ++t) {
+    Encode(probabilities, spikes.subspan(static_cast<std::size_t>(t) * n, n));
+  }
+}
+
 }  // namespace sddpg::x86_host

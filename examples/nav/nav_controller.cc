@@ -102,9 +102,7 @@ class FloatBackend final : public HostSideBackend {
       return InvalidArgumentError("float backend: " + std::to_string(p.size()) +
                                   " inputs, the model has " + std::to_string(n));
     }
-    for (int t = 0; t < timesteps_; ++t) {
-      encoder_.Encode(p, std::span(spikes_).subspan(static_cast<std::size_t>(t) * n, n));
-    }
+    encoder_.EncodeWindow(p, timesteps_, spikes_);
     RETURN_IF_ERROR(executor_.Run(spikes_, timesteps_, &inference_));
     *command = decoder_.Decode(inference_.output_counts(), timesteps_);
     *energy_uj = 0;

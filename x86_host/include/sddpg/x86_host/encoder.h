@@ -45,6 +45,11 @@ class PoissonEncoder {
   double EffectiveRate(double p) const;
   // One timestep: spikes[i] = 1 with probability EffectiveRate(p[i]), else 0.
   void Encode(std::span<const float> probabilities, std::span<std::uint8_t> spikes);
+  // One inference window: `spikes` holds timesteps x probabilities.size()
+  // values, row t-1 for step t, drawn step after step (the same stream as
+  // `timesteps` Encode calls).
+  void EncodeWindow(std::span<const float> probabilities, int timesteps,
+                    std::span<std::uint8_t> spikes);
   void Reseed(std::uint64_t seed) { rng_.Seed(seed); }
 
  private:
