@@ -30,8 +30,8 @@ struct ChipCost {
   double chip_uj = 0;
 };
 
-ChipCost Measure(const sddpg::formats::SanModel& model, int timesteps,
-                 const sddpg::formats::StatesTrace& states, const std::string& profile) {
+ChipCost Measure(const sddpg::ir::SanModel& model, int timesteps,
+                 const sddpg::ir::StatesTrace& states, const std::string& profile) {
   sddpg::compiler::CompileOptions options;
   options.timesteps = timesteps;
   options.placement = sddpg::compiler::Placement::kReference;

@@ -15,8 +15,8 @@
 
 namespace {
 
-using sddpg::formats::SanLayer;
-using sddpg::formats::SanModel;
+using sddpg::ir::SanLayer;
+using sddpg::ir::SanModel;
 
 double PeakRssMiB() {
   rusage usage{};

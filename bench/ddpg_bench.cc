@@ -8,24 +8,24 @@
 
 #include <benchmark/benchmark.h>
 
+#include "sddpg/fidelity/ann_executor.h"
 #include "sddpg/formats/checkpoint.h"
-#include "sddpg/runtime/ann_executor.h"
 
 namespace {
 
-sddpg::runtime::AnnExecutor* Ddpg() {
-  static auto executor = []() -> sddpg::StatusOr<sddpg::runtime::AnnExecutor> {
+sddpg::fidelity::AnnExecutor* Ddpg() {
+  static auto executor = []() -> sddpg::StatusOr<sddpg::fidelity::AnnExecutor> {
     const char* env = std::getenv("SDDPG_REFERENCE_DIR");
     const std::filesystem::path dir = env ? env : SDDPG_REFERENCE_DIR;
     auto model = sddpg::formats::LoadActorCheckpoint({(dir / "ddpg.pt").string()});
     if (!model.ok()) return model.status();
-    return sddpg::runtime::AnnExecutor::Create(std::get<sddpg::formats::AnnModel>(*model));
+    return sddpg::fidelity::AnnExecutor::Create(std::get<sddpg::ir::AnnModel>(*model));
   }();
   return executor.ok() ? &*executor : nullptr;
 }
 
 void BM_DdpgActor(benchmark::State& state) {
-  sddpg::runtime::AnnExecutor* ann = Ddpg();
+  sddpg::fidelity::AnnExecutor* ann = Ddpg();
   if (ann == nullptr) {
     state.SkipWithError("ddpg.pt not found (SDDPG_REFERENCE_DIR)");
     return;

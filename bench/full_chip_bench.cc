@@ -16,8 +16,8 @@ namespace {
 
 using sddpg::runtime::Counter;
 
-const sddpg::formats::Program& FullChip() {
-  static const sddpg::formats::Program program = [] {
+const sddpg::ir::Program& FullChip() {
+  static const sddpg::ir::Program program = [] {
     sddpg::runtime::SyntheticProgramSpec spec;
     spec.layer_sizes.assign(127, 1000);
     spec.compartments_per_core = 1000;

@@ -9,23 +9,23 @@
 
 #include <benchmark/benchmark.h>
 
-#include "sddpg/nav/lidar.h"
-#include "sddpg/nav/world.h"
+#include "sddpg/sim/lidar.h"
+#include "sddpg/sim/world.h"
 
 namespace {
 
-using sddpg::nav::Pose;
+using sddpg::sim::Pose;
 
-const sddpg::nav::World* TrainingWorld() {
+const sddpg::sim::World* TrainingWorld() {
   static const auto world = [] {
     const char* env = std::getenv("SDDPG_REFERENCE_DIR");
     const std::filesystem::path dir = env ? env : SDDPG_REFERENCE_DIR;
-    return sddpg::nav::ReadWorldFile((dir / "training_worlds.world").string());
+    return sddpg::sim::ReadWorldFile((dir / "training_worlds.world").string());
   }();
   return world.ok() ? &*world : nullptr;
 }
 
-std::vector<Pose> RandomPoses(const sddpg::nav::World& world) {
+std::vector<Pose> RandomPoses(const sddpg::sim::World& world) {
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> x(world.min.x, world.max.x), y(world.min.y, world.max.y),
       yaw(-3.14159, 3.14159);
@@ -35,16 +35,16 @@ std::vector<Pose> RandomPoses(const sddpg::nav::World& world) {
 }
 
 void BM_LidarScan(benchmark::State& state) {
-  const sddpg::nav::World* world = TrainingWorld();
+  const sddpg::sim::World* world = TrainingWorld();
   if (world == nullptr) {
     state.SkipWithError("training world not found (SDDPG_REFERENCE_DIR)");
     return;
   }
-  const sddpg::nav::SegmentIndex index(*world, static_cast<double>(state.range(0)) / 10.0);
-  const sddpg::nav::Lidar lidar(index, {});
+  const sddpg::sim::SegmentIndex index(*world, static_cast<double>(state.range(0)) / 10.0);
+  const sddpg::sim::Lidar lidar(index, {});
   const std::vector<Pose> poses = RandomPoses(*world);
-  sddpg::x86_host::Xoshiro256 rng(1);
-  std::array<double, sddpg::nav::kLidarBeams> ranges;
+  sddpg::Xoshiro256 rng(1);
+  std::array<double, sddpg::sim::kLidarBeams> ranges;
   std::size_t i = 0;
   for (auto _ : state) {
     lidar.Scan(poses[i++ % poses.size()], &rng, &ranges);
@@ -57,18 +57,18 @@ void BM_LidarScan(benchmark::State& state) {
 BENCHMARK(BM_LidarScan)->Arg(5)->Arg(20);
 
 void BM_LidarScanBruteForce(benchmark::State& state) {
-  const sddpg::nav::World* world = TrainingWorld();
+  const sddpg::sim::World* world = TrainingWorld();
   if (world == nullptr) {
     state.SkipWithError("training world not found (SDDPG_REFERENCE_DIR)");
     return;
   }
-  const sddpg::nav::SegmentIndex index(*world);
+  const sddpg::sim::SegmentIndex index(*world);
   const std::vector<Pose> poses = RandomPoses(*world);
   std::size_t i = 0;
   for (auto _ : state) {
     const Pose& p = poses[i++ % poses.size()];
     double sum = 0;
-    for (int b = 0; b < sddpg::nav::kLidarBeams; ++b) {
+    for (int b = 0; b < sddpg::sim::kLidarBeams; ++b) {
       const double a = p.yaw + (b + 1) * 0.5 * 3.14159265358979 / 180.0;
       sum += index.CastBruteForce({p.x, p.y}, {std::cos(a), std::sin(a)}, 40.0);
     }

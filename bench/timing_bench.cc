@@ -34,7 +34,7 @@ std::uint64_t Lcg(std::uint64_t& x) {
   return x >> 11;
 }
 
-void RunInferences(benchmark::State& state, const formats::Program& program, bool cycle) {
+void RunInferences(benchmark::State& state, const ir::Program& program, bool cycle) {
   auto created = Engine::Create(program);
   if (!created.ok()) {
     state.SkipWithError(created.status().ToString().c_str());

@@ -1,10 +1,14 @@
+# sddpgc's compiler: SanModel -> Program (quantize, lower, partition, place,
+# route, schedule) and the compile report. The inspect subcommands, which read
+# checkpoints and lnet files, are a separate target so the compiler library
+# itself reads no file.
 sddpg_add_library(compiler
   SOURCES quantize.cc layout.cc compile.cc report.cc
-  PUBLIC_DEPS sddpg_loihi::formats sddpg_loihi::loihi_model
+  PUBLIC_DEPS sddpg_loihi::ir sddpg_loihi::loihi_model sddpg_loihi::x86_host
   PRIVATE_DEPS nlohmann_json::nlohmann_json)
-# sddpgc verify runs the emulator, so the tool (not the compiler library)
-# links the runtime.
-sddpg_add_tool(sddpgc SOURCES sddpgc_main.cc inspect.cc lnet_inspect.cc verify_cli.cc convert_cli.cc
-                       export_nir_cli.cc
-               DEPS sddpg_loihi::compiler sddpg_loihi::runtime sddpg_loihi::converter CLI11::CLI11
-                    nlohmann_json::nlohmann_json)
+
+# `sddpgc inspect`.
+sddpg_add_library(compiler_cli
+  SOURCES inspect_cli.cc lnet_inspect_cli.cc
+  PUBLIC_DEPS sddpg_loihi::compiler sddpg_loihi::formats
+  PRIVATE_DEPS nlohmann_json::nlohmann_json)

@@ -35,7 +35,7 @@ struct Endpoint {
 struct Router {
   const Network& net;
   const std::vector<CoreBuild>& builds;
-  formats::Program& program;
+  ir::Program& program;
   // Per population, per neuron: where it lives.
   std::vector<std::vector<Endpoint>> where;
   // Per population, per neuron: the input axons its spikes go to.
@@ -287,7 +287,7 @@ std::vector<std::string> OptionStrings(const CompileOptions& o) {
 
 }  // namespace
 
-StatusOr<CompileResult> Compile(const formats::SanModel& model, const CompileOptions& options) {
+StatusOr<CompileResult> Compile(const ir::SanModel& model, const CompileOptions& options) {
   if (options.timesteps < 1 || options.timesteps > 100000) {
     return InvalidArgumentError("--timesteps " + std::to_string(options.timesteps) +
                                 " must be in 1..100000");
@@ -302,7 +302,7 @@ StatusOr<CompileResult> Compile(const formats::SanModel& model, const CompileOpt
                                 " must exceed the relay threshold mantissa " +
                                 std::to_string(options.relay_vth_mant) + " and be at most 255");
   }
-  formats::SanModel timed = model;
+  ir::SanModel timed = model;
   timed.timesteps = options.timesteps;
 
   // Quantize and Lower.
@@ -319,7 +319,7 @@ StatusOr<CompileResult> Compile(const formats::SanModel& model, const CompileOpt
   ASSIGN_OR_RETURN(const std::vector<CoreBuild> builds, Partition(net, options));
 
   CompileResult result;
-  formats::Program& program = result.program;
+  ir::Program& program = result.program;
   const std::uint32_t num_chips =
       static_cast<std::uint32_t>((builds.size() + loihi::kCoresPerChip - 1) / loihi::kCoresPerChip);
   program.geometry = std::make_unique<lnet::GeometryT>();
@@ -467,7 +467,7 @@ StatusOr<CompileResult> Compile(const formats::SanModel& model, const CompileOpt
   }
 
   // Validate: the checks every reader applies, so what we write will load.
-  Status valid = formats::ValidateProgram(program);
+  Status valid = ir::ValidateProgram(program);
   if (!valid.ok()) return InternalError("compiled program fails validation: " + valid.message());
   return result;
 }

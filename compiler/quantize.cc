@@ -94,7 +94,7 @@ std::string_view PlacementName(Placement p) {
   return "unknown";
 }
 
-StatusOr<std::vector<QuantizedLayer>> Quantize(const formats::SanModel& model,
+StatusOr<std::vector<QuantizedLayer>> Quantize(const ir::SanModel& model,
                                                const CompileOptions& options) {
   RETURN_IF_ERROR(model.Validate());
   if (options.threshold_profiles < 1 ||
@@ -106,8 +106,8 @@ StatusOr<std::vector<QuantizedLayer>> Quantize(const formats::SanModel& model,
   const double w_max = MaxWeightMagnitude(options.sign_handling);
   std::vector<QuantizedLayer> out;
   for (std::size_t k = 0; k < model.layers.size(); ++k) {
-    const formats::SanLayer& layer = model.layers[k];
-    const formats::DenseLayer& dense = layer.dense;
+    const ir::SanLayer& layer = model.layers[k];
+    const ir::DenseLayer& dense = layer.dense;
     QuantizedLayer q;
     LayerReport& r = q.report;
     r.name = dense.name.empty() ? "layer" + std::to_string(k) : dense.name;

@@ -1,6 +1,11 @@
-# DNN-to-SNN conversion: AnnModel -> SanModel, calibrated by running the
-# float reference, so it sits above the runtime.
+# DNN-to-SNN conversion of a ReLU/sigmoid actor, judged on the float
+# reference (fidelity/).
 sddpg_add_library(converter
   SOURCES convert.cc
-  PUBLIC_DEPS sddpg_loihi::formats sddpg_loihi::runtime sddpg_loihi::x86_host
+  PUBLIC_DEPS sddpg_loihi::ir sddpg_loihi::fidelity sddpg_loihi::x86_host
   PRIVATE_DEPS Eigen3::Eigen)
+
+# `sddpgc convert`.
+sddpg_add_library(converter_cli
+  SOURCES convert_cli.cc
+  PUBLIC_DEPS sddpg_loihi::converter sddpg_loihi::compiler sddpg_loihi::formats CLI11::CLI11)

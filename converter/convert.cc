@@ -7,7 +7,7 @@
 #include <Eigen/Dense>
 
 #include "sddpg/base/text_format.h"
-#include "sddpg/runtime/float_reference.h"
+#include "sddpg/fidelity/float_reference.h"
 #include "sddpg/x86_host/encoder.h"
 
 namespace sddpg::converter {
@@ -18,19 +18,19 @@ using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::Ro
 double Sigmoid(double z) { return 1.0 / (1.0 + std::exp(-z)); }
 double HardSigmoid(double z) { return std::clamp(z / 4.0 + 0.5, 0.0, 1.0); }
 
-Status CheckAnn(const formats::AnnModel& ann, const formats::StatesTrace& states) {
+Status CheckAnn(const ir::AnnModel& ann, const ir::StatesTrace& states) {
   RETURN_IF_ERROR(ann.Validate());
   for (std::size_t k = 0; k + 1 < ann.layers.size(); ++k) {
-    if (ann.layers[k].activation != formats::Activation::kRelu) {
+    if (ann.layers[k].activation != ir::Activation::kRelu) {
       return InvalidArgumentError("layer " + ann.layers[k].dense.name + " is " +
-                                  std::string(formats::ActivationName(ann.layers[k].activation)) +
+                                  std::string(ir::ActivationName(ann.layers[k].activation)) +
                                   "; conversion needs ReLU hidden layers (a ReLU is a rate)");
     }
   }
-  if (ann.layers.back().activation != formats::Activation::kSigmoid) {
+  if (ann.layers.back().activation != ir::Activation::kSigmoid) {
     return InvalidArgumentError(
         "output layer " + ann.layers.back().dense.name + " is " +
-        std::string(formats::ActivationName(ann.layers.back().activation)) +
+        std::string(ir::ActivationName(ann.layers.back().activation)) +
         "; conversion maps a sigmoid output to rates (SDDPG actors end in a sigmoid)");
   }
   if (states.num_inputs != ann.num_inputs) {
@@ -64,19 +64,18 @@ double Percentile(std::vector<float> values, double percentile) {
 }
 
 // The normalised SAN (every threshold `threshold`, IF neurons).
-formats::SanModel BuildSan(const formats::AnnModel& ann, const std::vector<double>& lambda,
-                           double threshold, double output_threshold,
-                           const ConvertOptions& options) {
+ir::SanModel BuildSan(const ir::AnnModel& ann, const std::vector<double>& lambda, double threshold,
+                      double output_threshold, const ConvertOptions& options) {
   const int timesteps = options.timesteps;
   const double gain = 1.0 - options.current_decay;
-  formats::SanModel san;
+  ir::SanModel san;
   san.num_inputs = ann.num_inputs;
   san.timesteps = timesteps;
   san.decoding = ann.decoding;
   san.provenance = ann.provenance;
   const std::size_t layers = ann.layers.size();
   for (std::size_t k = 0; k < layers; ++k) {
-    formats::SanLayer l;
+    ir::SanLayer l;
     l.dense = ann.layers[k].dense;
     const double previous = k == 0 ? 1.0 : lambda[k - 1];
     const bool last = k + 1 == layers;
@@ -95,15 +94,14 @@ formats::SanModel BuildSan(const formats::AnnModel& ann, const std::vector<doubl
 
 }  // namespace
 
-StatusOr<std::vector<std::vector<float>>> AnnActivations(const formats::AnnModel& ann,
-                                                         const formats::StatesTrace& states,
-                                                         int rows) {
+StatusOr<std::vector<std::vector<float>>> AnnActivations(const ir::AnnModel& ann,
+                                                         const ir::StatesTrace& states, int rows) {
   RETURN_IF_ERROR(CheckAnn(ann, states));
   rows = std::min(rows, states.num_rows());
   RowMatrix a = Eigen::Map<const RowMatrix>(states.probabilities.data(), rows, states.num_inputs);
   std::vector<std::vector<float>> out;
   for (std::size_t k = 0; k < ann.layers.size(); ++k) {
-    const formats::DenseLayer& d = ann.layers[k].dense;
+    const ir::DenseLayer& d = ann.layers[k].dense;
     const Eigen::Map<const RowMatrix> w(d.weights.data(), d.outputs, d.inputs);
     const Eigen::Map<const Eigen::RowVectorXf> b(d.bias.data(), d.outputs);
     RowMatrix z = a * w.transpose();
@@ -115,8 +113,8 @@ StatusOr<std::vector<std::vector<float>>> AnnActivations(const formats::AnnModel
   return out;
 }
 
-StatusOr<ConversionResult> ConvertAnnToSan(const formats::AnnModel& ann,
-                                           const formats::StatesTrace& calibration,
+StatusOr<ConversionResult> ConvertAnnToSan(const ir::AnnModel& ann,
+                                           const ir::StatesTrace& calibration,
                                            const ConvertOptions& options) {
   if (options.timesteps < 1) return InvalidArgumentError("timesteps must be >= 1");
   if (!(options.current_decay >= 0 && options.current_decay < 1) ||
@@ -188,15 +186,15 @@ StatusOr<ConversionResult> ConvertAnnToSan(const formats::AnnModel& ann,
                          std::span(spikes).subspan(n * window, window));
   }
   double best = std::numeric_limits<double>::infinity();
-  runtime::FloatInference inference;
+  fidelity::FloatInference inference;
   for (const double threshold : grid) {
     if (!(threshold > 0)) {
       return InvalidArgumentError("threshold factor " + std::to_string(threshold) + " must be > 0");
     }
     for (const double output_threshold : output_grid) {
-      formats::SanModel san = BuildSan(ann, lambda, threshold, output_threshold, options);
-      ASSIGN_OR_RETURN(runtime::FloatReferenceExecutor executor,
-                       runtime::FloatReferenceExecutor::Create(san));
+      ir::SanModel san = BuildSan(ann, lambda, threshold, output_threshold, options);
+      ASSIGN_OR_RETURN(fidelity::FloatReferenceExecutor executor,
+                       fidelity::FloatReferenceExecutor::Create(san));
       double error = 0, steering = 0;
       for (int n = 0; n < rows; ++n) {
         RETURN_IF_ERROR(

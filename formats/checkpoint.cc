@@ -77,7 +77,8 @@ StatusOr<ActorModel> LoadActorCheckpoint(const std::vector<std::string>& paths,
                                     ": an SDDPG checkpoint is a pair of pickles, give both: "
                                     "WEIGHTS.p BIAS.p");
       }
-      ASSIGN_OR_RETURN(SanModel model, ReadSddpgCheckpoint(paths[0], paths[1], options.timesteps));
+      ASSIGN_OR_RETURN(ir::SanModel model,
+                       ReadSddpgCheckpoint(paths[0], paths[1], options.timesteps));
       return ActorModel(std::move(model));
     }
     case FileFormat::kTorchLegacy:
@@ -88,10 +89,11 @@ StatusOr<ActorModel> LoadActorCheckpoint(const std::vector<std::string>& paths,
       }
       ASSIGN_OR_RETURN(const TorchStateDict state, ReadTorchStateDict(paths[0]));
       if (options.torch_is_spiking) {
-        ASSIGN_OR_RETURN(SanModel model, StateDictToSanModel(state, paths[0], options.timesteps));
+        ASSIGN_OR_RETURN(ir::SanModel model,
+                         StateDictToSanModel(state, paths[0], options.timesteps));
         return ActorModel(std::move(model));
       }
-      ASSIGN_OR_RETURN(AnnModel model, StateDictToAnnModel(state, paths[0]));
+      ASSIGN_OR_RETURN(ir::AnnModel model, StateDictToAnnModel(state, paths[0]));
       return ActorModel(std::move(model));
     }
     case FileFormat::kNirHdf5: {
@@ -101,7 +103,7 @@ StatusOr<ActorModel> LoadActorCheckpoint(const std::vector<std::string>& paths,
       }
       NirImportOptions nir;
       nir.timesteps = options.timesteps;
-      ASSIGN_OR_RETURN(SanModel model, ReadNirModel(paths[0], nir));
+      ASSIGN_OR_RETURN(ir::SanModel model, ReadNirModel(paths[0], nir));
       return ActorModel(std::move(model));
     }
     case FileFormat::kLnet:

@@ -683,7 +683,7 @@ class ChainBuilder {
   ChainBuilder(const std::string& file, const NirImportOptions& options, Flattener& flat)
       : file_(file), options_(options), nodes_(flat.nodes), edges_(flat.edges) {}
 
-  StatusOr<SanModel> Build(const std::string& version) {
+  StatusOr<ir::SanModel> Build(const std::string& version) {
     RETURN_IF_ERROR(EliminatePassNodes());
     const int n = static_cast<int>(nodes_.size());
     preds_.assign(n, {});
@@ -829,7 +829,7 @@ class ChainBuilder {
                          "'; the SDDPG network's outputs are the spike counts of its last layer");
     }
 
-    SanModel model;
+    ir::SanModel model;
     model.timesteps = options_.timesteps;
     model.num_inputs = static_cast<int>(num_inputs);
     model.provenance.format = "nir-hdf5";
@@ -867,7 +867,7 @@ class ChainBuilder {
                              "' and the layer itself (recurrence) can feed a layer");
         }
       }
-      ASSIGN_OR_RETURN(SanLayer layer,
+      ASSIGN_OR_RETURN(ir::SanLayer layer,
                        MakeLayer(k, neuron, *forward, recurrent, &model.provenance));
       model.layers.push_back(std::move(layer));
       prev = neuron;
@@ -1100,11 +1100,11 @@ class ChainBuilder {
     return d;
   }
 
-  StatusOr<SanLayer> MakeLayer(std::size_t k, int neuron, const Connection& forward,
-                               const Connection* recurrent, Provenance* provenance) const {
+  StatusOr<ir::SanLayer> MakeLayer(std::size_t k, int neuron, const Connection& forward,
+                                   const Connection* recurrent, ir::Provenance* provenance) const {
     const std::string& type = nodes_[neuron].raw->type;
     const int size = static_cast<int>(sizes_[neuron]);
-    SanLayer layer;
+    ir::SanLayer layer;
     double d_c = 0, d_v = 1;
     std::vector<double> gain(static_cast<std::size_t>(size), 1.0);
     const double dt = options_.dt_s;
@@ -1172,7 +1172,7 @@ class ChainBuilder {
       layer.dense.bias[n] = ToFloat(gain[n] * b);
     }
     if (recurrent != nullptr) {
-      DenseLayer rec;
+      ir::DenseLayer rec;
       rec.name = nodes_[recurrent->chain.empty() ? neuron : recurrent->chain.back()].name;
       rec.inputs = rec.outputs = size;
       rec.weights.resize(static_cast<std::size_t>(size) * size);
@@ -1349,7 +1349,7 @@ class Writer {
 
   // snnTorch's Synaptic export: tau = dt / (1 - d), r = tau_mem / dt,
   // w_in = tau_syn / dt, v_leak = v_reset = 0.
-  Status CubaLif(hid_t nodes, const std::string& name, const SanLayer& layer, double dt) const {
+  Status CubaLif(hid_t nodes, const std::string& name, const ir::SanLayer& layer, double dt) const {
     const int n = layer.dense.outputs;
     const double tau_syn = dt / (1.0 - static_cast<double>(layer.neuron.current_decay));
     const double tau_mem = dt / (1.0 - static_cast<double>(layer.neuron.voltage_decay));
@@ -1367,7 +1367,7 @@ class Writer {
     return Types(g.get(), n, n);
   }
 
-  Status Matrix(hid_t nodes, const std::string& name, const DenseLayer& dense,
+  Status Matrix(hid_t nodes, const std::string& name, const ir::DenseLayer& dense,
                 bool with_bias) const {
     ASSIGN_OR_RETURN(Hid g, Group(nodes, name));
     RETURN_IF_ERROR(String(g.get(), "type", with_bias ? "Affine" : "Linear"));
@@ -1395,8 +1395,8 @@ std::string_view NirSupportedNodeTypes() {
   return "Input, Output, Affine, Linear, Scale, CubaLIF, LIF, IF, NIRGraph (subgraphs)";
 }
 
-StatusOr<SanModel> ParseNirModel(std::span<const std::uint8_t> file_bytes, const std::string& name,
-                                 const NirImportOptions& options) {
+StatusOr<ir::SanModel> ParseNirModel(std::span<const std::uint8_t> file_bytes,
+                                     const std::string& name, const NirImportOptions& options) {
   if (!(options.dt_s > 0 && std::isfinite(options.dt_s))) {
     return InvalidArgumentError("--nir-dt " + Num(options.dt_s) + " must be a time step > 0 s");
   }
@@ -1448,20 +1448,20 @@ StatusOr<SanModel> ParseNirModel(std::span<const std::uint8_t> file_bytes, const
   return chain.Build(version);
 }
 
-StatusOr<SanModel> ReadNirModel(const std::string& path, const NirImportOptions& options) {
+StatusOr<ir::SanModel> ReadNirModel(const std::string& path, const NirImportOptions& options) {
   ASSIGN_OR_RETURN(const std::vector<std::uint8_t> bytes, ReadFileBytes(path, kMaxNirFileBytes));
   return options.isolate ? ParseNirModelIsolated(bytes, path, options)
                          : ParseNirModel(bytes, path, options);
 }
 
-StatusOr<std::vector<std::uint8_t>> SerializeNirModel(const SanModel& model,
+StatusOr<std::vector<std::uint8_t>> SerializeNirModel(const ir::SanModel& model,
                                                       const NirExportOptions& options) {
   RETURN_IF_ERROR(model.Validate());
   if (!(options.dt_s > 0 && std::isfinite(options.dt_s))) {
     return InvalidArgumentError("--nir-dt " + Num(options.dt_s) + " must be a time step > 0 s");
   }
   for (std::size_t k = 0; k < model.layers.size(); ++k) {
-    const LifParams& n = model.layers[k].neuron;
+    const ir::LifParams& n = model.layers[k].neuron;
     if (n.current_decay >= 1.0f || n.voltage_decay >= 1.0f) {
       return InvalidArgumentError(
           "layer " + std::to_string(k) + ": decay d_c = " + Num(n.current_decay) +
@@ -1493,7 +1493,7 @@ StatusOr<std::vector<std::uint8_t>> SerializeNirModel(const SanModel& model,
   std::string previous = "input";
   RETURN_IF_ERROR(w.InputNode(nodes.get(), "input", model.num_inputs));
   for (std::size_t k = 0; k < model.layers.size(); ++k) {
-    const SanLayer& layer = model.layers[k];
+    const ir::SanLayer& layer = model.layers[k];
     const std::string affine =
         unique(SafeNodeName(layer.dense.name) ? layer.dense.name : "fc" + std::to_string(k));
     const std::string lif = unique("lif" + std::to_string(k));
@@ -1543,7 +1543,7 @@ StatusOr<std::vector<std::uint8_t>> SerializeNirModel(const SanModel& model,
   return bytes;
 }
 
-Status WriteNirModel(const SanModel& model, const std::string& path,
+Status WriteNirModel(const ir::SanModel& model, const std::string& path,
                      const NirExportOptions& options) {
   ASSIGN_OR_RETURN(const std::vector<std::uint8_t> bytes, SerializeNirModel(model, options));
   return WriteFileAtomically(path, bytes);

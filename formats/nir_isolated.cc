@@ -26,7 +26,7 @@ class Writer {
     U64(v.size());
     if (!v.empty()) out_.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float));
   }
-  void Dense(const DenseLayer& d) {
+  void Dense(const ir::DenseLayer& d) {
     Str(d.name);
     U64(static_cast<std::uint64_t>(d.inputs));
     U64(static_cast<std::uint64_t>(d.outputs));
@@ -63,7 +63,7 @@ class Reader {
     *v = static_cast<int>(n);
     return true;
   }
-  bool Dense(DenseLayer* d) {
+  bool Dense(ir::DenseLayer* d) {
     return Str(&d->name) && Int(&d->inputs) && Int(&d->outputs) && Floats(&d->weights) &&
            Floats(&d->bias);
   }
@@ -81,18 +81,18 @@ class Reader {
   std::size_t at_ = 0;
 };
 
-std::string Encode(const StatusOr<SanModel>& result) {
+std::string Encode(const StatusOr<ir::SanModel>& result) {
   Writer w;
   w.U64(static_cast<std::uint64_t>(result.status().code()));
   w.Str(result.status().message());
   if (!result.ok()) return w.bytes();
-  const SanModel& m = *result;
+  const ir::SanModel& m = *result;
   w.U64(static_cast<std::uint64_t>(m.num_inputs));
   w.U64(static_cast<std::uint64_t>(m.timesteps));
   w.F32(m.decoding.wheel_speed_min_mps);
   w.F32(m.decoding.wheel_speed_max_mps);
   w.U64(m.layers.size());
-  for (const SanLayer& l : m.layers) {
+  for (const ir::SanLayer& l : m.layers) {
     w.Dense(l.dense);
     w.F32(l.neuron.threshold);
     w.F32(l.neuron.current_decay);
@@ -108,7 +108,7 @@ std::string Encode(const StatusOr<SanModel>& result) {
   return w.bytes();
 }
 
-StatusOr<SanModel> Decode(const std::string& bytes, const std::string& name) {
+StatusOr<ir::SanModel> Decode(const std::string& bytes, const std::string& name) {
   Reader r(bytes);
   std::uint64_t code = 0, count = 0, flag = 0;
   std::string message;
@@ -119,13 +119,13 @@ StatusOr<SanModel> Decode(const std::string& bytes, const std::string& name) {
     return corrupt;
   }
   if (code != 0) return Status(static_cast<StatusCode>(code), message);
-  SanModel m;
+  ir::SanModel m;
   if (!r.Int(&m.num_inputs) || !r.Int(&m.timesteps) || !r.F32(&m.decoding.wheel_speed_min_mps) ||
       !r.F32(&m.decoding.wheel_speed_max_mps) || !r.U64(&count) || count > 4096) {
     return corrupt;
   }
   m.layers.resize(count);
-  for (SanLayer& l : m.layers) {
+  for (ir::SanLayer& l : m.layers) {
     if (!r.Dense(&l.dense) || !r.F32(&l.neuron.threshold) || !r.F32(&l.neuron.current_decay) ||
         !r.F32(&l.neuron.voltage_decay) || !r.U64(&flag)) {
       return corrupt;
@@ -175,8 +175,9 @@ constexpr bool kSanitized = false;
 
 }  // namespace
 
-StatusOr<SanModel> ParseNirModelIsolated(std::span<const std::uint8_t> file_bytes,
-                                         const std::string& name, const NirImportOptions& options) {
+StatusOr<ir::SanModel> ParseNirModelIsolated(std::span<const std::uint8_t> file_bytes,
+                                             const std::string& name,
+                                             const NirImportOptions& options) {
   int fds[2];
   if (::pipe(fds) != 0) {
     return InternalError(name + ": cannot create a pipe for the NIR parser (" +

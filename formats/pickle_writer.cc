@@ -168,9 +168,9 @@ StatusOr<std::vector<std::uint8_t>> PickleFloat32ArrayList(
   return p.Take();
 }
 
-StatusOr<SddpgPickles> SerializeSddpgCheckpoint(std::span<const DenseLayer> layers) {
+StatusOr<SddpgPickles> SerializeSddpgCheckpoint(std::span<const ir::DenseLayer> layers) {
   std::vector<Float32ArrayView> weights, bias;
-  for (const DenseLayer& layer : layers) {
+  for (const ir::DenseLayer& layer : layers) {
     weights.push_back({{layer.outputs, layer.inputs}, layer.weights});
     bias.push_back({{layer.outputs}, layer.bias});
   }
@@ -180,7 +180,7 @@ StatusOr<SddpgPickles> SerializeSddpgCheckpoint(std::span<const DenseLayer> laye
   return out;
 }
 
-Status WriteSddpgCheckpoint(std::span<const DenseLayer> layers, const std::string& weights_path,
+Status WriteSddpgCheckpoint(std::span<const ir::DenseLayer> layers, const std::string& weights_path,
                             const std::string& bias_path) {
   ASSIGN_OR_RETURN(const SddpgPickles pickles, SerializeSddpgCheckpoint(layers));
   RETURN_IF_ERROR(WriteFileAtomically(weights_path, pickles.weights));

@@ -42,10 +42,10 @@ StatusOr<std::vector<const NdArray*>> ArrayList(const PyObject& root, const std:
 
 }  // namespace
 
-StatusOr<SanModel> ParseSddpgCheckpoint(std::span<const std::uint8_t> weights_bytes,
-                                        const std::string& weights_name,
-                                        std::span<const std::uint8_t> bias_bytes,
-                                        const std::string& bias_name, int timesteps) {
+StatusOr<ir::SanModel> ParseSddpgCheckpoint(std::span<const std::uint8_t> weights_bytes,
+                                            const std::string& weights_name,
+                                            std::span<const std::uint8_t> bias_bytes,
+                                            const std::string& bias_name, int timesteps) {
   auto weights_pickle = ParsePickle(weights_bytes);
   if (!weights_pickle.ok()) return weights_pickle.status().WithContext(weights_name);
   auto bias_pickle = ParsePickle(bias_bytes);
@@ -61,14 +61,14 @@ StatusOr<SanModel> ParseSddpgCheckpoint(std::span<const std::uint8_t> weights_by
                                 std::to_string(biases.size()));
   }
 
-  SanModel model;
+  ir::SanModel model;
   model.timesteps = timesteps;
   model.num_inputs = static_cast<int>(weights[0]->shape[1]);
   model.provenance.source_files = {weights_name, bias_name};
   model.provenance.format = "sddpg-pickle";
   for (std::size_t k = 0; k < weights.size(); ++k) {
     const std::string layer_what = "layer " + std::to_string(k);
-    SanLayer layer;
+    ir::SanLayer layer;
     layer.dense.name = "layer" + std::to_string(k);
     constexpr std::int64_t kMaxDim = 1 << 24;
     if (weights[k]->shape[0] > kMaxDim || weights[k]->shape[1] > kMaxDim) {
@@ -101,8 +101,8 @@ StatusOr<SanModel> ParseSddpgCheckpoint(std::span<const std::uint8_t> weights_by
   return model;
 }
 
-StatusOr<SanModel> ReadSddpgCheckpoint(const std::string& weights_path,
-                                       const std::string& bias_path, int timesteps) {
+StatusOr<ir::SanModel> ReadSddpgCheckpoint(const std::string& weights_path,
+                                           const std::string& bias_path, int timesteps) {
   ASSIGN_OR_RETURN(const std::vector<std::uint8_t> weights, ReadFileBytes(weights_path));
   ASSIGN_OR_RETURN(const std::vector<std::uint8_t> bias, ReadFileBytes(bias_path));
   return ParseSddpgCheckpoint(weights, weights_path, bias, bias_path, timesteps);

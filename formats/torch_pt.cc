@@ -326,7 +326,8 @@ StatusOr<TorchStateDict> ParseZip(std::span<const std::uint8_t> bytes, const std
 }
 
 // fcN.weight / fcN.bias for N = 1, 2, ... in order, as float32 dense layers.
-StatusOr<std::vector<DenseLayer>> FcChain(const TorchStateDict& state, const std::string& what) {
+StatusOr<std::vector<ir::DenseLayer>> FcChain(const TorchStateDict& state,
+                                              const std::string& what) {
   std::map<int, std::pair<const NdArray*, const NdArray*>> layers;
   for (const NamedTensor& tensor : state.tensors) {
     std::string name = tensor.name;
@@ -344,7 +345,7 @@ StatusOr<std::vector<DenseLayer>> FcChain(const TorchStateDict& state, const std
     (std::strcmp(kind, "weight") == 0 ? slot.first : slot.second) = &tensor.array;
   }
   if (layers.empty()) return InvalidArgumentError(what + ": state_dict holds no tensors");
-  std::vector<DenseLayer> chain;
+  std::vector<ir::DenseLayer> chain;
   int expected = 1;
   for (const auto& [index, arrays] : layers) {
     const std::string layer = "fc" + std::to_string(index);
@@ -366,7 +367,7 @@ StatusOr<std::vector<DenseLayer>> FcChain(const TorchStateDict& state, const std
       return InvalidArgumentError(what + ": " + layer + ".bias has shape " +
                                   arrays.second->ShapeString() + ", expected (out,)");
     }
-    DenseLayer dense;
+    ir::DenseLayer dense;
     dense.name = layer;
     dense.outputs = static_cast<int>(arrays.first->shape[0]);
     dense.inputs = static_cast<int>(arrays.first->shape[1]);
@@ -413,29 +414,30 @@ StatusOr<TorchStateDict> ReadTorchStateDict(const std::string& path) {
   return ParseTorchStateDict(bytes, path);
 }
 
-StatusOr<SanModel> StateDictToSanModel(const TorchStateDict& state, const std::string& source_name,
-                                       int timesteps) {
-  ASSIGN_OR_RETURN(std::vector<DenseLayer> chain, FcChain(state, source_name));
-  SanModel model;
+StatusOr<ir::SanModel> StateDictToSanModel(const TorchStateDict& state,
+                                           const std::string& source_name, int timesteps) {
+  ASSIGN_OR_RETURN(std::vector<ir::DenseLayer> chain, FcChain(state, source_name));
+  ir::SanModel model;
   model.timesteps = timesteps;
   model.num_inputs = chain.front().inputs;
   model.provenance.source_files = {source_name};
   model.provenance.format = state.format;
-  for (DenseLayer& dense : chain) model.layers.push_back({std::move(dense), LifParams{}});
+  for (ir::DenseLayer& dense : chain) model.layers.push_back({std::move(dense), ir::LifParams{}});
   Status valid = model.Validate();
   if (!valid.ok()) return valid.WithContext(source_name);
   return model;
 }
 
-StatusOr<AnnModel> StateDictToAnnModel(const TorchStateDict& state,
-                                       const std::string& source_name) {
-  ASSIGN_OR_RETURN(std::vector<DenseLayer> chain, FcChain(state, source_name));
-  AnnModel model;
+StatusOr<ir::AnnModel> StateDictToAnnModel(const TorchStateDict& state,
+                                           const std::string& source_name) {
+  ASSIGN_OR_RETURN(std::vector<ir::DenseLayer> chain, FcChain(state, source_name));
+  ir::AnnModel model;
   model.num_inputs = chain.front().inputs;
   model.provenance.source_files = {source_name};
   model.provenance.format = state.format;
   for (std::size_t k = 0; k < chain.size(); ++k) {
-    const Activation activation = k + 1 == chain.size() ? Activation::kSigmoid : Activation::kRelu;
+    const ir::Activation activation =
+        k + 1 == chain.size() ? ir::Activation::kSigmoid : ir::Activation::kRelu;
     model.layers.push_back({std::move(chain[k]), activation});
   }
   Status valid = model.Validate();

@@ -320,7 +320,7 @@ Status CheckExpectation(const char* what, int expected) {
 // ---------------------------------------------------------------------------
 // STATES.csv
 
-Status ValidateStatesTrace(const StatesTrace& trace) {
+Status ValidateStatesTrace(const ir::StatesTrace& trace) {
   const int n = trace.num_inputs;
   if (n < 1 || n > kMaxTraceColumns) {
     return InvalidArgumentError("StatesTrace: num_inputs is " + std::to_string(n) +
@@ -345,8 +345,8 @@ Status ValidateStatesTrace(const StatesTrace& trace) {
   return OkStatus();
 }
 
-StatusOr<StatesTrace> ParseStatesCsv(std::string_view text, const std::string& source_name,
-                                     int expected_inputs) {
+StatusOr<ir::StatesTrace> ParseStatesCsv(std::string_view text, const std::string& source_name,
+                                         int expected_inputs) {
   RETURN_IF_ERROR(CheckExpectation("expected_inputs", expected_inputs));
   LineReader reader(text);
   std::vector<std::string_view> fields;
@@ -367,7 +367,7 @@ StatusOr<StatesTrace> ParseStatesCsv(std::string_view text, const std::string& s
                          " (" + NameRange("p", found) + ")");
   }
 
-  StatesTrace trace;
+  ir::StatesTrace trace;
   trace.num_inputs = static_cast<int>(found);
   const std::string columns = NameRange("p", found);
   Status status;
@@ -389,13 +389,13 @@ StatusOr<StatesTrace> ParseStatesCsv(std::string_view text, const std::string& s
   return trace;
 }
 
-StatusOr<StatesTrace> ReadStatesCsv(const std::string& path, int expected_inputs) {
+StatusOr<ir::StatesTrace> ReadStatesCsv(const std::string& path, int expected_inputs) {
   ASSIGN_OR_RETURN(const std::vector<std::uint8_t> bytes, ReadFileBytes(path, kMaxTraceFileBytes));
   return ParseStatesCsv(std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()),
                         path, expected_inputs);
 }
 
-StatusOr<std::string> FormatStatesCsv(const StatesTrace& trace) {
+StatusOr<std::string> FormatStatesCsv(const ir::StatesTrace& trace) {
   RETURN_IF_ERROR(ValidateStatesTrace(trace));
   std::string out;
   for (int i = 0; i < trace.num_inputs; ++i) {
@@ -410,7 +410,7 @@ StatusOr<std::string> FormatStatesCsv(const StatesTrace& trace) {
   return out;
 }
 
-Status WriteStatesCsv(const std::string& path, const StatesTrace& trace) {
+Status WriteStatesCsv(const std::string& path, const ir::StatesTrace& trace) {
   StatusOr<std::string> text = FormatStatesCsv(trace);
   if (!text.ok()) return text.status().WithContext(path + ": not written");
   return WriteFileAtomically(path, *text);
@@ -419,7 +419,7 @@ Status WriteStatesCsv(const std::string& path, const StatesTrace& trace) {
 // ---------------------------------------------------------------------------
 // SPIKES.csv
 
-Status ValidateSpikesTrace(const SpikesTrace& trace) {
+Status ValidateSpikesTrace(const ir::SpikesTrace& trace) {
   const int n = trace.num_inputs;
   if (n < 1 || n > kMaxTraceColumns - 2) {
     return InvalidArgumentError("SpikesTrace: num_inputs is " + std::to_string(n) +
@@ -457,8 +457,8 @@ Status ValidateSpikesTrace(const SpikesTrace& trace) {
   return OkStatus();
 }
 
-StatusOr<SpikesTrace> ParseSpikesCsv(std::string_view text, const std::string& source_name,
-                                     int expected_inputs, int expected_timesteps) {
+StatusOr<ir::SpikesTrace> ParseSpikesCsv(std::string_view text, const std::string& source_name,
+                                         int expected_inputs, int expected_timesteps) {
   RETURN_IF_ERROR(CheckExpectation("expected_inputs", expected_inputs));
   RETURN_IF_ERROR(CheckExpectation("expected_timesteps", expected_timesteps));
   LineReader reader(text);
@@ -493,7 +493,7 @@ StatusOr<SpikesTrace> ParseSpikesCsv(std::string_view text, const std::string& s
                          NameRange("i", n) + ")");
   }
 
-  SpikesTrace trace;
+  ir::SpikesTrace trace;
   trace.num_inputs = static_cast<int>(n);
   const std::string columns = "inference,t," + NameRange("i", n);
   // T is unknown (-1) until inference 0 ends, unless the caller fixed it.
@@ -594,14 +594,14 @@ StatusOr<SpikesTrace> ParseSpikesCsv(std::string_view text, const std::string& s
   return trace;
 }
 
-StatusOr<SpikesTrace> ReadSpikesCsv(const std::string& path, int expected_inputs,
-                                    int expected_timesteps) {
+StatusOr<ir::SpikesTrace> ReadSpikesCsv(const std::string& path, int expected_inputs,
+                                        int expected_timesteps) {
   ASSIGN_OR_RETURN(const std::vector<std::uint8_t> bytes, ReadFileBytes(path, kMaxTraceFileBytes));
   return ParseSpikesCsv(std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()),
                         path, expected_inputs, expected_timesteps);
 }
 
-StatusOr<std::string> FormatSpikesCsv(const SpikesTrace& trace) {
+StatusOr<std::string> FormatSpikesCsv(const ir::SpikesTrace& trace) {
   RETURN_IF_ERROR(ValidateSpikesTrace(trace));
   std::string out = "inference,t";
   for (int i = 0; i < trace.num_inputs; ++i) {
@@ -627,7 +627,7 @@ StatusOr<std::string> FormatSpikesCsv(const SpikesTrace& trace) {
   return out;
 }
 
-Status WriteSpikesCsv(const std::string& path, const SpikesTrace& trace) {
+Status WriteSpikesCsv(const std::string& path, const ir::SpikesTrace& trace) {
   StatusOr<std::string> text = FormatSpikesCsv(trace);
   if (!text.ok()) return text.status().WithContext(path + ": not written");
   return WriteFileAtomically(path, *text);
@@ -636,7 +636,7 @@ Status WriteSpikesCsv(const std::string& path, const SpikesTrace& trace) {
 // ---------------------------------------------------------------------------
 // ACTIONS.csv
 
-Status ValidateActionsTrace(const ActionsTrace& trace) {
+Status ValidateActionsTrace(const ir::ActionsTrace& trace) {
   const int k = trace.num_outputs;
   const int l = trace.num_layers;
   if (k < 1 || l < 0 || static_cast<std::int64_t>(k) + l + 3 > kMaxTraceColumns) {
@@ -646,7 +646,7 @@ Status ValidateActionsTrace(const ActionsTrace& trace) {
                                 std::to_string(kMaxTraceColumns) + " columns");
   }
   for (std::size_t r = 0; r < trace.rows.size(); ++r) {
-    const ActionRow& row = trace.rows[r];
+    const ir::ActionRow& row = trace.rows[r];
     const std::string where = "ActionsTrace: row " + std::to_string(r) + ": ";
     if (row.inference != static_cast<std::int64_t>(r)) {
       return InvalidArgumentError(where + "inference is " + std::to_string(row.inference) +
@@ -682,8 +682,8 @@ Status ValidateActionsTrace(const ActionsTrace& trace) {
   return OkStatus();
 }
 
-StatusOr<ActionsTrace> ParseActionsCsv(std::string_view text, const std::string& source_name,
-                                       int expected_outputs, int expected_layers) {
+StatusOr<ir::ActionsTrace> ParseActionsCsv(std::string_view text, const std::string& source_name,
+                                           int expected_outputs, int expected_layers) {
   RETURN_IF_ERROR(CheckExpectation("expected_outputs", expected_outputs));
   LineReader reader(text);
   std::vector<std::string_view> fields;
@@ -740,7 +740,7 @@ StatusOr<ActionsTrace> ParseActionsCsv(std::string_view text, const std::string&
                          " (" + NameRange("layer", l) + ")");
   }
 
-  ActionsTrace trace;
+  ir::ActionsTrace trace;
   trace.num_outputs = static_cast<int>(k);
   trace.num_layers = static_cast<int>(l);
   std::string columns = "inference," + NameRange("count", k) + ",left_mps,right_mps";
@@ -750,7 +750,7 @@ StatusOr<ActionsTrace> ParseActionsCsv(std::string_view text, const std::string&
   while (NextRow(&reader, source_name, found_fields, columns, &fields, &status)) {
     const std::int64_t line = reader.line_number();
     const auto expected_id = static_cast<std::int64_t>(trace.rows.size());
-    ActionRow row;
+    ir::ActionRow row;
     if (!ParseCount(fields[0], INT64_MAX, &row.inference, &why)) {
       return InvalidAt(source_name, line, 1, "expected an inference id (integer >= 0), " + why);
     }
@@ -796,22 +796,22 @@ StatusOr<ActionsTrace> ParseActionsCsv(std::string_view text, const std::string&
   return trace;
 }
 
-StatusOr<ActionsTrace> ReadActionsCsv(const std::string& path, int expected_outputs,
-                                      int expected_layers) {
+StatusOr<ir::ActionsTrace> ReadActionsCsv(const std::string& path, int expected_outputs,
+                                          int expected_layers) {
   ASSIGN_OR_RETURN(const std::vector<std::uint8_t> bytes, ReadFileBytes(path, kMaxTraceFileBytes));
   return ParseActionsCsv(
       std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()), path,
       expected_outputs, expected_layers);
 }
 
-StatusOr<std::string> FormatActionsCsv(const ActionsTrace& trace) {
+StatusOr<std::string> FormatActionsCsv(const ir::ActionsTrace& trace) {
   RETURN_IF_ERROR(ValidateActionsTrace(trace));
   std::string out = "inference";
   for (int j = 0; j < trace.num_outputs; ++j) out += "," + Name("count", j);
   out += ",left_mps,right_mps";
   for (int j = 0; j < trace.num_layers; ++j) out += "," + Name("layer", j);
   out += '\n';
-  for (const ActionRow& row : trace.rows) {
+  for (const ir::ActionRow& row : trace.rows) {
     AppendInt(&out, row.inference);
     for (int c : row.counts) {
       out += ',';
@@ -830,7 +830,7 @@ StatusOr<std::string> FormatActionsCsv(const ActionsTrace& trace) {
   return out;
 }
 
-Status WriteActionsCsv(const std::string& path, const ActionsTrace& trace) {
+Status WriteActionsCsv(const std::string& path, const ir::ActionsTrace& trace) {
   StatusOr<std::string> text = FormatActionsCsv(trace);
   if (!text.ok()) return text.status().WithContext(path + ": not written");
   return WriteFileAtomically(path, *text);

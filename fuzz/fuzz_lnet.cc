@@ -14,7 +14,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (program.ok()) {
     // A program the reader accepted must stand on its own: validating and
     // re-serializing it again must succeed.
-    if (!sddpg::formats::ValidateProgram(*program).ok()) std::abort();
+    if (!sddpg::ir::ValidateProgram(*program).ok()) std::abort();
     if (!sddpg::formats::SerializeProgram(*program).ok()) std::abort();
   }
   return 0;

@@ -4,6 +4,7 @@
 #include <optional>
 #include <vector>
 
+#include "sddpg/formats/lnet.h"
 #include "sddpg/runtime/energy_report.h"
 #include "sddpg/runtime/timing_model.h"
 
@@ -61,7 +62,7 @@ struct Controller::State {
   std::vector<CoreCounters> before;
 };
 
-StatusOr<Controller> Controller::Create(const formats::Program& program,
+StatusOr<Controller> Controller::Create(const ir::Program& program,
                                         const ControllerConfig& config) {
   if (program.num_outputs < 2) {
     return InvalidArgumentError("the controller drives two wheels: the program has " +
@@ -104,7 +105,7 @@ StatusOr<Controller> Controller::Create(const formats::Program& program,
 
 StatusOr<Controller> Controller::FromFile(const std::string& lnet_path,
                                           const ControllerConfig& config) {
-  ASSIGN_OR_RETURN(const formats::Program program, formats::ReadProgramFile(lnet_path));
+  ASSIGN_OR_RETURN(const ir::Program program, formats::ReadProgramFile(lnet_path));
   return Create(program, config);
 }
 

@@ -619,8 +619,8 @@ void Engine::Impl::Step() {
 
 // ------------------------------------------------------------------ Create
 
-StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOptions& options) {
-  RETURN_IF_ERROR(formats::ValidateProgram(program));
+StatusOr<Engine> Engine::Create(const ir::Program& program, const EngineOptions& options) {
+  RETURN_IF_ERROR(ir::ValidateProgram(program));
   auto impl = std::make_unique<Impl>();
   Impl& e = *impl;
   e.options = options;

@@ -20,7 +20,7 @@ std::optional<PaperLoihiRow> PaperRowFor(int timesteps) {
   return std::nullopt;
 }
 
-RunRecorder::RunRecorder(const formats::Program& program, const Controller& controller,
+RunRecorder::RunRecorder(const ir::Program& program, const Controller& controller,
                          TimingMode timing)
     : controller_(controller), timing_(timing) {
   timesteps_ = static_cast<int>(program.schedule->timesteps);

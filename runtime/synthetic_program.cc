@@ -48,7 +48,7 @@ std::unique_ptr<lnet::CoreT> NewCore(std::uint32_t k) {
 
 }  // namespace
 
-StatusOr<formats::Program> MakeSyntheticProgram(const SyntheticProgramSpec& spec) {
+StatusOr<ir::Program> MakeSyntheticProgram(const SyntheticProgramSpec& spec) {
   if (spec.num_inputs == 0 || spec.layer_sizes.empty() || spec.compartments_per_core == 0 ||
       spec.timesteps == 0) {
     return InvalidArgumentError(
@@ -68,7 +68,7 @@ StatusOr<formats::Program> MakeSyntheticProgram(const SyntheticProgramSpec& spec
   }
   SplitMix64 rng(spec.seed);
 
-  formats::Program p;
+  ir::Program p;
   p.geometry = std::make_unique<lnet::GeometryT>();
   p.num_inputs = spec.num_inputs;
   p.num_outputs = spec.layer_sizes.back();
@@ -227,7 +227,7 @@ StatusOr<formats::Program> MakeSyntheticProgram(const SyntheticProgramSpec& spec
   s->output_window = std::make_unique<lnet::StepWindow>(depth + 1, spec.timesteps + depth);
   p.schedule = std::move(s);
 
-  RETURN_IF_ERROR(formats::ValidateProgram(p).WithContext("synthetic program"));
+  RETURN_IF_ERROR(ir::ValidateProgram(p).WithContext("synthetic program"));
   return p;
 }
 

@@ -187,7 +187,8 @@ struct TimingModel::Impl {
           "TimingModel: the engine has " + std::to_string(engine.num_cores()) + " cores and " +
           std::to_string(engine.num_compartments()) +
           " compartments; the timing model's program has " + std::to_string(core_id.size()) +
-          " and " + std::to_string(total_compartments) + ". Create both from the same Program.");
+          " and " + std::to_string(total_compartments) +
+          ". Create both from the same Program.");
     }
     const std::span<const CoreCounters> c = engine.counters();
     for (std::size_t k = 0; k < core_id.size(); ++k) {
@@ -431,9 +432,9 @@ void TimingModel::Impl::Time(const Engine& engine) {
 
 // ------------------------------------------------------------------ Create
 
-StatusOr<TimingModel> TimingModel::Create(const formats::Program& program,
+StatusOr<TimingModel> TimingModel::Create(const ir::Program& program,
                                           const TimingOptions& options) {
-  RETURN_IF_ERROR(formats::ValidateProgram(program));
+  RETURN_IF_ERROR(ir::ValidateProgram(program));
   const loihi::EnergyProfile& p = options.profile;
   const std::pair<std::string_view, double> latencies[] = {
       {"synaptic_op_ns", p.synaptic_op_ns.value},

@@ -29,7 +29,7 @@ sddpg_add_test(checkpoint_test SOURCES sddpg_checkpoint_test.cc torch_pt_test.cc
                DEPS sddpg_loihi::formats PkgConfig::LIBZIP)
 sddpg_add_test(lnet_test SOURCES lnet_test.cc DEPS sddpg_loihi::formats)
 sddpg_add_test(traces_test SOURCES traces_test.cc DEPS sddpg_loihi::formats)
-sddpg_add_test(float_reference_test SOURCES float_reference_test.cc DEPS sddpg_loihi::runtime)
+sddpg_add_test(float_reference_test SOURCES float_reference_test.cc DEPS sddpg_loihi::fidelity sddpg_loihi::formats)
 
 # The installed package works for an out-of-tree CMake project. Only
 # meaningful for a normal build: sanitizer and fuzz flags are not exported.
@@ -37,9 +37,16 @@ if(NOT SANITIZE AND NOT FUZZ)
   add_test(NAME install_consumer
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer_test.sh ${CMAKE_BINARY_DIR}
                    ${CMAKE_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/install_consumer)
-  set_tests_properties(install_consumer PROPERTIES LABELS "install" TIMEOUT 300
-                       PASS_REGULAR_EXPRESSION "output spikes: 3")
+  # The script's exit code decides (no PASS_REGULAR_EXPRESSION, which would
+  # make CTest ignore it).
+  set_tests_properties(install_consumer PROPERTIES LABELS "install" TIMEOUT 300)
 endif()
+
+# The folder graph of docs/ARCHITECTURE.md, declared in tests/layering.txt.
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME layering COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/check_layering.py
+                               ${CMAKE_SOURCE_DIR})
+set_tests_properties(layering PROPERTIES LABELS "unit")
 
 sddpg_add_test(sddpgc_cli_test SOURCES sddpgc_cli_test.cc DEPS sddpg_loihi::base)
 target_compile_definitions(sddpgc_cli_test PRIVATE SDDPGC_PATH="$<TARGET_FILE:sddpgc>")
@@ -48,14 +55,14 @@ add_dependencies(sddpgc_cli_test sddpgc)
 sddpg_add_test(loihi_model_test SOURCES loihi_arithmetic_test.cc synapse_memory_test.cc
                energy_profile_test.cc DEPS sddpg_loihi::loihi_model)
 
-sddpg_add_test(compiler_test SOURCES compiler_test.cc DEPS sddpg_loihi::compiler)
+sddpg_add_test(compiler_test SOURCES compiler_test.cc DEPS sddpg_loihi::compiler sddpg_loihi::formats)
 
-sddpg_add_test(engine_test SOURCES engine_test.cc energy_report_test.cc alloc_counter.cc DEPS sddpg_loihi::runtime)
+sddpg_add_test(engine_test SOURCES engine_test.cc energy_report_test.cc alloc_counter.cc DEPS sddpg_loihi::fidelity sddpg_loihi::formats)
 
 sddpg_add_test(x86_host_test SOURCES x86_host_test.cc DEPS sddpg_loihi::x86_host)
 
 sddpg_add_test(controller_test SOURCES controller_test.cc alloc_counter.cc
-               DEPS sddpg_loihi::runtime sddpg_loihi::compiler)
+               DEPS sddpg_loihi::fidelity sddpg_loihi::formats sddpg_loihi::compiler sddpg_loihi::formats)
 # These tests replace the global operator new to count allocations; GCC 12
 # then flags the library's own new/delete pairs as mismatched (a false
 # positive: both sides are the replaced functions).
@@ -63,40 +70,40 @@ target_compile_options(controller_test PRIVATE -Wno-mismatched-new-delete)
 target_compile_options(engine_test PRIVATE -Wno-mismatched-new-delete)
 
 sddpg_add_test(fidelity_test SOURCES fidelity_test.cc
-               DEPS sddpg_loihi::runtime sddpg_loihi::compiler sddpg_loihi::x86_host)
+               DEPS sddpg_loihi::fidelity sddpg_loihi::formats sddpg_loihi::compiler sddpg_loihi::formats sddpg_loihi::x86_host)
 sddpg_add_test(fidelity_slow_test SOURCES fidelity_test.cc
-               DEPS sddpg_loihi::runtime sddpg_loihi::compiler sddpg_loihi::x86_host LABELS slow)
+               DEPS sddpg_loihi::fidelity sddpg_loihi::formats sddpg_loihi::compiler sddpg_loihi::formats sddpg_loihi::x86_host LABELS slow)
 target_compile_definitions(fidelity_slow_test PRIVATE SDDPG_FIDELITY_SLOW=1)
-sddpg_add_test(timing_model_test SOURCES timing_model_test.cc alloc_counter.cc DEPS sddpg_loihi::runtime)
+sddpg_add_test(timing_model_test SOURCES timing_model_test.cc alloc_counter.cc DEPS sddpg_loihi::fidelity sddpg_loihi::formats)
 target_compile_options(timing_model_test PRIVATE -Wno-mismatched-new-delete)
 
 sddpg_add_test(loihi_emu_cli_test SOURCES loihi_emu_cli_test.cc
-               DEPS sddpg_loihi::runtime sddpg_loihi::compiler nlohmann_json::nlohmann_json)
+               DEPS sddpg_loihi::fidelity sddpg_loihi::formats sddpg_loihi::compiler sddpg_loihi::formats nlohmann_json::nlohmann_json)
 target_compile_definitions(loihi_emu_cli_test PRIVATE LOIHI_EMU_PATH="$<TARGET_FILE:loihi-emu>")
 add_dependencies(loihi_emu_cli_test loihi-emu)
 
 sddpg_add_test(nav_test SOURCES nav_world_test.cc nav_lidar_test.cc nav_robot_test.cc
-               DEPS sddpg_loihi::nav)
+               DEPS sddpg_loihi::nav sddpg_loihi::formats)
 sddpg_add_test(nav_eval_test SOURCES nav_eval_test.cc
-               DEPS sddpg_loihi::nav sddpg_loihi::compiler nlohmann_json::nlohmann_json)
+               DEPS sddpg_loihi::nav sddpg_loihi::compiler sddpg_loihi::formats nlohmann_json::nlohmann_json)
 target_compile_definitions(nav_eval_test PRIVATE NAV_EVAL_PATH="$<TARGET_FILE:nav-eval>")
 add_dependencies(nav_eval_test nav-eval)
 
-sddpg_add_test(ann_executor_test SOURCES ann_executor_test.cc DEPS sddpg_loihi::runtime)
-sddpg_add_test(nir_test SOURCES nir_test.cc DEPS sddpg_loihi::compiler hdf5::hdf5)
+sddpg_add_test(ann_executor_test SOURCES ann_executor_test.cc DEPS sddpg_loihi::fidelity sddpg_loihi::formats)
+sddpg_add_test(nir_test SOURCES nir_test.cc DEPS sddpg_loihi::compiler sddpg_loihi::formats hdf5::hdf5)
 sddpg_add_test(recurrent_test SOURCES recurrent_test.cc
-               DEPS sddpg_loihi::runtime sddpg_loihi::compiler sddpg_loihi::x86_host)
+               DEPS sddpg_loihi::fidelity sddpg_loihi::formats sddpg_loihi::compiler sddpg_loihi::formats sddpg_loihi::x86_host)
 
 sddpg_add_test(trainer_test SOURCES trainer_networks_test.cc trainer_resume_test.cc
                trainer_pickle_writer_test.cc DEPS sddpg_loihi::trainer sddpg_loihi::formats)
 
-sddpg_add_test(verify_test SOURCES verify_test.cc DEPS sddpg_loihi::runtime sddpg_loihi::compiler
+sddpg_add_test(verify_test SOURCES verify_test.cc DEPS sddpg_loihi::fidelity sddpg_loihi::formats sddpg_loihi::compiler sddpg_loihi::formats
                nlohmann_json::nlohmann_json)
 target_compile_definitions(verify_test PRIVATE SDDPGC_PATH="$<TARGET_FILE:sddpgc>"
                            NAV_EVAL_PATH="$<TARGET_FILE:nav-eval>")
 add_dependencies(verify_test sddpgc nav-eval)
 sddpg_add_test(verify_slow_test SOURCES verify_test.cc
-               DEPS sddpg_loihi::runtime sddpg_loihi::compiler nlohmann_json::nlohmann_json
+               DEPS sddpg_loihi::fidelity sddpg_loihi::formats sddpg_loihi::compiler sddpg_loihi::formats nlohmann_json::nlohmann_json
                LABELS slow)
 target_compile_definitions(verify_slow_test PRIVATE SDDPG_VERIFY_SLOW SDDPGC_PATH="$<TARGET_FILE:sddpgc>"
                            NAV_EVAL_PATH="$<TARGET_FILE:nav-eval>")
@@ -106,7 +113,7 @@ target_compile_definitions(trainer_cli_test PRIVATE SDDPG_TRAIN_PATH="$<TARGET_F
 add_dependencies(trainer_cli_test sddpg-train)
 
 sddpg_add_test(converter_test SOURCES converter_test.cc
-               DEPS sddpg_loihi::converter nlohmann_json::nlohmann_json)
+               DEPS sddpg_loihi::converter sddpg_loihi::formats nlohmann_json::nlohmann_json)
 target_compile_definitions(converter_test PRIVATE SDDPGC_PATH="$<TARGET_FILE:sddpgc>")
 add_dependencies(converter_test sddpgc)
 

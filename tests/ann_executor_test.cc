@@ -1,4 +1,4 @@
-#include "sddpg/runtime/ann_executor.h"
+#include "sddpg/fidelity/ann_executor.h"
 
 #include <cmath>
 #include <vector>
@@ -15,16 +15,16 @@ namespace {
 //   h = relu([[1, -1], [0.5, 2]] x + [0, -1]); y = sigmoid([1, 1] h + 0.5)
 //   x = (2, 1): h = relu(2 - 1, 1 + 2 - 1) = (1, 2), y = sigmoid(3.5) = 0.970688
 //   x = (0, 0): h = relu(0, -1) = (0, 0), y = sigmoid(0.5) = 0.622459
-formats::AnnModel Tiny() {
-  formats::AnnModel model;
+ir::AnnModel Tiny() {
+  ir::AnnModel model;
   model.num_inputs = 2;
-  model.layers = {{{"fc1", 2, 2, {1, -1, 0.5f, 2}, {0, -1}}, formats::Activation::kRelu},
-                  {{"fc2", 2, 1, {1, 1}, {0.5f}}, formats::Activation::kSigmoid}};
+  model.layers = {{{"fc1", 2, 2, {1, -1, 0.5f, 2}, {0, -1}}, ir::Activation::kRelu},
+                  {{"fc2", 2, 1, {1, 1}, {0.5f}}, ir::Activation::kSigmoid}};
   return model;
 }
 
 TEST(AnnExecutorTest, HandWorkedForwardPass) {
-  auto ann = AnnExecutor::Create(Tiny());
+  auto ann = fidelity::AnnExecutor::Create(Tiny());
   ASSERT_TRUE(ann.ok()) << ann.status().ToString();
   float y = 0;
   ASSERT_TRUE(ann->Run(std::vector<float>{2, 1}, std::span(&y, 1)).ok());
@@ -34,7 +34,7 @@ TEST(AnnExecutorTest, HandWorkedForwardPass) {
 }
 
 TEST(AnnExecutorTest, BatchEqualsOneAtATime) {
-  auto ann = AnnExecutor::Create(Tiny());
+  auto ann = fidelity::AnnExecutor::Create(Tiny());
   ASSERT_TRUE(ann.ok());
   const std::vector<float> inputs = {2, 1, 0, 0, -1, 3, 0.5f, 0.25f};
   std::vector<float> batch(4);
@@ -52,7 +52,7 @@ TEST(AnnExecutorTest, DdpgActorGivesActionsInZeroOne) {
   SDDPG_REQUIRE_REFERENCE(path);
   auto model = formats::LoadActorCheckpoint({path});
   ASSERT_TRUE(model.ok());
-  auto ann = AnnExecutor::Create(std::get<formats::AnnModel>(*model));
+  auto ann = fidelity::AnnExecutor::Create(std::get<ir::AnnModel>(*model));
   ASSERT_TRUE(ann.ok());
   EXPECT_EQ(ann->num_inputs(), 22);
   EXPECT_EQ(ann->num_outputs(), 2);

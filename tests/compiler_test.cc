@@ -16,21 +16,20 @@
 namespace sddpg::compiler {
 namespace {
 
-formats::SanLayer Dense(int inputs, int outputs, std::vector<float> weights,
-                        std::vector<float> bias) {
-  formats::SanLayer layer;
+ir::SanLayer Dense(int inputs, int outputs, std::vector<float> weights, std::vector<float> bias) {
+  ir::SanLayer layer;
   layer.dense = {"", inputs, outputs, std::move(weights), std::move(bias)};
   return layer;
 }
 
-formats::SanModel Model(int inputs, std::vector<formats::SanLayer> layers) {
-  formats::SanModel model;
+ir::SanModel Model(int inputs, std::vector<ir::SanLayer> layers) {
+  ir::SanModel model;
   model.num_inputs = inputs;
   model.layers = std::move(layers);
   return model;
 }
 
-void ExpectWithinLimits(const formats::Program& program) {
+void ExpectWithinLimits(const ir::Program& program) {
   const loihi::CoreLimits& lim = loihi::kCoreLimits;
   for (const auto& core : program.cores) {
     EXPECT_LE(core->num_compartments, static_cast<std::uint32_t>(lim.compartments));
@@ -38,7 +37,7 @@ void ExpectWithinLimits(const formats::Program& program) {
     EXPECT_LE(core->out_axons.size(), static_cast<std::size_t>(lim.output_axons));
     EXPECT_LE(core->synapse_bits, static_cast<std::uint64_t>(lim.synapse_bits));
   }
-  EXPECT_TRUE(formats::ValidateProgram(program).ok());
+  EXPECT_TRUE(ir::ValidateProgram(program).ok());
 }
 
 class ReferenceCompileTest : public ::testing::Test {
@@ -51,7 +50,7 @@ class ReferenceCompileTest : public ::testing::Test {
     ASSERT_TRUE(model.ok()) << model.status().ToString();
     model_ = std::move(*model);
   }
-  formats::SanModel model_;
+  ir::SanModel model_;
 };
 
 TEST_F(ReferenceCompileTest, ScaleAndThresholdPerLayerFromTheCheckpointMaxima) {
@@ -101,7 +100,7 @@ TEST_F(ReferenceCompileTest, ReferencePlacementUsesNineCores) {
 // here from the nengo-loihi formula (LOIHI.md) independently of the
 // compiler: per source, an excitatory and an inhibitory list, each dense over
 // its first..last target or sparse, whichever is cheaper.
-std::int64_t WholeLayerBits(const formats::SanLayer& layer, double scale) {
+std::int64_t WholeLayerBits(const ir::SanLayer& layer, double scale) {
   auto chunked = [](std::int64_t n, int entry_bits) {
     std::int64_t bits = 0;
     for (std::int64_t left = n; left > 0; left -= 64) {

@@ -21,10 +21,10 @@ namespace {
 // A 2-input, 2-output SAN small enough to reason about: output j reads input
 // j with weight 1 (float), so an input that spikes at every step drives its
 // wheel hard and a silent one leaves it at rest.
-formats::Program TinyProgram() {
-  formats::SanModel model;
+ir::Program TinyProgram() {
+  ir::SanModel model;
   model.num_inputs = 2;
-  formats::SanLayer layer;
+  ir::SanLayer layer;
   layer.dense = {"out", 2, 2, {1.0f, 0.0f, 0.0f, 1.0f}, {0.0f, 0.0f}};
   model.layers = {layer};
   auto compiled = compiler::Compile(model, {});
@@ -125,7 +125,7 @@ class ReferenceControllerTest : public ::testing::Test {
     ASSERT_TRUE(compiled.ok());
     program_ = std::move(compiled->program);
   }
-  formats::Program program_;
+  ir::Program program_;
 };
 
 // With the staggered resets every inference starts from zero, so a run of

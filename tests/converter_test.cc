@@ -11,17 +11,17 @@
 
 #include "cli_util.h"
 #include "sddpg/converter/convert.h"
+#include "sddpg/fidelity/float_reference.h"
 #include "sddpg/formats/lnet.h"
-#include "sddpg/runtime/float_reference.h"
 #include "status_matchers.h"
 #include "test_util.h"
 
 namespace sddpg::converter {
 namespace {
 
-formats::AnnLayer Dense(std::string name, int inputs, int outputs, std::vector<float> w,
-                        std::vector<float> b, formats::Activation activation) {
-  formats::AnnLayer l;
+ir::AnnLayer Dense(std::string name, int inputs, int outputs, std::vector<float> w,
+                   std::vector<float> b, ir::Activation activation) {
+  ir::AnnLayer l;
   l.dense.name = std::move(name);
   l.dense.inputs = inputs;
   l.dense.outputs = outputs;
@@ -34,17 +34,17 @@ formats::AnnLayer Dense(std::string name, int inputs, int outputs, std::vector<f
 // 2 rate inputs -> 2 ReLU -> 1 sigmoid.
 //   hidden: a0 = relu(0.6 x0 + 0.2 x1), a1 = relu(0.2 x0 - 0.5 x1)
 //   output: z = 2 a0 - 1 a1 + 0.4
-formats::AnnModel TinyAnn() {
-  formats::AnnModel m;
+ir::AnnModel TinyAnn() {
+  ir::AnnModel m;
   m.num_inputs = 2;
   m.layers.push_back(
-      Dense("fc1", 2, 2, {0.6f, 0.2f, 0.2f, -0.5f}, {0.0f, 0.0f}, formats::Activation::kRelu));
-  m.layers.push_back(Dense("fc2", 2, 1, {2.0f, -1.0f}, {0.4f}, formats::Activation::kSigmoid));
+      Dense("fc1", 2, 2, {0.6f, 0.2f, 0.2f, -0.5f}, {0.0f, 0.0f}, ir::Activation::kRelu));
+  m.layers.push_back(Dense("fc2", 2, 1, {2.0f, -1.0f}, {0.4f}, ir::Activation::kSigmoid));
   return m;
 }
 
-formats::StatesTrace States(std::vector<float> rows) {
-  formats::StatesTrace s;
+ir::StatesTrace States(std::vector<float> rows) {
+  ir::StatesTrace s;
   s.num_inputs = 2;
   s.probabilities = std::move(rows);
   return s;
@@ -60,7 +60,7 @@ TEST(ConvertTest, NormalisationAndSigmoidFoldByHand) {
   options.output_threshold_grid = {0.5};
   auto r = ConvertAnnToSan(TinyAnn(), States({1.0f, 0.0f}), options);
   ASSERT_OK(r.status());
-  const formats::SanModel& san = r->model;
+  const ir::SanModel& san = r->model;
   ASSERT_EQ(san.layers.size(), 2u);
   EXPECT_DOUBLE_EQ(r->report.layer_scales[0], 0.6000000238418579);  // float 0.6
   EXPECT_FLOAT_EQ(san.layers[0].dense.weights[0], 1.0f);
@@ -92,11 +92,11 @@ TEST(ConvertTest, RatesApproachTheActivationsAsTGrows) {
     options.output_threshold_grid = {0.5};
     auto r = ConvertAnnToSan(TinyAnn(), States({1.0f, 0.0f}), options);
     ASSERT_OK(r.status());
-    auto run = runtime::FloatReferenceExecutor::Create(r->model);
+    auto run = fidelity::FloatReferenceExecutor::Create(r->model);
     ASSERT_OK(run.status());
     std::vector<std::uint8_t> spikes;
     for (int s = 0; s < t; ++s) spikes.insert(spikes.end(), {1, 0});
-    runtime::FloatInference out;
+    fidelity::FloatInference out;
     ASSERT_OK(run->Run(spikes, t, &out));
     EXPECT_EQ(out.neuron_spike_counts[0][0], t);
     EXPECT_EQ(out.neuron_spike_counts[0][1], t / 3);
@@ -112,7 +112,7 @@ TEST(ConvertTest, RatesApproachTheActivationsAsTGrows) {
 // 0 0 0 0.1 0.2 0.2 0.3 0.6. Nearest rank: the 50th percentile is the 4th
 // value (0.1), the 75th the 6th (0.2), the maximum 0.6.
 TEST(ConvertTest, PercentileNormalisation) {
-  const formats::StatesTrace states = States({1, 0, 0.5f, 0, 0, 1, 0, 0});
+  const ir::StatesTrace states = States({1, 0, 0.5f, 0, 0, 1, 0, 0});
   ConvertOptions options;
   options.threshold_grid = {1.0};
   options.output_threshold_grid = {1.0};
@@ -152,10 +152,10 @@ TEST(ConvertTest, TheGridPicksTheSmallestActionError) {
 // the chosen thresholds are the grid point where it is smallest; the action
 // objective picks by the mean action error instead.
 TEST(ConvertTest, SteeringObjectiveChoosesItsOwnMinimum) {
-  formats::AnnModel two = TinyAnn();
+  ir::AnnModel two = TinyAnn();
   two.layers[1] =
-      Dense("fc2", 2, 2, {2.0f, -1.0f, -1.0f, 3.0f}, {0.4f, -0.2f}, formats::Activation::kSigmoid);
-  const formats::StatesTrace states = States({1, 0, 0.5f, 0, 0, 1, 0.3f, 0.7f, 0.9f, 0.2f});
+      Dense("fc2", 2, 2, {2.0f, -1.0f, -1.0f, 3.0f}, {0.4f, -0.2f}, ir::Activation::kSigmoid);
+  const ir::StatesTrace states = States({1, 0, 0.5f, 0, 0, 1, 0.3f, 0.7f, 0.9f, 0.2f});
   for (const Objective objective : {Objective::kSteering, Objective::kActionError}) {
     ConvertOptions options;
     options.timesteps = 10;
@@ -181,15 +181,15 @@ TEST(ConvertTest, SteeringObjectiveChoosesItsOwnMinimum) {
 }
 
 TEST(ConvertTest, RefusesWhatItCannotConvert) {
-  formats::AnnModel tanh = TinyAnn();
-  tanh.layers[0].activation = formats::Activation::kTanh;
+  ir::AnnModel tanh = TinyAnn();
+  tanh.layers[0].activation = ir::Activation::kTanh;
   EXPECT_STATUS(ConvertAnnToSan(tanh, States({1, 0}), {}).status(), StatusCode::kInvalidArgument,
                 "conversion needs ReLU hidden layers");
-  formats::AnnModel relu_out = TinyAnn();
-  relu_out.layers[1].activation = formats::Activation::kRelu;
+  ir::AnnModel relu_out = TinyAnn();
+  relu_out.layers[1].activation = ir::Activation::kRelu;
   EXPECT_STATUS(ConvertAnnToSan(relu_out, States({1, 0}), {}).status(),
                 StatusCode::kInvalidArgument, "maps a sigmoid output");
-  formats::StatesTrace wide;
+  ir::StatesTrace wide;
   wide.num_inputs = 3;
   wide.probabilities = {0, 0, 0};
   EXPECT_STATUS(ConvertAnnToSan(TinyAnn(), wide, {}).status(), StatusCode::kInvalidArgument,

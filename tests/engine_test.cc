@@ -99,8 +99,8 @@ void AddSlice(lnet::CoreT& c, lnet::SliceRole role, std::uint32_t layer, std::ui
   c.slices.push_back(std::move(s));
 }
 
-formats::Program BaseProgram(std::uint16_t chips = 1) {
-  formats::Program p;
+ir::Program BaseProgram(std::uint16_t chips = 1) {
+  ir::Program p;
   p.geometry = std::make_unique<lnet::GeometryT>();
   p.geometry->num_chips = chips;
   p.geometry->tiles_x = 8;
@@ -116,7 +116,7 @@ formats::Program BaseProgram(std::uint16_t chips = 1) {
   return p;
 }
 
-void AddInput(formats::Program& p, std::uint32_t input, std::uint32_t core, std::uint32_t axon) {
+void AddInput(ir::Program& p, std::uint32_t input, std::uint32_t core, std::uint32_t axon) {
   auto in = std::make_unique<lnet::InputPortT>();
   in->input = input;
   in->chip = 0;
@@ -126,7 +126,7 @@ void AddInput(formats::Program& p, std::uint32_t input, std::uint32_t core, std:
   p.num_inputs = std::max(p.num_inputs, input + 1);
 }
 
-void AddOutput(formats::Program& p, std::uint32_t core, std::uint32_t compartment) {
+void AddOutput(ir::Program& p, std::uint32_t core, std::uint32_t compartment) {
   auto out = std::make_unique<lnet::OutputPortT>();
   out->output = p.num_outputs++;
   out->core = core;
@@ -134,7 +134,7 @@ void AddOutput(formats::Program& p, std::uint32_t core, std::uint32_t compartmen
   p.output_ports.push_back(std::move(out));
 }
 
-void AddLayer(formats::Program& p, std::uint32_t outputs) {
+void AddLayer(ir::Program& p, std::uint32_t outputs) {
   auto l = std::make_unique<lnet::LayerQuantizationT>();
   l->name = "fc" + std::to_string(p.layers.size() + 1);
   l->inputs = 1;
@@ -143,7 +143,7 @@ void AddLayer(formats::Program& p, std::uint32_t outputs) {
   p.layers.push_back(std::move(l));
 }
 
-Engine MakeEngine(const formats::Program& p, const EngineOptions& o = {}) {
+Engine MakeEngine(const ir::Program& p, const EngineOptions& o = {}) {
   auto e = Engine::Create(p, o);
   EXPECT_TRUE(e.ok()) << e.status().ToString();
   return std::move(e).value();
@@ -156,8 +156,8 @@ loihi::CompartmentState State(const Engine& e, std::uint32_t core, std::uint32_t
 }
 
 // One relay compartment, fed by input 0, is output 0.
-formats::Program RelayProgram(int refract = 1) {
-  formats::Program p = BaseProgram();
+ir::Program RelayProgram(int refract = 1) {
+  ir::Program p = BaseProgram();
   auto c = NewCore(0, {0, 0, 0, 0}, 1, {Prof(4095, 4095, 60, refract)});
   AddAxon(*c, SignMode::Excitatory, 0, SynapseEncoding::Dense, {Synapse(0, 120)});
   p.cores.push_back(std::move(c));
@@ -211,8 +211,8 @@ TEST(EngineTest, SendToAxonAndSendHostSpikeBehaveLikeSendInput) {
 // Core 0: c0 is a relay (input 0 -> axon 0), c1 a LIF with dU = 2047
 // (retains 2048/4096), dV = 1024 (retains 3072/4096), vth_mant 100
 // (vth = 6400). c0 -> axon 1 -> c1 with weight 50 (q = 50 * 64 = 3200).
-formats::Program ChainProgram() {
-  formats::Program p = BaseProgram();
+ir::Program ChainProgram() {
+  ir::Program p = BaseProgram();
   auto c = NewCore(0, {0, 0, 0, 0}, 2, {kRelay, Prof(2047, 1024, 100)}, {0, 1});
   AddAxon(*c, SignMode::Excitatory, 0, SynapseEncoding::Dense, {Synapse(0, 120)});
   AddAxon(*c, SignMode::Excitatory, 0, SynapseEncoding::Dense, {Synapse(1, 50)});
@@ -298,7 +298,7 @@ TEST(EngineTest, OutputAndLayerCountsAccumulateUntilCleared) {
 // --------------------------------------------- inhibition and exponents
 
 TEST(EngineTest, InhibitoryInputDecaysTowardZeroWithTruncation) {
-  formats::Program p = BaseProgram();
+  ir::Program p = BaseProgram();
   auto c = NewCore(0, {0, 0, 0, 0}, 1, {Prof(2047, 1024, 1000)});
   AddAxon(*c, SignMode::Inhibitory, 0, SynapseEncoding::Dense, {Synapse(0, -30)});
   p.cores.push_back(std::move(c));
@@ -324,7 +324,7 @@ TEST(EngineTest, InhibitoryInputDecaysTowardZeroWithTruncation) {
 TEST(EngineTest, WeightExponentsAndSparseLists) {
   // dU = dV = 4095 and a high threshold: after the delivery step u = q and
   // v = q (v's decay keeps 1/4096 of 0).
-  formats::Program p = BaseProgram();
+  ir::Program p = BaseProgram();
   auto c = NewCore(0, {0, 0, 0, 0}, 3, {Prof(4095, 4095, 100000)});
   // 5 * 2^(6+3) = 2560
   AddAxon(*c, SignMode::Excitatory, 3, SynapseEncoding::Dense, {Synapse(0, 5)});
@@ -359,7 +359,7 @@ TEST(EngineTest, TwoMessagesToOneAxonInOneStepBothCount) {
 TEST(EngineTest, BiasEntersVoltageEveryStep) {
   // bias = 3 * 2^4 = 48; dU = 4095, dV = 2048 (retains 1/2), vth_mant 1 (64).
   // v: 48, 24 + 48 = 72 > 64 spike -> 0, 48, 72 spike, ...
-  formats::Program p = BaseProgram();
+  ir::Program p = BaseProgram();
   auto c = NewCore(0, {0, 0, 0, 0}, 1, {Prof(4095, 2048, 1, 1, 3, 4)});
   p.cores.push_back(std::move(c));
   AddOutput(p, 0, 0);
@@ -381,7 +381,7 @@ TEST(EngineTest, BiasEntersVoltageEveryStep) {
 TEST(EngineTest, VoltageLimitModeSelectsTheClip) {
   // pos_vm_limit 0: nengo-loihi clips v to 2^9 - 1 = 511; Lava to 2^23 - 1.
   // q = 100 * 64 = 6400; dU = dV = 4095, so v = u = 6400 before the clip.
-  formats::Program p = BaseProgram();
+  ir::Program p = BaseProgram();
   auto c = NewCore(0, {0, 0, 0, 0}, 1, {CompartmentProfile(4095, 4095, 100000, 0, 0, 1, 23, 0)});
   AddAxon(*c, SignMode::Excitatory, 0, SynapseEncoding::Dense, {Synapse(0, 100)});
   p.cores.push_back(std::move(c));
@@ -492,7 +492,7 @@ TEST(EngineTest, ResetStateGivesIdenticalRerunAndEnginesAreDeterministic) {
 // block delivery, skipped quiet cores) must match it bit for bit.
 class NaiveReference {
  public:
-  explicit NaiveReference(const formats::Program& p) : p_(p) {
+  explicit NaiveReference(const ir::Program& p) : p_(p) {
     for (const auto& c : p.cores) {
       state_.emplace_back(c->num_compartments);
       q_.emplace_back(c->num_compartments, 0);
@@ -558,7 +558,7 @@ class NaiveReference {
   }
 
  private:
-  const formats::Program& p_;
+  const ir::Program& p_;
   std::vector<std::vector<loihi::CompartmentState>> state_;
   std::vector<std::vector<std::int64_t>> q_;
   std::vector<std::vector<loihi::StepParams>> params_;
@@ -622,8 +622,8 @@ TEST(EngineTest, MatchesANaiveReferenceBitForBit) {
 //   the same tile) axon 0 and core 4 (chip 1, tile (1,0)) axon 0.
 // Per spike, by hand: messages 4; east-west 3 + 3 + 0 + 1 = 7; north-south
 // 2 + 2 = 4; within tile 1 (core 3); inter-chip 1 (core 4; plus its 1 E-W).
-formats::Program HopProgram() {
-  formats::Program p = BaseProgram(2);
+ir::Program HopProgram() {
+  ir::Program p = BaseProgram(2);
   auto a = NewCore(1, {0, 0, 0, 0}, 1, {kRelay});
   AddAxon(*a, SignMode::Excitatory, 0, SynapseEncoding::Dense, {Synapse(0, 120)});
   SetOut(*a, 0,
@@ -744,10 +744,10 @@ TEST(EngineTest, StepDoesNotAllocate) {
 // ---------------------------------------------------------------- errors
 
 TEST(EngineTest, CreateRejectsAnInvalidProgramWithTheValidatorsMessage) {
-  formats::Program p = RelayProgram();
+  ir::Program p = RelayProgram();
   p.geometry.reset();
   EXPECT_STATUS(Engine::Create(p).status(), StatusCode::kInvalidArgument, "geometry is missing");
-  formats::Program q = RelayProgram();
+  ir::Program q = RelayProgram();
   q.cores[0]->synapses[0] = Synapse(3, 120);
   EXPECT_STATUS(Engine::Create(q).status(), StatusCode::kInvalidArgument, "compartment 3");
 }
@@ -756,7 +756,7 @@ TEST(EngineTest, PerAccumulatedSumRoundingIsUnimplementedForNegativeExponents) {
   EngineOptions o;
   o.weight_exp_rounding = loihi::WeightExpRounding::kPerAccumulatedSum;
   EXPECT_TRUE(Engine::Create(RelayProgram(), o).ok());  // exponent 0: both agree
-  formats::Program p = RelayProgram();
+  ir::Program p = RelayProgram();
   p.cores[0]->axon_format[0] = SynapseFormat(SignMode::Excitatory, -1, 8, SynapseEncoding::Dense);
   EXPECT_STATUS(Engine::Create(p, o).status(), StatusCode::kUnimplemented, "weight_exp -1");
 }

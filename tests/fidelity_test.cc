@@ -16,10 +16,10 @@
 #include <gtest/gtest.h>
 
 #include "sddpg/compiler/compile.h"
+#include "sddpg/fidelity/dequantize.h"
+#include "sddpg/fidelity/float_reference.h"
 #include "sddpg/formats/sddpg_checkpoint.h"
-#include "sddpg/runtime/dequantize.h"
 #include "sddpg/runtime/engine.h"
-#include "sddpg/runtime/float_reference.h"
 #include "sddpg/x86_host/encoder.h"
 #include "sddpg/x86_host/epoch.h"
 #include "test_util.h"
@@ -28,9 +28,9 @@ namespace sddpg::runtime {
 namespace {
 
 using compiler::CompileOptions;
-using compiler::QuantizedLayer;
 using compiler::Scaling;
 using compiler::WeightRounding;
+using ir::QuantizedLayer;
 using x86_host::ResetPolicy;
 
 #ifdef SDDPG_FIDELITY_SLOW
@@ -45,11 +45,11 @@ constexpr std::uint64_t kSpikeSeed = 7;
 
 // ------------------------------------------------------ hand-worked units
 
-formats::SanModel TinyModel(int inputs, int outputs) {
-  formats::SanModel m;
+ir::SanModel TinyModel(int inputs, int outputs) {
+  ir::SanModel m;
   m.num_inputs = inputs;
   m.timesteps = kT;
-  formats::SanLayer l;
+  ir::SanLayer l;
   l.dense.name = "fc1";
   l.dense.inputs = inputs;
   l.dense.outputs = outputs;
@@ -75,11 +75,11 @@ QuantizedLayer TinyLayer(std::vector<std::int32_t> w, std::vector<std::int32_t> 
 }
 
 TEST(DequantizeTest, PerLayerDividesByTheScale) {
-  const formats::SanModel source = TinyModel(2, 1);
+  const ir::SanModel source = TinyModel(2, 1);
   const std::vector<QuantizedLayer> q = {TinyLayer({100, -50}, {10}, {200}, {100})};
-  auto d = DequantizeModel(source, q);
+  auto d = fidelity::DequantizeModel(source, q);
   ASSERT_TRUE(d.ok()) << d.status().ToString();
-  const formats::SanLayer& l = d->layers[0];
+  const ir::SanLayer& l = d->layers[0];
   EXPECT_FLOAT_EQ(l.dense.weights[0], 0.5f);
   EXPECT_FLOAT_EQ(l.dense.weights[1], -0.25f);
   EXPECT_FLOAT_EQ(l.dense.bias[0], 0.05f);
@@ -89,10 +89,10 @@ TEST(DequantizeTest, PerLayerDividesByTheScale) {
 }
 
 TEST(DequantizeTest, BinaryUnitsUseTheNearestPowerOfTwo) {
-  const formats::SanModel source = TinyModel(2, 1);
+  const ir::SanModel source = TinyModel(2, 1);
   // scale 466.2: nearest power of two 512 (log2 = 8.86).
   const std::vector<QuantizedLayer> q = {TinyLayer({255, -3}, {1}, {466.2}, {233})};
-  auto d = DequantizeModel(source, q, DequantizeUnits::kBinary);
+  auto d = fidelity::DequantizeModel(source, q, fidelity::DequantizeUnits::kBinary);
   ASSERT_TRUE(d.ok()) << d.status().ToString();
   EXPECT_EQ(d->layers[0].dense.weights[0], 255.0f / 512);
   EXPECT_EQ(d->layers[0].dense.weights[1], -3.0f / 512);
@@ -101,12 +101,12 @@ TEST(DequantizeTest, BinaryUnitsUseTheNearestPowerOfTwo) {
 }
 
 TEST(DequantizeTest, PerNeuronRowsAreRescaledToTheLayerThreshold) {
-  const formats::SanModel source = TinyModel(1, 2);  // V_th = 0.5
+  const ir::SanModel source = TinyModel(1, 2);  // V_th = 0.5
   // Neuron 0: scale 200, vth 100 -> factor 0.5 / 100; neuron 1: 400, 200 -> 0.5 / 200.
   const std::vector<QuantizedLayer> q = {TinyLayer({40, 40}, {-20, 8}, {200, 400}, {100, 200})};
-  auto d = DequantizeModel(source, q);
+  auto d = fidelity::DequantizeModel(source, q);
   ASSERT_TRUE(d.ok()) << d.status().ToString();
-  const formats::SanLayer& l = d->layers[0];
+  const ir::SanLayer& l = d->layers[0];
   EXPECT_FLOAT_EQ(l.dense.weights[0], 0.2f);
   EXPECT_FLOAT_EQ(l.dense.weights[1], 0.1f);
   EXPECT_FLOAT_EQ(l.dense.bias[0], -0.1f);
@@ -115,34 +115,35 @@ TEST(DequantizeTest, PerNeuronRowsAreRescaledToTheLayerThreshold) {
 }
 
 TEST(DequantizeTest, ReferenceDecaysKeep2047Of4096) {
-  const formats::SanModel source = TinyModel(2, 1);
+  const ir::SanModel source = TinyModel(2, 1);
   const std::vector<QuantizedLayer> q = {TinyLayer({1, 1}, {0}, {200}, {100}, 2048, 1024)};
-  auto d = DequantizeModel(source, q);
+  auto d = fidelity::DequantizeModel(source, q);
   ASSERT_TRUE(d.ok());
   EXPECT_FLOAT_EQ(d->layers[0].neuron.current_decay, 2047.0f / 4096);
 }
 
 TEST(DequantizeTest, ErrorsNameTheProblem) {
-  const formats::SanModel source = TinyModel(1, 2);
+  const ir::SanModel source = TinyModel(1, 2);
   const std::vector<QuantizedLayer> two = {TinyLayer({1, 1}, {0, 0}, {1, 1}, {1, 1}),
                                            TinyLayer({1, 1}, {0, 0}, {1, 1}, {1, 1})};
-  auto a = DequantizeModel(source, two);
+  auto a = fidelity::DequantizeModel(source, two);
   EXPECT_EQ(a.status().code(), StatusCode::kInvalidArgument);
   EXPECT_NE(a.status().message().find("2 layers, expected the source's 1"), std::string::npos);
 
   const std::vector<QuantizedLayer> short_bias = {TinyLayer({1, 1}, {0}, {1, 1}, {1, 1})};
-  auto b = DequantizeModel(source, short_bias);
+  auto b = fidelity::DequantizeModel(source, short_bias);
   EXPECT_EQ(b.status().code(), StatusCode::kInvalidArgument);
   EXPECT_NE(b.status().message().find("expected 2/2/2/2"), std::string::npos);
 
   const std::vector<QuantizedLayer> zero_vth = {TinyLayer({1, 1}, {0, 0}, {1, 2}, {0, 1})};
-  auto c = DequantizeModel(source, zero_vth);
+  auto c = fidelity::DequantizeModel(source, zero_vth);
   EXPECT_EQ(c.status().code(), StatusCode::kInvalidArgument);
   EXPECT_NE(c.status().message().find("neuron 0 has threshold mantissa 0"), std::string::npos);
 
-  auto e = QuantizedReferenceExecutor::Create(source, zero_vth, DecayArithmetic::kTruncating);
+  auto e = fidelity::QuantizedReferenceExecutor::Create(source, zero_vth,
+                                                        fidelity::DecayArithmetic::kTruncating);
   ASSERT_TRUE(e.ok());
-  QuantizedInference out;
+  fidelity::QuantizedInference out;
   const std::vector<std::uint8_t> bad = {0, 2, 0, 0, 0};
   const Status s = e->Run(bad, kT, &out);
   EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
@@ -157,13 +158,14 @@ TEST(DequantizeTest, ErrorsNameTheProblem) {
 //   t4: u = 2400, v = 3600 + 2400 = 6000
 //   t5: u = 1200, v = 4500 + 1200 = 5700
 TEST(QuantizedReferenceTest, FollowsHandComputedSteps) {
-  const formats::SanModel source = TinyModel(1, 1);
+  const ir::SanModel source = TinyModel(1, 1);
   const std::vector<QuantizedLayer> q = {TinyLayer({100}, {0}, {300}, {150})};
-  for (DecayArithmetic mode : {DecayArithmetic::kTruncating, DecayArithmetic::kExact}) {
-    auto e = QuantizedReferenceExecutor::Create(source, q, mode);
+  for (fidelity::DecayArithmetic mode :
+       {fidelity::DecayArithmetic::kTruncating, fidelity::DecayArithmetic::kExact}) {
+    auto e = fidelity::QuantizedReferenceExecutor::Create(source, q, mode);
     ASSERT_TRUE(e.ok()) << e.status().ToString();
     EXPECT_EQ(e->threshold(0, 0), 9600);
-    QuantizedInference out;
+    fidelity::QuantizedInference out;
     ASSERT_TRUE(e->Run(std::vector<std::uint8_t>{1, 1, 0, 0, 0}, kT, &out, true).ok());
     EXPECT_EQ(out.output_counts()[0], 1);
     EXPECT_EQ(out.voltages[0], (std::vector<double>{6400, 14400, 4800, 6000, 5700}));
@@ -174,12 +176,14 @@ TEST(QuantizedReferenceTest, FollowsHandComputedSteps) {
 // v 64, 48 + 32 = 80, 60 + 16 = 76, 57 + 8 = 65, then 3/4 * 65 = 48.75,
 // which the chip truncates to 48 (v = 52) and the exact decay keeps (52.75).
 TEST(QuantizedReferenceTest, TruncatingAndExactDecaysDifferByTheDroppedFraction) {
-  const formats::SanModel source = TinyModel(1, 1);
+  const ir::SanModel source = TinyModel(1, 1);
   const std::vector<QuantizedLayer> q = {TinyLayer({1}, {0}, {300}, {150})};
   const std::vector<std::uint8_t> spikes = {1, 0, 0, 0, 0};
-  QuantizedInference trunc, exact;
-  auto a = QuantizedReferenceExecutor::Create(source, q, DecayArithmetic::kTruncating);
-  auto b = QuantizedReferenceExecutor::Create(source, q, DecayArithmetic::kExact);
+  fidelity::QuantizedInference trunc, exact;
+  auto a = fidelity::QuantizedReferenceExecutor::Create(source, q,
+                                                        fidelity::DecayArithmetic::kTruncating);
+  auto b =
+      fidelity::QuantizedReferenceExecutor::Create(source, q, fidelity::DecayArithmetic::kExact);
   ASSERT_TRUE(a.ok() && b.ok());
   ASSERT_TRUE(a->Run(spikes, kT, &trunc, true).ok());
   ASSERT_TRUE(b->Run(spikes, kT, &exact, true).ok());
@@ -195,7 +199,7 @@ TEST(QuantizedReferenceTest, TruncatingAndExactDecaysDifferByTheDroppedFraction)
 // uniform in [-2, 2] (inputs 3..5), 18 scan terms uniform in [0.1, 1]. The
 // spikes come from the host's Poisson encoder (1/100 rates) with its own seed.
 std::vector<std::uint8_t> MakeInputSpikes(int inferences) {
-  x86_host::Xoshiro256 rng(kStateSeed);
+  Xoshiro256 rng(kStateSeed);
   x86_host::PoissonEncoder encoder(kSpikeSeed);
   std::vector<std::uint8_t> spikes(static_cast<std::size_t>(inferences) * kT * kInputs);
   std::vector<float> p(kInputs);
@@ -231,12 +235,12 @@ class FidelityTest : public ::testing::Test {
     if (!std::filesystem::exists(weights) || !std::filesystem::exists(bias)) return;
     auto model = formats::ReadSddpgCheckpoint(weights, bias);
     ASSERT_TRUE(model.ok()) << model.status().ToString();
-    model_ = new formats::SanModel(*std::move(model));
+    model_ = new ir::SanModel(*std::move(model));
     spikes_ = new std::vector<std::uint8_t>(MakeInputSpikes(kInferences));
-    auto original = FloatReferenceExecutor::Create(*model_);
+    auto original = fidelity::FloatReferenceExecutor::Create(*model_);
     ASSERT_TRUE(original.ok());
     original_counts_ = new std::vector<std::vector<std::vector<int>>>(kInferences);
-    FloatInference out;
+    fidelity::FloatInference out;
     for (int n = 0; n < kInferences; ++n) {
       ASSERT_TRUE(original->Run(Inference(*spikes_, n), kT, &out).ok());
       (*original_counts_)[n] = out.neuron_spike_counts;
@@ -255,11 +259,11 @@ class FidelityTest : public ::testing::Test {
     ASSERT_NE(model_, nullptr);
   }
 
-  static formats::SanModel* model_;
+  static ir::SanModel* model_;
   static std::vector<std::uint8_t>* spikes_;
   static std::vector<std::vector<std::vector<int>>>* original_counts_;
 };
-formats::SanModel* FidelityTest::model_ = nullptr;
+ir::SanModel* FidelityTest::model_ = nullptr;
 std::vector<std::uint8_t>* FidelityTest::spikes_ = nullptr;
 std::vector<std::vector<std::vector<int>>>* FidelityTest::original_counts_ = nullptr;
 
@@ -293,7 +297,7 @@ struct Measurement {
 // Runs `inferences` back-to-back inferences through the compiled program and
 // every reference; the first divergence analysis runs on each inference
 // where the emulator and the binary dequantized model disagree.
-Measurement Measure(const formats::SanModel& model, const std::vector<std::uint8_t>& spikes,
+Measurement Measure(const ir::SanModel& model, const std::vector<std::uint8_t>& spikes,
                     const std::vector<std::vector<std::vector<int>>>& original,
                     const CompileOptions& options, ResetPolicy policy, int inferences) {
   Measurement m;
@@ -307,13 +311,16 @@ Measurement Measure(const formats::SanModel& model, const std::vector<std::uint8
   EXPECT_TRUE(engine.ok()) << engine.status().ToString();
   auto plan = x86_host::EpochPlan::FromProgram(compiled->program, policy);
   EXPECT_TRUE(plan.ok()) << plan.status().ToString();
-  auto deq_binary = DequantizeModel(model, *quantized, DequantizeUnits::kBinary);
-  auto deq_float = DequantizeModel(model, *quantized, DequantizeUnits::kFloat);
+  auto deq_binary =
+      fidelity::DequantizeModel(model, *quantized, fidelity::DequantizeUnits::kBinary);
+  auto deq_float = fidelity::DequantizeModel(model, *quantized, fidelity::DequantizeUnits::kFloat);
   EXPECT_TRUE(deq_binary.ok() && deq_float.ok());
-  auto float_binary = FloatReferenceExecutor::Create(*deq_binary);
-  auto float_float = FloatReferenceExecutor::Create(*deq_float);
-  auto intref = QuantizedReferenceExecutor::Create(model, *quantized, DecayArithmetic::kTruncating);
-  auto exactref = QuantizedReferenceExecutor::Create(model, *quantized, DecayArithmetic::kExact);
+  auto float_binary = fidelity::FloatReferenceExecutor::Create(*deq_binary);
+  auto float_float = fidelity::FloatReferenceExecutor::Create(*deq_float);
+  auto intref = fidelity::QuantizedReferenceExecutor::Create(
+      model, *quantized, fidelity::DecayArithmetic::kTruncating);
+  auto exactref = fidelity::QuantizedReferenceExecutor::Create(model, *quantized,
+                                                               fidelity::DecayArithmetic::kExact);
   EXPECT_TRUE(float_binary.ok() && float_float.ok() && intref.ok() && exactref.ok());
   if (!engine.ok() || !plan.ok() || !float_binary.ok() || !float_float.ok() || !intref.ok() ||
       !exactref.ok()) {
@@ -326,8 +333,8 @@ Measurement Measure(const formats::SanModel& model, const std::vector<std::uint8
   m.layer_spikes_original.assign(layers, 0);
   std::vector<int> counts(model.num_outputs());
   x86_host::HostWork work;
-  FloatInference fb, ff;
-  QuantizedInference qi, qe;
+  fidelity::FloatInference fb, ff;
+  fidelity::QuantizedInference qi, qe;
   double action_sum = 0;
   for (int n = 0; n < inferences; ++n) {
     const auto in = Inference(spikes, n);
@@ -376,7 +383,7 @@ Measurement Measure(const formats::SanModel& model, const std::vector<std::uint8
       // First (step, layer) where the truncating and exact integer runs
       // disagree on any spike: up to there both saw identical inputs, so the
       // only difference in v is the dropped decay fractions.
-      QuantizedInference vt, ve;
+      fidelity::QuantizedInference vt, ve;
       EXPECT_TRUE(intref->Run(in, kT, &vt, true).ok());
       EXPECT_TRUE(exactref->Run(in, kT, &ve, true).ok());
       bool found = false;

@@ -1,13 +1,12 @@
-#include "sddpg/runtime/float_reference.h"
+#include "sddpg/fidelity/float_reference.h"
 
 #include <gtest/gtest.h>
 
 namespace sddpg::runtime {
 namespace {
 
-formats::SanLayer Layer(int inputs, int outputs, std::vector<float> weights,
-                        std::vector<float> bias) {
-  formats::SanLayer layer;
+ir::SanLayer Layer(int inputs, int outputs, std::vector<float> weights, std::vector<float> bias) {
+  ir::SanLayer layer;
   layer.dense = {"", inputs, outputs, std::move(weights), std::move(bias)};
   return layer;
 }
@@ -19,13 +18,13 @@ formats::SanLayer Layer(int inputs, int outputs, std::vector<float> weights,
 //   t3: c = 0.7,  v = 0 (reset) + 0.7       -> 1
 //   t4: c = 0.75, v = 0.75                  -> 1
 TEST(FloatReferenceTest, SingleNeuronHandWorked) {
-  formats::SanModel model;
+  ir::SanModel model;
   model.num_inputs = 1;
   model.timesteps = 4;
   model.layers = {Layer(1, 1, {0.3f}, {0.1f})};
-  auto executor = FloatReferenceExecutor::Create(model);
+  auto executor = fidelity::FloatReferenceExecutor::Create(model);
   ASSERT_TRUE(executor.ok()) << executor.status().ToString();
-  FloatInference result;
+  fidelity::FloatInference result;
   const std::vector<std::uint8_t> spikes = {1, 1, 1, 1};
   ASSERT_TRUE(executor->Run(spikes, 4, &result).ok());
   EXPECT_EQ(result.output_counts()[0], 3);
@@ -39,13 +38,13 @@ TEST(FloatReferenceTest, SingleNeuronHandWorked) {
 // at t2, t3, t4 in layer 0 give c = 1, 1.5, 1.75 and three spikes, where a
 // one-step synaptic delay would give only two.
 TEST(FloatReferenceTest, LayersPropagateWithinOneTimestep) {
-  formats::SanModel model;
+  ir::SanModel model;
   model.num_inputs = 1;
   model.timesteps = 4;
   model.layers = {Layer(1, 1, {0.3f}, {0.1f}), Layer(1, 1, {1.0f}, {0.0f})};
-  auto executor = FloatReferenceExecutor::Create(model);
+  auto executor = fidelity::FloatReferenceExecutor::Create(model);
   ASSERT_TRUE(executor.ok());
-  FloatInference result;
+  fidelity::FloatInference result;
   ASSERT_TRUE(executor->Run(std::vector<std::uint8_t>{1, 1, 1, 1}, 4, &result).ok());
   EXPECT_EQ(result.neuron_spike_counts[0][0], 3);
   EXPECT_EQ(result.output_counts()[0], 3);
@@ -54,13 +53,13 @@ TEST(FloatReferenceTest, LayersPropagateWithinOneTimestep) {
 // v == V_th does not spike: w = 0.5 and one input spike at t1 gives v = 0.5
 // exactly at t1 (no spike), then c = 0.25, v = 0.375 + 0.25 = 0.625 at t2.
 TEST(FloatReferenceTest, ThresholdIsStrict) {
-  formats::SanModel model;
+  ir::SanModel model;
   model.num_inputs = 1;
   model.timesteps = 2;
   model.layers = {Layer(1, 1, {0.5f}, {0.0f})};
-  auto executor = FloatReferenceExecutor::Create(model);
+  auto executor = fidelity::FloatReferenceExecutor::Create(model);
   ASSERT_TRUE(executor.ok());
-  FloatInference result;
+  fidelity::FloatInference result;
   ASSERT_TRUE(executor->Run(std::vector<std::uint8_t>{1}, 1, &result).ok());
   EXPECT_EQ(result.output_counts()[0], 0);
   ASSERT_TRUE(executor->Run(std::vector<std::uint8_t>{1, 0}, 2, &result).ok());
@@ -68,12 +67,12 @@ TEST(FloatReferenceTest, ThresholdIsStrict) {
 }
 
 TEST(FloatReferenceTest, StateStartsAtZeroForEveryInference) {
-  formats::SanModel model;
+  ir::SanModel model;
   model.num_inputs = 1;
   model.layers = {Layer(1, 1, {0.3f}, {0.1f})};
-  auto executor = FloatReferenceExecutor::Create(model);
+  auto executor = fidelity::FloatReferenceExecutor::Create(model);
   ASSERT_TRUE(executor.ok());
-  FloatInference first, second;
+  fidelity::FloatInference first, second;
   const std::vector<std::uint8_t> spikes = {1, 1, 1, 1};
   ASSERT_TRUE(executor->Run(spikes, 4, &first).ok());
   ASSERT_TRUE(executor->Run(spikes, 4, &second).ok());
@@ -81,18 +80,18 @@ TEST(FloatReferenceTest, StateStartsAtZeroForEveryInference) {
 }
 
 TEST(FloatReferenceTest, BadInputsAreErrors) {
-  formats::SanModel model;
+  ir::SanModel model;
   model.num_inputs = 2;
   model.layers = {Layer(2, 1, {0.3f, 0.3f}, {0.1f})};
-  auto executor = FloatReferenceExecutor::Create(model);
+  auto executor = fidelity::FloatReferenceExecutor::Create(model);
   ASSERT_TRUE(executor.ok());
-  FloatInference result;
+  fidelity::FloatInference result;
   EXPECT_EQ(executor->Run(std::vector<std::uint8_t>{1, 0, 1}, 2, &result).code(),
             StatusCode::kInvalidArgument);
   const Status s = executor->Run(std::vector<std::uint8_t>{1, 2}, 1, &result);
   EXPECT_NE(s.message().find("step 1, input 1 is 2"), std::string::npos) << s.message();
   model.layers[0].dense.bias.clear();
-  EXPECT_FALSE(FloatReferenceExecutor::Create(model).ok());
+  EXPECT_FALSE(fidelity::FloatReferenceExecutor::Create(model).ok());
 }
 
 }  // namespace

@@ -21,6 +21,7 @@ namespace sddpg::formats {
 namespace {
 
 namespace lnet = ::sddpg::lnet;
+namespace ir = sddpg::ir;
 using lnet::AxonTarget;
 using lnet::CompartmentProfile;
 using lnet::SignMode;
@@ -94,9 +95,9 @@ std::unique_ptr<lnet::CoreT> LayerCore() {
   return c;
 }
 
-Program SampleProgram() {
-  Program p;
-  p.schema_version = kLnetSchemaVersion;
+ir::Program SampleProgram() {
+  ir::Program p;
+  p.schema_version = ir::kLnetSchemaVersion;
   p.geometry = std::make_unique<lnet::GeometryT>();
   p.geometry->num_chips = 1;
   p.geometry->tiles_x = 8;
@@ -173,7 +174,7 @@ Program SampleProgram() {
 }
 
 // Every field of SampleProgram, compared with the literals above.
-void ExpectSample(const Program& p) {
+void ExpectSample(const ir::Program& p) {
   EXPECT_EQ(p.schema_version, 1u);
   ASSERT_NE(p.geometry, nullptr);
   EXPECT_EQ(p.geometry->num_chips, 1);
@@ -375,7 +376,7 @@ void PutLe32(std::vector<std::uint8_t>& b, std::size_t at, std::uint32_t v) {
 // ------------------------------------------------------------------ round trip
 
 TEST(LnetTest, SampleIsValid) {
-  const Status s = ValidateProgram(SampleProgram());
+  const Status s = ir::ValidateProgram(SampleProgram());
   EXPECT_TRUE(s.ok()) << s.ToString();
 }
 
@@ -402,7 +403,7 @@ TEST(LnetTest, RoundTripThroughFile) {
 }
 
 TEST(LnetTest, WriterStampsTheSchemaVersion) {
-  Program p = SampleProgram();
+  ir::Program p = SampleProgram();
   p.schema_version = 0;  // as a compiler might leave it
   auto bytes = SerializeProgram(p);
   ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
@@ -447,9 +448,9 @@ TEST(LnetTest, MissingSchemaVersionIsDataLoss) {
 }
 
 TEST(LnetTest, InMemoryNewerVersionIsRefused) {
-  Program p = SampleProgram();
+  ir::Program p = SampleProgram();
   p.schema_version = 2;
-  EXPECT_STATUS(ValidateProgram(p), StatusCode::kUnimplemented,
+  EXPECT_STATUS(ir::ValidateProgram(p), StatusCode::kUnimplemented,
                 "schema version 2 is newer than this reader's 1");
 }
 
@@ -500,7 +501,7 @@ TEST(LnetTest, CorruptionsGiveAnErrorOrAValidProgram) {
     auto parsed = ParseProgram(bad, "bad.lnet");
     if (parsed.ok()) {
       ++accepted;
-      const Status again = ValidateProgram(*parsed);
+      const Status again = ir::ValidateProgram(*parsed);
       ASSERT_TRUE(again.ok()) << "trial " << trial << ": " << again.ToString();
     } else {
       ++errors;
@@ -535,7 +536,7 @@ TEST(LnetTest, SharedDataIsRefusedBeforeUnpack) {
 }
 
 TEST(LnetTest, SemanticErrorsFromAFileNameTheFile) {
-  Program p = SampleProgram();
+  ir::Program p = SampleProgram();
   p.cores[1]->synapses[0] = Synapse(0, 11);  // odd weight in a mixed 8-bit axon
   // Pack directly: SerializeProgram would refuse the invalid program.
   flatbuffers::FlatBufferBuilder fbb;
@@ -551,7 +552,7 @@ TEST(LnetTest, SemanticErrorsFromAFileNameTheFile) {
 TEST(LnetTest, WritingAnInvalidProgramLeavesNoFile) {
   const std::string dir = testing::TestTempDir();
   const std::string path = dir + "/net.lnet";
-  Program p = SampleProgram();
+  ir::Program p = SampleProgram();
   p.cores[0]->num_input_axons = 5000;
   EXPECT_STATUS(WriteProgramFile(path, p), kExhausted,
                 "net.lnet: core 0: Input axons (5000) exceeded max (4096)");
@@ -559,9 +560,9 @@ TEST(LnetTest, WritingAnInvalidProgramLeavesNoFile) {
 }
 
 TEST(LnetTest, NullEntriesAreRefused) {
-  Program p = SampleProgram();
+  ir::Program p = SampleProgram();
   p.cores.push_back(nullptr);
-  EXPECT_STATUS(ValidateProgram(p), kInvalid, "cores[2] is null");
+  EXPECT_STATUS(ir::ValidateProgram(p), kInvalid, "cores[2] is null");
   EXPECT_STATUS(SerializeProgram(p).status(), kInvalid, "cores[2] is null");
 }
 
@@ -569,16 +570,16 @@ TEST(LnetTest, NullEntriesAreRefused) {
 
 struct SemanticCase {
   const char* name;
-  std::function<void(Program&)> mutate;
+  std::function<void(ir::Program&)> mutate;
   StatusCode code;
   const char* message;
 };
 
-lnet::CoreT& Relay(Program& p) { return *p.cores[0]; }
-lnet::CoreT& Layer(Program& p) { return *p.cores[1]; }
+lnet::CoreT& Relay(ir::Program& p) { return *p.cores[0]; }
+lnet::CoreT& Layer(ir::Program& p) { return *p.cores[1]; }
 
 std::vector<SemanticCase> SemanticCases() {
-  using P = Program&;
+  using P = ir::Program&;
   return {
       // Geometry.
       {"GeometryMissing", [](P p) { p.geometry.reset(); }, kInvalid, "geometry is missing"},
@@ -850,8 +851,8 @@ std::vector<SemanticCase> SemanticCases() {
        kInvalid, "schedule: epoch_length 1 != timesteps (4294967295) + pipeline_depth (2)"},
       {"EpochTooLong",
        [](P p) {
-         p.schedule->timesteps = kMaxEpochLength;
-         p.schedule->epoch_length = kMaxEpochLength + 2;
+         p.schedule->timesteps = ir::kMaxEpochLength;
+         p.schedule->epoch_length = ir::kMaxEpochLength + 2;
        },
        kInvalid, "schedule: epoch_length 1048578 exceeded max (1048576)"},
       {"InputWindowMissing", [](P p) { p.schedule->input_window.reset(); }, kInvalid,
@@ -920,9 +921,9 @@ class LnetSemanticTest : public ::testing::TestWithParam<SemanticCase> {};
 
 TEST_P(LnetSemanticTest, ReportsCodeAndMessage) {
   const SemanticCase& c = GetParam();
-  Program p = SampleProgram();
+  ir::Program p = SampleProgram();
   c.mutate(p);
-  EXPECT_STATUS(ValidateProgram(p), c.code, c.message);
+  EXPECT_STATUS(ir::ValidateProgram(p), c.code, c.message);
 }
 
 INSTANTIATE_TEST_SUITE_P(Checks, LnetSemanticTest, ::testing::ValuesIn(SemanticCases()),
@@ -932,7 +933,7 @@ INSTANTIATE_TEST_SUITE_P(Checks, LnetSemanticTest, ::testing::ValuesIn(SemanticC
 
 // The boundary values themselves are accepted.
 TEST(LnetTest, LimitsThemselvesAreAccepted) {
-  Program p = SampleProgram();
+  ir::Program p = SampleProgram();
   lnet::CoreT& c = *p.cores[1];
   c.num_input_axons = 4096;
   c.axon_format.resize(4096, SynapseFormat(SignMode::Mixed, -7, 0, SynapseEncoding::Sparse));
@@ -941,7 +942,7 @@ TEST(LnetTest, LimitsThemselvesAreAccepted) {
   c.profiles.resize(32, CompartmentProfile(4095, 4095, 131071, -4096, 7, 63, 23, 7));
   p.cores[0]->synapses[1] = Synapse(1, 255);
   p.cores[1]->synapses[1] = Synapse(2, -256);
-  const Status s = ValidateProgram(p);
+  const Status s = ir::ValidateProgram(p);
   EXPECT_TRUE(s.ok()) << s.ToString();
 }
 

@@ -17,9 +17,9 @@ const std::string kEmu = LOIHI_EMU_PATH;
 
 // 2 inputs -> 2 outputs, output j reading input j with weight 1.
 std::string WriteTinyProgram(const std::string& dir) {
-  formats::SanModel model;
+  ir::SanModel model;
   model.num_inputs = 2;
-  formats::SanLayer layer;
+  ir::SanLayer layer;
   layer.dense = {"out", 2, 2, {1.0f, 0.0f, 0.0f, 1.0f}, {0.0f, 0.0f}};
   model.layers = {layer};
   auto compiled = compiler::Compile(model, {});
@@ -147,8 +147,8 @@ TEST(LoihiEmuTest, NewerSchemaVersionIsRefused) {
   const std::string dir = testing::TestTempDir();
   flatbuffers::FlatBufferBuilder fbb;
   lnet::ProgramBuilder builder(fbb);
-  builder.add_schema_version(formats::kLnetSchemaVersion + 1);
-  fbb.Finish(builder.Finish(), formats::kLnetFileIdentifier);
+  builder.add_schema_version(ir::kLnetSchemaVersion + 1);
+  fbb.Finish(builder.Finish(), ir::kLnetFileIdentifier);
   const std::string path = dir + "/future.lnet";
   ASSERT_TRUE(WriteFileAtomically(path, std::span(fbb.GetBufferPointer(), fbb.GetSize())).ok());
   ASSERT_TRUE(WriteFileAtomically(dir + "/s.csv", std::string("p0,p1\n0,0\n")).ok());
@@ -160,9 +160,9 @@ TEST(LoihiEmuTest, NewerSchemaVersionIsRefused) {
 }  // namespace
 }  // namespace sddpg
 
+#include "sddpg/fidelity/dequantize.h"
+#include "sddpg/fidelity/float_reference.h"
 #include "sddpg/formats/sddpg_checkpoint.h"
-#include "sddpg/runtime/dequantize.h"
-#include "sddpg/runtime/float_reference.h"
 #include "sddpg/x86_host/encoder.h"
 
 namespace sddpg {
@@ -182,19 +182,19 @@ TEST(LoihiEmuTest, ExplicitSpikesMatchTheDequantizedFloatModel) {
   ASSERT_TRUE(formats::WriteProgramFile(dir + "/net.lnet", compiled->program).ok());
   auto layers = compiler::Quantize(*model, {});
   ASSERT_TRUE(layers.ok());
-  auto dequantized = runtime::DequantizeModel(*model, *layers, runtime::DequantizeUnits::kBinary);
+  auto dequantized = fidelity::DequantizeModel(*model, *layers, fidelity::DequantizeUnits::kBinary);
   ASSERT_TRUE(dequantized.ok()) << dequantized.status().ToString();
-  auto reference = runtime::FloatReferenceExecutor::Create(*dequantized);
+  auto reference = fidelity::FloatReferenceExecutor::Create(*dequantized);
   ASSERT_TRUE(reference.ok());
 
   // 400 inferences of Poisson spikes from robot-like probabilities.
   constexpr int kInferences = 400, kT = 5, kInputs = 24;
-  formats::SpikesTrace trace;
+  ir::SpikesTrace trace;
   trace.num_inputs = kInputs;
   trace.timesteps = kT;
   trace.num_inferences = kInferences;
   trace.spikes.resize(static_cast<std::size_t>(kInferences) * kT * kInputs);
-  x86_host::Xoshiro256 rng(99);
+  Xoshiro256 rng(99);
   x86_host::PoissonEncoder encoder(5);
   std::vector<float> p(kInputs);
   for (int n = 0; n < kInferences; ++n) {
@@ -214,7 +214,7 @@ TEST(LoihiEmuTest, ExplicitSpikesMatchTheDequantizedFloatModel) {
   ASSERT_TRUE(actions.ok()) << actions.status().ToString();
   ASSERT_EQ(actions->rows.size(), static_cast<std::size_t>(kInferences));
   int identical = 0;
-  runtime::FloatInference inference;
+  fidelity::FloatInference inference;
   for (int n = 0; n < kInferences; ++n) {
     ASSERT_TRUE(
         reference

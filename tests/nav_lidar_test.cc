@@ -5,8 +5,8 @@
 
 #include <gtest/gtest.h>
 
-#include "sddpg/nav/lidar.h"
-#include "sddpg/nav/observation.h"
+#include "sddpg/sim/lidar.h"
+#include "sddpg/sim/observation.h"
 #include "test_util.h"
 
 namespace sddpg::nav {
@@ -14,9 +14,9 @@ namespace {
 
 constexpr double kDeg = std::numbers::pi / 180;
 
-World OneWall() {
+sim::World OneWall() {
   // A vertical wall at x = 2 from y = -10 to 10.
-  World w;
+  sim::World w;
   w.segments = {{{2, -10}, {2, 10}}};
   w.min = {2, -10};
   w.max = {2, 10};
@@ -24,10 +24,10 @@ World OneWall() {
 }
 
 TEST(NavLidar, BeamAnglesAndRanges) {
-  const World world = OneWall();
-  const SegmentIndex index(world);
-  const Lidar lidar(index, {0.15, 40.0, 0.0});
-  std::array<double, kLidarBeams> r;
+  const sim::World world = OneWall();
+  const sim::SegmentIndex index(world);
+  const sim::Lidar lidar(index, {0.15, 40.0, 0.0});
+  std::array<double, sim::kLidarBeams> r;
   lidar.Scan({0, 0, 0}, nullptr, &r);
   // Beam 719 is at 360 deg: straight ahead, 2 m to the wall.
   EXPECT_NEAR(r[719], 2.0, 1e-12);
@@ -50,11 +50,11 @@ TEST(NavLidar, BeamAnglesAndRanges) {
 }
 
 TEST(NavLidar, NoiseIsSeededAndSmall) {
-  const World world = OneWall();
-  const SegmentIndex index(world);
-  const Lidar lidar(index, {0.15, 40.0, 0.01});
-  std::array<double, kLidarBeams> a, b;
-  x86_host::Xoshiro256 rng_a(3), rng_b(3);
+  const sim::World world = OneWall();
+  const sim::SegmentIndex index(world);
+  const sim::Lidar lidar(index, {0.15, 40.0, 0.01});
+  std::array<double, sim::kLidarBeams> a, b;
+  Xoshiro256 rng_a(3), rng_b(3);
   lidar.Scan({0, 0, 0}, &rng_a, &a);
   lidar.Scan({0, 0, 0}, &rng_b, &b);
   EXPECT_EQ(a, b);
@@ -63,7 +63,7 @@ TEST(NavLidar, NoiseIsSeededAndSmall) {
   // The sample sd over the beams that hit the wall is about 0.01.
   double sum2 = 0;
   int n = 0;
-  for (int i = 0; i < kLidarBeams; ++i) {
+  for (int i = 0; i < sim::kLidarBeams; ++i) {
     const double angle = (i + 1) * 0.5 * kDeg;
     if (std::cos(angle) > 0.3) {
       const double err = a[i] - 2.0 / std::cos(angle);
@@ -77,38 +77,39 @@ TEST(NavLidar, NoiseIsSeededAndSmall) {
 TEST(NavLidar, IndexMatchesBruteForceOnTrainingWorld) {
   const std::string path = sddpg::testing::ReferencePath("training_worlds.world");
   SDDPG_REQUIRE_REFERENCE(path);
-  const StatusOr<World> world = ReadWorldFile(path);
+  const StatusOr<sim::World> world = sim::ReadWorldFile(path);
   ASSERT_TRUE(world.ok()) << world.status().ToString();
   for (const double cell : {2.0, 0.3}) {
     SCOPED_TRACE(cell);
-    const SegmentIndex index(*world, cell);
-    x86_host::Xoshiro256 rng(42);
+    const sim::SegmentIndex index(*world, cell);
+    Xoshiro256 rng(42);
     int hits = 0;
     for (int pose = 0; pose < 200; ++pose) {
       // Poses anywhere, also outside the walls and the grid.
-      const Vec2 o{-20 + 40 * rng.NextUniform(), -20 + 40 * rng.NextUniform()};
+      const sim::Vec2 o{-20 + 40 * rng.NextUniform(), -20 + 40 * rng.NextUniform()};
       const double yaw = 2 * std::numbers::pi * rng.NextUniform();
-      for (int i = 0; i < kLidarBeams; ++i) {
+      for (int i = 0; i < sim::kLidarBeams; ++i) {
         const double a = yaw + (i + 1) * 0.5 * kDeg;
-        const Vec2 d{std::cos(a), std::sin(a)};
+        const sim::Vec2 d{std::cos(a), std::sin(a)};
         const double fast = index.Cast(o, d, 40.0);
         const double slow = index.CastBruteForce(o, d, 40.0);
         ASSERT_EQ(fast, slow) << "pose " << pose << " beam " << i;
         hits += std::isfinite(fast);
       }
       // Along the axes and through grid corners too.
-      for (const Vec2 d : {Vec2{1, 0}, Vec2{0, 1}, Vec2{-1, 0}, Vec2{0, -1},
-                           Vec2{std::sqrt(0.5), std::sqrt(0.5)}}) {
-        const Vec2 corner{std::round(o.x), std::round(o.y)};
+      for (const sim::Vec2 d : {sim::Vec2{1, 0}, sim::Vec2{0, 1}, sim::Vec2{-1, 0},
+                                sim::Vec2{0, -1}, sim::Vec2{std::sqrt(0.5), std::sqrt(0.5)}}) {
+        const sim::Vec2 corner{std::round(o.x), std::round(o.y)};
         ASSERT_EQ(index.Cast(corner, d, 40.0), index.CastBruteForce(corner, d, 40.0));
       }
     }
-    EXPECT_GT(hits, 200 * kLidarBeams / 2);
+    EXPECT_GT(hits, 200 * sim::kLidarBeams / 2);
     // Nearest-obstacle queries agree with a scan of every segment.
     for (int k = 0; k < 2000; ++k) {
-      const Vec2 p{-16 + 32 * rng.NextUniform(), -16 + 32 * rng.NextUniform()};
+      const sim::Vec2 p{-16 + 32 * rng.NextUniform(), -16 + 32 * rng.NextUniform()};
       double brute = std::numeric_limits<double>::infinity();
-      for (const Segment& s : world->segments) brute = std::min(brute, PointSegmentDistance(p, s));
+      for (const sim::Segment& s : world->segments)
+        brute = std::min(brute, sim::PointSegmentDistance(p, s));
       const double near = index.NearestWithin(p, 0.5);
       if (brute < 0.5) {
         EXPECT_EQ(near, brute);
@@ -120,32 +121,32 @@ TEST(NavLidar, IndexMatchesBruteForceOnTrainingWorld) {
 }
 
 TEST(NavLidar, ChunkMedianAndOrder) {
-  std::array<double, kLidarBeams> r;
+  std::array<double, sim::kLidarBeams> r;
   // Chunk c holds 20 + c, 21 + c, ... in a scrambled order: the median of
   // k + c for k = 0..19 is c + 9.5 (the mean of the 10th and 11th values).
-  for (int c = 0; c < kLidarChunks; ++c) {
-    for (int k = 0; k < kBeamsPerChunk; ++k) r[c * kBeamsPerChunk + k] = c + (k * 7) % 20;
+  for (int c = 0; c < sim::kLidarChunks; ++c) {
+    for (int k = 0; k < sim::kBeamsPerChunk; ++k) r[c * sim::kBeamsPerChunk + k] = c + (k * 7) % 20;
   }
-  const auto chunks = ChunkMedians(r);
-  for (int c = 0; c < kLidarChunks; ++c) EXPECT_EQ(chunks[c], c + 9.5) << c;
+  const auto chunks = sim::ChunkMedians(r);
+  for (int c = 0; c < sim::kLidarChunks; ++c) EXPECT_EQ(chunks[c], c + 9.5) << c;
   // A near outlier replacing the 15 moves chunk 0's median by one rank only:
   // {0.15, 0..14, 16..19} has 8 and 9 as its 10th and 11th values.
   r[5] = 0.15;
-  EXPECT_EQ(ChunkMedians(r)[0], 8.5);
-  std::array<double, kLidarChunks> ids;
+  EXPECT_EQ(sim::ChunkMedians(r)[0], 8.5);
+  std::array<double, sim::kLidarChunks> ids;
   std::iota(ids.begin(), ids.end(), 0.0);
-  const auto front = FrontChunks(ids);
-  const double expected[kScanInputs] = {8,  7,  6,  5,  4,  3,  2,  1,  0,
-                                        35, 34, 33, 32, 31, 30, 29, 28, 27};
-  for (int k = 0; k < kScanInputs; ++k) EXPECT_EQ(front[k], expected[k]) << k;
+  const auto front = sim::FrontChunks(ids);
+  const double expected[sim::kScanInputs] = {8,  7,  6,  5,  4,  3,  2,  1,  0,
+                                             35, 34, 33, 32, 31, 30, 29, 28, 27};
+  for (int k = 0; k < sim::kScanInputs; ++k) EXPECT_EQ(front[k], expected[k]) << k;
 }
 
 TEST(NavObservation, GoalBehindLeft) {
-  Observation obs;
+  sim::Observation obs;
   obs.pose = {0, 0, 0};
   obs.goal = {-1, 1};  // 135 deg to the left, sqrt(2) m away
   obs.scan_m.fill(40);
-  const auto p = ObservationToProbabilities(obs);
+  const auto p = sim::ObservationToProbabilities(obs);
   EXPECT_FLOAT_EQ(p[0], 0.75f);
   EXPECT_EQ(p[1], 0.0f);
   EXPECT_FLOAT_EQ(p[2], 0.21213203f);  // 0.3 / sqrt(2)
@@ -153,22 +154,22 @@ TEST(NavObservation, GoalBehindLeft) {
   // -225 deg, which wraps to +135 deg: behind on the left again.
   obs.pose = {1, 1, 90 * kDeg};
   obs.goal = {0, 0};
-  const auto q = ObservationToProbabilities(obs);
+  const auto q = sim::ObservationToProbabilities(obs);
   EXPECT_FLOAT_EQ(q[0], 0.75f);
   EXPECT_EQ(q[1], 0.0f);
   // Behind on the right: -90 deg -> input 1 = 0.5.
   obs.pose = {0, 0, 0};
   obs.goal = {0, -0.2};
-  const auto r = ObservationToProbabilities(obs);
+  const auto r = sim::ObservationToProbabilities(obs);
   EXPECT_EQ(r[0], 0.0f);
   EXPECT_FLOAT_EQ(r[1], 0.5f);
   EXPECT_EQ(r[2], 1.0f);  // 0.3 / 0.2 clipped
   obs.goal = {0, 0};
-  EXPECT_EQ(ObservationToProbabilities(obs)[2], 1.0f);
+  EXPECT_EQ(sim::ObservationToProbabilities(obs)[2], 1.0f);
 }
 
 TEST(NavObservation, SpeedsAndScan) {
-  Observation obs;
+  sim::Observation obs;
   obs.pose = {0, 0, 0};
   obs.goal = {3, 0};  // dead ahead: both direction inputs 0, distance 0.1
   obs.linear_mps = 0.25;
@@ -177,7 +178,7 @@ TEST(NavObservation, SpeedsAndScan) {
   obs.scan_m[0] = 0.7;   // leftmost (chunk 8)
   obs.scan_m[9] = 0.2;   // chunk 35, just right of ahead
   obs.scan_m[17] = 3.5;  // rightmost (chunk 27)
-  auto p = ObservationToProbabilities(obs);
+  auto p = sim::ObservationToProbabilities(obs);
   EXPECT_EQ(p[0], 0.0f);
   EXPECT_EQ(p[1], 0.0f);
   EXPECT_FLOAT_EQ(p[2], 0.1f);
@@ -190,7 +191,7 @@ TEST(NavObservation, SpeedsAndScan) {
   EXPECT_FLOAT_EQ(p[7], 0.00875f);
   obs.linear_mps = 0.6;  // faster than 0.5 m/s clips
   obs.angular_radps = 3.0;
-  p = ObservationToProbabilities(obs);
+  p = sim::ObservationToProbabilities(obs);
   EXPECT_EQ(p[3], 1.0f);
   EXPECT_EQ(p[4], 1.0f);
   EXPECT_EQ(p[5], 0.0f);
@@ -201,7 +202,7 @@ TEST(NavObservation, SpeedsAndScan) {
 // g_dir = 0, goal term 0.3 / 3 = 0.1, |v| / 0.5 = 0.5, w / 2 = -0.5 (signed),
 // then the 18 scan terms.
 TEST(NavObservation, DdpgStateFormByHandAndFromProbabilities) {
-  Observation obs;
+  sim::Observation obs;
   obs.pose = {0, 0, 0};
   obs.goal = {3, 0};
   obs.linear_mps = 0.25;
@@ -209,7 +210,7 @@ TEST(NavObservation, DdpgStateFormByHandAndFromProbabilities) {
   obs.scan_m.fill(40);
   obs.scan_m[0] = 0.7;
   obs.scan_m[17] = 3.5;
-  auto s = ObservationToDdpgState(obs);
+  auto s = sim::ObservationToDdpgState(obs);
   EXPECT_EQ(s[0], 0.0f);
   EXPECT_FLOAT_EQ(s[1], 0.1f);
   EXPECT_FLOAT_EQ(s[2], 0.5f);
@@ -220,7 +221,7 @@ TEST(NavObservation, DdpgStateFormByHandAndFromProbabilities) {
   // Goal behind on the right: g_dir = -3 pi / 4 -> -0.75; turning left at 1.5.
   obs.goal = {-1, -1};
   obs.angular_radps = 1.5;
-  s = ObservationToDdpgState(obs);
+  s = sim::ObservationToDdpgState(obs);
   EXPECT_FLOAT_EQ(s[0], -0.75f);
   EXPECT_FLOAT_EQ(s[3], 0.75f);
   // Derived from the 24 probabilities it is the same, value for value, over a
@@ -230,9 +231,9 @@ TEST(NavObservation, DdpgStateFormByHandAndFromProbabilities) {
     obs.goal = {3.0 - 0.02 * k, 1.0 + 0.03 * k};
     obs.linear_mps = 0.5 * (k % 11) / 10.0;
     obs.angular_radps = 1.8 * ((k % 13) - 6) / 6.0;
-    for (int i = 0; i < kScanInputs; ++i) obs.scan_m[i] = 0.2 + 0.05 * ((k + i) % 40);
-    const auto p = ObservationToProbabilities(obs);
-    EXPECT_EQ(ProbabilitiesToDdpgState(p), ObservationToDdpgState(obs)) << k;
+    for (int i = 0; i < sim::kScanInputs; ++i) obs.scan_m[i] = 0.2 + 0.05 * ((k + i) % 40);
+    const auto p = sim::ObservationToProbabilities(obs);
+    EXPECT_EQ(sim::ProbabilitiesToDdpgState(p), sim::ObservationToDdpgState(obs)) << k;
   }
 }
 
@@ -241,18 +242,18 @@ TEST(NavObservation, LidarToInputsEndToEnd) {
   // medians are 0.7 / cos of a few degrees, so inputs 14 and 15 are just
   // under 0.5; chunk 8 (80.5..90 deg) sees the wall up to 88.5 deg (beyond,
   // 0.7 / cos > 40 m), so its median is that of the 85 and 85.5 deg beams.
-  World world;
+  sim::World world;
   world.segments = {{{0.7, -10}, {0.7, 10}}};
   world.min = {0.7, -10};
   world.max = {0.7, 10};
-  const SegmentIndex index(world);
-  const Lidar lidar(index, {0.15, 40.0, 0.0});
-  std::array<double, kLidarBeams> r;
+  const sim::SegmentIndex index(world);
+  const sim::Lidar lidar(index, {0.15, 40.0, 0.0});
+  std::array<double, sim::kLidarBeams> r;
   lidar.Scan({0, 0, 0}, nullptr, &r);
-  Observation obs;
+  sim::Observation obs;
   obs.goal = {5, 0};
-  obs.scan_m = FrontChunks(ChunkMedians(r));
-  const auto p = ObservationToProbabilities(obs);
+  obs.scan_m = sim::FrontChunks(sim::ChunkMedians(r));
+  const auto p = sim::ObservationToProbabilities(obs);
   // Chunk 0 covers beams 0..19 (0.5..10 deg); median of 5 and 5.5 deg.
   const double m0 = 0.5 * (0.7 / std::cos(5.0 * kDeg) + 0.7 / std::cos(5.5 * kDeg));
   EXPECT_FLOAT_EQ(p[14], static_cast<float>(0.35 / m0));

@@ -4,16 +4,16 @@
 
 #include <gtest/gtest.h>
 
-#include "sddpg/nav/episodes.h"
 #include "sddpg/nav/evaluation.h"
-#include "sddpg/nav/robot.h"
+#include "sddpg/sim/episodes.h"
+#include "sddpg/sim/robot.h"
 #include "test_util.h"
 
 namespace sddpg::nav {
 namespace {
 
 TEST(NavRobot, StraightAndArc) {
-  DiffDriveRobot robot;
+  sim::DiffDriveRobot robot;
   robot.Reset({1, 2, 0});
   EXPECT_DOUBLE_EQ(robot.Step(0.5, 0.5), 0.05);
   EXPECT_DOUBLE_EQ(robot.pose().x, 1.05);
@@ -40,9 +40,9 @@ TEST(NavRobot, StraightAndArc) {
 }
 
 TEST(NavRobot, VelocityLag) {
-  RobotConfig config;
+  sim::RobotConfig config;
   config.velocity_lag_s = 0.1;  // one step: alpha = 1 - e^-1
-  DiffDriveRobot robot(config);
+  sim::DiffDriveRobot robot(config);
   robot.Reset({0, 0, 0});
   robot.Step(0.4, 0.4);
   EXPECT_NEAR(robot.linear_mps(), 0.4 * 0.6321205588285577, 1e-15);
@@ -76,8 +76,8 @@ SanNavController Scripted(double left, double right) {
   return c;
 }
 
-World WallAt(double x) {
-  World w;
+sim::World WallAt(double x) {
+  sim::World w;
   w.segments = {{{x, -5}, {x, 5}}};
   w.min = {x, -5};
   w.max = {x, 5};
@@ -85,13 +85,13 @@ World WallAt(double x) {
 }
 
 TEST(NavEpisode, CollisionSuccessTimeout) {
-  const Simulator sim(WallAt(1.0), SimConfig{});
+  const sim::Simulator sim(WallAt(1.0), sim::SimConfig{});
   // 0.05 m a step towards the wall at x = 1: the centre is within 0.18 m once
   // x > 0.82, i.e. after step 17 (x = 0.85).
   SanNavController fwd = Scripted(0.5, 0.5);
-  StatusOr<EpisodeResult> r = sim.RunEpisode({{0, 0, 0}, {5, 5}}, fwd, 1, nullptr);
+  StatusOr<sim::EpisodeResult> r = sim.RunEpisode({{0, 0, 0}, {5, 5}}, fwd, 1, nullptr);
   ASSERT_TRUE(r.ok()) << r.status().ToString();
-  EXPECT_EQ(r->outcome, Outcome::kCollision);
+  EXPECT_EQ(r->outcome, sim::Outcome::kCollision);
   EXPECT_EQ(r->steps, 17);
   EXPECT_NEAR(r->path_m, 0.85, 1e-12);
   EXPECT_EQ(r->time_s, 1.7);
@@ -101,33 +101,33 @@ TEST(NavEpisode, CollisionSuccessTimeout) {
   std::vector<float> states;
   r = sim.RunEpisode({{0, 0, 0}, {0.62, 0}}, fwd, 1, &states);
   ASSERT_TRUE(r.ok());
-  EXPECT_EQ(r->outcome, Outcome::kSuccess);
+  EXPECT_EQ(r->outcome, sim::Outcome::kSuccess);
   EXPECT_EQ(r->steps, 3);
   ASSERT_EQ(states.size(), 3u * 24);
   EXPECT_FLOAT_EQ(states[2], static_cast<float>(0.3 / 0.62));  // first step's goal term
   EXPECT_EQ(states[3], 0.0f);                                  // not moving yet
   EXPECT_FLOAT_EQ(states[24 + 3], 1.0f);                       // then 0.5 m/s
   // Turning on the spot never arrives.
-  SimConfig short_run;
+  sim::SimConfig short_run;
   short_run.max_steps = 25;
-  const Simulator sim2(WallAt(1.0), short_run);
+  const sim::Simulator sim2(WallAt(1.0), short_run);
   SanNavController spin = Scripted(-0.1, 0.1);
   r = sim2.RunEpisode({{0, 0, 0}, {-3, 0}}, spin, 1, nullptr);
   ASSERT_TRUE(r.ok());
-  EXPECT_EQ(r->outcome, Outcome::kTimeout);
+  EXPECT_EQ(r->outcome, sim::Outcome::kTimeout);
   EXPECT_EQ(r->steps, 25);
   EXPECT_EQ(r->path_m, 0);
   // A start inside the collision distance ends before any step.
   r = sim.RunEpisode({{0.9, 0, 0}, {-3, 0}}, fwd, 1, nullptr);
   ASSERT_TRUE(r.ok());
-  EXPECT_EQ(r->outcome, Outcome::kCollision);
+  EXPECT_EQ(r->outcome, sim::Outcome::kCollision);
   EXPECT_EQ(r->steps, 0);
 }
 
 TEST(NavEpisode, UnconfiguredControllerFails) {
-  const Simulator sim(WallAt(1.0), SimConfig{});
+  const sim::Simulator sim(WallAt(1.0), sim::SimConfig{});
   SanNavController none;
-  const StatusOr<EpisodeResult> r = sim.RunEpisode({{0, 0, 0}, {5, 5}}, none, 1, nullptr);
+  const StatusOr<sim::EpisodeResult> r = sim.RunEpisode({{0, 0, 0}, {5, 5}}, none, 1, nullptr);
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
   EXPECT_NE(r.status().message().find("not configured"), std::string::npos);
@@ -136,12 +136,12 @@ TEST(NavEpisode, UnconfiguredControllerFails) {
 TEST(NavEpisodes, GenerationFollowsTheEnvironmentRules) {
   const std::string path = sddpg::testing::ReferencePath("training_worlds.world");
   SDDPG_REQUIRE_REFERENCE(path);
-  const StatusOr<World> world = ReadWorldFile(path);
+  const StatusOr<sim::World> world = sim::ReadWorldFile(path);
   ASSERT_TRUE(world.ok());
-  const SegmentIndex index(*world);
-  auto clearance = [&](Vec2 p) {
+  const sim::SegmentIndex index(*world);
+  auto clearance = [&](sim::Vec2 p) {
     double d = 1e9;
-    for (const Segment& s : world->segments) d = std::min(d, PointSegmentDistance(p, s));
+    for (const sim::Segment& s : world->segments) d = std::min(d, sim::PointSegmentDistance(p, s));
     return d;
   };
   // Sampling boxes and separations of SDDPG.md 4, written out again here.
@@ -151,13 +151,13 @@ TEST(NavEpisodes, GenerationFollowsTheEnvironmentRules) {
   const Rule rules[4] = {
       {4, 12, 4, 12, 1}, {5.75, 10.25, -11, -5, 3}, {-9.75, -6.25, -9, -7, 1}, {-14, -2, 2, 14, 5}};
   for (int env = 1; env <= 4; ++env) {
-    const StatusOr<TrainingEnv> spec = GetTrainingEnv(env);
+    const StatusOr<sim::TrainingEnv> spec = sim::GetTrainingEnv(env);
     ASSERT_TRUE(spec.ok());
-    const StatusOr<std::vector<EpisodeSpec>> eps = GenerateEpisodes(index, *spec, 50, 9);
+    const StatusOr<std::vector<sim::EpisodeSpec>> eps = sim::GenerateEpisodes(index, *spec, 50, 9);
     ASSERT_TRUE(eps.ok()) << eps.status().ToString();
     ASSERT_EQ(eps->size(), 50u);
     const Rule& rule = rules[env - 1];
-    for (const EpisodeSpec& e : *eps) {
+    for (const sim::EpisodeSpec& e : *eps) {
       if (env == 1) {
         EXPECT_EQ(e.start.x, 8);
         EXPECT_EQ(e.start.y, 8);
@@ -173,27 +173,29 @@ TEST(NavEpisodes, GenerationFollowsTheEnvironmentRules) {
       EXPECT_TRUE(e.start.yaw >= -std::numbers::pi && e.start.yaw < std::numbers::pi);
     }
     // Deterministic in the seed.
-    const StatusOr<std::vector<EpisodeSpec>> again = GenerateEpisodes(index, *spec, 50, 9);
-    const StatusOr<std::vector<EpisodeSpec>> other = GenerateEpisodes(index, *spec, 50, 10);
-    EXPECT_EQ(FormatEpisodesCsv(*eps), FormatEpisodesCsv(*again));
-    EXPECT_NE(FormatEpisodesCsv(*eps), FormatEpisodesCsv(*other));
+    const StatusOr<std::vector<sim::EpisodeSpec>> again =
+        sim::GenerateEpisodes(index, *spec, 50, 9);
+    const StatusOr<std::vector<sim::EpisodeSpec>> other =
+        sim::GenerateEpisodes(index, *spec, 50, 10);
+    EXPECT_EQ(sim::FormatEpisodesCsv(*eps), sim::FormatEpisodesCsv(*again));
+    EXPECT_NE(sim::FormatEpisodesCsv(*eps), sim::FormatEpisodesCsv(*other));
   }
-  EXPECT_EQ(GetTrainingEnv(5).status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(sim::GetTrainingEnv(5).status().code(), StatusCode::kInvalidArgument);
 }
 
 TEST(NavEpisodes, CsvRoundTripAndErrors) {
   const std::string text =
       "start_x,start_y,start_yaw,goal_x,goal_y\n8,8,0.5,10.25,-3\r\n-1.5,2,0,3,4\n";
-  const StatusOr<std::vector<EpisodeSpec>> eps = ParseEpisodesCsv(text, "e.csv");
+  const StatusOr<std::vector<sim::EpisodeSpec>> eps = sim::ParseEpisodesCsv(text, "e.csv");
   ASSERT_TRUE(eps.ok()) << eps.status().ToString();
   ASSERT_EQ(eps->size(), 2u);
   EXPECT_EQ((*eps)[0].start.yaw, 0.5);
   EXPECT_EQ((*eps)[0].goal.x, 10.25);
   EXPECT_EQ((*eps)[1].start.x, -1.5);
-  EXPECT_EQ(FormatEpisodesCsv(*eps),
+  EXPECT_EQ(sim::FormatEpisodesCsv(*eps),
             "start_x,start_y,start_yaw,goal_x,goal_y\n8,8,0.5,10.25,-3\n-1.5,2,0,3,4\n");
   auto expect_error = [](const std::string& t, StatusCode code, const std::string& sub) {
-    const StatusOr<std::vector<EpisodeSpec>> r = ParseEpisodesCsv(t, "e.csv");
+    const StatusOr<std::vector<sim::EpisodeSpec>> r = sim::ParseEpisodesCsv(t, "e.csv");
     ASSERT_FALSE(r.ok()) << sub;
     EXPECT_EQ(r.status().code(), code);
     EXPECT_NE(r.status().message().find(sub), std::string::npos) << r.status().message();

@@ -5,7 +5,7 @@
 
 #include <gtest/gtest.h>
 
-#include "sddpg/nav/world.h"
+#include "sddpg/sim/world.h"
 #include "test_util.h"
 
 namespace sddpg::nav {
@@ -13,27 +13,27 @@ namespace {
 
 const std::string kWorld = sddpg::testing::ReferencePath("training_worlds.world");
 
-void ExpectPoint(Vec2 p, double x, double y) {
+void ExpectPoint(sim::Vec2 p, double x, double y) {
   EXPECT_NEAR(p.x, x, 1e-12);
   EXPECT_NEAR(p.y, y, 1e-12);
 }
 
 TEST(NavWorld, TrainingWorldLoads) {
   SDDPG_REQUIRE_REFERENCE(kWorld);
-  const StatusOr<World> world = ReadWorldFile(kWorld);
+  const StatusOr<sim::World> world = sim::ReadWorldFile(kWorld);
   ASSERT_TRUE(world.ok()) << world.status().ToString();
   // 31 models in the file; `target` is not static, so not an obstacle. Each
   // of the other 30 is one closed 4-point polyline: 4 segments.
   EXPECT_EQ(world->models.size(), 30u);
   EXPECT_EQ(world->segments.size(), 120u);
-  for (const WorldModel& m : world->models) {
+  for (const sim::WorldModel& m : world->models) {
     EXPECT_NE(m.name, "target");
     EXPECT_EQ(m.num_segments, 4) << m.name;
   }
   // env1wall1 in the file: points (-2 -2) (-1 -2) (-1 -15) (-2 -15), closed.
-  const WorldModel& wall = world->models.front();
+  const sim::WorldModel& wall = world->models.front();
   EXPECT_EQ(wall.name, "env1wall1");
-  const Segment* s = &world->segments[wall.first_segment];
+  const sim::Segment* s = &world->segments[wall.first_segment];
   ExpectPoint(s[0].a, -2, -2);
   ExpectPoint(s[0].b, -1, -2);
   ExpectPoint(s[1].b, -1, -15);
@@ -41,7 +41,7 @@ TEST(NavWorld, TrainingWorldLoads) {
   ExpectPoint(s[3].a, -2, -15);
   ExpectPoint(s[3].b, -2, -2);
   // env4obs6, the last model: (-8 4) (-8 4.5) (-12 4.5) (-12 4).
-  const WorldModel& last = world->models.back();
+  const sim::WorldModel& last = world->models.back();
   EXPECT_EQ(last.name, "env4obs6");
   ExpectPoint(world->segments[last.first_segment + 2].a, -12, 4.5);
   ExpectPoint(world->segments[last.first_segment + 2].b, -12, 4);
@@ -76,7 +76,7 @@ TEST(NavWorld, PosedYawedBox) {
     <model name="moving">
       <link name="l"><collision name="c"><geometry><box><size>1 1 1</size></box></geometry></collision></link>
     </model>)");
-  const StatusOr<World> world = ParseWorldSdf(xml, "tiny.world");
+  const StatusOr<sim::World> world = sim::ParseWorldSdf(xml, "tiny.world");
   ASSERT_TRUE(world.ok()) << world.status().ToString();
   ASSERT_EQ(world->segments.size(), 4u);
   ASSERT_EQ(world->models.size(), 1u);
@@ -101,14 +101,14 @@ TEST(NavWorld, CylinderIsCircumscribedPolygon) {
         <cylinder><radius>0.5</radius><length>1</length></cylinder>
       </geometry></collision></link></model>)",
                               "1.6");
-  const StatusOr<World> world = ParseWorldSdf(xml, "cyl.world");
+  const StatusOr<sim::World> world = sim::ParseWorldSdf(xml, "cyl.world");
   ASSERT_TRUE(world.ok()) << world.status().ToString();
-  ASSERT_EQ(world->segments.size(), static_cast<std::size_t>(kCirclePolygonSides));
-  const double circumradius = 0.5 / std::cos(std::numbers::pi / kCirclePolygonSides);
-  for (const Segment& s : world->segments) {
+  ASSERT_EQ(world->segments.size(), static_cast<std::size_t>(sim::kCirclePolygonSides));
+  const double circumradius = 0.5 / std::cos(std::numbers::pi / sim::kCirclePolygonSides);
+  for (const sim::Segment& s : world->segments) {
     EXPECT_NEAR(std::hypot(s.a.x - 3, s.a.y + 1), circumradius, 1e-12);
     // Each edge touches the true circle at its midpoint.
-    EXPECT_NEAR(PointSegmentDistance({3, -1}, s), 0.5, 1e-12);
+    EXPECT_NEAR(sim::PointSegmentDistance({3, -1}, s), 0.5, 1e-12);
   }
 }
 
@@ -120,7 +120,7 @@ TEST(NavWorld, PolylineInCollisionFrame) {
       <geometry><polyline><point>0 0</point><point>0 1</point><height>1</height></polyline></geometry>
     </collision></link></model>)",
                               "1.4");
-  const StatusOr<World> world = ParseWorldSdf(xml, "p.world");
+  const StatusOr<sim::World> world = sim::ParseWorldSdf(xml, "p.world");
   ASSERT_TRUE(world.ok()) << world.status().ToString();
   ASSERT_EQ(world->segments.size(), 1u);
   EXPECT_EQ(world->segments[0].a.x, 10);
@@ -128,7 +128,7 @@ TEST(NavWorld, PolylineInCollisionFrame) {
 }
 
 void ExpectError(const std::string& xml, StatusCode code, const std::string& substring) {
-  const StatusOr<World> world = ParseWorldSdf(xml, "bad.world");
+  const StatusOr<sim::World> world = sim::ParseWorldSdf(xml, "bad.world");
   ASSERT_FALSE(world.ok()) << "expected an error containing " << substring;
   EXPECT_EQ(world.status().code(), code) << world.status().ToString();
   EXPECT_NE(world.status().message().find(substring), std::string::npos)
@@ -168,7 +168,7 @@ TEST(NavWorld, Errors) {
 }
 
 TEST(NavWorld, MissingFileIsNotFound) {
-  const StatusOr<World> world = ReadWorldFile("/nonexistent/x.world");
+  const StatusOr<sim::World> world = sim::ReadWorldFile("/nonexistent/x.world");
   ASSERT_FALSE(world.ok());
   EXPECT_EQ(world.status().code(), StatusCode::kNotFound);
 }

@@ -12,14 +12,14 @@
 namespace sddpg::formats {
 namespace {
 
-SanModel SmallRecurrentModel() {
-  SanModel m;
+ir::SanModel SmallRecurrentModel() {
+  ir::SanModel m;
   m.num_inputs = 3;
   m.timesteps = 7;
   m.provenance.source_files = {"small.p", "small_bias.p"};
   m.provenance.format = "test";
   for (int k = 0; k < 2; ++k) {
-    SanLayer l;
+    ir::SanLayer l;
     l.dense.name = "fc" + std::to_string(k + 1);
     l.dense.inputs = k == 0 ? 3 : 4;
     l.dense.outputs = k == 0 ? 4 : 2;
@@ -28,7 +28,7 @@ SanModel SmallRecurrentModel() {
     }
     l.dense.bias.assign(l.dense.outputs, 0.125f * static_cast<float>(k + 1));
     if (k == 0) {
-      DenseLayer rec;
+      ir::DenseLayer rec;
       rec.name = "fc1_rec";
       rec.inputs = rec.outputs = 4;
       rec.weights.assign(16, -0.03125f);
@@ -72,10 +72,10 @@ TEST(NirIsolatedTest, ErrorsKeepTheirCodeAndMessage) {
 
 // A 2048 x 4096 layer: 32 MiB of weights, more than any free heap the child
 // inherits, and tens of milliseconds of parsing.
-SanModel LargeModel() {
-  SanModel m;
+ir::SanModel LargeModel() {
+  ir::SanModel m;
   m.num_inputs = 2048;
-  SanLayer l;
+  ir::SanLayer l;
   l.dense.name = "fc1";
   l.dense.inputs = 2048;
   l.dense.outputs = 4096;

@@ -26,7 +26,7 @@ namespace {
 
 using formats::NirImportOptions;
 using formats::ReadNirModel;
-using formats::SanModel;
+using ir::SanModel;
 using Edges = std::vector<std::pair<std::string, std::string>>;
 
 constexpr double kDt = 1e-4;
@@ -190,7 +190,7 @@ void WriteChain(NirFile& f, bool gzip = false) {
       {{"input", "fc1"}, {"fc1", "lif1"}, {"lif1", "fc2"}, {"fc2", "lif2"}, {"lif2", "output"}});
 }
 
-bool Mentions(const formats::Provenance& p, const std::string& text) {
+bool Mentions(const ir::Provenance& p, const std::string& text) {
   for (const auto& c : p.conversions) {
     if (c.find(text) != std::string::npos) return true;
   }
@@ -636,13 +636,13 @@ std::vector<double> ReadDoublesAt(hid_t file, const std::string& path, bool* flo
   return v;
 }
 
-SanModel SmallModel() {
-  SanModel m;
+ir::SanModel SmallModel() {
+  ir::SanModel m;
   m.num_inputs = 3;
   m.timesteps = 5;
-  formats::SanLayer l0;
+  ir::SanLayer l0;
   l0.dense = {"layer0", 3, 2, kW1, kB1};
-  formats::SanLayer l1;
+  ir::SanLayer l1;
   l1.dense = {"layer1", 2, 1, kW2, kB2};
   m.layers = {l0, l1};
   m.provenance.format = "test";
@@ -683,14 +683,14 @@ TEST(NirExportTest, WritesSnnTorchsLayoutAndConvention) {
 }
 
 TEST(NirExportTest, RoundTripIsExactIncludingRecurrence) {
-  SanModel m = SmallModel();
+  ir::SanModel m = SmallModel();
   // Decays as a --reference-decays program dequantizes them, and odd weights.
   m.layers[0].neuron.current_decay = 2047.0f / 4096.0f;
   m.layers[0].neuron.voltage_decay = 0.0f;
   m.layers[1].neuron.threshold = 0.3f;
   m.layers[0].dense.weights[2] = 1.17549435e-38f;  // smallest normal float
   m.layers[0].dense.weights[3] = -3.4e38f;
-  formats::DenseLayer rec{"rec", 2, 2, {0.25f, -1.0f / 3.0f, 7.0f, 0.0f}, {}};
+  ir::DenseLayer rec{"rec", 2, 2, {0.25f, -1.0f / 3.0f, 7.0f, 0.0f}, {}};
   m.layers[0].recurrent = rec;
   auto bytes = formats::SerializeNirModel(m);
   ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
@@ -714,7 +714,7 @@ TEST(NirExportTest, RoundTripIsExactIncludingRecurrence) {
 }
 
 TEST(NirExportTest, RefusesADecayOfOne) {
-  SanModel m = SmallModel();
+  ir::SanModel m = SmallModel();
   m.layers[1].neuron.voltage_decay = 1.0f;
   EXPECT_STATUS(formats::SerializeNirModel(m).status(), StatusCode::kInvalidArgument,
                 "layer 1: decay d_c = 0.5, d_v = 1; a decay of 1 needs an infinite NIR time "
@@ -732,12 +732,12 @@ TEST(NirExportTest, ReferenceCheckpointRoundTripCompilesToTheSameProgram) {
   auto loaded =
       formats::LoadActorCheckpoint({weights, testing::ReferencePath("sddpg_bw_5_bias.p")});
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
-  const SanModel& original = std::get<SanModel>(*loaded);
+  const ir::SanModel& original = std::get<ir::SanModel>(*loaded);
   const std::string path = testing::TestTempDir() + "/sddpg_t5.nir";
   ASSERT_OK(formats::WriteNirModel(original, path));
   auto imported = formats::LoadActorCheckpoint({path});
   ASSERT_TRUE(imported.ok()) << imported.status().ToString();
-  SanModel round = std::get<SanModel>(*imported);
+  ir::SanModel round = std::get<ir::SanModel>(*imported);
   ASSERT_EQ(round.layers.size(), original.layers.size());
   for (std::size_t k = 0; k < round.layers.size(); ++k) {
     EXPECT_EQ(round.layers[k].dense.weights, original.layers[k].dense.weights) << k;

@@ -8,29 +8,29 @@
 #include <gtest/gtest.h>
 
 #include "sddpg/compiler/compile.h"
-#include "sddpg/runtime/dequantize.h"
+#include "sddpg/fidelity/dequantize.h"
+#include "sddpg/fidelity/float_reference.h"
 #include "sddpg/runtime/engine.h"
-#include "sddpg/runtime/float_reference.h"
 #include "sddpg/x86_host/epoch.h"
 #include "status_matchers.h"
 
 namespace sddpg {
 namespace {
 
-using formats::DenseLayer;
-using formats::SanLayer;
-using formats::SanModel;
+using ir::DenseLayer;
+using ir::SanLayer;
+using ir::SanModel;
 
 // 2 inputs -> 2 recurrent neurons -> 2 outputs; neuron 1 of layer 0 hears
 // neuron 0's spike of the previous step with weight 0.4.
-SanModel HandModel(bool recurrent = true) {
-  SanModel m;
+ir::SanModel HandModel(bool recurrent = true) {
+  ir::SanModel m;
   m.num_inputs = 2;
   m.timesteps = 3;
-  SanLayer l0;
+  ir::SanLayer l0;
   l0.dense = {"rec", 2, 2, {0.9f, 0.0f, 0.0f, 0.4f}, {0.0f, 0.0f}};
-  if (recurrent) l0.recurrent = DenseLayer{"rec.w_rec", 2, 2, {0.0f, 0.0f, 0.4f, 0.0f}, {}};
-  SanLayer l1;
+  if (recurrent) l0.recurrent = ir::DenseLayer{"rec.w_rec", 2, 2, {0.0f, 0.0f, 0.4f, 0.0f}, {}};
+  ir::SanLayer l1;
   l1.dense = {"out", 2, 2, {0.9f, 0.0f, 0.0f, 0.9f}, {0.0f, 0.0f}};
   m.layers = {l0, l1};
   return m;
@@ -50,20 +50,20 @@ const std::vector<std::uint8_t> kHandSpikes = {1, 0, 0, 1, 0, 0};
 //   out0: t=1 spike, t=2 c = 0.45 no, t=3 c = 0.225 + 0.9 -> spike (2)
 //   out1: t=2 spike, t=3 c = 0.45, v = 0.45 no (1).
 TEST(RecurrentFloatTest, HandWorkedRecurrentTerm) {
-  auto exec = runtime::FloatReferenceExecutor::Create(HandModel());
+  auto exec = fidelity::FloatReferenceExecutor::Create(HandModel());
   ASSERT_TRUE(exec.ok()) << exec.status().ToString();
-  runtime::FloatInference out;
+  fidelity::FloatInference out;
   ASSERT_OK(exec->Run(kHandSpikes, 3, &out));
   EXPECT_EQ(out.neuron_spike_counts[0], (std::vector<int>{2, 1}));
   EXPECT_EQ(out.neuron_spike_counts[1], (std::vector<int>{2, 1}));
-  auto plain = runtime::FloatReferenceExecutor::Create(HandModel(false));
+  auto plain = fidelity::FloatReferenceExecutor::Create(HandModel(false));
   ASSERT_TRUE(plain.ok());
   ASSERT_OK(plain->Run(kHandSpikes, 3, &out));
   EXPECT_EQ(out.neuron_spike_counts[0], (std::vector<int>{2, 0}));
 }
 
 TEST(RecurrentModelTest, ValidateChecksTheRecurrentMatrix) {
-  SanModel m = HandModel();
+  ir::SanModel m = HandModel();
   m.layers[0].recurrent->weights.pop_back();
   EXPECT_STATUS(m.Validate(), StatusCode::kInvalidArgument,
                 "layer 0: recurrent weights hold 3 values, expected 2 x 2");
@@ -71,13 +71,13 @@ TEST(RecurrentModelTest, ValidateChecksTheRecurrentMatrix) {
   m.layers[0].recurrent->bias = {1.0f, 1.0f};
   EXPECT_STATUS(m.Validate(), StatusCode::kInvalidArgument, "recurrent weights carry a bias");
   m = HandModel();
-  m.layers[1].recurrent = DenseLayer{"x", 3, 2, std::vector<float>(6, 0.0f), {}};
+  m.layers[1].recurrent = ir::DenseLayer{"x", 3, 2, std::vector<float>(6, 0.0f), {}};
   EXPECT_STATUS(m.Validate(), StatusCode::kInvalidArgument,
                 "layer 1: recurrent weights have shape (2, 3), expected (2, 2)");
 }
 
 TEST(RecurrentCompileTest, ScaleCoversRecurrentWeightsAndResetsCoverTheStraySpike) {
-  SanModel m = HandModel();
+  ir::SanModel m = HandModel();
   m.layers[0].recurrent->weights[2] = 1.2f;  // the largest weight of layer 0
   m.layers[0].neuron.threshold = 1.3f;       // keeps 1.2 below V_th
   auto layers = compiler::Quantize(m, {});
@@ -86,7 +86,7 @@ TEST(RecurrentCompileTest, ScaleCoversRecurrentWeightsAndResetsCoverTheStraySpik
   EXPECT_EQ((*layers)[0].recurrent_weights, (std::vector<std::int32_t>{0, 0, 255, 0}));
   EXPECT_TRUE((*layers)[1].recurrent_weights.empty());
   // Recurrent last layer too: T = 3, 2 layers, epoch 3 + 3 = 6 steps.
-  m.layers[1].recurrent = DenseLayer{"out.w_rec", 2, 2, {0.0f, -0.5f, 0.25f, 0.0f}, {}};
+  m.layers[1].recurrent = ir::DenseLayer{"out.w_rec", 2, 2, {0.0f, -0.5f, 0.25f, 0.0f}, {}};
   compiler::CompileOptions options;
   options.timesteps = 3;
   auto compiled = compiler::Compile(m, options);
@@ -101,7 +101,7 @@ TEST(RecurrentCompileTest, ScaleCoversRecurrentWeightsAndResetsCoverTheStraySpik
 }
 
 TEST(RecurrentCompileTest, RefusesRecurrenceThatCouldFireAfterTheReset) {
-  SanModel m = HandModel();
+  ir::SanModel m = HandModel();
   m.layers[0].recurrent->weights = {0.0f, 0.0f, 0.6f, 0.3f};  // 0.9 > V_th 0.5
   auto compiled = compiler::Compile(m, {});
   EXPECT_STATUS(compiled.status(), StatusCode::kUnimplemented,
@@ -111,7 +111,7 @@ TEST(RecurrentCompileTest, RefusesRecurrenceThatCouldFireAfterTheReset) {
 
 // Runs `inferences` back to back on one engine (so the resets must clear
 // every trailing spike) and returns the output counts of each.
-std::vector<std::vector<int>> RunChip(const formats::Program& program,
+std::vector<std::vector<int>> RunChip(const ir::Program& program,
                                       const std::vector<std::vector<std::uint8_t>>& inputs,
                                       std::vector<std::vector<std::uint64_t>>* layer_counts) {
   auto engine = runtime::Engine::Create(program);
@@ -134,7 +134,7 @@ std::vector<std::vector<int>> RunChip(const formats::Program& program,
 TEST(RecurrentChipTest, HandCaseOnTheEmulatedChipRepeatedly) {
   compiler::CompileOptions options;
   options.timesteps = 3;
-  const SanModel m = HandModel();
+  const ir::SanModel m = HandModel();
   auto compiled = compiler::Compile(m, options);
   ASSERT_TRUE(compiled.ok()) << compiled.status().ToString();
   std::vector<std::vector<std::uint64_t>> layers;
@@ -151,19 +151,19 @@ TEST(RecurrentChipTest, HandCaseOnTheEmulatedChipRepeatedly) {
 TEST(RecurrentChipTest, RandomRecurrentNetworkMatchesTheIntegerReference) {
   std::mt19937 rng(9);
   std::uniform_real_distribution<float> w(-0.6f, 0.8f);
-  SanModel m;
+  ir::SanModel m;
   m.num_inputs = 6;
   m.timesteps = 8;
   const int sizes[] = {6, 10, 8, 3};
   for (int k = 0; k < 3; ++k) {
-    SanLayer layer;
+    ir::SanLayer layer;
     layer.dense.name = "l" + std::to_string(k);
     layer.dense.inputs = sizes[k];
     layer.dense.outputs = sizes[k + 1];
     for (int i = 0; i < sizes[k] * sizes[k + 1]; ++i) layer.dense.weights.push_back(w(rng));
     for (int i = 0; i < sizes[k + 1]; ++i) layer.dense.bias.push_back(0.1f * w(rng));
     if (k != 1) {  // recurrent first and last layers
-      DenseLayer rec{"rec", sizes[k + 1], sizes[k + 1], {}, {}};
+      ir::DenseLayer rec{"rec", sizes[k + 1], sizes[k + 1], {}, {}};
       const float budget = 0.45f / static_cast<float>(sizes[k + 1]);
       for (int i = 0; i < sizes[k + 1] * sizes[k + 1]; ++i) {
         rec.weights.push_back(w(rng) > 0 ? budget : -2 * budget);
@@ -178,7 +178,7 @@ TEST(RecurrentChipTest, RandomRecurrentNetworkMatchesTheIntegerReference) {
   ASSERT_TRUE(compiled.ok()) << compiled.status().ToString();
   auto quantized = compiler::Quantize(m, options);
   ASSERT_TRUE(quantized.ok());
-  auto reference = runtime::QuantizedReferenceExecutor::Create(m, *quantized);
+  auto reference = fidelity::QuantizedReferenceExecutor::Create(m, *quantized);
   ASSERT_TRUE(reference.ok()) << reference.status().ToString();
   std::bernoulli_distribution fire(0.5);
   std::vector<std::vector<std::uint8_t>> inputs(20);
@@ -189,7 +189,7 @@ TEST(RecurrentChipTest, RandomRecurrentNetworkMatchesTheIntegerReference) {
   const auto chip = RunChip(compiled->program, inputs, &layers);
   int active = 0;
   for (std::size_t n = 0; n < inputs.size(); ++n) {
-    runtime::QuantizedInference expected;
+    fidelity::QuantizedInference expected;
     ASSERT_OK(reference->Run(inputs[n], m.timesteps, &expected));
     const auto out = expected.output_counts();
     EXPECT_EQ(chip[n], std::vector<int>(out.begin(), out.end())) << "inference " << n;
@@ -204,18 +204,18 @@ TEST(RecurrentChipTest, RandomRecurrentNetworkMatchesTheIntegerReference) {
 }
 
 TEST(RecurrentDequantizeTest, DequantizedModelKeepsTheRecurrentIntegers) {
-  const SanModel m = HandModel();
+  const ir::SanModel m = HandModel();
   auto layers = compiler::Quantize(m, {});
   ASSERT_TRUE(layers.ok());
-  auto dq = runtime::DequantizeModel(m, *layers);
+  auto dq = fidelity::DequantizeModel(m, *layers);
   ASSERT_TRUE(dq.ok()) << dq.status().ToString();
   ASSERT_TRUE(dq->layers[0].recurrent.has_value());
   const double scale = (*layers)[0].report.scale;  // 255 / 0.9
   EXPECT_FLOAT_EQ(dq->layers[0].recurrent->weights[2], static_cast<float>(113 / scale));
   // The dequantized float model gives the hand-worked counts as well.
-  auto exec = runtime::FloatReferenceExecutor::Create(*dq);
+  auto exec = fidelity::FloatReferenceExecutor::Create(*dq);
   ASSERT_TRUE(exec.ok());
-  runtime::FloatInference out;
+  fidelity::FloatInference out;
   ASSERT_OK(exec->Run(kHandSpikes, 3, &out));
   EXPECT_EQ(out.neuron_spike_counts[0], (std::vector<int>{2, 1}));
   EXPECT_EQ(out.neuron_spike_counts[1], (std::vector<int>{2, 1}));

@@ -1,4 +1,4 @@
-#include "sddpg/formats/san_model.h"
+#include "sddpg/ir/san_model.h"
 
 #include <cmath>
 
@@ -7,30 +7,30 @@
 namespace sddpg::formats {
 namespace {
 
-SanModel TinyModel() {
-  SanModel model;
+ir::SanModel TinyModel() {
+  ir::SanModel model;
   model.num_inputs = 2;
-  SanLayer hidden;
+  ir::SanLayer hidden;
   hidden.dense = {"layer0", 2, 3, {1, 2, 3, 4, 5, 6}, {0.1f, 0.2f, 0.3f}};
-  SanLayer out;
+  ir::SanLayer out;
   out.dense = {"layer1", 3, 1, {1, -1, 0.5f}, {0}};
   model.layers = {hidden, out};
   return model;
 }
 
 TEST(SanModelTest, DefaultsFollowTheSpec) {
-  const LifParams n;
+  const ir::LifParams n;
   EXPECT_EQ(n.threshold, 0.5f);
   EXPECT_EQ(n.current_decay, 0.5f);
   EXPECT_EQ(n.voltage_decay, 0.75f);
-  const OutputDecoding d;
+  const ir::OutputDecoding d;
   EXPECT_EQ(d.wheel_speed_min_mps, 0.05f);
   EXPECT_EQ(d.wheel_speed_max_mps, 0.5f);
-  EXPECT_EQ(SanModel().timesteps, 5);
+  EXPECT_EQ(ir::SanModel().timesteps, 5);
 }
 
 TEST(SanModelTest, ValidChain) {
-  const SanModel model = TinyModel();
+  const ir::SanModel model = TinyModel();
   EXPECT_TRUE(model.Validate().ok()) << model.Validate().ToString();
   EXPECT_EQ(model.ShapeString(), "2-3-1");
   EXPECT_EQ(model.num_outputs(), 1);
@@ -40,7 +40,7 @@ TEST(SanModelTest, ValidChain) {
 }
 
 TEST(SanModelTest, WrongWeightCountNamesTheLayer) {
-  SanModel model = TinyModel();
+  ir::SanModel model = TinyModel();
   model.layers[1].dense.weights.pop_back();
   const Status s = model.Validate();
   EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
@@ -50,14 +50,14 @@ TEST(SanModelTest, WrongWeightCountNamesTheLayer) {
 }
 
 TEST(SanModelTest, InfiniteBiasNamesTheIndex) {
-  SanModel model = TinyModel();
+  ir::SanModel model = TinyModel();
   model.layers[0].dense.bias[2] = INFINITY;
   const Status s = model.Validate();
   EXPECT_NE(s.message().find("bias [2] is not finite"), std::string::npos) << s.message();
 }
 
 TEST(SanModelTest, BadNeuronParametersAreRefused) {
-  SanModel model = TinyModel();
+  ir::SanModel model = TinyModel();
   model.layers[1].neuron.voltage_decay = 1.5f;
   EXPECT_NE(model.Validate().message().find("layer 1: voltage decay factor"), std::string::npos);
   model = TinyModel();
@@ -69,20 +69,20 @@ TEST(SanModelTest, BadNeuronParametersAreRefused) {
 }
 
 TEST(SanModelTest, EmptyModelIsRefused) {
-  SanModel model;
+  ir::SanModel model;
   model.num_inputs = 4;
   EXPECT_EQ(model.Validate().message(), "model has no layers");
 }
 
 TEST(AnnModelTest, ValidatesTheSameChain) {
-  AnnModel model;
+  ir::AnnModel model;
   model.num_inputs = 2;
-  model.layers = {{{"fc1", 2, 2, {1, 2, 3, 4}, {0, 0}}, Activation::kRelu},
-                  {{"fc2", 3, 1, {1, 2, 3}, {0}}, Activation::kSigmoid}};
+  model.layers = {{{"fc1", 2, 2, {1, 2, 3, 4}, {0, 0}}, ir::Activation::kRelu},
+                  {{"fc2", 3, 1, {1, 2, 3}, {0}}, ir::Activation::kSigmoid}};
   const Status s = model.Validate();
   EXPECT_NE(s.message().find("takes 3 inputs but the previous stage gives 2"), std::string::npos)
       << s.message();
-  EXPECT_EQ(ActivationName(Activation::kSigmoid), "sigmoid");
+  EXPECT_EQ(ir::ActivationName(ir::Activation::kSigmoid), "sigmoid");
 }
 
 }  // namespace

@@ -117,7 +117,7 @@ TEST_F(ReferenceCheckpointTest, LoadActorCheckpointDetectsThePair) {
   EXPECT_EQ(*DetectFileFormat(weights_), FileFormat::kPickle);
   auto model = LoadActorCheckpoint({weights_, bias_});
   ASSERT_TRUE(model.ok()) << model.status().ToString();
-  ASSERT_TRUE(std::holds_alternative<SanModel>(*model));
+  ASSERT_TRUE(std::holds_alternative<ir::SanModel>(*model));
   auto single = LoadActorCheckpoint({weights_});
   EXPECT_EQ(single.status().code(), StatusCode::kInvalidArgument);
   EXPECT_NE(single.status().message().find("WEIGHTS.p BIAS.p"), std::string::npos);

@@ -112,13 +112,13 @@ class Builder {
     }
   }
 
-  formats::Program Take() { return std::move(p_); }
+  ir::Program Take() { return std::move(p_); }
 
  private:
-  formats::Program p_;
+  ir::Program p_;
 };
 
-Engine MakeEngine(const formats::Program& p) {
+Engine MakeEngine(const ir::Program& p) {
   auto e = Engine::Create(p);
   EXPECT_TRUE(e.ok()) << e.status().ToString();
   return std::move(e).value();
@@ -130,7 +130,7 @@ TimingOptions Sanafe() {
   return o;
 }
 
-TimingModel MakeTiming(const formats::Program& p, const TimingOptions& o) {
+TimingModel MakeTiming(const ir::Program& p, const TimingOptions& o) {
   auto t = TimingModel::Create(p, o);
   EXPECT_TRUE(t.ok()) << t.status().ToString();
   return std::move(t).value();
@@ -143,7 +143,7 @@ void StepAndObserve(Engine& e, TimingModel& t) {
 }
 
 // Relay core 0 on tile (0,0) sends to sink core 1 on tile (1,0).
-formats::Program OneHopProgram() {
+ir::Program OneHopProgram() {
   Builder b;
   lnet::CoreT& src = b.Core(0, 0, 0, 0, 0, 1, kRelay);
   Builder::Axon(src, 0);
@@ -156,7 +156,7 @@ formats::Program OneHopProgram() {
 // ------------------------------------------------------------ tests
 
 TEST(TimingModelTest, OneSpikeOverOneHop) {
-  const formats::Program p = OneHopProgram();
+  const ir::Program p = OneHopProgram();
   Engine e = MakeEngine(p);
   TimingModel t = MakeTiming(p, Sanafe());
   ASSERT_EQ(t.links().size(), 1u);
@@ -237,7 +237,7 @@ TEST(TimingModelTest, DaviesProfileHasNoMessageCosts) {
   // step 2 is busy 3.5 (one synapse) + 8.4 (active) = 11.9, the message
   // leaves at 11.9 and arrives at 11.9 + 4.1 = 16.0. Barrier at 2 tiles:
   // 113 + 352/31.
-  const formats::Program p = OneHopProgram();
+  const ir::Program p = OneHopProgram();
   Engine e = MakeEngine(p);
   TimingModel t = MakeTiming(p, TimingOptions{});
   ASSERT_OK(e.SendHostSpike(0, 0));
@@ -260,7 +260,7 @@ TEST(TimingModelTest, WithinTileMessageTakesTileLatency) {
   Builder::Out(src, 0, {AxonTarget(0, 1, 0)});
   lnet::CoreT& dst = b.Core(1, 0, 0, 0, 1, 1, kSink);
   Builder::Axon(dst, 0);
-  const formats::Program p = b.Take();
+  const ir::Program p = b.Take();
   Engine e = MakeEngine(p);
   TimingModel t = MakeTiming(p, Sanafe());
   EXPECT_TRUE(t.links().empty());
@@ -291,7 +291,7 @@ TEST(TimingModelTest, TwoCoresSharingALinkOneWaits) {
   lnet::CoreT& dst = b.Core(2, 0, 1, 0, 0, 1, kSink);
   Builder::Axon(dst, 0);
   Builder::Axon(dst, 0);
-  const formats::Program p = b.Take();
+  const ir::Program p = b.Take();
   Engine e = MakeEngine(p);
   TimingModel t = MakeTiming(p, Sanafe());
   ASSERT_OK(e.SendHostSpike(0, 0));
@@ -329,7 +329,7 @@ TEST(TimingModelTest, OneCoresMessagesQueueBehindEachOther) {
   Builder::Out(src, 1, {AxonTarget(0, 1, 2), AxonTarget(0, 1, 3)});
   lnet::CoreT& dst = b.Core(1, 0, 1, 0, 0, 1, kSink);
   for (int a = 0; a < 4; ++a) Builder::Axon(dst, 0);
-  const formats::Program p = b.Take();
+  const ir::Program p = b.Take();
   Engine e = MakeEngine(p);
   TimingModel t = MakeTiming(p, TimingOptions{});
   ASSERT_OK(e.SendHostSpike(0, 0));
@@ -382,7 +382,7 @@ TEST(TimingModelTest, LaterMessageWaitsForTheRestOfTheOccupancy) {
   lnet::CoreT& dst = b.Core(2, 0, 2, 0, 0, 1, kSink);
   Builder::Axon(dst, 0);
   Builder::Axon(dst, 0);
-  const formats::Program p = b.Take();
+  const ir::Program p = b.Take();
   Engine e = MakeEngine(p);
   TimingModel t = MakeTiming(p, Sanafe());
   ASSERT_OK(e.SendHostSpike(0, 0));
@@ -412,7 +412,7 @@ TEST(TimingModelTest, NorthSouthHopsAfterEastWest) {
   Builder::Out(src, 0, {AxonTarget(0, 1, 0)});
   lnet::CoreT& dst = b.Core(1, 0, 1, 2, 0, 1, kSink);
   Builder::Axon(dst, 0);
-  const formats::Program p = b.Take();
+  const ir::Program p = b.Take();
   Engine e = MakeEngine(p);
   TimingModel t = MakeTiming(p, Sanafe());
   ASSERT_EQ(t.links().size(), 3u);
@@ -433,7 +433,7 @@ TEST(TimingModelTest, NorthSouthHopsAfterEastWest) {
 }
 
 // One idle 1-compartment core per tile, on `tiles` tiles (row-major).
-formats::Program IdleTiles(int tiles) {
+ir::Program IdleTiles(int tiles) {
   Builder b;
   for (int i = 0; i < tiles; ++i) {
     b.Core(static_cast<std::uint32_t>(i), 0, i % 8, i / 8, 0, 1, kSink);
@@ -457,7 +457,7 @@ TEST(TimingModelTest, BarrierCostByTileCount) {
       {32, TimingOptions{}, 5.3, 465.0},
   };
   for (const Case& c : cases) {
-    const formats::Program p = IdleTiles(c.tiles);
+    const ir::Program p = IdleTiles(c.tiles);
     Engine e = MakeEngine(p);
     ASSERT_EQ(e.tiles_in_use(), static_cast<std::uint32_t>(c.tiles));
     TimingModel t = MakeTiming(p, c.options);
@@ -468,7 +468,7 @@ TEST(TimingModelTest, BarrierCostByTileCount) {
   // Four cores on one tile still pay the 1-tile barrier.
   Builder b;
   for (int i = 0; i < 4; ++i) b.Core(static_cast<std::uint32_t>(i), 0, 0, 0, i, 1, kSink);
-  const formats::Program p = b.Take();
+  const ir::Program p = b.Take();
   Engine e = MakeEngine(p);
   TimingModel t = MakeTiming(p, Sanafe());
   StepAndObserve(e, t);
@@ -485,7 +485,7 @@ TEST(TimingModelTest, TwoChipPlacementOneInterChipMessage) {
   Builder::Out(src, 0, {AxonTarget(1, 1, 0)});
   lnet::CoreT& dst = b.Core(1, 1, 1, 0, 0, 1, kSink);
   Builder::Axon(dst, 0);
-  const formats::Program p = b.Take();
+  const ir::Program p = b.Take();
   Engine e = MakeEngine(p);
   TimingModel t = MakeTiming(p, Sanafe());
   ASSERT_EQ(t.links().size(), 2u);
@@ -524,7 +524,7 @@ TEST(TimingModelTest, TwoChipMessagesShareTheInterChipLink) {
   lnet::CoreT& dst = b.Core(2, 1, 1, 0, 0, 1, kSink);
   Builder::Axon(dst, 0);
   Builder::Axon(dst, 0);
-  const formats::Program p = b.Take();
+  const ir::Program p = b.Take();
   Engine e = MakeEngine(p);
   TimingModel t = MakeTiming(p, Sanafe());
   ASSERT_OK(e.SendHostSpike(0, 0));
@@ -544,7 +544,7 @@ TEST(TimingModelTest, RejectsBadInputs) {
   // A 2-chip program on a 1-chip board.
   Builder b(2);
   b.Core(0, 1, 0, 0, 0, 1, kSink);
-  const formats::Program two_chip = b.Take();
+  const ir::Program two_chip = b.Take();
   TimingOptions small = Sanafe();
   small.board.name = "one_chip";
   small.board.chips = 1;
@@ -557,11 +557,11 @@ TEST(TimingModelTest, RejectsBadInputs) {
                 StatusCode::kInvalidArgument, "message_in_ns (-1.000000 ns) must be finite");
 
   // Invalid programs get ValidateProgram's error.
-  formats::Program broken = OneHopProgram();
+  ir::Program broken = OneHopProgram();
   broken.cores[0]->out_axons[0] = AxonTarget(0, 7, 0);
   EXPECT_FALSE(TimingModel::Create(broken).ok());
 
-  const formats::Program p = OneHopProgram();
+  const ir::Program p = OneHopProgram();
   Engine e = MakeEngine(p);
   TimingModel t = MakeTiming(p, Sanafe());
   EXPECT_STATUS(t.Observe(e), StatusCode::kInvalidArgument, "has not run a step");
@@ -576,10 +576,11 @@ TEST(TimingModelTest, RejectsBadInputs) {
   EXPECT_EQ(t.last_step().step, 3u);
 
   // An engine of another program.
-  const formats::Program other = IdleTiles(3);
+  const ir::Program other = IdleTiles(3);
   Engine e3 = MakeEngine(other);
   e3.Step();
-  EXPECT_STATUS(t.Observe(e3), StatusCode::kInvalidArgument, "Create both from the same Program");
+  EXPECT_STATUS(t.Observe(e3), StatusCode::kInvalidArgument,
+                "Create both from the same Program");
 
   EXPECT_STATUS(PerInference(t.totals(), 0).status(), StatusCode::kInvalidArgument,
                 "inferences is 0");
@@ -588,7 +589,7 @@ TEST(TimingModelTest, RejectsBadInputs) {
 TEST(TimingModelTest, CounterResetsBetweenStepsAreRecognised) {
   // A reset of the engine's counters before a step leaves them holding just
   // that step; the timing must equal that of an engine never reset.
-  const formats::Program p = OneHopProgram();
+  const ir::Program p = OneHopProgram();
   Engine a = MakeEngine(p);
   Engine b = MakeEngine(p);
   TimingModel ta = MakeTiming(p, Sanafe());
@@ -614,8 +615,8 @@ TEST(TimingModelTest, CounterResetsBetweenStepsAreRecognised) {
 
 // Runs `inferences` SAN-shaped epochs with pseudo-random inputs (p = 0.5 at
 // steps 1..5) and a reset after each; appends every step's report.
-void RunSan(Engine& e, TimingModel* t, const formats::Program& p, int inferences,
-            std::string* reports, std::vector<std::vector<std::uint32_t>>* spikes) {
+void RunSan(Engine& e, TimingModel* t, const ir::Program& p, int inferences, std::string* reports,
+            std::vector<std::vector<std::uint32_t>>* spikes) {
   std::uint64_t x = 12345;
   for (int n = 0; n < inferences; ++n) {
     for (std::uint32_t s = 1; s <= 10; ++s) {

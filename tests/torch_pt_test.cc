@@ -78,12 +78,12 @@ TEST(TorchLegacyTest, DdpgBecomesAnAnnWithSigmoidOutput) {
   SDDPG_REQUIRE_REFERENCE(path);
   auto model = LoadActorCheckpoint({path});
   ASSERT_TRUE(model.ok()) << model.status().ToString();
-  const auto* ann = std::get_if<AnnModel>(&*model);
+  const auto* ann = std::get_if<ir::AnnModel>(&*model);
   ASSERT_NE(ann, nullptr);
   EXPECT_EQ(ann->ShapeString(), "22-256-256-256-2");
-  EXPECT_EQ(ann->layers[0].activation, Activation::kRelu);
-  EXPECT_EQ(ann->layers[2].activation, Activation::kRelu);
-  EXPECT_EQ(ann->layers[3].activation, Activation::kSigmoid);
+  EXPECT_EQ(ann->layers[0].activation, ir::Activation::kRelu);
+  EXPECT_EQ(ann->layers[2].activation, ir::Activation::kRelu);
+  EXPECT_EQ(ann->layers[3].activation, ir::Activation::kSigmoid);
   EXPECT_EQ(*DetectFileFormat(path), FileFormat::kTorchLegacy);
 }
 

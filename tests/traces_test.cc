@@ -195,7 +195,7 @@ TEST(StatesCsvTest, LineNumbersCountEveryLineAfterBomAndCrlf) {
 }
 
 TEST(StatesCsvTest, FormatsShortestRoundTripText) {
-  StatesTrace trace{3, {0.1f, 0.5f, 1.0f, 0.0f, 0.25f, 1e-45f}};
+  ir::StatesTrace trace{3, {0.1f, 0.5f, 1.0f, 0.0f, 0.25f, 1e-45f}};
   auto text = FormatStatesCsv(trace);
   ASSERT_TRUE(text.ok()) << text.status().ToString();
   EXPECT_EQ(*text, "p0,p1,p2\n0.1,0.5,1\n0,0.25,1e-45\n");
@@ -214,7 +214,7 @@ TEST(StatesCsvTest, WriteThenReadIsBitIdentical) {
                                      2.0f / 7.0f,
                                      0.999f,
                                      1e-7f};
-  StatesTrace trace{4, values};
+  ir::StatesTrace trace{4, values};
   const std::string path = sddpg::testing::TestTempDir() + "/states.csv";
   ASSERT_TRUE(WriteStatesCsv(path, trace).ok());
   auto back = ReadStatesCsv(path, 4);
@@ -228,17 +228,17 @@ TEST(StatesCsvTest, WriteThenReadIsBitIdentical) {
 
 TEST(StatesCsvTest, WriterRefusesWhatTheReaderRefusesAndLeavesNoFile) {
   const std::string path = sddpg::testing::TestTempDir() + "/states.csv";
-  Status bad_value = WriteStatesCsv(path, StatesTrace{2, {0.5f, 1.5f}});
+  Status bad_value = WriteStatesCsv(path, ir::StatesTrace{2, {0.5f, 1.5f}});
   EXPECT_EQ(bad_value.code(), kInvalid);
   EXPECT_TRUE(HasSubstr(bad_value.message(),
                         "not written: StatesTrace: row 0, column p1: expected a probability in "
                         "[0,1], got 1.5"));
   EXPECT_FALSE(std::filesystem::exists(path));
 
-  EXPECT_ERROR(FormatStatesCsv(StatesTrace{2, {0.5f, std::nanf("")}}), kInvalid, "column p1");
-  EXPECT_ERROR(FormatStatesCsv(StatesTrace{2, {0.5f, 0.5f, 0.5f}}), kInvalid,
+  EXPECT_ERROR(FormatStatesCsv(ir::StatesTrace{2, {0.5f, std::nanf("")}}), kInvalid, "column p1");
+  EXPECT_ERROR(FormatStatesCsv(ir::StatesTrace{2, {0.5f, 0.5f, 0.5f}}), kInvalid,
                "3 probabilities is not a whole number of rows of 2");
-  EXPECT_ERROR(FormatStatesCsv(StatesTrace{0, {}}), kInvalid, "num_inputs is 0");
+  EXPECT_ERROR(FormatStatesCsv(ir::StatesTrace{0, {}}), kInvalid, "num_inputs is 0");
 }
 
 TEST(StatesCsvTest, ReadReportsMissingFile) {
@@ -388,17 +388,17 @@ TEST(SpikesCsvTest, ExpectedTimestepsMismatchNamesBoth) {
 }
 
 TEST(SpikesCsvTest, FormatsExactText) {
-  SpikesTrace trace{2, 2, 1, {1, 0, 0, 1}};
+  ir::SpikesTrace trace{2, 2, 1, {1, 0, 0, 1}};
   auto text = FormatSpikesCsv(trace);
   ASSERT_TRUE(text.ok()) << text.status().ToString();
   EXPECT_EQ(*text, "inference,t,i0,i1\n0,1,1,0\n0,2,0,1\n");
-  auto empty = FormatSpikesCsv(SpikesTrace{1, 0, 0, {}});
+  auto empty = FormatSpikesCsv(ir::SpikesTrace{1, 0, 0, {}});
   ASSERT_TRUE(empty.ok()) << empty.status().ToString();
   EXPECT_EQ(*empty, "inference,t,i0\n");
 }
 
 TEST(SpikesCsvTest, WriteThenReadIsIdentical) {
-  SpikesTrace trace;
+  ir::SpikesTrace trace;
   trace.num_inputs = 24;
   trace.timesteps = 5;
   trace.num_inferences = 3;
@@ -414,13 +414,13 @@ TEST(SpikesCsvTest, WriteThenReadIsIdentical) {
 }
 
 TEST(SpikesCsvTest, WriterValidates) {
-  EXPECT_ERROR(FormatSpikesCsv(SpikesTrace{2, 1, 1, {0, 2}}), kInvalid,
+  EXPECT_ERROR(FormatSpikesCsv(ir::SpikesTrace{2, 1, 1, {0, 2}}), kInvalid,
                "SpikesTrace: inference 0, t=1, column i1: expected a spike value 0 or 1, got 2");
-  EXPECT_ERROR(FormatSpikesCsv(SpikesTrace{2, 2, 1, {0, 1}}), kInvalid,
+  EXPECT_ERROR(FormatSpikesCsv(ir::SpikesTrace{2, 2, 1, {0, 1}}), kInvalid,
                "2 spike values, expected num_inferences x timesteps x num_inputs = 1 x 2 x 2");
-  EXPECT_ERROR(FormatSpikesCsv(SpikesTrace{2, 0, 1, {}}), kInvalid, "expected timesteps >= 1");
+  EXPECT_ERROR(FormatSpikesCsv(ir::SpikesTrace{2, 0, 1, {}}), kInvalid, "expected timesteps >= 1");
   const std::string path = sddpg::testing::TestTempDir() + "/spikes.csv";
-  EXPECT_FALSE(WriteSpikesCsv(path, SpikesTrace{2, 1, 1, {0, 2}}).ok());
+  EXPECT_FALSE(WriteSpikesCsv(path, ir::SpikesTrace{2, 1, 1, {0, 2}}).ok());
   EXPECT_FALSE(std::filesystem::exists(path));
 }
 
@@ -535,10 +535,10 @@ TEST(ActionsCsvTest, RowErrors) {
 }
 
 TEST(ActionsCsvTest, FormatsExactText) {
-  ActionsTrace trace;
+  ir::ActionsTrace trace;
   trace.num_outputs = 2;
   trace.num_layers = 0;
-  trace.rows.push_back(ActionRow{0, {3, 1}, 0.1, -0.25, {}});
+  trace.rows.push_back(ir::ActionRow{0, {3, 1}, 0.1, -0.25, {}});
   auto text = FormatActionsCsv(trace);
   ASSERT_TRUE(text.ok()) << text.status().ToString();
   EXPECT_EQ(*text, "inference,count0,count1,left_mps,right_mps\n0,3,1,0.1,-0.25\n");
@@ -552,16 +552,16 @@ TEST(ActionsCsvTest, FormatsExactText) {
 }
 
 TEST(ActionsCsvTest, WriteThenReadIsBitIdentical) {
-  ActionsTrace trace;
+  ir::ActionsTrace trace;
   trace.num_outputs = 3;
   trace.num_layers = 2;
-  trace.rows.push_back(ActionRow{0, {0, 5, 2147483647}, 0.1, -1.0 / 3.0, {0, 9000000000}});
-  trace.rows.push_back(ActionRow{1, {1, 2, 3}, -0.0, 1e-300, {4, 5}});
-  trace.rows.push_back(ActionRow{2,
-                                 {0, 0, 0},
-                                 std::numeric_limits<double>::max(),
-                                 std::numeric_limits<double>::denorm_min(),
-                                 {0, 0}});
+  trace.rows.push_back(ir::ActionRow{0, {0, 5, 2147483647}, 0.1, -1.0 / 3.0, {0, 9000000000}});
+  trace.rows.push_back(ir::ActionRow{1, {1, 2, 3}, -0.0, 1e-300, {4, 5}});
+  trace.rows.push_back(ir::ActionRow{2,
+                                     {0, 0, 0},
+                                     std::numeric_limits<double>::max(),
+                                     std::numeric_limits<double>::denorm_min(),
+                                     {0, 0}});
   const std::string path = sddpg::testing::TestTempDir() + "/actions.csv";
   ASSERT_TRUE(WriteActionsCsv(path, trace).ok());
   auto back = ReadActionsCsv(path, 3, 2);
@@ -577,18 +577,18 @@ TEST(ActionsCsvTest, WriteThenReadIsBitIdentical) {
 }
 
 TEST(ActionsCsvTest, WriterValidates) {
-  ActionsTrace trace;
+  ir::ActionsTrace trace;
   trace.num_outputs = 2;
-  trace.rows.push_back(ActionRow{1, {0, 0}, 0, 0, {}});
+  trace.rows.push_back(ir::ActionRow{1, {0, 0}, 0, 0, {}});
   EXPECT_ERROR(FormatActionsCsv(trace), kInvalid,
                "ActionsTrace: row 0: inference is 1, expected 0");
-  trace.rows[0] = ActionRow{0, {0}, 0, 0, {}};
+  trace.rows[0] = ir::ActionRow{0, {0}, 0, 0, {}};
   EXPECT_ERROR(FormatActionsCsv(trace), kInvalid, "row 0: 1 counts, expected num_outputs = 2");
-  trace.rows[0] = ActionRow{0, {0, -3}, 0, 0, {}};
+  trace.rows[0] = ir::ActionRow{0, {0, -3}, 0, 0, {}};
   EXPECT_ERROR(FormatActionsCsv(trace), kInvalid, "count1 is -3, expected >= 0");
-  trace.rows[0] = ActionRow{0, {0, 0}, std::nan(""), 0, {}};
+  trace.rows[0] = ir::ActionRow{0, {0, 0}, std::nan(""), 0, {}};
   EXPECT_ERROR(FormatActionsCsv(trace), kInvalid, "expected finite values");
-  trace.rows[0] = ActionRow{0, {0, 0}, 0, 0, {1}};
+  trace.rows[0] = ir::ActionRow{0, {0, 0}, 0, 0, {1}};
   EXPECT_ERROR(FormatActionsCsv(trace), kInvalid, "1 layer spike counts, expected num_layers = 0");
   trace.num_outputs = 0;
   EXPECT_ERROR(FormatActionsCsv(trace), kInvalid, "expected num_outputs >= 1");

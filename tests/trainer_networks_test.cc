@@ -14,7 +14,7 @@
 namespace sddpg::trainer {
 namespace {
 
-Matrix RandomMatrix(int rows, int cols, x86_host::Xoshiro256& rng, double lo, double hi) {
+Matrix RandomMatrix(int rows, int cols, Xoshiro256& rng, double lo, double hi) {
   Matrix m(rows, cols);
   for (int c = 0; c < cols; ++c) {
     for (int r = 0; r < rows; ++r) m(r, c) = static_cast<float>(lo + (hi - lo) * rng.NextUniform());
@@ -44,7 +44,7 @@ double Weighted(const Matrix& out, const Matrix& w) { return (out.array() * w.ar
 
 TEST(CriticTest, BackwardMatchesFiniteDifferences) {
   Critic critic({/*state_dim=*/3, /*action_dim=*/2, /*hidden=*/5});
-  x86_host::Xoshiro256 rng(7);
+  Xoshiro256 rng(7);
   InitializeLikeTorchLinear(critic.layout(), critic.params(), rng);
   const Matrix states = RandomMatrix(3, 4, rng, -1, 1);
   Matrix actions = RandomMatrix(2, 4, rng, 0, 1);
@@ -84,7 +84,7 @@ TEST(CriticTest, BackwardMatchesFiniteDifferences) {
 
 TEST(CriticTest, BackwardWithoutParameterGradientsLeavesThemZero) {
   Critic critic({3, 2, 4});
-  x86_host::Xoshiro256 rng(3);
+  Xoshiro256 rng(3);
   InitializeLikeTorchLinear(critic.layout(), critic.params(), rng);
   Matrix q, dactions;
   critic.ZeroGradients();
@@ -97,7 +97,7 @@ TEST(CriticTest, BackwardWithoutParameterGradientsLeavesThemZero) {
 
 TEST(DdpgActorTest, BackwardMatchesFiniteDifferences) {
   DdpgActor actor({/*inputs=*/4, /*hidden=*/{6, 5}, /*outputs=*/2});
-  x86_host::Xoshiro256 rng(11);
+  Xoshiro256 rng(11);
   InitializeLikeTorchLinear(actor.layout(), actor.params(), rng);
   const Matrix states = RandomMatrix(4, 3, rng, -1, 1);
   const Matrix da = RandomMatrix(2, 3, rng, -1, 1);

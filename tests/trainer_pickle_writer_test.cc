@@ -80,11 +80,11 @@ TEST(PickleWriterTest, RejectsShapeThatDoesNotMatchValues) {
                 "dimension -1");
 }
 
-std::vector<DenseLayer> TinyChain() {
-  std::vector<DenseLayer> layers;
+std::vector<ir::DenseLayer> TinyChain() {
+  std::vector<ir::DenseLayer> layers;
   const int sizes[] = {24, 3, 300, 3, 2};  // 300 exercises BININT2 shapes
   for (int k = 0; k < 4; ++k) {
-    DenseLayer d;
+    ir::DenseLayer d;
     d.name = "fc" + std::to_string(k + 1);
     d.inputs = sizes[k];
     d.outputs = sizes[k + 1];
@@ -100,7 +100,7 @@ std::vector<DenseLayer> TinyChain() {
 
 TEST(PickleWriterTest, OurReaderLoadsWhatWeWrite) {
   const std::string dir = sddpg::testing::TestTempDir();
-  const std::vector<DenseLayer> layers = TinyChain();
+  const std::vector<ir::DenseLayer> layers = TinyChain();
   ASSERT_OK(WriteSddpgCheckpoint(layers, dir + "/w.p", dir + "/b.p"));
   ASSERT_OK_AND_BIND(model, ReadSddpgCheckpoint(dir + "/w.p", dir + "/b.p"));
   ASSERT_EQ(model.layers.size(), 4u);
@@ -119,7 +119,7 @@ bool SystemPythonHasNumpy() {
 TEST(PickleWriterTest, PythonPickleLoadReadsIt) {
   if (!SystemPythonHasNumpy()) GTEST_SKIP() << "/usr/bin/python3 with numpy not installed";
   const std::string dir = sddpg::testing::TestTempDir();
-  const std::vector<DenseLayer> layers = TinyChain();
+  const std::vector<ir::DenseLayer> layers = TinyChain();
   ASSERT_OK(WriteSddpgCheckpoint(layers, dir + "/w.p", dir + "/b.p"));
   // Python prints shape, dtype and the exact sum of each array.
   const std::string script = dir + "/load.py";
@@ -150,7 +150,7 @@ TEST(PickleWriterTest, PythonPickleLoadReadsIt) {
   ASSERT_EQ(got_lines.size(), 8u) << std::string(text.begin(), text.end());
   int line = 0;
   for (int pass = 0; pass < 2; ++pass) {
-    for (const DenseLayer& d : layers) {
+    for (const ir::DenseLayer& d : layers) {
       const std::vector<float>& v = pass == 0 ? d.weights : d.bias;
       double sum = 0;
       for (float x : v) sum += x;

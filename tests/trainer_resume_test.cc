@@ -6,7 +6,7 @@
 
 #include <gtest/gtest.h>
 
-#include "sddpg/nav/world.h"
+#include "sddpg/sim/world.h"
 #include "sddpg/trainer/nav_env.h"
 #include "sddpg/trainer/trainer.h"
 #include "status_matchers.h"
@@ -26,15 +26,15 @@ constexpr char kRoomSdf[] = R"(<?xml version="1.0"?>
 <height>1</height></polyline></geometry></collision></link></model>
 </world></sdf>)";
 
-nav::World Room() {
-  StatusOr<nav::World> w = nav::ParseWorldSdf(kRoomSdf, "room.world");
+sim::World Room() {
+  StatusOr<sim::World> w = sim::ParseWorldSdf(kRoomSdf, "room.world");
   EXPECT_TRUE(w.ok()) << w.status().ToString();
-  return w.ok() ? std::move(w).value() : nav::World{};
+  return w.ok() ? std::move(w).value() : sim::World{};
 }
 
 TEST(NavTrainingEnvTest, ProgressRewardAndTerminals) {
-  const nav::World world = Room();
-  nav::SimConfig sim;
+  const sim::World world = Room();
+  sim::SimConfig sim;
   sim.lidar.noise_sd_m = 0;
   NavTrainingEnv env(world, sim, RewardConfig{});
   // Facing the goal 2 m ahead; full speed on both wheels moves 0.05 m.
@@ -80,7 +80,7 @@ void RunSteps(Trainer& t, int steps) {
 }
 
 TEST(TrainerTest, ResumeIsExact) {
-  const nav::World world = Room();
+  const sim::World world = Room();
   const int n = 50;
   auto whole_or = Trainer::Create(TinyConfig(), world);
   ASSERT_OK(whole_or.status());
@@ -112,7 +112,7 @@ TEST(TrainerTest, ResumeIsExact) {
 }
 
 TEST(TrainerTest, TrainingChangesTheActorAndTheRunIsReproducible) {
-  const nav::World world = Room();
+  const sim::World world = Room();
   auto a_or = Trainer::Create(TinyConfig(), world);
   auto b_or = Trainer::Create(TinyConfig(), world);
   ASSERT_OK(a_or.status());
@@ -128,7 +128,7 @@ TEST(TrainerTest, TrainingChangesTheActorAndTheRunIsReproducible) {
 }
 
 TEST(TrainerTest, DdpgActorTrains) {
-  const nav::World world = Room();
+  const sim::World world = Room();
   TrainerConfig c = TinyConfig();
   c.actor = ActorKind::kDdpg;
   auto t_or = Trainer::Create(c, world);
@@ -139,7 +139,7 @@ TEST(TrainerTest, DdpgActorTrains) {
 }
 
 TEST(TrainerTest, DamagedStateIsDataLoss) {
-  const nav::World world = Room();
+  const sim::World world = Room();
   auto t_or = Trainer::Create(TinyConfig(), world);
   ASSERT_OK(t_or.status());
   RunSteps(*t_or.value(), 10);

@@ -12,11 +12,11 @@
 
 #include "cli_util.h"
 #include "sddpg/compiler/compile.h"
+#include "sddpg/fidelity/program_layers.h"
+#include "sddpg/fidelity/verify.h"
 #include "sddpg/formats/lnet.h"
 #include "sddpg/formats/sddpg_checkpoint.h"
 #include "sddpg/formats/traces.h"
-#include "sddpg/runtime/program_layers.h"
-#include "sddpg/runtime/verify.h"
 #include "status_matchers.h"
 #include "test_util.h"
 
@@ -27,9 +27,9 @@ using testing::ReferencePath;
 using testing::RunTool;
 using testing::TestTempDir;
 
-formats::SanLayer Layer(const std::string& name, int inputs, int outputs,
-                        std::vector<float> weights, std::vector<float> bias) {
-  formats::SanLayer l;
+ir::SanLayer Layer(const std::string& name, int inputs, int outputs, std::vector<float> weights,
+                   std::vector<float> bias) {
+  ir::SanLayer l;
   l.dense.name = name;
   l.dense.inputs = inputs;
   l.dense.outputs = outputs;
@@ -39,8 +39,8 @@ formats::SanLayer Layer(const std::string& name, int inputs, int outputs,
 }
 
 // 2 inputs -> 2 -> 1, SDDPG neuron defaults.
-formats::SanModel TwoLayerModel() {
-  formats::SanModel m;
+ir::SanModel TwoLayerModel() {
+  ir::SanModel m;
   m.num_inputs = 2;
   m.timesteps = 5;
   m.layers.push_back(Layer("fc1", 2, 2, {0.5f, -0.25f, 0.1f, 0.3f}, {0.05f, -0.5f}));
@@ -55,7 +55,7 @@ formats::SanModel TwoLayerModel() {
 TEST(ExtractQuantizedLayersTest, ReadsTheIntegersBackFromTheCores) {
   auto compiled = compiler::Compile(TwoLayerModel(), {});
   ASSERT_OK(compiled.status());
-  auto layers = ExtractQuantizedLayers(compiled->program);
+  auto layers = fidelity::ExtractQuantizedLayers(compiled->program);
   ASSERT_OK(layers.status());
   ASSERT_EQ(layers->size(), 2u);
   EXPECT_EQ((*layers)[0].weights, (std::vector<std::int32_t>{255, -128, 51, 153}));
@@ -88,7 +88,7 @@ TEST(ExtractQuantizedLayersTest, NegativeExponentsRoundLikeTheEngine) {
       core->axon_format[a] = lnet::SynapseFormat(f.sign_mode(), -1, f.weight_bits(), f.encoding());
     }
   }
-  auto layers = ExtractQuantizedLayers(compiled->program);
+  auto layers = fidelity::ExtractQuantizedLayers(compiled->program);
   ASSERT_OK(layers.status());
   EXPECT_EQ((*layers)[1].weights, (std::vector<std::int32_t>{127, -64}));
   EXPECT_EQ((*layers)[1].bias, (std::vector<std::int32_t>{32}));
@@ -101,10 +101,10 @@ TEST(ExtractQuantizedLayersTest, NegativeExponentsRoundLikeTheEngine) {
 TEST(ExtractQuantizedLayersTest, MixedSignWeightsComeBackInStepsOfTwo) {
   compiler::CompileOptions options;
   options.sign_handling = compiler::SignHandling::kMixed;
-  const formats::SanModel model = TwoLayerModel();
+  const ir::SanModel model = TwoLayerModel();
   auto compiled = compiler::Compile(model, options);
   ASSERT_OK(compiled.status());
-  auto layers = ExtractQuantizedLayers(compiled->program);
+  auto layers = fidelity::ExtractQuantizedLayers(compiled->program);
   ASSERT_OK(layers.status());
   EXPECT_DOUBLE_EQ((*layers)[0].neuron_scale[0], 508.0);
   EXPECT_EQ((*layers)[0].weights[0], 254);
@@ -126,8 +126,8 @@ TEST(ExtractQuantizedLayersTest, RefusesANativeBias) {
                                    p.neg_vm_limit(), p.pos_vm_limit());
     }
   }
-  EXPECT_STATUS(ExtractQuantizedLayers(compiled->program).status(), StatusCode::kUnimplemented,
-                "native compartment bias");
+  EXPECT_STATUS(fidelity::ExtractQuantizedLayers(compiled->program).status(),
+                StatusCode::kUnimplemented, "native compartment bias");
 }
 
 // One input that always spikes (p = 1) into one neuron with w = 0.5004:
@@ -138,16 +138,16 @@ TEST(ExtractQuantizedLayersTest, RefusesANativeBias) {
 // So every inference differs by 1 / 5 in its one action, and the emulator
 // equals its own integers.
 TEST(VerifyTest, HandWorkedQuantizationErrorIsReportedAndJudged) {
-  formats::SanModel m;
+  ir::SanModel m;
   m.num_inputs = 1;
   m.timesteps = 5;
   m.layers.push_back(Layer("fc1", 1, 1, {0.5004f}, {0.0f}));
   auto compiled = compiler::Compile(m, {});
   ASSERT_OK(compiled.status());
-  formats::StatesTrace states;
+  ir::StatesTrace states;
   states.num_inputs = 1;
   states.probabilities.assign(40, 1.0f);
-  auto report = Verify(compiled->program, m, states, {});
+  auto report = fidelity::Verify(compiled->program, m, states, {});
   ASSERT_OK(report.status());
   EXPECT_EQ(report->inferences, 40);
   EXPECT_DOUBLE_EQ(report->emulator_vs_float.outputs.mean_action_error, 0.2);
@@ -169,7 +169,7 @@ TEST(VerifyTest, HandWorkedQuantizationErrorIsReportedAndJudged) {
   m.layers[0].dense.weights = {0.6f};
   auto exact = compiler::Compile(m, {});
   ASSERT_OK(exact.status());
-  auto clean = Verify(exact->program, m, states, {});
+  auto clean = fidelity::Verify(exact->program, m, states, {});
   ASSERT_OK(clean.status());
   EXPECT_TRUE(clean->passed());
   EXPECT_DOUBLE_EQ(clean->emulator_vs_float.outputs.mean_action_error, 0.0);
@@ -179,17 +179,17 @@ TEST(VerifyTest, HandWorkedQuantizationErrorIsReportedAndJudged) {
 TEST(VerifyTest, MismatchedInputsAreRefused) {
   auto compiled = compiler::Compile(TwoLayerModel(), {});
   ASSERT_OK(compiled.status());
-  formats::StatesTrace states;
+  ir::StatesTrace states;
   states.num_inputs = 3;
   states.probabilities.assign(6, 0.5f);
-  EXPECT_STATUS(Verify(compiled->program, TwoLayerModel(), states, {}).status(),
+  EXPECT_STATUS(fidelity::Verify(compiled->program, TwoLayerModel(), states, {}).status(),
                 StatusCode::kInvalidArgument, "states have 3 columns, the network 2 inputs");
-  formats::SanModel other = TwoLayerModel();
+  ir::SanModel other = TwoLayerModel();
   other.layers.pop_back();
   states.num_inputs = 2;
   states.probabilities.assign(4, 0.5f);
-  EXPECT_STATUS(Verify(compiled->program, other, states, {}).status(), StatusCode::kInvalidArgument,
-                "program has 2 layers, the checkpoint 1");
+  EXPECT_STATUS(fidelity::Verify(compiled->program, other, states, {}).status(),
+                StatusCode::kInvalidArgument, "program has 2 layers, the checkpoint 1");
 }
 
 // ------------------------------------------------------- reference network

@@ -38,7 +38,7 @@ Eigen::Map<const Eigen::VectorXf> ParameterLayout::Bias(std::span<const float> v
 }
 
 void InitializeLikeTorchLinear(const ParameterLayout& layout, std::span<float> values,
-                               x86_host::Xoshiro256& rng) {
+                               Xoshiro256& rng) {
   for (const LayerSlot& s : layout.layers()) {
     const double bound = 1.0 / std::sqrt(static_cast<double>(s.inputs));
     const std::size_t end = s.bias_offset + s.outputs;

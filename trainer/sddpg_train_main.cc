@@ -20,7 +20,7 @@
 
 #include "sddpg/base/file_util.h"
 #include "sddpg/formats/pickle_writer.h"
-#include "sddpg/nav/world.h"
+#include "sddpg/sim/world.h"
 #include "sddpg/trainer/trainer.h"
 
 namespace {
@@ -104,7 +104,7 @@ std::filesystem::path Path(const Args& a, const std::string& name) {
 }
 
 Status WriteCheckpoint(const Args& args, const trainer::Trainer& t) {
-  const std::vector<sddpg::formats::DenseLayer> actor = t.ActorLayers();
+  const std::vector<sddpg::ir::DenseLayer> actor = t.ActorLayers();
   RETURN_IF_ERROR(sddpg::formats::WriteSddpgCheckpoint(
       actor, Path(args, "actor_weights.p").string(), Path(args, "actor_bias.p").string()));
   const std::string snapshot = "snapshots/ep" + std::to_string(t.episode());
@@ -172,7 +172,7 @@ Status Run(const Args& args) {
     return sddpg::InvalidArgumentError("--threads: expected 1..256");
   }
   Eigen::setNbThreads(args.threads);
-  ASSIGN_OR_RETURN(const sddpg::nav::World world, sddpg::nav::ReadWorldFile(args.world));
+  ASSIGN_OR_RETURN(const sddpg::sim::World world, sddpg::sim::ReadWorldFile(args.world));
   std::unique_ptr<trainer::Trainer> t;
   const std::string state_path = Path(args, "train_state.bin").string();
   if (args.resume) {

@@ -238,9 +238,9 @@ Status TrainerConfig::Validate() const {
   int total = 0;
   for (int e = 0; e < kEnvironments; ++e) {
     const std::string env = "env " + std::to_string(e + 1);
-    if (episodes[e] < 0 || episodes[e] > nav::kMaxEpisodes) {
+    if (episodes[e] < 0 || episodes[e] > sim::kMaxEpisodes) {
       return InvalidArgumentError("episodes of " + env + ": " + std::to_string(episodes[e]) +
-                                  " outside [0, " + std::to_string(nav::kMaxEpisodes) + "]");
+                                  " outside [0, " + std::to_string(sim::kMaxEpisodes) + "]");
     }
     total += episodes[e];
     if (step_cap_start[e] < 1 || step_cap_increment[e] < 0 || step_cap_start[e] > 1000000) {
@@ -251,7 +251,7 @@ Status TrainerConfig::Validate() const {
     }
   }
   if (total < 1) return InvalidArgumentError("episodes: the curriculum has no episodes");
-  if (total > nav::kMaxEpisodes) return InvalidArgumentError("episodes: more than 1000000");
+  if (total > sim::kMaxEpisodes) return InvalidArgumentError("episodes: more than 1000000");
   if (step_cap_max < 1 || step_cap_max > 1000000) {
     return InvalidArgumentError("step cap max: expected 1..1000000");
   }
@@ -290,29 +290,29 @@ std::string FormatCurveCsv(const std::vector<CurveRow>& rows) {
 ReplayBuffer::ReplayBuffer(int capacity) : capacity_(capacity) {
   const std::size_t n = static_cast<std::size_t>(capacity);
   state_.resize(n * kCriticStateDim);
-  probabilities_.resize(n * nav::kNetworkInputs);
+  probabilities_.resize(n * sim::kNetworkInputs);
   action_.resize(n * kActionDim);
   reward_.resize(n);
   next_state_.resize(n * kCriticStateDim);
-  next_probabilities_.resize(n * nav::kNetworkInputs);
+  next_probabilities_.resize(n * sim::kNetworkInputs);
   terminal_.resize(n);
 }
 
 void ReplayBuffer::Add(const std::array<float, kCriticStateDim>& state,
-                       const std::array<float, nav::kNetworkInputs>& probabilities,
+                       const std::array<float, sim::kNetworkInputs>& probabilities,
                        const std::array<float, kActionDim>& action, float reward,
                        const std::array<float, kCriticStateDim>& next_state,
-                       const std::array<float, nav::kNetworkInputs>& next_probabilities,
+                       const std::array<float, sim::kNetworkInputs>& next_probabilities,
                        bool terminal) {
   const std::size_t i = static_cast<std::size_t>(head_);
   std::copy(state.begin(), state.end(), state_.begin() + i * kCriticStateDim);
   std::copy(probabilities.begin(), probabilities.end(),
-            probabilities_.begin() + i * nav::kNetworkInputs);
+            probabilities_.begin() + i * sim::kNetworkInputs);
   std::copy(action.begin(), action.end(), action_.begin() + i * kActionDim);
   reward_[i] = reward;
   std::copy(next_state.begin(), next_state.end(), next_state_.begin() + i * kCriticStateDim);
   std::copy(next_probabilities.begin(), next_probabilities.end(),
-            next_probabilities_.begin() + i * nav::kNetworkInputs);
+            next_probabilities_.begin() + i * sim::kNetworkInputs);
   terminal_[i] = terminal ? 1.0f : 0.0f;
   head_ = (head_ + 1) % capacity_;
   size_ = std::min(size_ + 1, capacity_);
@@ -322,7 +322,7 @@ void ReplayBuffer::Add(const std::array<float, kCriticStateDim>& state,
 
 namespace {
 SanConfig SanWithIo(SanConfig c) {
-  c.inputs = nav::kNetworkInputs;
+  c.inputs = sim::kNetworkInputs;
   c.outputs = kActionDim;
   return c;
 }
@@ -336,14 +336,14 @@ CriticConfig CriticWithIo(CriticConfig c) {
   c.action_dim = kActionDim;
   return c;
 }
-nav::SimConfig SimWithNoise(double noise) {
-  nav::SimConfig s;
+sim::SimConfig SimWithNoise(double noise) {
+  sim::SimConfig s;
   s.lidar.noise_sd_m = noise;
   return s;
 }
 }  // namespace
 
-Trainer::Trainer(const TrainerConfig& config, const nav::World& world)
+Trainer::Trainer(const TrainerConfig& config, const sim::World& world)
     : config_(config),
       env_(world, SimWithNoise(config.lidar_noise_sd_m), config.reward),
       replay_(config.replay_capacity),
@@ -375,10 +375,10 @@ std::vector<float>& Trainer::target_actor_params() {
 }
 
 StatusOr<std::unique_ptr<Trainer>> Trainer::Create(const TrainerConfig& config,
-                                                   const nav::World& world) {
+                                                   const sim::World& world) {
   RETURN_IF_ERROR(config.Validate());
   std::unique_ptr<Trainer> t(new Trainer(config, world));
-  x86_host::Xoshiro256 init(nav::EpisodeSeed(config.seed, 0x1417));
+  Xoshiro256 init(sim::EpisodeSeed(config.seed, 0x1417));
   const ParameterLayout& actor_layout = t->san_ ? t->san_->layout() : t->ddpg_->layout();
   InitializeLikeTorchLinear(actor_layout, t->actor_params_mut(), init);
   InitializeLikeTorchLinear(t->critic_.layout(), t->critic_.params(), init);
@@ -386,10 +386,10 @@ StatusOr<std::unique_ptr<Trainer>> Trainer::Create(const TrainerConfig& config,
   t->target_critic_.params() = t->critic_.params();
   for (int e = 0; e < kEnvironments; ++e) {
     if (config.episodes[e] == 0) continue;
-    ASSIGN_OR_RETURN(const nav::TrainingEnv env, nav::GetTrainingEnv(e + 1));
+    ASSIGN_OR_RETURN(const sim::TrainingEnv env, sim::GetTrainingEnv(e + 1));
     ASSIGN_OR_RETURN(t->episodes_[e],
-                     nav::GenerateEpisodes(t->env_.simulator().index(), env, config.episodes[e],
-                                           nav::EpisodeSeed(config.seed ^ 0x7a11ull, e + 1)));
+                     sim::GenerateEpisodes(t->env_.simulator().index(), env, config.episodes[e],
+                                           sim::EpisodeSeed(config.seed ^ 0x7a11ull, e + 1)));
   }
   return t;
 }
@@ -453,7 +453,7 @@ void Trainer::EndEpisode(StepOutcome outcome) {
   episode_active_ = false;
 }
 
-void Trainer::SampleSpikes(const Matrix& probabilities, int timesteps, x86_host::Xoshiro256& rng,
+void Trainer::SampleSpikes(const Matrix& probabilities, int timesteps, Xoshiro256& rng,
                            Matrix* spikes) const {
   // Bernoulli(p) per input and timestep (the spec's Poisson encoding) at full
   // precision: 24-bit uniforms from the seeded generator, two per draw.
@@ -487,11 +487,11 @@ Status Trainer::Step() {
   // (A separate network instance, so the batch workspaces keep their size.)
   Matrix& action = act_action_;
   {
-    x86_host::Xoshiro256 rng(StepSeed(config_.seed, global_step_, RandomStream::kActing));
+    Xoshiro256 rng(StepSeed(config_.seed, global_step_, RandomStream::kActing));
     if (san_) {
       std::copy(san_->params().begin(), san_->params().end(), acting_san_->params().begin());
       act_input_ =
-          Eigen::Map<const Eigen::VectorXf>(before.probabilities.data(), nav::kNetworkInputs);
+          Eigen::Map<const Eigen::VectorXf>(before.probabilities.data(), sim::kNetworkInputs);
       SampleSpikes(act_input_, config_.san.timesteps, rng, &act_spikes_);
       acting_san_->Forward(act_spikes_, 1, &action);
     } else {
@@ -502,7 +502,7 @@ Status Trainer::Step() {
   }
   std::array<float, kActionDim> a{};
   {
-    x86_host::Xoshiro256 noise(StepSeed(config_.seed, global_step_, RandomStream::kExploration));
+    Xoshiro256 noise(StepSeed(config_.seed, global_step_, RandomStream::kExploration));
     for (int j = 0; j < kActionDim; ++j) {
       const double explored = (1 - epsilon_) * action(j, 0) + epsilon_ * noise.NextGaussian();
       a[j] = static_cast<float>(std::clamp(explored, 0.0, 1.0));
@@ -532,15 +532,15 @@ Status Trainer::Step() {
 void Trainer::Update() {
   const int batch = config_.batch;
   const std::int64_t step = global_step_;
-  x86_host::Xoshiro256 pick(StepSeed(config_.seed, step, RandomStream::kMinibatch));
-  x86_host::Xoshiro256 spikes_rng(StepSeed(config_.seed, step, RandomStream::kSpikes));
+  Xoshiro256 pick(StepSeed(config_.seed, step, RandomStream::kMinibatch));
+  Xoshiro256 spikes_rng(StepSeed(config_.seed, step, RandomStream::kSpikes));
   indices_.resize(batch);
   for (int& i : indices_)
     i = static_cast<int>(pick.Next() % static_cast<std::uint64_t>(replay_.size()));
   states_.resize(kCriticStateDim, batch);
   next_states_.resize(kCriticStateDim, batch);
-  probabilities_.resize(nav::kNetworkInputs, batch);
-  next_probabilities_.resize(nav::kNetworkInputs, batch);
+  probabilities_.resize(sim::kNetworkInputs, batch);
+  next_probabilities_.resize(sim::kNetworkInputs, batch);
   actions_.resize(kActionDim, batch);
   rewards_.resize(1, batch);
   terminal_.resize(1, batch);
@@ -550,9 +550,9 @@ void Trainer::Update() {
       states_(k, b) = replay_.state_[i * kCriticStateDim + k];
       next_states_(k, b) = replay_.next_state_[i * kCriticStateDim + k];
     }
-    for (int k = 0; k < nav::kNetworkInputs; ++k) {
-      probabilities_(k, b) = replay_.probabilities_[i * nav::kNetworkInputs + k];
-      next_probabilities_(k, b) = replay_.next_probabilities_[i * nav::kNetworkInputs + k];
+    for (int k = 0; k < sim::kNetworkInputs; ++k) {
+      probabilities_(k, b) = replay_.probabilities_[i * sim::kNetworkInputs + k];
+      next_probabilities_(k, b) = replay_.next_probabilities_[i * sim::kNetworkInputs + k];
     }
     for (int k = 0; k < kActionDim; ++k) actions_(k, b) = replay_.action_[i * kActionDim + k];
     rewards_(0, b) = replay_.reward_[i];
@@ -604,12 +604,11 @@ void Trainer::Update() {
 }
 
 namespace {
-std::vector<formats::DenseLayer> LayersOf(const ParameterLayout& layout,
-                                          std::span<const float> params) {
-  std::vector<formats::DenseLayer> out;
+std::vector<ir::DenseLayer> LayersOf(const ParameterLayout& layout, std::span<const float> params) {
+  std::vector<ir::DenseLayer> out;
   for (std::size_t k = 0; k < layout.layers().size(); ++k) {
     const LayerSlot& s = layout.layers()[k];
-    formats::DenseLayer d;
+    ir::DenseLayer d;
     d.name = "fc" + std::to_string(k + 1);
     d.inputs = s.inputs;
     d.outputs = s.outputs;
@@ -623,20 +622,20 @@ std::vector<formats::DenseLayer> LayersOf(const ParameterLayout& layout,
 }
 }  // namespace
 
-std::vector<formats::DenseLayer> Trainer::ActorLayers() const {
+std::vector<ir::DenseLayer> Trainer::ActorLayers() const {
   return LayersOf(san_ ? san_->layout() : ddpg_->layout(), actor_params());
 }
 
-std::vector<formats::DenseLayer> Trainer::CriticLayers() const {
+std::vector<ir::DenseLayer> Trainer::CriticLayers() const {
   return LayersOf(critic_.layout(), critic_.params());
 }
 
-formats::SanModel Trainer::ActorSanModel() const {
-  formats::SanModel model;
+ir::SanModel Trainer::ActorSanModel() const {
+  ir::SanModel model;
   model.timesteps = config_.san.timesteps;
-  model.num_inputs = nav::kNetworkInputs;
-  for (formats::DenseLayer& d : ActorLayers()) {
-    formats::SanLayer layer;
+  model.num_inputs = sim::kNetworkInputs;
+  for (ir::DenseLayer& d : ActorLayers()) {
+    ir::SanLayer layer;
     layer.dense = std::move(d);
     layer.neuron = config_.san.neuron;
     model.layers.push_back(std::move(layer));
@@ -682,11 +681,11 @@ std::vector<std::uint8_t> Trainer::SerializeState() const {
   w.Put<std::int32_t>(replay_.head_);
   const std::size_t n = static_cast<std::size_t>(replay_.size_);
   w.PutFloats(std::span(replay_.state_).first(n * kCriticStateDim));
-  w.PutFloats(std::span(replay_.probabilities_).first(n * nav::kNetworkInputs));
+  w.PutFloats(std::span(replay_.probabilities_).first(n * sim::kNetworkInputs));
   w.PutFloats(std::span(replay_.action_).first(n * kActionDim));
   w.PutFloats(std::span(replay_.reward_).first(n));
   w.PutFloats(std::span(replay_.next_state_).first(n * kCriticStateDim));
-  w.PutFloats(std::span(replay_.next_probabilities_).first(n * nav::kNetworkInputs));
+  w.PutFloats(std::span(replay_.next_probabilities_).first(n * sim::kNetworkInputs));
   w.PutFloats(std::span(replay_.terminal_).first(n));
   w.Put<std::uint32_t>(static_cast<std::uint32_t>(curve_.size()));
   for (const CurveRow& r : curve_) {
@@ -706,7 +705,7 @@ std::vector<std::uint8_t> Trainer::SerializeState() const {
 
 StatusOr<std::unique_ptr<Trainer>> Trainer::Restore(std::span<const std::uint8_t> bytes,
                                                     const std::string& source,
-                                                    const nav::World& world) {
+                                                    const sim::World& world) {
   if (bytes.size() < sizeof kStateMagic + 12 ||
       std::memcmp(bytes.data(), kStateMagic, sizeof kStateMagic) != 0) {
     return DataLossError(source + ": not a training-state file (magic \"SDDPGTRS\" expected)");
@@ -752,7 +751,7 @@ StatusOr<std::unique_ptr<Trainer>> Trainer::Restore(std::span<const std::uint8_t
     RETURN_IF_ERROR(r.Get("robot state", v));
   }
   std::vector<float> v;
-  RETURN_IF_ERROR(r.GetFloats("observation probabilities", nav::kNetworkInputs, &v));
+  RETURN_IF_ERROR(r.GetFloats("observation probabilities", sim::kNetworkInputs, &v));
   std::copy(v.begin(), v.end(), s.probabilities.begin());
   RETURN_IF_ERROR(r.GetFloats("observation critic state", kCriticStateDim, &v));
   std::copy(v.begin(), v.end(), s.critic_state.begin());
@@ -790,11 +789,11 @@ StatusOr<std::unique_ptr<Trainer>> Trainer::Restore(std::span<const std::uint8_t
     return OkStatus();
   };
   RETURN_IF_ERROR(fill("replay states", kCriticStateDim, &rb.state_));
-  RETURN_IF_ERROR(fill("replay probabilities", nav::kNetworkInputs, &rb.probabilities_));
+  RETURN_IF_ERROR(fill("replay probabilities", sim::kNetworkInputs, &rb.probabilities_));
   RETURN_IF_ERROR(fill("replay actions", kActionDim, &rb.action_));
   RETURN_IF_ERROR(fill("replay rewards", 1, &rb.reward_));
   RETURN_IF_ERROR(fill("replay next states", kCriticStateDim, &rb.next_state_));
-  RETURN_IF_ERROR(fill("replay next probabilities", nav::kNetworkInputs, &rb.next_probabilities_));
+  RETURN_IF_ERROR(fill("replay next probabilities", sim::kNetworkInputs, &rb.next_probabilities_));
   RETURN_IF_ERROR(fill("replay terminal flags", 1, &rb.terminal_));
   std::uint32_t rows = 0;
   RETURN_IF_ERROR(r.Get("curve rows", &rows));

@@ -3,4 +3,4 @@
 # energy model.
 sddpg_add_library(x86_host
   SOURCES encoder.cc decoder.cc channel.cc epoch.cc host_model.cc
-  PUBLIC_DEPS sddpg_loihi::base sddpg_loihi::formats)
+  PUBLIC_DEPS sddpg_loihi::base sddpg_loihi::ir)

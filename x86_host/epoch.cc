@@ -35,7 +35,7 @@ HostWork& HostWork::operator+=(const HostWork& o) {
   return *this;
 }
 
-StatusOr<EpochPlan> EpochPlan::FromProgram(const formats::Program& program, ResetPolicy policy) {
+StatusOr<EpochPlan> EpochPlan::FromProgram(const ir::Program& program, ResetPolicy policy) {
   if (!program.schedule || !program.schedule->input_window || !program.schedule->output_window) {
     return InvalidArgumentError("program has no epoch schedule");
   }

@@ -24,13 +24,13 @@ std::string Fixed(double v, int digits = 3) {
   return buf;
 }
 
-const char* OutcomeColour(Outcome o) {
+const char* OutcomeColour(sim::Outcome o) {
   switch (o) {
-    case Outcome::kSuccess:
+    case sim::Outcome::kSuccess:
       return "#2e9e44";
-    case Outcome::kCollision:
+    case sim::Outcome::kCollision:
       return "#d62728";
-    case Outcome::kTimeout:
+    case sim::Outcome::kTimeout:
       return "#ff9f1c";
   }
   return "black";
@@ -38,7 +38,7 @@ const char* OutcomeColour(Outcome o) {
 
 // World metres -> SVG pixels, y up.
 struct Canvas {
-  Vec2 min, max;
+  sim::Vec2 min, max;
   double scale = 25;  // px per metre
   double margin = 10;
   double X(double x) const { return margin + (x - min.x) * scale; }
@@ -47,12 +47,12 @@ struct Canvas {
   double height() const { return 2 * margin + (max.y - min.y) * scale; }
 };
 
-Canvas MakeCanvas(const World& world, const std::vector<EpisodeResult>& results) {
+Canvas MakeCanvas(const sim::World& world, const std::vector<sim::EpisodeResult>& results) {
   Canvas c;
   c.min = world.min;
   c.max = world.max;
-  for (const EpisodeResult& r : results) {
-    for (const Vec2& p : r.route) {
+  for (const sim::EpisodeResult& r : results) {
+    for (const sim::Vec2& p : r.route) {
       c.min = {std::min(c.min.x, p.x), std::min(c.min.y, p.y)};
       c.max = {std::max(c.max.x, p.x), std::max(c.max.y, p.y)};
     }
@@ -73,9 +73,9 @@ std::string SvgHeader(const Canvas& c, const std::string& title) {
          title + "</title>\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
 }
 
-std::string SvgSegments(const World& world, const Canvas& c) {
+std::string SvgSegments(const sim::World& world, const Canvas& c) {
   std::string out = "<g stroke=\"#333\" stroke-width=\"1.5\">\n";
-  for (const Segment& s : world.segments) {
+  for (const sim::Segment& s : world.segments) {
     out += "<line x1=\"" + Fixed(c.X(s.a.x), 2) + "\" y1=\"" + Fixed(c.Y(s.a.y), 2) + "\" x2=\"" +
            Fixed(c.X(s.b.x), 2) + "\" y2=\"" + Fixed(c.Y(s.b.y), 2) + "\"/>\n";
   }
@@ -84,102 +84,23 @@ std::string SvgSegments(const World& world, const Canvas& c) {
 
 }  // namespace
 
-std::string_view OutcomeName(Outcome outcome) {
-  switch (outcome) {
-    case Outcome::kSuccess:
-      return "success";
-    case Outcome::kCollision:
-      return "collision";
-    case Outcome::kTimeout:
-      return "timeout";
-  }
-  return "unknown";
-}
-
-Simulator::Simulator(const World& world, const SimConfig& config)
-    : index_(world), lidar_(index_, config.lidar), config_(config) {}
-
-Observation Simulator::Observe(const Pose& pose, double linear_mps, double angular_radps, Vec2 goal,
-                               x86_host::Xoshiro256* lidar_rng) const {
-  std::array<double, kLidarBeams> ranges;
-  lidar_.Scan(pose, lidar_rng, &ranges);
-  Observation obs;
-  obs.pose = pose;
-  obs.goal = goal;
-  obs.linear_mps = linear_mps;
-  obs.angular_radps = angular_radps;
-  obs.scan_m = FrontChunks(ChunkMedians(ranges));
-  return obs;
-}
-
-std::uint64_t EpisodeSeed(std::uint64_t run_seed, int episode) {
-  // SplitMix64's finaliser: nearby (seed, episode) pairs give unrelated seeds.
-  std::uint64_t z = run_seed * 0x9e3779b97f4a7c15ull + static_cast<std::uint64_t>(episode) + 1;
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-  return z ^ (z >> 31);
-}
-
-StatusOr<EpisodeResult> Simulator::RunEpisode(const EpisodeSpec& spec, SanNavController& controller,
-                                              std::uint64_t seed,
-                                              std::vector<float>* states) const {
-  RETURN_IF_ERROR(controller.reset(seed));
-  x86_host::Xoshiro256 lidar_rng(seed ^ 0x11da4ull);
-  DiffDriveRobot robot(config_.robot);
-  robot.Reset(spec.start);
-  EpisodeResult result;
-  result.route.push_back({spec.start.x, spec.start.y});
-  auto classify = [&](const Pose& p) -> std::optional<Outcome> {
-    if (std::isfinite(index_.NearestWithin({p.x, p.y}, config_.collision_distance_m))) {
-      return Outcome::kCollision;
-    }
-    if (GoalDistance(p, spec.goal) < config_.success_distance_m) return Outcome::kSuccess;
-    return std::nullopt;
-  };
-  std::optional<Outcome> outcome = classify(spec.start);
-  while (!outcome && result.steps < config_.max_steps) {
-    const Observation obs =
-        Observe(robot.pose(), robot.linear_mps(), robot.angular_radps(), spec.goal, &lidar_rng);
-    NavCommand cmd;
-    if (controller.update(obs, config_.robot.step_s, &cmd) != ControllerReturn::kOk) {
-      return controller.last_error().WithContext("step " + std::to_string(result.steps));
-    }
-    if (states != nullptr) {
-      const auto& p = controller.last_probabilities();
-      states->insert(states->end(), p.begin(), p.end());
-    }
-    result.path_m += robot.Step(cmd.left_mps, cmd.right_mps);
-    result.energy_uj += cmd.energy_uj;
-    ++result.steps;
-    result.route.push_back({robot.pose().x, robot.pose().y});
-    outcome = classify(robot.pose());
-  }
-  result.outcome = outcome.value_or(Outcome::kTimeout);
-  // steps / rate is exact for 10 Hz where steps * 0.1 is not (3 * 0.1 != 0.3).
-  const double rate_hz = 1.0 / config_.robot.step_s;
-  result.time_s = std::abs(rate_hz - std::round(rate_hz)) < 1e-9
-                      ? result.steps / std::round(rate_hz)
-                      : result.steps * config_.robot.step_s;
-  return result;
-}
-
-EvalSummary Summarize(const std::vector<EpisodeResult>& results, bool energy_modelled) {
+EvalSummary Summarize(const std::vector<sim::EpisodeResult>& results, bool energy_modelled) {
   EvalSummary s;
   s.energy_modelled = energy_modelled;
   double path = 0, time = 0;
-  for (const EpisodeResult& r : results) {
+  for (const sim::EpisodeResult& r : results) {
     s.inferences += r.steps;
     s.energy_uj += r.energy_uj;
     switch (r.outcome) {
-      case Outcome::kSuccess:
+      case sim::Outcome::kSuccess:
         ++s.success;
         path += r.path_m;
         time += r.time_s;
         break;
-      case Outcome::kCollision:
+      case sim::Outcome::kCollision:
         ++s.collision;
         break;
-      case Outcome::kTimeout:
+      case sim::Outcome::kTimeout:
         ++s.timeout;
         break;
     }
@@ -192,11 +113,11 @@ EvalSummary Summarize(const std::vector<EpisodeResult>& results, bool energy_mod
   return s;
 }
 
-std::string FormatResultsCsv(const std::vector<EpisodeResult>& results) {
+std::string FormatResultsCsv(const std::vector<sim::EpisodeResult>& results) {
   std::string out = "episode,outcome,steps,path_m,time_s,energy_uj\n";
   for (std::size_t n = 0; n < results.size(); ++n) {
-    const EpisodeResult& r = results[n];
-    out += std::to_string(n) + "," + std::string(OutcomeName(r.outcome)) + "," +
+    const sim::EpisodeResult& r = results[n];
+    out += std::to_string(n) + "," + std::string(sim::OutcomeName(r.outcome)) + "," +
            std::to_string(r.steps) + "," + Num(r.path_m) + "," + Num(r.time_s) + "," +
            Num(r.energy_uj) + "\n";
   }
@@ -230,31 +151,31 @@ std::string FormatSummaryJson(const EvalSummary& s, const std::string& extra_jso
   return j.dump(2) + "\n";
 }
 
-std::string RoutesSvg(const World& world, const std::vector<EpisodeSpec>& specs,
-                      const std::vector<EpisodeResult>& results) {
+std::string RoutesSvg(const sim::World& world, const std::vector<sim::EpisodeSpec>& specs,
+                      const std::vector<sim::EpisodeResult>& results) {
   const Canvas c = MakeCanvas(world, results);
   std::string out =
       SvgHeader(c, "nav-eval routes: " + std::to_string(results.size()) + " episodes");
   out += SvgSegments(world, c);
   for (std::size_t n = 0; n < results.size(); ++n) {
-    const EpisodeResult& r = results[n];
+    const sim::EpisodeResult& r = results[n];
     out += "<polyline fill=\"none\" stroke-width=\"1\" stroke-opacity=\"0.7\" stroke=\"";
     out += OutcomeColour(r.outcome);
     out += "\" points=\"";
     // Thin the route to about 1 px steps; full routes make huge files.
-    Vec2 last{1e300, 1e300};
+    sim::Vec2 last{1e300, 1e300};
     for (std::size_t k = 0; k < r.route.size(); ++k) {
-      const Vec2& p = r.route[k];
+      const sim::Vec2& p = r.route[k];
       if (k + 1 < r.route.size() && std::hypot(p.x - last.x, p.y - last.y) * c.scale < 1.0) {
         continue;
       }
       out += Fixed(c.X(p.x), 1) + "," + Fixed(c.Y(p.y), 1) + " ";
       last = p;
     }
-    out += "\"><title>episode " + std::to_string(n) + ": " + std::string(OutcomeName(r.outcome)) +
-           "</title></polyline>\n";
+    out += "\"><title>episode " + std::to_string(n) + ": " +
+           std::string(sim::OutcomeName(r.outcome)) + "</title></polyline>\n";
   }
-  for (const EpisodeSpec& s : specs) {
+  for (const sim::EpisodeSpec& s : specs) {
     out += "<circle cx=\"" + Fixed(c.X(s.start.x), 1) + "\" cy=\"" + Fixed(c.Y(s.start.y), 1) +
            "\" r=\"3\" fill=\"none\" stroke=\"#1f77b4\"/>\n";
     const double gx = c.X(s.goal.x), gy = c.Y(s.goal.y);
@@ -270,13 +191,13 @@ std::string RoutesSvg(const World& world, const std::vector<EpisodeSpec>& specs,
   return out;
 }
 
-std::string HeatmapSvg(const World& world, const std::vector<EpisodeResult>& results) {
+std::string HeatmapSvg(const sim::World& world, const std::vector<sim::EpisodeResult>& results) {
   const Canvas c = MakeCanvas(world, results);
   // cell -> (routes crossing, of which successful); each route counts once per cell.
   std::map<std::pair<long, long>, std::pair<int, int>> cells;
-  for (const EpisodeResult& r : results) {
+  for (const sim::EpisodeResult& r : results) {
     std::vector<std::pair<long, long>> seen;
-    for (const Vec2& p : r.route) {
+    for (const sim::Vec2& p : r.route) {
       seen.emplace_back(static_cast<long>(std::floor(p.x)), static_cast<long>(std::floor(p.y)));
     }
     std::sort(seen.begin(), seen.end());
@@ -284,7 +205,7 @@ std::string HeatmapSvg(const World& world, const std::vector<EpisodeResult>& res
     for (const auto& cell : seen) {
       auto& [crossings, successes] = cells[cell];
       ++crossings;
-      if (r.outcome == Outcome::kSuccess) ++successes;
+      if (r.outcome == sim::Outcome::kSuccess) ++successes;
     }
   }
   std::string out = SvgHeader(c, "nav-eval success rate per 1 m cell");

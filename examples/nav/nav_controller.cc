@@ -6,8 +6,8 @@
 #include <optional>
 #include <vector>
 
-#include "sddpg/runtime/ann_executor.h"
-#include "sddpg/runtime/float_reference.h"
+#include "sddpg/fidelity/ann_executor.h"
+#include "sddpg/fidelity/float_reference.h"
 #include "sddpg/x86_host/encoder.h"
 
 namespace sddpg::nav {
@@ -18,7 +18,7 @@ constexpr std::uint64_t kNoiseSeedMix = 0x5eed5eed5eedull;
 
 class EmulatorBackend final : public ActorBackend {
  public:
-  EmulatorBackend(formats::Program program, const BackendOptions& options)
+  EmulatorBackend(ir::Program program, const BackendOptions& options)
       : program_(std::move(program)), options_(options) {}
 
   BackendKind kind() const override { return BackendKind::kEmulator; }
@@ -51,7 +51,7 @@ class EmulatorBackend final : public ActorBackend {
   }
 
  private:
-  formats::Program program_;
+  ir::Program program_;
   BackendOptions options_;
   std::optional<runtime::Controller> controller_;
 };
@@ -86,7 +86,7 @@ class HostSideBackend : public ActorBackend {
 
 class FloatBackend final : public HostSideBackend {
  public:
-  FloatBackend(runtime::FloatReferenceExecutor executor, int timesteps,
+  FloatBackend(fidelity::FloatReferenceExecutor executor, int timesteps,
                const BackendOptions& options)
       : HostSideBackend(options),
         executor_(std::move(executor)),
@@ -110,36 +110,37 @@ class FloatBackend final : public HostSideBackend {
   }
 
  private:
-  runtime::FloatReferenceExecutor executor_;
+  fidelity::FloatReferenceExecutor executor_;
   int timesteps_;
   std::vector<std::uint8_t> spikes_;
-  runtime::FloatInference inference_;
+  fidelity::FloatInference inference_;
 };
 
 class DdpgBackend final : public HostSideBackend {
  public:
-  DdpgBackend(runtime::AnnExecutor executor, const BackendOptions& options)
+  DdpgBackend(fidelity::AnnExecutor executor, const BackendOptions& options)
       : HostSideBackend(options),
         executor_(std::move(executor)),
         input_(executor_.num_inputs()),
-        spikes_(kNetworkInputs) {}
+        spikes_(sim::kNetworkInputs) {}
 
   BackendKind kind() const override { return BackendKind::kDdpg; }
 
   Status Act(std::span<const float> p, x86_host::WheelCommand* command,
              double* energy_uj) override {
-    if (p.size() != kNetworkInputs) {
+    if (p.size() != sim::kNetworkInputs) {
       return InvalidArgumentError("ddpg backend: " + std::to_string(p.size()) +
-                                  " probabilities, expected " + std::to_string(kNetworkInputs));
+                                  " probabilities, expected " +
+                                  std::to_string(sim::kNetworkInputs));
     }
-    if (executor_.num_inputs() == kDdpgStateInputs) {
-      const auto state = ProbabilitiesToDdpgState(p);
+    if (executor_.num_inputs() == sim::kDdpgStateInputs) {
+      const auto state = sim::ProbabilitiesToDdpgState(p);
       std::copy(state.begin(), state.end(), input_.begin());
     } else {
       std::fill(input_.begin(), input_.end(), 0.0f);
       for (int draw = 0; draw < kDdpgPoissonDraws; ++draw) {
         encoder_.Encode(p, spikes_);
-        for (int i = 0; i < kNetworkInputs; ++i) input_[i] += spikes_[i];
+        for (int i = 0; i < sim::kNetworkInputs; ++i) input_[i] += spikes_[i];
       }
       for (float& v : input_) v /= kDdpgPoissonDraws;
     }
@@ -150,7 +151,7 @@ class DdpgBackend final : public HostSideBackend {
   }
 
  private:
-  runtime::AnnExecutor executor_;
+  fidelity::AnnExecutor executor_;
   std::vector<float> input_;
   std::vector<std::uint8_t> spikes_;
   std::array<float, 2> output_{};
@@ -186,48 +187,47 @@ StatusOr<BackendKind> ParseBackendName(std::string_view name) {
                               "\" (expected emulator, float or ddpg)");
 }
 
-StatusOr<std::unique_ptr<ActorBackend>> MakeEmulatorBackend(formats::Program program,
+StatusOr<std::unique_ptr<ActorBackend>> MakeEmulatorBackend(ir::Program program,
                                                             const BackendOptions& options) {
   RETURN_IF_ERROR(CheckOptions(options));
-  if (program.num_inputs != kNetworkInputs) {
+  if (program.num_inputs != sim::kNetworkInputs) {
     return InvalidArgumentError("program has " + std::to_string(program.num_inputs) +
                                 " inputs; the navigation observation has " +
-                                std::to_string(kNetworkInputs));
+                                std::to_string(sim::kNetworkInputs));
   }
   auto backend = std::make_unique<EmulatorBackend>(std::move(program), options);
   RETURN_IF_ERROR(backend->Reseed(options.seed));
   return std::unique_ptr<ActorBackend>(std::move(backend));
 }
 
-StatusOr<std::unique_ptr<ActorBackend>> MakeFloatBackend(const formats::SanModel& model,
+StatusOr<std::unique_ptr<ActorBackend>> MakeFloatBackend(const ir::SanModel& model,
                                                          const BackendOptions& options) {
   RETURN_IF_ERROR(CheckOptions(options));
-  if (model.num_inputs != kNetworkInputs || model.num_outputs() != 2) {
+  if (model.num_inputs != sim::kNetworkInputs || model.num_outputs() != 2) {
     return InvalidArgumentError("model is " + model.ShapeString() +
                                 "; the navigation controller needs 24 inputs and 2 outputs");
   }
-  ASSIGN_OR_RETURN(runtime::FloatReferenceExecutor executor,
-                   runtime::FloatReferenceExecutor::Create(model));
+  ASSIGN_OR_RETURN(fidelity::FloatReferenceExecutor executor,
+                   fidelity::FloatReferenceExecutor::Create(model));
   return std::unique_ptr<ActorBackend>(
       std::make_unique<FloatBackend>(std::move(executor), model.timesteps, options));
 }
 
-StatusOr<std::unique_ptr<ActorBackend>> MakeDdpgBackend(const formats::AnnModel& model,
+StatusOr<std::unique_ptr<ActorBackend>> MakeDdpgBackend(const ir::AnnModel& model,
                                                         const BackendOptions& options) {
   RETURN_IF_ERROR(CheckOptions(options));
-  if ((model.num_inputs != kDdpgStateInputs && model.num_inputs != kNetworkInputs) ||
+  if ((model.num_inputs != sim::kDdpgStateInputs && model.num_inputs != sim::kNetworkInputs) ||
       model.num_outputs() != 2) {
     return InvalidArgumentError("DDPG actor is " + model.ShapeString() +
                                 "; the navigation controller needs 22 inputs (the state form, "
                                 "ddpg.pt) or 24 (Poisson rates, ddpg_poisson.pt) and 2 outputs");
   }
-  if (model.layers.back().activation != formats::Activation::kSigmoid) {
-    return InvalidArgumentError(
-        "DDPG actor's output layer is " +
-        std::string(formats::ActivationName(model.layers.back().activation)) +
-        "; wheel actions need a sigmoid in [0, 1]");
+  if (model.layers.back().activation != ir::Activation::kSigmoid) {
+    return InvalidArgumentError("DDPG actor's output layer is " +
+                                std::string(ir::ActivationName(model.layers.back().activation)) +
+                                "; wheel actions need a sigmoid in [0, 1]");
   }
-  ASSIGN_OR_RETURN(runtime::AnnExecutor executor, runtime::AnnExecutor::Create(model));
+  ASSIGN_OR_RETURN(fidelity::AnnExecutor executor, fidelity::AnnExecutor::Create(model));
   return std::unique_ptr<ActorBackend>(std::make_unique<DdpgBackend>(std::move(executor), options));
 }
 
@@ -245,7 +245,7 @@ Status SanNavController::reset(std::uint64_t seed) {
   return backend_->Reseed(seed);
 }
 
-ControllerReturn SanNavController::update(const Observation& observation, double period_s,
+ControllerReturn SanNavController::update(const sim::Observation& observation, double period_s,
                                           NavCommand* command) {
   if (backend_ == nullptr) {
     last_error_ = InvalidArgumentError("update: controller is not configured");
@@ -253,7 +253,7 @@ ControllerReturn SanNavController::update(const Observation& observation, double
   }
   ++updates_;
   if (!(std::abs(period_s - 0.1) <= 0.01)) ++off_period_;
-  last_ = ObservationToProbabilities(observation);
+  last_ = sim::ObservationToProbabilities(observation);
   x86_host::WheelCommand wheels;
   double energy = 0;
   if (Status s = backend_->Act(last_, &wheels, &energy); !s.ok()) {
@@ -262,6 +262,14 @@ ControllerReturn SanNavController::update(const Observation& observation, double
   }
   *command = {wheels.left_mps, wheels.right_mps, wheels.linear_mps, wheels.angular_radps, energy};
   return ControllerReturn::kOk;
+}
+
+Status SanNavController::Drive(const sim::Observation& observation, double period_s,
+                               sim::DriveCommand* command) {
+  NavCommand nav_command;
+  if (update(observation, period_s, &nav_command) != ControllerReturn::kOk) return last_error_;
+  *command = {nav_command.left_mps, nav_command.right_mps, nav_command.energy_uj};
+  return OkStatus();
 }
 
 }  // namespace sddpg::nav

@@ -17,10 +17,10 @@
 #include "sddpg/formats/checkpoint.h"
 #include "sddpg/formats/lnet.h"
 #include "sddpg/formats/traces.h"
-#include "sddpg/nav/episodes.h"
 #include "sddpg/nav/evaluation.h"
 #include "sddpg/nav/nav_controller.h"
-#include "sddpg/nav/world.h"
+#include "sddpg/sim/episodes.h"
+#include "sddpg/sim/world.h"
 
 namespace {
 
@@ -28,6 +28,8 @@ using sddpg::Status;
 using sddpg::StatusOr;
 namespace nav = sddpg::nav;
 namespace formats = sddpg::formats;
+namespace ir = sddpg::ir;
+namespace sim = sddpg::sim;
 
 struct Args {
   std::string world;
@@ -58,17 +60,17 @@ StatusOr<std::vector<int>> ParseEnvList(const std::string& text) {
 }
 
 Status Generate(const Args& args) {
-  ASSIGN_OR_RETURN(const nav::World world, nav::ReadWorldFile(args.world));
+  ASSIGN_OR_RETURN(const sim::World world, sim::ReadWorldFile(args.world));
   ASSIGN_OR_RETURN(const std::vector<int> envs, ParseEnvList(args.generate));
-  const nav::SegmentIndex index(world);
-  std::vector<nav::EpisodeSpec> all;
+  const sim::SegmentIndex index(world);
+  std::vector<sim::EpisodeSpec> all;
   for (int env : envs) {
-    ASSIGN_OR_RETURN(const nav::TrainingEnv spec, nav::GetTrainingEnv(env));
-    ASSIGN_OR_RETURN(const std::vector<nav::EpisodeSpec> episodes,
-                     nav::GenerateEpisodes(index, spec, args.count, args.seed));
+    ASSIGN_OR_RETURN(const sim::TrainingEnv spec, sim::GetTrainingEnv(env));
+    ASSIGN_OR_RETURN(const std::vector<sim::EpisodeSpec> episodes,
+                     sim::GenerateEpisodes(index, spec, args.count, args.seed));
     all.insert(all.end(), episodes.begin(), episodes.end());
   }
-  const std::string text = nav::FormatEpisodesCsv(all);
+  const std::string text = sim::FormatEpisodesCsv(all);
   if (args.episodes.empty()) {
     std::cout << text;
     return sddpg::OkStatus();
@@ -99,9 +101,9 @@ Status Evaluate(const Args& args) {
     return sddpg::InvalidArgumentError("--max-steps must be >= 1, got " +
                                        std::to_string(args.max_steps));
   }
-  ASSIGN_OR_RETURN(const nav::World world, nav::ReadWorldFile(args.world));
-  ASSIGN_OR_RETURN(const std::vector<nav::EpisodeSpec> episodes,
-                   nav::ReadEpisodesCsv(args.episodes));
+  ASSIGN_OR_RETURN(const sim::World world, sim::ReadWorldFile(args.world));
+  ASSIGN_OR_RETURN(const std::vector<sim::EpisodeSpec> episodes,
+                   sim::ReadEpisodesCsv(args.episodes));
 
   nav::BackendOptions options;
   options.seed = args.seed;
@@ -112,7 +114,7 @@ Status Evaluate(const Args& args) {
     if (args.model.empty()) {
       return sddpg::InvalidArgumentError("--backend emulator needs --model NET.lnet");
     }
-    ASSIGN_OR_RETURN(formats::Program program, formats::ReadProgramFile(args.model));
+    ASSIGN_OR_RETURN(ir::Program program, formats::ReadProgramFile(args.model));
     ASSIGN_OR_RETURN(backend, nav::MakeEmulatorBackend(std::move(program), options));
   } else if (kind == nav::BackendKind::kDdpg) {
     if (args.checkpoint.empty()) {
@@ -121,12 +123,12 @@ Status Evaluate(const Args& args) {
     }
     ASSIGN_OR_RETURN(const formats::ActorModel actor,
                      formats::LoadActorCheckpoint(args.checkpoint));
-    if (!std::holds_alternative<formats::AnnModel>(actor)) {
+    if (!std::holds_alternative<ir::AnnModel>(actor)) {
       return sddpg::InvalidArgumentError("--checkpoint " + args.checkpoint.front() +
                                          " holds a spiking actor; the ddpg backend runs the deep "
                                          "DDPG actor (ddpg.pt or ddpg_poisson.pt)");
     }
-    ASSIGN_OR_RETURN(backend, nav::MakeDdpgBackend(std::get<formats::AnnModel>(actor), options));
+    ASSIGN_OR_RETURN(backend, nav::MakeDdpgBackend(std::get<ir::AnnModel>(actor), options));
   } else {
     if (args.checkpoint.empty()) {
       return sddpg::InvalidArgumentError(
@@ -134,22 +136,22 @@ Status Evaluate(const Args& args) {
     }
     ASSIGN_OR_RETURN(const formats::ActorModel actor,
                      formats::LoadActorCheckpoint(args.checkpoint));
-    if (!std::holds_alternative<formats::SanModel>(actor)) {
+    if (!std::holds_alternative<ir::SanModel>(actor)) {
       return sddpg::InvalidArgumentError("--checkpoint " + args.checkpoint.front() +
                                          " holds a non-spiking actor; the float backend runs a "
                                          "SAN (SDDPG weights/bias pickles)");
     }
-    ASSIGN_OR_RETURN(backend, nav::MakeFloatBackend(std::get<formats::SanModel>(actor), options));
+    ASSIGN_OR_RETURN(backend, nav::MakeFloatBackend(std::get<ir::SanModel>(actor), options));
   }
   const bool energy_modelled = backend->models_energy();
   nav::SanNavController controller;
   RETURN_IF_ERROR(controller.configure(std::move(backend)));
 
-  nav::SimConfig sim_config;
+  sim::SimConfig sim_config;
   sim_config.lidar.noise_sd_m = args.lidar_noise;
   sim_config.robot.velocity_lag_s = args.velocity_lag;
   sim_config.max_steps = args.max_steps;
-  const nav::Simulator sim(world, sim_config);
+  const sim::Simulator sim(world, sim_config);
 
   std::error_code ec;
   std::filesystem::create_directories(args.out, ec);
@@ -161,13 +163,13 @@ Status Evaluate(const Args& args) {
   const bool tty = isatty(STDERR_FILENO) != 0 && !args.quiet;
   std::vector<float> states;
   std::vector<float>* states_ptr = args.record_states.empty() ? nullptr : &states;
-  std::vector<nav::EpisodeResult> results;
+  std::vector<sim::EpisodeResult> results;
   results.reserve(episodes.size());
   const auto t0 = std::chrono::steady_clock::now();
   for (std::size_t n = 0; n < episodes.size(); ++n) {
-    ASSIGN_OR_RETURN(nav::EpisodeResult r,
+    ASSIGN_OR_RETURN(sim::EpisodeResult r,
                      sim.RunEpisode(episodes[n], controller,
-                                    nav::EpisodeSeed(args.seed, static_cast<int>(n)), states_ptr));
+                                    sim::EpisodeSeed(args.seed, static_cast<int>(n)), states_ptr));
     results.push_back(std::move(r));
     if (tty)
       Progress(static_cast<int>(n + 1), static_cast<int>(episodes.size()),
@@ -196,8 +198,8 @@ Status Evaluate(const Args& args) {
   const std::string heatmap = nav::HeatmapSvg(world, results);
   std::string states_text;
   if (states_ptr != nullptr) {
-    formats::StatesTrace trace;
-    trace.num_inputs = nav::kNetworkInputs;
+    ir::StatesTrace trace;
+    trace.num_inputs = sim::kNetworkInputs;
     trace.probabilities = std::move(states);
     ASSIGN_OR_RETURN(states_text, formats::FormatStatesCsv(trace));
   }
@@ -272,14 +274,14 @@ int main(int argc, char** argv) {
   auto* gen = app.add_option("--generate", args.generate,
                              "Sample episodes instead: env1|env2|env3|env4|all (SDDPG.md 4)");
   app.add_option("--count", args.count, "Episodes per environment with --generate")
-      ->check(CLI::Range(1, nav::kMaxEpisodes))
+      ->check(CLI::Range(1, sim::kMaxEpisodes))
       ->capture_default_str();
   // The brief's spelling: --generate-episodes N --env E.
   int generate_n = 0;
   std::string env;
   auto* gen_n = app.add_option("--generate-episodes", generate_n,
                                "Same as --generate ENV --count N, with --env 1..4|all")
-                    ->check(CLI::Range(1, nav::kMaxEpisodes));
+                    ->check(CLI::Range(1, sim::kMaxEpisodes));
   app.add_option("--env", env, "Environment for --generate-episodes: 1..4 or all");
   gen->excludes(gen_n);
   app.add_flag("-q,--quiet", args.quiet, "Print nothing on success");

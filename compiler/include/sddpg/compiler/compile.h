@@ -12,7 +12,7 @@
 //              whichever costs fewer bits)
 //   Schedule   the epoch: input window, bias trains, output window and the
 //              staggered reset plan, all derived from the network's depth
-//   Validate   formats::ValidateProgram, the same checks a reader applies
+//   Validate   ir::ValidateProgram, the same checks a reader applies
 // The result carries the Program and a report of every decision.
 #ifndef SDDPG_COMPILER_COMPILE_H_
 #define SDDPG_COMPILER_COMPILE_H_
@@ -22,10 +22,14 @@
 #include <vector>
 
 #include "sddpg/base/status.h"
-#include "sddpg/formats/lnet.h"
-#include "sddpg/formats/san_model.h"
+#include "sddpg/ir/program.h"
+#include "sddpg/ir/quantized_layer.h"
+#include "sddpg/ir/san_model.h"
 
 namespace sddpg::compiler {
+
+using ir::LayerReport;
+using ir::QuantizedLayer;
 
 enum class WeightRounding { kRound, kTruncate };
 enum class Scaling { kPerLayer, kPerNeuron };
@@ -77,27 +81,6 @@ struct CompileOptions {
 };
 
 // What happened to one weighted layer.
-struct LayerReport {
-  std::string name;
-  int inputs = 0;
-  int outputs = 0;
-  double scale = 0;  // integer units per float unit (per-layer; per-neuron: the smallest)
-  int vth_mant = 0;  // per-layer threshold (per-neuron: that of the smallest scale)
-  int distinct_thresholds = 1;
-  int decay_u = 0;
-  int decay_v = 0;
-  double effective_current_decay = 0;
-  double effective_voltage_decay = 0;
-  std::uint64_t weights_rounded_to_zero = 0;
-  std::uint64_t values_clipped = 0;
-  double max_abs_error = 0;  // |w_int / scale - w| over weights and biases, float units
-  double mean_abs_error = 0;
-  // The largest |q| one step can bring (every input spiking with the sign
-  // that adds up), in q units, against Loihi's 21-bit accumulator.
-  std::int64_t worst_case_q = 0;
-  int cores = 0;
-};
-
 struct CoreReport {
   std::uint32_t id = 0;
   int chip = 0, tile_x = 0, tile_y = 0, core_in_tile = 0;
@@ -122,11 +105,11 @@ struct CompileReport {
 };
 
 struct CompileResult {
-  formats::Program program;
+  ir::Program program;
   CompileReport report;
 };
 
-StatusOr<CompileResult> Compile(const formats::SanModel& model, const CompileOptions& options);
+StatusOr<CompileResult> Compile(const ir::SanModel& model, const CompileOptions& options);
 
 // The human resource report (per-core table with % of each limit, totals,
 // the quantization table, the schedule) and the same data as JSON text.
@@ -134,17 +117,7 @@ std::string FormatCompileReport(const CompileReport& report);
 std::string CompileReportJson(const CompileReport& report);
 
 // The quantization pass alone (also used by tests and by dequantization).
-struct QuantizedLayer {
-  std::vector<std::int32_t> weights;  // outputs x inputs, row-major, integer units
-  std::vector<std::int32_t> bias;     // outputs
-  // outputs x outputs from the layer's own spikes of the previous step
-  // (SanLayer::recurrent), in the same units; empty for a feed-forward layer.
-  std::vector<std::int32_t> recurrent_weights;
-  std::vector<double> neuron_scale;           // outputs: integer units per float unit
-  std::vector<std::int32_t> neuron_vth_mant;  // outputs
-  LayerReport report;
-};
-StatusOr<std::vector<QuantizedLayer>> Quantize(const formats::SanModel& model,
+StatusOr<std::vector<QuantizedLayer>> Quantize(const ir::SanModel& model,
                                                const CompileOptions& options);
 
 }  // namespace sddpg::compiler

@@ -42,8 +42,8 @@
 #include <vector>
 
 #include "sddpg/base/status.h"
-#include "sddpg/formats/san_model.h"
-#include "sddpg/formats/traces.h"
+#include "sddpg/ir/san_model.h"
+#include "sddpg/ir/traces.h"
 
 namespace sddpg::converter {
 
@@ -102,23 +102,22 @@ struct ConversionReport {
 };
 
 struct ConversionResult {
-  formats::SanModel model;
+  ir::SanModel model;
   ConversionReport report;
 };
 
 // The ANN's per-layer activations on `states` (inputs x rows), for tests and
 // reports: activations[k] is rows x outputs_k, row-major; the last layer's
 // entry holds its pre-activation z (before the sigmoid).
-StatusOr<std::vector<std::vector<float>>> AnnActivations(const formats::AnnModel& ann,
-                                                         const formats::StatesTrace& states,
-                                                         int rows);
+StatusOr<std::vector<std::vector<float>>> AnnActivations(const ir::AnnModel& ann,
+                                                         const ir::StatesTrace& states, int rows);
 
 // InvalidArgument when the ANN is not ReLU hidden layers + a sigmoid output,
 // when its input count differs from the states' width, when a state is not
 // in [0, 1], or when a hidden layer never activates on the calibration
 // states (lambda = 0: its neurons could never spike).
-StatusOr<ConversionResult> ConvertAnnToSan(const formats::AnnModel& ann,
-                                           const formats::StatesTrace& calibration,
+StatusOr<ConversionResult> ConvertAnnToSan(const ir::AnnModel& ann,
+                                           const ir::StatesTrace& calibration,
                                            const ConvertOptions& options);
 
 std::string FormatConversionReport(const ConversionReport& report, int timesteps);

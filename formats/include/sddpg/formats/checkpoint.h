@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "sddpg/base/status.h"
-#include "sddpg/formats/san_model.h"
+#include "sddpg/ir/san_model.h"
 
 namespace sddpg::formats {
 
@@ -33,7 +33,7 @@ FileFormat DetectFormat(std::span<const std::uint8_t> head);
 StatusOr<FileFormat> DetectFileFormat(const std::string& path);
 
 // The spiking or the plain deep actor, whichever the checkpoint holds.
-using ActorModel = std::variant<SanModel, AnnModel>;
+using ActorModel = std::variant<ir::SanModel, ir::AnnModel>;
 
 struct CheckpointOptions {
   int timesteps = 5;                         // T for spiking actors

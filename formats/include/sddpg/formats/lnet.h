@@ -1,8 +1,6 @@
-// The compiled program (.lnet): writer, reader and validator.
-//
-// The schema is formats/lnet.fbs; flatc's object API type (ProgramT) is the
-// in-memory Program that the compiler fills, the emulator runs and the
-// inspect tool prints. Reading follows one path for every byte source:
+// The compiled program's file (.lnet): writer and reader. The Program itself
+// and its validator are ir/program.h. Reading follows one path for every byte
+// source:
 //
 //   size sanity -> file identifier "LNET" -> schema_version peek (refuses
 //   files newer than kLnetSchemaVersion) -> flatbuffers Verifier (bounded
@@ -23,41 +21,18 @@
 #include <vector>
 
 #include "sddpg/base/status.h"
-#include "sddpg/formats/lnet_generated.h"
+#include "sddpg/ir/program.h"
 
 namespace sddpg::formats {
 
-using Program = sddpg::lnet::ProgramT;
-
-// The newest schema this code reads and the one it writes. Bump it for any
-// change an older reader cannot safely ignore (see lnet.fbs).
-inline constexpr std::uint32_t kLnetSchemaVersion = 1;
-
-// "LNET", the flatbuffers file identifier (bytes 4..7 of every file).
-inline constexpr char kLnetFileIdentifier[] = "LNET";
-
-// A format sanity bound, not a chip limit: SDDPG runs T + 5 <= 55 steps, and
-// a bound keeps a hostile file from asking the emulator for billions of steps.
-inline constexpr std::uint32_t kMaxEpochLength = std::uint32_t{1} << 20;
-
-// Semantic checks that make `program` safe for the emulator: unique core ids
-// and locations, vector sizes matching their counts, consistent CSR offsets,
-// every index (compartment, profile, core, axon, port, layer) in range, field
-// ranges per chip.h, and the schedule's steps inside the epoch.
-// InvalidArgument for inconsistencies and out-of-range fields,
-// ResourceExhausted when a core exceeds a per-core limit. Messages name the
-// core (by logical id) / port / field, the value and the limit, e.g.
-// "core 3: Input axons (5000) exceeded max (4096)".
-// schema_version may be 0 (a program built in memory; the writer stamps it)
-// or any version up to kLnetSchemaVersion.
-Status ValidateProgram(const Program& program);
+using ir::Program;
 
 // Validates, then packs with the "LNET" identifier, stamping
 // schema_version = kLnetSchemaVersion.
-StatusOr<std::vector<std::uint8_t>> SerializeProgram(const Program& program);
+StatusOr<std::vector<std::uint8_t>> SerializeProgram(const ir::Program& program);
 
 // SerializeProgram, then an atomic write: on any error no file is left.
-Status WriteProgramFile(const std::string& path, const Program& program);
+Status WriteProgramFile(const std::string& path, const ir::Program& program);
 
 // Reads a program from untrusted bytes; `source_name` (usually the file
 // path) prefixes every error message. Codes: OutOfRange (too short),
@@ -65,10 +40,11 @@ Status WriteProgramFile(const std::string& path, const Program& program);
 // DataLoss (verifier or aliasing failure, missing schema version),
 // ResourceExhausted (buffer over the flatbuffers 2 GiB limit), and the codes
 // of ValidateProgram.
-StatusOr<Program> ParseProgram(std::span<const std::uint8_t> bytes, const std::string& source_name);
+StatusOr<ir::Program> ParseProgram(std::span<const std::uint8_t> bytes,
+                                   const std::string& source_name);
 
 // ReadFileBytes + ParseProgram.
-StatusOr<Program> ReadProgramFile(const std::string& path);
+StatusOr<ir::Program> ReadProgramFile(const std::string& path);
 
 }  // namespace sddpg::formats
 

@@ -31,7 +31,7 @@
 #include <vector>
 
 #include "sddpg/base/status.h"
-#include "sddpg/formats/san_model.h"
+#include "sddpg/ir/san_model.h"
 
 namespace sddpg::formats {
 
@@ -65,16 +65,16 @@ std::string_view NirSupportedNodeTypes();
 // provenance. InvalidArgument for a malformed file or graph, Unimplemented
 // for a well-formed graph the SDDPG network cannot represent (the message
 // names the node and the reason), DataLoss when HDF5 cannot decode data.
-StatusOr<SanModel> ParseNirModel(std::span<const std::uint8_t> file_bytes, const std::string& name,
-                                 const NirImportOptions& options = {});
+StatusOr<ir::SanModel> ParseNirModel(std::span<const std::uint8_t> file_bytes,
+                                     const std::string& name, const NirImportOptions& options = {});
 // Reads `path` (at most 1 GiB) and parses it.
-StatusOr<SanModel> ReadNirModel(const std::string& path, const NirImportOptions& options = {});
+StatusOr<ir::SanModel> ReadNirModel(const std::string& path, const NirImportOptions& options = {});
 // ParseNirModel in a forked child under options' limits; the model comes
 // back through a pipe in a bounds-checked binary form. ResourceExhausted
 // naming the limits when the child is killed or exceeds them.
-StatusOr<SanModel> ParseNirModelIsolated(std::span<const std::uint8_t> file_bytes,
-                                         const std::string& name,
-                                         const NirImportOptions& options = {});
+StatusOr<ir::SanModel> ParseNirModelIsolated(std::span<const std::uint8_t> file_bytes,
+                                             const std::string& name,
+                                             const NirImportOptions& options = {});
 
 // The model as a NIR 1.0 graph in snnTorch's layout: Input -> Affine ->
 // CubaLIF -> ... -> Output, a layer with recurrent weights as a NIRGraph
@@ -82,10 +82,10 @@ StatusOr<SanModel> ParseNirModelIsolated(std::span<const std::uint8_t> file_byte
 // RSynaptic. Weights and biases float32, gzip-compressed; neuron parameters
 // float64 so the decays survive the round trip. InvalidArgument when a decay
 // is 1 (tau would be infinite) or the model does not validate.
-StatusOr<std::vector<std::uint8_t>> SerializeNirModel(const SanModel& model,
+StatusOr<std::vector<std::uint8_t>> SerializeNirModel(const ir::SanModel& model,
                                                       const NirExportOptions& options = {});
 // Serializes, then writes atomically (no partial file on failure).
-Status WriteNirModel(const SanModel& model, const std::string& path,
+Status WriteNirModel(const ir::SanModel& model, const std::string& path,
                      const NirExportOptions& options = {});
 
 }  // namespace sddpg::formats

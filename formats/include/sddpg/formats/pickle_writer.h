@@ -23,7 +23,7 @@
 #include <vector>
 
 #include "sddpg/base/status.h"
-#include "sddpg/formats/san_model.h"
+#include "sddpg/ir/san_model.h"
 
 namespace sddpg::formats {
 
@@ -42,9 +42,9 @@ struct SddpgPickles {
   std::vector<std::uint8_t> bias;     // list of (out,) arrays
 };
 // The two pickles of a chain of dense layers (SanModel or AnnModel layers).
-StatusOr<SddpgPickles> SerializeSddpgCheckpoint(std::span<const DenseLayer> layers);
+StatusOr<SddpgPickles> SerializeSddpgCheckpoint(std::span<const ir::DenseLayer> layers);
 // Writes both files (each atomically).
-Status WriteSddpgCheckpoint(std::span<const DenseLayer> layers, const std::string& weights_path,
+Status WriteSddpgCheckpoint(std::span<const ir::DenseLayer> layers, const std::string& weights_path,
                             const std::string& bias_path);
 
 }  // namespace sddpg::formats

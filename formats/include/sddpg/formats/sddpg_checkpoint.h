@@ -9,20 +9,20 @@
 #include <string>
 
 #include "sddpg/base/status.h"
-#include "sddpg/formats/san_model.h"
+#include "sddpg/ir/san_model.h"
 
 namespace sddpg::formats {
 
 // Builds a SanModel from the two pickles' bytes. The names are used in
 // messages and provenance. Neuron parameters and T take the SDDPG defaults;
 // `timesteps` overrides T (the pickles do not record it).
-StatusOr<SanModel> ParseSddpgCheckpoint(std::span<const std::uint8_t> weights_bytes,
-                                        const std::string& weights_name,
-                                        std::span<const std::uint8_t> bias_bytes,
-                                        const std::string& bias_name, int timesteps = 5);
+StatusOr<ir::SanModel> ParseSddpgCheckpoint(std::span<const std::uint8_t> weights_bytes,
+                                            const std::string& weights_name,
+                                            std::span<const std::uint8_t> bias_bytes,
+                                            const std::string& bias_name, int timesteps = 5);
 
-StatusOr<SanModel> ReadSddpgCheckpoint(const std::string& weights_path,
-                                       const std::string& bias_path, int timesteps = 5);
+StatusOr<ir::SanModel> ReadSddpgCheckpoint(const std::string& weights_path,
+                                           const std::string& bias_path, int timesteps = 5);
 
 }  // namespace sddpg::formats
 

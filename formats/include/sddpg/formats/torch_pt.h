@@ -12,7 +12,7 @@
 
 #include "sddpg/base/status.h"
 #include "sddpg/formats/ndarray.h"
-#include "sddpg/formats/san_model.h"
+#include "sddpg/ir/san_model.h"
 
 namespace sddpg::formats {
 
@@ -39,9 +39,10 @@ StatusOr<TorchStateDict> ReadTorchStateDict(const std::string& path);
 // An `fc1.weight, fc1.bias, ..., fcN.bias` state_dict (a leading "module."
 // from DataParallel is accepted) as a spiking actor with SDDPG neuron
 // defaults, or as the DDPG actor (ReLU hidden layers, sigmoid output).
-StatusOr<SanModel> StateDictToSanModel(const TorchStateDict& state, const std::string& source_name,
-                                       int timesteps = 5);
-StatusOr<AnnModel> StateDictToAnnModel(const TorchStateDict& state, const std::string& source_name);
+StatusOr<ir::SanModel> StateDictToSanModel(const TorchStateDict& state,
+                                           const std::string& source_name, int timesteps = 5);
+StatusOr<ir::AnnModel> StateDictToAnnModel(const TorchStateDict& state,
+                                           const std::string& source_name);
 
 }  // namespace sddpg::formats
 

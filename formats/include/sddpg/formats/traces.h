@@ -1,4 +1,4 @@
-// CSV traces exchanged with loihi-emu and nav-eval: input probabilities
+// CSV files of the traces (ir/traces.h) exchanged with loihi-emu and nav-eval: input probabilities
 // (STATES.csv), explicit input spikes (SPIKES.csv) and per-inference outputs
 // (ACTIONS.csv). See DESIGN.md, "Interface contract".
 //
@@ -30,6 +30,7 @@
 #include <vector>
 
 #include "sddpg/base/status.h"
+#include "sddpg/ir/traces.h"
 
 namespace sddpg::formats {
 
@@ -46,32 +47,16 @@ inline constexpr std::size_t kMaxTraceFieldChars = 128;
 // ---------------------------------------------------------------------------
 // STATES.csv: header "p0,p1,...,p{N-1}", one inference per row, each value an
 // input probability in [0,1] (-0 is accepted; NaN and infinities are not).
-struct StatesTrace {
-  int num_inputs = 0;
-  std::vector<float> probabilities;  // row-major, num_rows() x num_inputs
-
-  int num_rows() const {
-    return num_inputs > 0 ? static_cast<int>(probabilities.size() / num_inputs) : 0;
-  }
-  float At(int row, int input) const {
-    return probabilities[static_cast<std::size_t>(row) * num_inputs + input];
-  }
-  std::span<const float> Row(int row) const {
-    return std::span<const float>(probabilities)
-        .subspan(static_cast<std::size_t>(row) * num_inputs, num_inputs);
-  }
-};
-
 // `expected_inputs` < 0 accepts any width >= 1; otherwise the header must have
 // exactly that many columns.
-StatusOr<StatesTrace> ParseStatesCsv(std::string_view text, const std::string& source_name,
-                                     int expected_inputs = -1);
-StatusOr<StatesTrace> ReadStatesCsv(const std::string& path, int expected_inputs = -1);
+StatusOr<ir::StatesTrace> ParseStatesCsv(std::string_view text, const std::string& source_name,
+                                         int expected_inputs = -1);
+StatusOr<ir::StatesTrace> ReadStatesCsv(const std::string& path, int expected_inputs = -1);
 // InvalidArgument if the trace is inconsistent or holds a value the reader
 // would refuse, so what is written always reads back.
-Status ValidateStatesTrace(const StatesTrace& trace);
-StatusOr<std::string> FormatStatesCsv(const StatesTrace& trace);
-Status WriteStatesCsv(const std::string& path, const StatesTrace& trace);
+Status ValidateStatesTrace(const ir::StatesTrace& trace);
+StatusOr<std::string> FormatStatesCsv(const ir::StatesTrace& trace);
+Status WriteStatesCsv(const std::string& path, const ir::StatesTrace& trace);
 
 // ---------------------------------------------------------------------------
 // SPIKES.csv: header "inference,t,i0,...,i{N-1}", values exactly "0" or "1".
@@ -79,36 +64,15 @@ Status WriteStatesCsv(const std::string& path, const StatesTrace& trace);
 // the rows t = 1..T in order; T is the same for every inference and is taken
 // from inference 0 unless the caller passes `expected_timesteps`. A header-only
 // file is valid (zero inferences; timesteps = expected_timesteps, or 0).
-struct SpikesTrace {
-  int num_inputs = 0;
-  int timesteps = 0;
-  int num_inferences = 0;
-  std::vector<std::uint8_t> spikes;  // [inference][t-1][input], each 0 or 1
-
-  // `t` is 1-based, as in the file.
-  bool Spike(int inference, int t, int input) const {
-    return spikes[Index(inference, t) + input] != 0;
-  }
-  // The input spikes of one timestep (`t` 1-based).
-  std::span<const std::uint8_t> Timestep(int inference, int t) const {
-    return std::span<const std::uint8_t>(spikes).subspan(Index(inference, t), num_inputs);
-  }
-
- private:
-  std::size_t Index(int inference, int t) const {
-    return (static_cast<std::size_t>(inference) * timesteps + (t - 1)) * num_inputs;
-  }
-};
-
 // `expected_inputs` / `expected_timesteps` < 0 accept any; otherwise a
 // mismatch is an error naming both values.
-StatusOr<SpikesTrace> ParseSpikesCsv(std::string_view text, const std::string& source_name,
-                                     int expected_inputs = -1, int expected_timesteps = -1);
-StatusOr<SpikesTrace> ReadSpikesCsv(const std::string& path, int expected_inputs = -1,
-                                    int expected_timesteps = -1);
-Status ValidateSpikesTrace(const SpikesTrace& trace);
-StatusOr<std::string> FormatSpikesCsv(const SpikesTrace& trace);
-Status WriteSpikesCsv(const std::string& path, const SpikesTrace& trace);
+StatusOr<ir::SpikesTrace> ParseSpikesCsv(std::string_view text, const std::string& source_name,
+                                         int expected_inputs = -1, int expected_timesteps = -1);
+StatusOr<ir::SpikesTrace> ReadSpikesCsv(const std::string& path, int expected_inputs = -1,
+                                        int expected_timesteps = -1);
+Status ValidateSpikesTrace(const ir::SpikesTrace& trace);
+StatusOr<std::string> FormatSpikesCsv(const ir::SpikesTrace& trace);
+Status WriteSpikesCsv(const std::string& path, const ir::SpikesTrace& trace);
 
 // ---------------------------------------------------------------------------
 // ACTIONS.csv: header "inference,count0,...,count{K-1},left_mps,right_mps",
@@ -116,28 +80,14 @@ Status WriteSpikesCsv(const std::string& path, const SpikesTrace& trace);
 // (loihi-emu --trace-layers). One row per inference, ids 0-based and
 // consecutive; counts and layer spike counts are non-negative integers; wheel
 // speeds are finite doubles in m/s.
-struct ActionRow {
-  std::int64_t inference = 0;
-  std::vector<int> counts;  // output spike counts, num_outputs entries
-  double left_mps = 0.0;
-  double right_mps = 0.0;
-  std::vector<std::int64_t> layer_spikes;  // num_layers entries (empty without --trace-layers)
-};
-
-struct ActionsTrace {
-  int num_outputs = 0;  // K >= 1
-  int num_layers = 0;   // L >= 0
-  std::vector<ActionRow> rows;
-};
-
 // `expected_outputs` / `expected_layers` < 0 accept any K >= 1 / L >= 0.
-StatusOr<ActionsTrace> ParseActionsCsv(std::string_view text, const std::string& source_name,
-                                       int expected_outputs = -1, int expected_layers = -1);
-StatusOr<ActionsTrace> ReadActionsCsv(const std::string& path, int expected_outputs = -1,
-                                      int expected_layers = -1);
-Status ValidateActionsTrace(const ActionsTrace& trace);
-StatusOr<std::string> FormatActionsCsv(const ActionsTrace& trace);
-Status WriteActionsCsv(const std::string& path, const ActionsTrace& trace);
+StatusOr<ir::ActionsTrace> ParseActionsCsv(std::string_view text, const std::string& source_name,
+                                           int expected_outputs = -1, int expected_layers = -1);
+StatusOr<ir::ActionsTrace> ReadActionsCsv(const std::string& path, int expected_outputs = -1,
+                                          int expected_layers = -1);
+Status ValidateActionsTrace(const ir::ActionsTrace& trace);
+StatusOr<std::string> FormatActionsCsv(const ir::ActionsTrace& trace);
+Status WriteActionsCsv(const std::string& path, const ir::ActionsTrace& trace);
 
 }  // namespace sddpg::formats
 

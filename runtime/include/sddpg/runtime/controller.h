@@ -22,7 +22,7 @@
 #include <string>
 
 #include "sddpg/base/status.h"
-#include "sddpg/formats/lnet.h"
+#include "sddpg/ir/program.h"
 #include "sddpg/loihi_model/energy_profile.h"
 #include "sddpg/runtime/counters.h"
 #include "sddpg/runtime/engine.h"
@@ -75,7 +75,7 @@ struct ActResult {
 
 class Controller {
  public:
-  static StatusOr<Controller> Create(const formats::Program& program,
+  static StatusOr<Controller> Create(const ir::Program& program,
                                      const ControllerConfig& config = {});
   static StatusOr<Controller> FromFile(const std::string& lnet_path,
                                        const ControllerConfig& config = {});

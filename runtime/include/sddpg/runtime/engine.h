@@ -92,7 +92,7 @@
 #include <vector>
 
 #include "sddpg/base/status.h"
-#include "sddpg/formats/lnet.h"
+#include "sddpg/ir/program.h"
 #include "sddpg/loihi_model/arithmetic.h"
 #include "sddpg/runtime/counters.h"
 
@@ -132,10 +132,9 @@ struct CompartmentAddress {
 
 class Engine {
  public:
-  // Runs formats::ValidateProgram (its codes and messages), then prepares
+  // Runs ir::ValidateProgram (its codes and messages), then prepares
   // the flat tables. The engine keeps no reference to `program`.
-  static StatusOr<Engine> Create(const formats::Program& program,
-                                 const EngineOptions& options = {});
+  static StatusOr<Engine> Create(const ir::Program& program, const EngineOptions& options = {});
 
   Engine(Engine&&) noexcept;
   Engine& operator=(Engine&&) noexcept;

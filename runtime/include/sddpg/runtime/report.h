@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "sddpg/formats/lnet.h"
+#include "sddpg/ir/program.h"
 #include "sddpg/runtime/controller.h"
 #include "sddpg/runtime/counters.h"
 
@@ -56,7 +56,7 @@ struct RunSummary {
 // Accumulates what a Controller did over a run.
 class RunRecorder {
  public:
-  RunRecorder(const formats::Program& program, const Controller& controller, TimingMode timing);
+  RunRecorder(const ir::Program& program, const Controller& controller, TimingMode timing);
   void EndInference(const ActResult& result);
   RunSummary Summarize(const std::string& program_path) const;
 

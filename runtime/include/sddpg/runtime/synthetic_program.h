@@ -2,7 +2,7 @@
 // compiled SAN (spec/SDDPG.md): one core of input relays, then fully
 // connected layers, each split over cores of at most compartments_per_core
 // compartments, every synapse list dense and mixed-sign 8-bit. The result
-// passes formats::ValidateProgram (synapse_bits follow nengo-loihi's
+// passes ir::ValidateProgram (synapse_bits follow nengo-loihi's
 // accounting via loihi::SynapseListBits).
 //
 // Deterministic across platforms: the generator uses its own splitmix64
@@ -15,7 +15,7 @@
 #include <vector>
 
 #include "sddpg/base/status.h"
-#include "sddpg/formats/lnet.h"
+#include "sddpg/ir/program.h"
 
 namespace sddpg::runtime {
 
@@ -56,7 +56,7 @@ struct SyntheticProgramSpec {
 // Network input i enters relay i; the last layer's neurons are the outputs.
 // InvalidArgument for an empty or zero-sized spec, or when a core would
 // exceed a hardware limit (ValidateProgram's message).
-StatusOr<formats::Program> MakeSyntheticProgram(const SyntheticProgramSpec& spec);
+StatusOr<ir::Program> MakeSyntheticProgram(const SyntheticProgramSpec& spec);
 
 }  // namespace sddpg::runtime
 

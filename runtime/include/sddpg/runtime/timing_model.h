@@ -97,7 +97,7 @@
 #include <vector>
 
 #include "sddpg/base/status.h"
-#include "sddpg/formats/lnet.h"
+#include "sddpg/ir/program.h"
 #include "sddpg/loihi_model/energy_profile.h"
 #include "sddpg/runtime/engine.h"
 
@@ -196,11 +196,11 @@ struct LinkInfo {
 
 class TimingModel {
  public:
-  // Runs formats::ValidateProgram, then precomputes per compartment its
+  // Runs ir::ValidateProgram, then precomputes per compartment its
   // output-axon routes (deduplicated by source and target tile) and the
   // links they cross. InvalidArgument when the program spans more chips
   // than options.board has.
-  static StatusOr<TimingModel> Create(const formats::Program& program,
+  static StatusOr<TimingModel> Create(const ir::Program& program,
                                       const TimingOptions& options = {});
 
   TimingModel(TimingModel&&) noexcept;

@@ -3,7 +3,7 @@
 // the reward of SDDPG.md 5, built only on the public nav API.
 //
 // One step: the action pair in [0, 1] becomes wheel speeds (SDDPG.md 3), the
-// robot moves for one control period (the exact arc, as nav::DiffDriveRobot
+// robot moves for one control period (the exact arc, as sim::DiffDriveRobot
 // with no velocity lag), the lidar observes, and the reward is
 //   +30 if the goal distance is below 0.5 m (terminal, success),
 //   -20 if an obstacle is closer than 0.35 m (terminal, collision),
@@ -19,10 +19,10 @@
 #include <array>
 #include <cstdint>
 
-#include "sddpg/nav/episodes.h"
-#include "sddpg/nav/evaluation.h"
-#include "sddpg/nav/observation.h"
-#include "sddpg/nav/world.h"
+#include "sddpg/sim/episodes.h"
+#include "sddpg/sim/observation.h"
+#include "sddpg/sim/simulator.h"
+#include "sddpg/sim/world.h"
 
 namespace sddpg::trainer {
 
@@ -41,36 +41,36 @@ struct RewardConfig {
 // g_dir / pi (signed), min(0.3 / g_dis, 1), |v| / 0.5, w / 2 (signed, clipped
 // to [-1, 1]), then the 18 scan terms; derived from the 24 probabilities and
 // the signed goal direction.
-std::array<float, kCriticStateDim> CriticState(const nav::Observation& observation,
-                                               const std::array<float, nav::kNetworkInputs>& p);
+std::array<float, kCriticStateDim> CriticState(const sim::Observation& observation,
+                                               const std::array<float, sim::kNetworkInputs>& p);
 
 enum class StepOutcome { kRunning, kSuccess, kCollision };
 
 struct NavEnvState {
-  nav::Pose pose;
+  sim::Pose pose;
   double linear_mps = 0, angular_radps = 0;
-  nav::Vec2 goal;
+  sim::Vec2 goal;
   double goal_distance_m = 0;
-  std::array<float, nav::kNetworkInputs> probabilities{};
+  std::array<float, sim::kNetworkInputs> probabilities{};
   std::array<float, kCriticStateDim> critic_state{};
 };
 
 class NavTrainingEnv {
  public:
-  NavTrainingEnv(const nav::World& world, const nav::SimConfig& sim, const RewardConfig& reward);
+  NavTrainingEnv(const sim::World& world, const sim::SimConfig& sim, const RewardConfig& reward);
 
   // Places the robot at the episode's start, at rest, and observes.
-  void Reset(const nav::EpisodeSpec& spec, std::uint64_t lidar_seed);
+  void Reset(const sim::EpisodeSpec& spec, std::uint64_t lidar_seed);
   // One control period with the action pair (each clipped to [0, 1]).
   StepOutcome Step(float left_action, float right_action, std::uint64_t lidar_seed, double* reward);
 
   const NavEnvState& state() const { return state_; }
   void set_state(const NavEnvState& state) { state_ = state; }
-  const nav::Simulator& simulator() const { return sim_; }
+  const sim::Simulator& simulator() const { return sim_; }
 
  private:
   void Observe(std::uint64_t lidar_seed);
-  nav::Simulator sim_;
+  sim::Simulator sim_;
   RewardConfig reward_;
   NavEnvState state_;
 };

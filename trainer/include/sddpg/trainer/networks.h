@@ -19,8 +19,8 @@
 
 #include <Eigen/Dense>
 
-#include "sddpg/formats/san_model.h"
-#include "sddpg/x86_host/encoder.h"
+#include "sddpg/base/random.h"
+#include "sddpg/ir/san_model.h"
 
 namespace sddpg::trainer {
 
@@ -54,7 +54,7 @@ class ParameterLayout {
 // PyTorch's nn.Linear default (the reference never changed it): weights and
 // biases uniform in [-1/sqrt(inputs), 1/sqrt(inputs)).
 void InitializeLikeTorchLinear(const ParameterLayout& layout, std::span<float> values,
-                               x86_host::Xoshiro256& rng);
+                               Xoshiro256& rng);
 
 // Critic of SDDPG.md 5: state -> hidden ReLU -> [hidden, action] -> hidden
 // ReLU -> hidden ReLU -> Q. The action enters the second layer.
@@ -99,7 +99,7 @@ struct SanConfig {
   std::vector<int> hidden = {256, 256, 256};
   int outputs = 2;
   int timesteps = 5;
-  formats::LifParams neuron;
+  ir::LifParams neuron;
   // Rectangular pseudo-gradient z(v) = a1 if |v - V_th| < a2 else 0.
   float pseudo_grad_amplitude = 1.0f;  // a1
   float pseudo_grad_window = 0.5f;     // a2

@@ -22,9 +22,9 @@
 #include <vector>
 
 #include "sddpg/base/status.h"
-#include "sddpg/formats/san_model.h"
-#include "sddpg/nav/episodes.h"
-#include "sddpg/nav/world.h"
+#include "sddpg/ir/san_model.h"
+#include "sddpg/sim/episodes.h"
+#include "sddpg/sim/world.h"
 #include "sddpg/trainer/nav_env.h"
 #include "sddpg/trainer/networks.h"
 
@@ -89,10 +89,10 @@ class ReplayBuffer {
  public:
   explicit ReplayBuffer(int capacity);
   void Add(const std::array<float, kCriticStateDim>& state,
-           const std::array<float, nav::kNetworkInputs>& probabilities,
+           const std::array<float, sim::kNetworkInputs>& probabilities,
            const std::array<float, kActionDim>& action, float reward,
            const std::array<float, kCriticStateDim>& next_state,
-           const std::array<float, nav::kNetworkInputs>& next_probabilities, bool terminal);
+           const std::array<float, sim::kNetworkInputs>& next_probabilities, bool terminal);
   int size() const { return size_; }
   int capacity() const { return capacity_; }
 
@@ -108,10 +108,10 @@ class ReplayBuffer {
 class Trainer {
  public:
   // Builds the networks (initialised from the seed), the target copies, the
-  // optimisers and the curriculum's episodes (nav::GenerateEpisodes with
+  // optimisers and the curriculum's episodes (sim::GenerateEpisodes with
   // seed-derived seeds, so they differ from nav-eval's evaluation episodes).
   static StatusOr<std::unique_ptr<Trainer>> Create(const TrainerConfig& config,
-                                                   const nav::World& world);
+                                                   const sim::World& world);
 
   // One environment step (act, explore, move, store) and, once the buffer
   // holds warmup_transitions, one training update.
@@ -130,10 +130,10 @@ class Trainer {
   const ReplayBuffer& replay() const { return replay_; }
 
   // The actor's layers (names fc1.. as the reference), for the pickles.
-  std::vector<formats::DenseLayer> ActorLayers() const;
-  std::vector<formats::DenseLayer> CriticLayers() const;
+  std::vector<ir::DenseLayer> ActorLayers() const;
+  std::vector<ir::DenseLayer> CriticLayers() const;
   // The trained SAN as the compiler consumes it (SAN actors only).
-  formats::SanModel ActorSanModel() const;
+  ir::SanModel ActorSanModel() const;
   std::span<const float> actor_params() const;
 
   // The training-state file: everything needed to continue exactly.
@@ -142,21 +142,21 @@ class Trainer {
   // stored in the file. DataLoss (naming the field) on a damaged file.
   static StatusOr<std::unique_ptr<Trainer>> Restore(std::span<const std::uint8_t> bytes,
                                                     const std::string& source_name,
-                                                    const nav::World& world);
+                                                    const sim::World& world);
 
  private:
-  Trainer(const TrainerConfig& config, const nav::World& world);
+  Trainer(const TrainerConfig& config, const sim::World& world);
   void BeginEpisode();
   void EndEpisode(StepOutcome outcome);
   int EnvOfEpisode(int episode) const;
   int EpisodeInEnv(int episode) const;
-  void SampleSpikes(const Matrix& probabilities, int timesteps, x86_host::Xoshiro256& rng,
+  void SampleSpikes(const Matrix& probabilities, int timesteps, Xoshiro256& rng,
                     Matrix* spikes) const;
   std::vector<float>& actor_params_mut();
   std::vector<float>& target_actor_params();
 
   TrainerConfig config_;
-  std::array<std::vector<nav::EpisodeSpec>, kEnvironments> episodes_;
+  std::array<std::vector<sim::EpisodeSpec>, kEnvironments> episodes_;
   NavTrainingEnv env_;
   ReplayBuffer replay_;
   Critic critic_, target_critic_;

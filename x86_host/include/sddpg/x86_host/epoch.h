@@ -20,7 +20,7 @@
 #include <vector>
 
 #include "sddpg/base/status.h"
-#include "sddpg/formats/lnet.h"
+#include "sddpg/ir/program.h"
 
 namespace sddpg::x86_host {
 
@@ -66,7 +66,7 @@ struct HostWork {
 // allocating.
 class EpochPlan {
  public:
-  static StatusOr<EpochPlan> FromProgram(const formats::Program& program, ResetPolicy policy);
+  static StatusOr<EpochPlan> FromProgram(const ir::Program& program, ResetPolicy policy);
 
   std::uint32_t timesteps() const { return timesteps_; }
   std::uint32_t epoch_length() const { return epoch_length_; }

@@ -7,12 +7,12 @@
 //   geometry_msgs::msg::TwistStamped SddpgController::computeVelocityCommands(
 //       const geometry_msgs::msg::PoseStamped& pose,
 //       const geometry_msgs::msg::Twist& velocity, nav2_core::GoalChecker*) {
-//     sddpg::nav::Observation obs;
+//     sddpg::sim::Observation obs;
 //     obs.pose = {pose.pose.position.x, pose.pose.position.y, tf2::getYaw(pose.pose.orientation)};
 //     obs.goal = {goal_.pose.position.x, goal_.pose.position.y};  // from setPlan()
 //     obs.linear_mps = velocity.linear.x;
 //     obs.angular_radps = velocity.angular.z;
-//     obs.scan_m = sddpg::nav::FrontChunks(sddpg::nav::ChunkMedians(latest_scan_));
+//     obs.scan_m = sddpg::sim::FrontChunks(sddpg::sim::ChunkMedians(latest_scan_));
 //     sddpg::nav::NavCommand cmd;
 //     if (controller_.update(obs, 0.1, &cmd) != sddpg::nav::ControllerReturn::kOk) {
 //       throw nav2_core::PlannerException("SAN controller failed");
@@ -37,10 +37,11 @@
 #include <string_view>
 
 #include "sddpg/base/status.h"
-#include "sddpg/formats/lnet.h"
-#include "sddpg/formats/san_model.h"
-#include "sddpg/nav/observation.h"
+#include "sddpg/ir/program.h"
+#include "sddpg/ir/san_model.h"
 #include "sddpg/runtime/controller.h"
+#include "sddpg/sim/observation.h"
+#include "sddpg/sim/simulator.h"
 #include "sddpg/x86_host/decoder.h"
 
 namespace sddpg::nav {
@@ -78,21 +79,21 @@ struct BackendOptions {
 // The compiled program on the emulated chip (runtime::Controller). Takes
 // ownership of the program so the backend can recreate the controller on
 // Reseed.
-StatusOr<std::unique_ptr<ActorBackend>> MakeEmulatorBackend(formats::Program program,
+StatusOr<std::unique_ptr<ActorBackend>> MakeEmulatorBackend(ir::Program program,
                                                             const BackendOptions& options);
 // The float model: the same Poisson encoder and rate decoder around
-// runtime::FloatReferenceExecutor.
-StatusOr<std::unique_ptr<ActorBackend>> MakeFloatBackend(const formats::SanModel& model,
+// fidelity::FloatReferenceExecutor.
+StatusOr<std::unique_ptr<ActorBackend>> MakeFloatBackend(const ir::SanModel& model,
                                                          const BackendOptions& options);
 
 // The deep DDPG actor (ReLU hidden layers, sigmoid output) on
-// runtime::AnnExecutor, its sigmoid pair decoded like the SAN's action. A
+// fidelity::AnnExecutor, its sigmoid pair decoded like the SAN's action. A
 // 22-input actor (ddpg.pt) sees ProbabilitiesToDdpgState of the observation;
 // a 24-input one (ddpg_poisson.pt, SDDPG.md 1) sees each probability replaced
 // by its Poisson spike count over `kDdpgPoissonDraws` draws of the encoder,
 // divided by that count. No energy model (the paper measured CPU/GPU power).
 inline constexpr int kDdpgPoissonDraws = 50;
-StatusOr<std::unique_ptr<ActorBackend>> MakeDdpgBackend(const formats::AnnModel& model,
+StatusOr<std::unique_ptr<ActorBackend>> MakeDdpgBackend(const ir::AnnModel& model,
                                                         const BackendOptions& options);
 
 struct NavCommand {
@@ -106,28 +107,36 @@ struct NavCommand {
 // ros2_control's controller_interface::return_type.
 enum class ControllerReturn { kOk, kError };
 
-class SanNavController {
+// Also a sim::Driver, so sim::Simulator drives the robot through update().
+class SanNavController : public sim::Driver {
  public:
   // Takes the backend; InvalidArgument if it is null.
   Status configure(std::unique_ptr<ActorBackend> backend);
   // One control step. `period_s` is the time since the last update; the SAN
   // was trained at 10 Hz and does not use it, but a period far from 0.1 s is
   // counted in off_period_updates() so a caller can see the mismatch.
-  ControllerReturn update(const Observation& observation, double period_s, NavCommand* command);
+  ControllerReturn update(const sim::Observation& observation, double period_s,
+                          NavCommand* command);
   // Between episodes: new noise streams, counters cleared.
   Status reset(std::uint64_t seed);
+
+  // sim::Driver.
+  Status Reset(std::uint64_t seed) override { return reset(seed); }
+  Status Drive(const sim::Observation& observation, double period_s,
+               sim::DriveCommand* command) override;
+  std::span<const float> last_inputs() const override { return last_; }
 
   bool configured() const { return backend_ != nullptr; }
   const ActorBackend* backend() const { return backend_.get(); }
   // The probabilities of the last update (what the network saw).
-  const std::array<float, kNetworkInputs>& last_probabilities() const { return last_; }
+  const std::array<float, sim::kNetworkInputs>& last_probabilities() const { return last_; }
   const Status& last_error() const { return last_error_; }
   std::int64_t updates() const { return updates_; }
   std::int64_t off_period_updates() const { return off_period_; }
 
  private:
   std::unique_ptr<ActorBackend> backend_;
-  std::array<float, kNetworkInputs> last_{};
+  std::array<float, sim::kNetworkInputs> last_{};
   Status last_error_;
   std::int64_t updates_ = 0;
   std::int64_t off_period_ = 0;

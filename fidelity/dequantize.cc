@@ -1,0 +1,293 @@
+#include "sddpg/fidelity/dequantize.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+namespace sddpg::fidelity {
+namespace {
+
+Status CheckLayers(const ir::SanModel& source, std::span<const ir::QuantizedLayer> layers) {
+  RETURN_IF_ERROR(source.Validate());
+  if (layers.size() != source.layers.size()) {
+    return InvalidArgumentError("quantized model has " + std::to_string(layers.size()) +
+                                " layers, expected the source's " +
+                                std::to_string(source.layers.size()));
+  }
+  for (std::size_t k = 0; k < layers.size(); ++k) {
+    const ir::DenseLayer& d = source.layers[k].dense;
+    const ir::QuantizedLayer& q = layers[k];
+    const std::size_t outputs = static_cast<std::size_t>(d.outputs);
+    if (q.weights.size() != d.weights.size() || q.bias.size() != outputs ||
+        q.neuron_scale.size() != outputs || q.neuron_vth_mant.size() != outputs) {
+      return InvalidArgumentError(
+          "quantized layer " + std::to_string(k) +
+          ": weights/bias/neuron_scale/neuron_vth_mant "
+          "hold " +
+          std::to_string(q.weights.size()) + "/" + std::to_string(q.bias.size()) + "/" +
+          std::to_string(q.neuron_scale.size()) + "/" + std::to_string(q.neuron_vth_mant.size()) +
+          " values, expected " + std::to_string(d.weights.size()) + "/" + std::to_string(outputs) +
+          "/" + std::to_string(outputs) + "/" + std::to_string(outputs));
+    }
+    const std::size_t recurrent = source.layers[k].recurrent.has_value() ? outputs * outputs : 0;
+    if (q.recurrent_weights.size() != recurrent) {
+      return InvalidArgumentError("quantized layer " + std::to_string(k) + ": " +
+                                  std::to_string(q.recurrent_weights.size()) +
+                                  " recurrent weights, expected " + std::to_string(recurrent));
+    }
+    for (std::size_t n = 0; n < outputs; ++n) {
+      if (!(q.neuron_scale[n] > 0) || !std::isfinite(q.neuron_scale[n])) {
+        return InvalidArgumentError(
+            "quantized layer " + std::to_string(k) + ": neuron " + std::to_string(n) + " scale " +
+            std::to_string(q.neuron_scale[n]) + ", expected a finite value > 0");
+      }
+    }
+  }
+  return OkStatus();
+}
+
+// Whether every neuron of the layer has the same scale and mantissa, so that
+// plain division by the scale already yields one threshold.
+bool SharesOneThreshold(const ir::QuantizedLayer& q) {
+  for (std::size_t n = 1; n < q.neuron_scale.size(); ++n) {
+    if (q.neuron_scale[n] != q.neuron_scale[0] || q.neuron_vth_mant[n] != q.neuron_vth_mant[0]) {
+      return false;
+    }
+  }
+  return true;
+}
+
+}  // namespace
+
+StatusOr<ir::SanModel> DequantizeModel(const ir::SanModel& source,
+                                       std::span<const ir::QuantizedLayer> layers,
+                                       DequantizeUnits units) {
+  RETURN_IF_ERROR(CheckLayers(source, layers));
+  ir::SanModel out = source;
+  out.provenance.conversions.push_back(std::string("dequantized compiled integers (") +
+                                       (units == DequantizeUnits::kBinary ? "binary" : "float") +
+                                       " units)");
+  for (std::size_t k = 0; k < layers.size(); ++k) {
+    const ir::QuantizedLayer& q = layers[k];
+    ir::SanLayer& layer = out.layers[k];
+    const int inputs = layer.dense.inputs;
+    const int outputs = layer.dense.outputs;
+    // Per neuron: the factor that takes an integer to the dequantized value.
+    std::vector<double> factor(static_cast<std::size_t>(outputs));
+    double threshold = 0;
+    if (SharesOneThreshold(q)) {
+      const double scale = units == DequantizeUnits::kBinary
+                               ? std::exp2(std::round(std::log2(q.neuron_scale[0])))
+                               : q.neuron_scale[0];
+      std::fill(factor.begin(), factor.end(), 1.0 / scale);
+      threshold = q.neuron_vth_mant[0] / scale;
+    } else {
+      threshold = source.layers[k].neuron.threshold;
+      for (int n = 0; n < outputs; ++n) {
+        if (q.neuron_vth_mant[n] <= 0) {
+          return InvalidArgumentError(
+              "quantized layer " + std::to_string(k) + ": neuron " + std::to_string(n) +
+              " has threshold mantissa " + std::to_string(q.neuron_vth_mant[n]) +
+              "; rescaling to one layer threshold needs every mantissa > 0");
+        }
+        factor[n] = threshold / q.neuron_vth_mant[n];
+      }
+    }
+    for (int n = 0; n < outputs; ++n) {
+      for (int i = 0; i < inputs; ++i) {
+        const std::size_t at = static_cast<std::size_t>(n) * inputs + i;
+        layer.dense.weights[at] = static_cast<float>(q.weights[at] * factor[n]);
+      }
+      layer.dense.bias[n] = static_cast<float>(q.bias[n] * factor[n]);
+      if (layer.recurrent.has_value()) {
+        for (int i = 0; i < outputs; ++i) {
+          const std::size_t at = static_cast<std::size_t>(n) * outputs + i;
+          layer.recurrent->weights[at] = static_cast<float>(q.recurrent_weights[at] * factor[n]);
+        }
+      }
+    }
+    layer.neuron.threshold = static_cast<float>(threshold);
+    layer.neuron.current_decay = static_cast<float>(q.report.effective_current_decay);
+    layer.neuron.voltage_decay = static_cast<float>(q.report.effective_voltage_decay);
+  }
+  RETURN_IF_ERROR(out.Validate());
+  return out;
+}
+
+// ------------------------------------------------------- integer reference
+
+struct QuantizedReferenceExecutor::State {
+  struct Layer {
+    int inputs = 0, outputs = 0;
+    std::vector<std::int32_t> weights;    // outputs x inputs, q units (w * 2^6)
+    std::vector<std::int32_t> bias;       // q units
+    std::vector<std::int32_t> recurrent;  // outputs x outputs, q units; empty if none
+    std::vector<loihi::StepParams> params;
+    std::vector<std::int32_t> u, v;
+    std::vector<std::uint8_t> refractory;
+    std::vector<double> exact_u, exact_v;
+    std::vector<std::uint8_t> spikes;
+    std::vector<std::int64_t> q;
+  };
+  std::vector<Layer> layers;
+  DecayArithmetic decays = DecayArithmetic::kTruncating;
+  int num_inputs = 0;
+};
+
+StatusOr<QuantizedReferenceExecutor> QuantizedReferenceExecutor::Create(
+    const ir::SanModel& source, std::span<const ir::QuantizedLayer> layers,
+    DecayArithmetic decays) {
+  RETURN_IF_ERROR(CheckLayers(source, layers));
+  auto state = std::make_unique<State>();
+  state->decays = decays;
+  state->num_inputs = source.num_inputs;
+  for (std::size_t k = 0; k < layers.size(); ++k) {
+    const ir::QuantizedLayer& q = layers[k];
+    State::Layer l;
+    l.inputs = source.layers[k].dense.inputs;
+    l.outputs = source.layers[k].dense.outputs;
+    // Every stored weight has exponent 0 in the compiled program, so each
+    // synapse adds SynapticInput(w, 0) = w * 2^6 to q; the bias neuron's
+    // synapse does the same with the quantized bias.
+    l.weights.resize(q.weights.size());
+    for (std::size_t i = 0; i < q.weights.size(); ++i) {
+      l.weights[i] = loihi::SynapticInput(q.weights[i], 0);
+    }
+    l.bias.resize(q.bias.size());
+    for (std::size_t i = 0; i < q.bias.size(); ++i) l.bias[i] = loihi::SynapticInput(q.bias[i], 0);
+    l.recurrent.resize(q.recurrent_weights.size());
+    for (std::size_t i = 0; i < q.recurrent_weights.size(); ++i) {
+      l.recurrent[i] = loihi::SynapticInput(q.recurrent_weights[i], 0);
+    }
+    for (int n = 0; n < l.outputs; ++n) {
+      loihi::CompartmentProfile profile;
+      profile.decay_u = q.report.decay_u;
+      profile.decay_v = q.report.decay_v;
+      profile.vth_mant = q.neuron_vth_mant[n];
+      auto params = loihi::MakeStepParams(profile);
+      if (!params.ok()) {
+        return params.status().WithContext("quantized layer " + std::to_string(k) + " neuron " +
+                                           std::to_string(n));
+      }
+      l.params.push_back(*params);
+    }
+    const std::size_t n = static_cast<std::size_t>(l.outputs);
+    l.u.resize(n);
+    l.v.resize(n);
+    l.refractory.resize(n);
+    l.exact_u.resize(n);
+    l.exact_v.resize(n);
+    l.spikes.resize(n);
+    l.q.resize(n);
+    state->layers.push_back(std::move(l));
+  }
+  return QuantizedReferenceExecutor(std::move(state));
+}
+
+QuantizedReferenceExecutor::QuantizedReferenceExecutor(std::unique_ptr<State> state)
+    : state_(std::move(state)) {}
+QuantizedReferenceExecutor::QuantizedReferenceExecutor(QuantizedReferenceExecutor&&) noexcept =
+    default;
+QuantizedReferenceExecutor& QuantizedReferenceExecutor::operator=(
+    QuantizedReferenceExecutor&&) noexcept = default;
+QuantizedReferenceExecutor::~QuantizedReferenceExecutor() = default;
+
+int QuantizedReferenceExecutor::num_inputs() const { return state_->num_inputs; }
+int QuantizedReferenceExecutor::num_layers() const {
+  return static_cast<int>(state_->layers.size());
+}
+double QuantizedReferenceExecutor::threshold(int layer, int neuron) const {
+  return state_->layers[static_cast<std::size_t>(layer)]
+      .params[static_cast<std::size_t>(neuron)]
+      .vth;
+}
+
+Status QuantizedReferenceExecutor::Run(std::span<const std::uint8_t> input_spikes, int timesteps,
+                                       QuantizedInference* out, bool record_voltages) {
+  State& s = *state_;
+  if (timesteps < 1) {
+    return InvalidArgumentError("timesteps " + std::to_string(timesteps) + ", expected >= 1");
+  }
+  const std::size_t expected = static_cast<std::size_t>(timesteps) * s.num_inputs;
+  if (input_spikes.size() != expected) {
+    return InvalidArgumentError("input spikes hold " + std::to_string(input_spikes.size()) +
+                                " values, expected T x inputs = " + std::to_string(timesteps) +
+                                " x " + std::to_string(s.num_inputs));
+  }
+  for (std::size_t i = 0; i < input_spikes.size(); ++i) {
+    if (input_spikes[i] > 1) {
+      return InvalidArgumentError("input spike at step " + std::to_string(i / s.num_inputs + 1) +
+                                  ", input " + std::to_string(i % s.num_inputs) + " is " +
+                                  std::to_string(input_spikes[i]) + ", expected 0 or 1");
+    }
+  }
+  out->neuron_spike_counts.resize(s.layers.size());
+  out->voltages.resize(record_voltages ? s.layers.size() : 0);
+  for (std::size_t k = 0; k < s.layers.size(); ++k) {
+    State::Layer& l = s.layers[k];
+    std::fill(l.u.begin(), l.u.end(), 0);
+    std::fill(l.v.begin(), l.v.end(), 0);
+    std::fill(l.refractory.begin(), l.refractory.end(), 0);
+    std::fill(l.exact_u.begin(), l.exact_u.end(), 0.0);
+    std::fill(l.exact_v.begin(), l.exact_v.end(), 0.0);
+    out->neuron_spike_counts[k].assign(static_cast<std::size_t>(l.outputs), 0);
+    if (record_voltages) {
+      out->voltages[k].assign(static_cast<std::size_t>(timesteps) * l.outputs, 0.0);
+    }
+  }
+  for (int t = 0; t < timesteps; ++t) {
+    const std::uint8_t* previous = input_spikes.data() + static_cast<std::size_t>(t) * s.num_inputs;
+    for (std::size_t k = 0; k < s.layers.size(); ++k) {
+      State::Layer& l = s.layers[k];
+      for (int n = 0; n < l.outputs; ++n) {
+        const std::int32_t* row = l.weights.data() + static_cast<std::size_t>(n) * l.inputs;
+        std::int64_t q = l.bias[n];
+        for (int i = 0; i < l.inputs; ++i) q += previous[i] != 0 ? row[i] : 0;
+        if (!l.recurrent.empty()) {
+          // l.spikes still holds this layer's spikes of the previous step.
+          const std::int32_t* rec = l.recurrent.data() + static_cast<std::size_t>(n) * l.outputs;
+          for (int i = 0; i < l.outputs; ++i) q += l.spikes[i] != 0 ? rec[i] : 0;
+        }
+        l.q[n] = q;
+      }
+      std::vector<int>& counts = out->neuron_spike_counts[k];
+      for (int n = 0; n < l.outputs; ++n) {
+        const loihi::StepParams& p = l.params[n];
+        double v_before_decision = 0;
+        bool fire = false;
+        if (s.decays == DecayArithmetic::kTruncating) {
+          // v is 0 after a spike, and StepCompartment reports it only after
+          // that reset, so the decided value is recomputed from the inputs.
+          const std::int32_t v_old = l.v[n];
+          fire = loihi::StepCompartment(l.q[n], p, l.u[n], l.v[n], l.refractory[n]);
+          if (record_voltages) {
+            const std::int32_t u2 = loihi::WrapU(std::int64_t{l.u[n]} + p.bias);
+            std::int64_t vn = std::int64_t{loihi::DecayByRetained(v_old, p.v_retained)} + u2;
+            vn = std::clamp<std::int64_t>(vn, p.vmin, p.vmax);
+            v_before_decision = static_cast<double>(vn);
+          }
+        } else {
+          double& u = l.exact_u[n];
+          double& v = l.exact_v[n];
+          u = u * p.u_retained / loihi::kDecayUnity + static_cast<double>(l.q[n]);
+          // The float model's reset: a neuron that spiked restarts from u.
+          v = (l.spikes[n] != 0 ? 0.0 : v * p.v_retained / loihi::kDecayUnity) + u + p.bias;
+          v = std::clamp<double>(v, p.vmin, p.vmax);
+          v_before_decision = v;
+          fire = v > p.vth;
+        }
+        if (record_voltages) {
+          out->voltages[k][static_cast<std::size_t>(t) * l.outputs + n] = v_before_decision;
+        }
+        l.spikes[n] = fire ? 1 : 0;
+        counts[static_cast<std::size_t>(n)] += fire ? 1 : 0;
+      }
+      previous = l.spikes.data();
+    }
+  }
+  // Leave no stale spikes for the next Run's exact-mode reset term.
+  for (State::Layer& l : s.layers) std::fill(l.spikes.begin(), l.spikes.end(), 0);
+  return OkStatus();
+}
+
+}  // namespace sddpg::fidelity

@@ -1,0 +1,113 @@
+#include "sddpg/fidelity/float_reference.h"
+
+#include <Eigen/Dense>
+
+namespace sddpg::fidelity {
+
+using RowMajorMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+struct FloatReferenceExecutor::State {
+  struct Layer {
+    RowMajorMatrix weights;
+    RowMajorMatrix recurrent;  // outputs x outputs; 0 x 0 for a feed-forward layer
+    Eigen::VectorXf bias;
+    ir::LifParams neuron;
+    Eigen::VectorXf current, voltage, spikes;
+  };
+  std::vector<Layer> layers;
+  Eigen::VectorXf input;
+  int num_inputs = 0;
+  int timesteps = 0;
+};
+
+StatusOr<FloatReferenceExecutor> FloatReferenceExecutor::Create(const ir::SanModel& model) {
+  RETURN_IF_ERROR(model.Validate());
+  auto state = std::make_unique<State>();
+  state->num_inputs = model.num_inputs;
+  state->timesteps = model.timesteps;
+  state->input.resize(model.num_inputs);
+  for (const ir::SanLayer& source : model.layers) {
+    State::Layer layer;
+    layer.weights = Eigen::Map<const RowMajorMatrix>(source.dense.weights.data(),
+                                                     source.dense.outputs, source.dense.inputs);
+    layer.bias = Eigen::Map<const Eigen::VectorXf>(source.dense.bias.data(), source.dense.outputs);
+    if (source.recurrent.has_value()) {
+      layer.recurrent = Eigen::Map<const RowMajorMatrix>(
+          source.recurrent->weights.data(), source.dense.outputs, source.dense.outputs);
+    }
+    layer.neuron = source.neuron;
+    layer.current.resize(source.dense.outputs);
+    layer.voltage.resize(source.dense.outputs);
+    layer.spikes.resize(source.dense.outputs);
+    state->layers.push_back(std::move(layer));
+  }
+  return FloatReferenceExecutor(std::move(state));
+}
+
+FloatReferenceExecutor::FloatReferenceExecutor(std::unique_ptr<State> state)
+    : state_(std::move(state)) {}
+FloatReferenceExecutor::FloatReferenceExecutor(FloatReferenceExecutor&&) noexcept = default;
+FloatReferenceExecutor& FloatReferenceExecutor::operator=(FloatReferenceExecutor&&) noexcept =
+    default;
+FloatReferenceExecutor::~FloatReferenceExecutor() = default;
+
+int FloatReferenceExecutor::num_inputs() const { return state_->num_inputs; }
+int FloatReferenceExecutor::num_layers() const { return static_cast<int>(state_->layers.size()); }
+int FloatReferenceExecutor::timesteps() const { return state_->timesteps; }
+
+Status FloatReferenceExecutor::Run(std::span<const std::uint8_t> input_spikes, int timesteps,
+                                   FloatInference* out) {
+  State& s = *state_;
+  if (timesteps < 1) {
+    return InvalidArgumentError("timesteps " + std::to_string(timesteps) + ", expected >= 1");
+  }
+  const std::size_t expected = static_cast<std::size_t>(timesteps) * s.num_inputs;
+  if (input_spikes.size() != expected) {
+    return InvalidArgumentError("input spikes hold " + std::to_string(input_spikes.size()) +
+                                " values, expected T x inputs = " + std::to_string(timesteps) +
+                                " x " + std::to_string(s.num_inputs));
+  }
+  out->neuron_spike_counts.resize(s.layers.size());
+  for (std::size_t k = 0; k < s.layers.size(); ++k) {
+    State::Layer& layer = s.layers[k];
+    layer.current.setZero();
+    layer.voltage.setZero();
+    layer.spikes.setZero();
+    out->neuron_spike_counts[k].assign(layer.bias.size(), 0);
+  }
+  for (int t = 0; t < timesteps; ++t) {
+    for (int i = 0; i < s.num_inputs; ++i) {
+      const std::uint8_t spike = input_spikes[static_cast<std::size_t>(t) * s.num_inputs + i];
+      if (spike > 1) {
+        return InvalidArgumentError("input spike at step " + std::to_string(t + 1) + ", input " +
+                                    std::to_string(i) + " is " + std::to_string(spike) +
+                                    ", expected 0 or 1");
+      }
+      s.input[i] = static_cast<float>(spike);
+    }
+    const Eigen::VectorXf* previous = &s.input;
+    for (std::size_t k = 0; k < s.layers.size(); ++k) {
+      State::Layer& layer = s.layers[k];
+      layer.current = layer.neuron.current_decay * layer.current;
+      layer.current.noalias() += layer.weights * *previous;
+      // layer.spikes still holds o(t-1): the recurrent term.
+      if (layer.recurrent.size() > 0) layer.current.noalias() += layer.recurrent * layer.spikes;
+      layer.current += layer.bias;
+      // (1 - o(t-1)) is the reset: a neuron that spiked starts again from c(t).
+      layer.voltage =
+          (layer.neuron.voltage_decay * layer.voltage.array() * (1.0f - layer.spikes.array()))
+              .matrix() +
+          layer.current;
+      std::vector<int>& counts = out->neuron_spike_counts[k];
+      for (Eigen::Index n = 0; n < layer.voltage.size(); ++n) {
+        const bool fire = layer.voltage[n] > layer.neuron.threshold;
+        layer.spikes[n] = fire ? 1.0f : 0.0f;
+        counts[static_cast<std::size_t>(n)] += fire ? 1 : 0;
+      }
+      previous = &layer.spikes;
+    }
+  }
+  return OkStatus();
+}
+
+}  // namespace sddpg::fidelity

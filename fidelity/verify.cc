@@ -1,0 +1,363 @@
+#include "sddpg/fidelity/verify.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+#include <span>
+#include <unordered_map>
+
+#include <nlohmann/json.hpp>
+
+#include "sddpg/base/text_format.h"
+#include "sddpg/fidelity/dequantize.h"
+#include "sddpg/fidelity/float_reference.h"
+#include "sddpg/fidelity/program_layers.h"
+#include "sddpg/runtime/engine.h"
+
+namespace sddpg::fidelity {
+namespace {
+
+// The engine as the epoch plan's chip, counting every layer neuron's spikes
+// (the engine itself only counts whole layers).
+class CountingChip {
+ public:
+  CountingChip(runtime::Engine& engine, const std::vector<std::int32_t>& layer_of,
+               const std::vector<std::int32_t>& neuron_of,
+               std::vector<std::vector<int>>& neuron_counts)
+      : engine_(engine), layer_of_(layer_of), neuron_of_(neuron_of), counts_(neuron_counts) {}
+
+  Status SendInput(std::uint32_t input) { return engine_.SendInput(input); }
+  Status SendToAxon(std::uint32_t chip, std::uint32_t core, std::uint32_t axon) {
+    return engine_.SendToAxon(chip, core, axon);
+  }
+  void Step() {
+    engine_.Step();
+    for (const std::uint32_t g : engine_.last_step_spikes()) {
+      if (layer_of_[g] >= 0) ++counts_[layer_of_[g]][neuron_of_[g]];
+    }
+  }
+  std::span<const std::uint8_t> last_step_output_spikes() const {
+    return engine_.last_step_output_spikes();
+  }
+  Status ResetCompartments(std::uint32_t core, std::uint32_t first, std::uint32_t count) {
+    return engine_.ResetCompartments(core, first, count);
+  }
+
+ private:
+  runtime::Engine& engine_;
+  const std::vector<std::int32_t>& layer_of_;
+  const std::vector<std::int32_t>& neuron_of_;
+  std::vector<std::vector<int>>& counts_;
+};
+
+Status CheckCompatible(const ir::Program& program, const ir::SanModel& checkpoint,
+                       const ir::StatesTrace& states) {
+  RETURN_IF_ERROR(checkpoint.Validate());
+  if (static_cast<int>(program.num_inputs) != checkpoint.num_inputs) {
+    return InvalidArgumentError("program has " + std::to_string(program.num_inputs) +
+                                " inputs, the checkpoint " + std::to_string(checkpoint.num_inputs));
+  }
+  if (program.layers.size() != checkpoint.layers.size()) {
+    return InvalidArgumentError(
+        "program has " + std::to_string(program.layers.size()) + " layers, the checkpoint " +
+        std::to_string(checkpoint.layers.size()) + " (" + checkpoint.ShapeString() + ")");
+  }
+  for (std::size_t k = 0; k < program.layers.size(); ++k) {
+    const lnet::LayerQuantizationT& p = *program.layers[k];
+    const ir::DenseLayer& d = checkpoint.layers[k].dense;
+    if (static_cast<int>(p.inputs) != d.inputs || static_cast<int>(p.outputs) != d.outputs) {
+      return InvalidArgumentError("layer " + std::to_string(k) + " is " + std::to_string(p.inputs) +
+                                  " -> " + std::to_string(p.outputs) + " in the program but " +
+                                  std::to_string(d.inputs) + " -> " + std::to_string(d.outputs) +
+                                  " in the checkpoint");
+    }
+  }
+  if (states.num_inputs != checkpoint.num_inputs) {
+    return InvalidArgumentError("states have " + std::to_string(states.num_inputs) +
+                                " columns, the network " + std::to_string(checkpoint.num_inputs) +
+                                " inputs");
+  }
+  if (states.num_rows() == 0) return InvalidArgumentError("states hold no rows");
+  return OkStatus();
+}
+
+// Running sums of one comparison.
+struct Accumulator {
+  std::vector<long long> identical, abs_diff, spikes_a, spikes_b;
+  std::vector<int> max_diff;
+  long long identical_outputs = 0;
+  double action_error_sum = 0, action_error_max = 0;
+
+  explicit Accumulator(std::size_t layers)
+      : identical(layers), abs_diff(layers), spikes_a(layers), spikes_b(layers), max_diff(layers) {}
+
+  // Returns the inference's mean action error.
+  double Add(const std::vector<std::vector<int>>& a, const std::vector<std::vector<int>>& b,
+             int timesteps) {
+    for (std::size_t k = 0; k < a.size(); ++k) {
+      for (std::size_t n = 0; n < a[k].size(); ++n) {
+        const int d = std::abs(a[k][n] - b[k][n]);
+        identical[k] += d == 0;
+        abs_diff[k] += d;
+        max_diff[k] = std::max(max_diff[k], d);
+        spikes_a[k] += a[k][n];
+        spikes_b[k] += b[k][n];
+      }
+    }
+    const std::vector<int>& oa = a.back();
+    const std::vector<int>& ob = b.back();
+    identical_outputs += oa == ob;
+    double error = 0;
+    for (std::size_t j = 0; j < oa.size(); ++j) {
+      error += std::abs(oa[j] - ob[j]) / static_cast<double>(timesteps);
+    }
+    error /= static_cast<double>(oa.size());
+    action_error_sum += error;
+    action_error_max = std::max(action_error_max, error);
+    return error;
+  }
+
+  Comparison Finish(std::string label, const ir::SanModel& model, int inferences) const {
+    Comparison c;
+    c.label = std::move(label);
+    for (std::size_t k = 0; k < identical.size(); ++k) {
+      LayerAgreement l;
+      l.name = model.layers[k].dense.name;
+      l.neurons = model.layers[k].dense.outputs;
+      const double pairs = static_cast<double>(inferences) * l.neurons;
+      l.identical_fraction = static_cast<double>(identical[k]) / pairs;
+      l.mean_abs_diff = static_cast<double>(abs_diff[k]) / pairs;
+      l.max_abs_diff = max_diff[k];
+      l.mean_spikes_a = static_cast<double>(spikes_a[k]) / inferences;
+      l.mean_spikes_b = static_cast<double>(spikes_b[k]) / inferences;
+      c.layers.push_back(l);
+    }
+    c.outputs.identical_fraction = static_cast<double>(identical_outputs) / inferences;
+    c.outputs.mean_action_error = action_error_sum / inferences;
+    c.outputs.max_action_error = action_error_max;
+    return c;
+  }
+};
+
+std::string Percent(double fraction) { return FormatFixed(100.0 * fraction, 2) + " %"; }
+
+}  // namespace
+
+StatusOr<VerifyReport> Verify(const ir::Program& program, const ir::SanModel& checkpoint,
+                              const ir::StatesTrace& states, const VerifyOptions& options) {
+  RETURN_IF_ERROR(CheckCompatible(program, checkpoint, states));
+  if (options.max_inferences < 0 || options.worst < 0) {
+    return InvalidArgumentError("max_inferences and worst must be >= 0");
+  }
+  ASSIGN_OR_RETURN(std::vector<ir::QuantizedLayer> integers, ExtractQuantizedLayers(program));
+  for (std::size_t k = 0; k < integers.size(); ++k) {
+    // A recurrent checkpoint layer whose every recurrent weight quantized to
+    // 0 leaves no synapse to read back.
+    const std::size_t outputs = integers[k].bias.size();
+    if (checkpoint.layers[k].recurrent.has_value() && integers[k].recurrent_weights.empty()) {
+      integers[k].recurrent_weights.assign(outputs * outputs, 0);
+    }
+  }
+  ASSIGN_OR_RETURN(const ir::SanModel dequantized,
+                   DequantizeModel(checkpoint, integers, DequantizeUnits::kBinary));
+  ASSIGN_OR_RETURN(FloatReferenceExecutor float_run, FloatReferenceExecutor::Create(checkpoint));
+  ASSIGN_OR_RETURN(FloatReferenceExecutor dequantized_run,
+                   FloatReferenceExecutor::Create(dequantized));
+  ASSIGN_OR_RETURN(runtime::Engine engine, runtime::Engine::Create(program));
+  ASSIGN_OR_RETURN(const x86_host::EpochPlan plan,
+                   x86_host::EpochPlan::FromProgram(program, options.reset));
+
+  // Global compartment -> (layer, neuron) for the Neuron slices.
+  std::vector<std::int32_t> layer_of(engine.num_compartments(), -1);
+  std::vector<std::int32_t> neuron_of(engine.num_compartments(), -1);
+  {
+    std::unordered_map<std::uint32_t, const lnet::CoreT*> cores;
+    for (const auto& core : program.cores) cores[core->id] = core.get();
+    for (std::uint32_t g = 0; g < engine.num_compartments(); ++g) {
+      const runtime::CompartmentAddress at = engine.Address(g);
+      for (const auto& slice : cores.at(at.core_id)->slices) {
+        if (slice->role == lnet::SliceRole::Neuron && at.compartment >= slice->first_compartment &&
+            at.compartment < slice->first_compartment + slice->count) {
+          layer_of[g] = static_cast<std::int32_t>(slice->layer);
+          neuron_of[g] = static_cast<std::int32_t>(slice->first_neuron + at.compartment -
+                                                   slice->first_compartment);
+        }
+      }
+    }
+  }
+
+  const int timesteps = static_cast<int>(plan.timesteps());
+  const int inputs = checkpoint.num_inputs;
+  const int inferences = options.max_inferences > 0
+                             ? std::min(options.max_inferences, states.num_rows())
+                             : states.num_rows();
+  const std::size_t layers = checkpoint.layers.size();
+  std::vector<std::vector<int>> emulator_counts(layers);
+  for (std::size_t k = 0; k < layers; ++k) {
+    emulator_counts[k].assign(checkpoint.layers[k].dense.outputs, 0);
+  }
+  CountingChip chip(engine, layer_of, neuron_of, emulator_counts);
+  x86_host::PoissonEncoder encoder(options.seed, options.rates);
+  std::vector<std::uint8_t> spikes(static_cast<std::size_t>(timesteps) * inputs);
+  std::vector<int> output_counts(checkpoint.num_outputs());
+  x86_host::HostWork work;
+  FloatInference float_out, dequantized_out;
+  Accumulator emu_float(layers), emu_deq(layers), deq_float(layers);
+
+  VerifyReport report;
+  report.inferences = inferences;
+  report.timesteps = timesteps;
+  report.seed = options.seed;
+  report.rates =
+      options.rates == x86_host::RateQuantization::kHundredths ? "hundredths" : "full-precision";
+  report.reset = std::string(x86_host::ResetPolicyName(options.reset));
+  report.criteria = options;
+  std::vector<WorstInference> worst;
+  for (int n = 0; n < inferences; ++n) {
+    encoder.EncodeWindow(states.Row(n), timesteps, spikes);
+    for (auto& layer : emulator_counts) std::fill(layer.begin(), layer.end(), 0);
+    RETURN_IF_ERROR(plan.Run(chip, spikes, output_counts, &work));
+    RETURN_IF_ERROR(float_run.Run(spikes, timesteps, &float_out));
+    RETURN_IF_ERROR(dequantized_run.Run(spikes, timesteps, &dequantized_out));
+    const double error = emu_float.Add(emulator_counts, float_out.neuron_spike_counts, timesteps);
+    emu_deq.Add(emulator_counts, dequantized_out.neuron_spike_counts, timesteps);
+    deq_float.Add(dequantized_out.neuron_spike_counts, float_out.neuron_spike_counts, timesteps);
+    if (options.worst > 0 && error > 0 &&
+        (static_cast<int>(worst.size()) < options.worst || error > worst.back().action_error)) {
+      WorstInference w;
+      w.inference = n;
+      w.action_error = error;
+      w.emulator_counts = emulator_counts.back();
+      w.dequantized_counts = dequantized_out.neuron_spike_counts.back();
+      w.float_counts = float_out.neuron_spike_counts.back();
+      // Stable: among equal errors the earliest inference stays first.
+      const auto at = std::upper_bound(
+          worst.begin(), worst.end(), error,
+          [](double e, const WorstInference& other) { return e > other.action_error; });
+      worst.insert(at, std::move(w));
+      if (static_cast<int>(worst.size()) > options.worst) worst.pop_back();
+    }
+  }
+  report.emulator_vs_float = emu_float.Finish("emulator vs float", checkpoint, inferences);
+  report.emulator_vs_dequantized =
+      emu_deq.Finish("emulator vs dequantized", checkpoint, inferences);
+  report.dequantized_vs_float = deq_float.Finish("dequantized vs float", checkpoint, inferences);
+  report.worst = std::move(worst);
+
+  const OutputAgreement& judged = report.emulator_vs_float.outputs;
+  if (judged.mean_action_error > options.max_mean_action_error) {
+    report.failures.push_back("mean action error " + FormatFixed(judged.mean_action_error, 4) +
+                              " exceeds --max-action-error " +
+                              FormatFixed(options.max_mean_action_error, 4));
+  }
+  if (judged.identical_fraction < options.min_identical_outputs) {
+    report.failures.push_back("identical output counts " + Percent(judged.identical_fraction) +
+                              " below --min-identical " + Percent(options.min_identical_outputs));
+  }
+  const double agreement = report.emulator_vs_dequantized.outputs.identical_fraction;
+  if (agreement < options.min_emulator_agreement) {
+    report.failures.push_back("emulator vs dequantized agreement " + Percent(agreement) +
+                              " below --min-emulator-agreement " +
+                              Percent(options.min_emulator_agreement));
+  }
+  return report;
+}
+
+std::string FormatVerifyReport(const VerifyReport& r) {
+  std::string out;
+  out += "verify: " + std::to_string(r.inferences) +
+         " inferences, T = " + std::to_string(r.timesteps) + ", Poisson seed " +
+         std::to_string(r.seed) + " (" + r.rates + " rates), reset " + r.reset + "\n";
+  out += "all three networks see the same input spikes; counts are measured, not modelled\n\n";
+  for (const Comparison* c :
+       {&r.emulator_vs_float, &r.emulator_vs_dequantized, &r.dequantized_vs_float}) {
+    out += c->label + "\n";
+    out += "  " + PadCell("layer", 10) + PadCell("neurons", 9) + PadCell("identical", 12) +
+           PadCell("mean |d|", 10) + PadCell("max |d|", 9) + "spikes/inference (a vs b)\n";
+    for (const LayerAgreement& l : c->layers) {
+      out += "  " + PadCell(l.name, 10) + PadCell(std::to_string(l.neurons), 9) +
+             PadCell(Percent(l.identical_fraction), 12) +
+             PadCell(FormatFixed(l.mean_abs_diff, 4), 10) +
+             PadCell(std::to_string(l.max_abs_diff), 9) + FormatFixed(l.mean_spikes_a, 1) + " vs " +
+             FormatFixed(l.mean_spikes_b, 1) + "\n";
+    }
+    out += "  outputs: identical " + Percent(c->outputs.identical_fraction) +
+           " of inferences, action error mean " + FormatFixed(c->outputs.mean_action_error, 4) +
+           " max " + FormatFixed(c->outputs.max_action_error, 4) +
+           " (|count difference| / T, [0,1] action scale)\n\n";
+  }
+  if (!r.worst.empty()) {
+    out += "worst inferences (emulator vs float)\n";
+    for (const WorstInference& w : r.worst) {
+      auto counts = [](const std::vector<int>& c) {
+        std::string s;
+        for (std::size_t j = 0; j < c.size(); ++j) s += (j ? "," : "") + std::to_string(c[j]);
+        return s;
+      };
+      out += "  state row " + std::to_string(w.inference) + ": action error " +
+             FormatFixed(w.action_error, 3) + ", counts emulator " + counts(w.emulator_counts) +
+             " dequantized " + counts(w.dequantized_counts) + " float " + counts(w.float_counts) +
+             "\n";
+    }
+    out += "\n";
+  }
+  out += "criteria: mean action error <= " + FormatFixed(r.criteria.max_mean_action_error, 4) +
+         ", identical outputs >= " + Percent(r.criteria.min_identical_outputs) +
+         ", emulator vs dequantized >= " + Percent(r.criteria.min_emulator_agreement) + "\n";
+  if (r.passed()) {
+    out += "PASS\n";
+  } else {
+    for (const std::string& f : r.failures) out += "FAIL: " + f + "\n";
+  }
+  return out;
+}
+
+std::string VerifyReportJson(const VerifyReport& r) {
+  using nlohmann::ordered_json;
+  auto comparison = [](const Comparison& c) {
+    ordered_json j;
+    j["label"] = c.label;
+    ordered_json layers = ordered_json::array();
+    for (const LayerAgreement& l : c.layers) {
+      layers.push_back({{"name", l.name},
+                        {"neurons", l.neurons},
+                        {"identical_fraction", l.identical_fraction},
+                        {"mean_abs_diff_spikes", l.mean_abs_diff},
+                        {"max_abs_diff_spikes", l.max_abs_diff},
+                        {"mean_spikes_per_inference_a", l.mean_spikes_a},
+                        {"mean_spikes_per_inference_b", l.mean_spikes_b}});
+    }
+    j["layers"] = layers;
+    j["outputs"] = {{"identical_fraction", c.outputs.identical_fraction},
+                    {"mean_action_error", c.outputs.mean_action_error},
+                    {"max_action_error", c.outputs.max_action_error}};
+    return j;
+  };
+  ordered_json j;
+  j["inferences"] = r.inferences;
+  j["timesteps"] = r.timesteps;
+  j["seed"] = r.seed;
+  j["rates"] = r.rates;
+  j["reset"] = r.reset;
+  j["emulator_vs_float"] = comparison(r.emulator_vs_float);
+  j["emulator_vs_dequantized"] = comparison(r.emulator_vs_dequantized);
+  j["dequantized_vs_float"] = comparison(r.dequantized_vs_float);
+  ordered_json worst = ordered_json::array();
+  for (const WorstInference& w : r.worst) {
+    worst.push_back({{"inference", w.inference},
+                     {"action_error", w.action_error},
+                     {"emulator_counts", w.emulator_counts},
+                     {"dequantized_counts", w.dequantized_counts},
+                     {"float_counts", w.float_counts}});
+  }
+  j["worst"] = worst;
+  j["criteria"] = {{"max_mean_action_error", r.criteria.max_mean_action_error},
+                   {"min_identical_outputs", r.criteria.min_identical_outputs},
+                   {"min_emulator_agreement", r.criteria.min_emulator_agreement}};
+  j["passed"] = r.passed();
+  j["failures"] = r.failures;
+  return j.dump(2) + "\n";
+}
+
+}  // namespace sddpg::fidelity

@@ -1,0 +1,44 @@
+#include "sddpg/fidelity/verify_cli.h"
+
+#include "sddpg/formats/export_nir_cli.h"
+
+#include "sddpg/base/file_util.h"
+#include "sddpg/formats/checkpoint.h"
+#include "sddpg/formats/lnet.h"
+#include "sddpg/formats/traces.h"
+#include "sddpg/x86_host/epoch.h"
+
+namespace sddpg::fidelity {
+
+Status RunVerify(const VerifyArgs& args, std::ostream& out, bool* passed) {
+  ASSIGN_OR_RETURN(const ir::Program program, formats::ReadProgramFile(args.program_path));
+  const int timesteps = static_cast<int>(program.schedule->timesteps);
+  auto model = formats::LoadSpikingModel(args.checkpoint, args.format, timesteps, args.nir_dt_s);
+  if (!model.ok()) return model.status();
+  ASSIGN_OR_RETURN(const ir::StatesTrace states,
+                   formats::ReadStatesCsv(args.states_path, static_cast<int>(program.num_inputs)));
+  fidelity::VerifyOptions options = args.options;
+  options.rates = args.full_precision_rates ? x86_host::RateQuantization::kFullPrecision
+                                            : x86_host::RateQuantization::kHundredths;
+  ASSIGN_OR_RETURN(options.reset, x86_host::ParseResetPolicy(args.reset));
+  auto report = fidelity::Verify(program, *model, states, options);
+  if (!report.ok()) {
+    return report.status().WithContext(args.program_path + " against " + args.checkpoint[0]);
+  }
+  const std::string json = fidelity::VerifyReportJson(*report);
+  if (!args.report_path.empty()) RETURN_IF_ERROR(WriteFileAtomically(args.report_path, json));
+  out << (args.json ? json : fidelity::FormatVerifyReport(*report));
+  *passed = report->passed();
+  return OkStatus();
+}
+
+StatusOr<fidelity::VerifyReport> QuickVerify(const ir::Program& program, const ir::SanModel& model,
+                                             const std::string& states_path, int limit) {
+  ASSIGN_OR_RETURN(const ir::StatesTrace states,
+                   formats::ReadStatesCsv(states_path, static_cast<int>(program.num_inputs)));
+  fidelity::VerifyOptions options;
+  options.max_inferences = limit;
+  return fidelity::Verify(program, model, states, options);
+}
+
+}  // namespace sddpg::fidelity

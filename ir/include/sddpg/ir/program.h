@@ -1,0 +1,48 @@
+// The compiled program: the data the compiler produces, the emulator runs and
+// the inspect tool prints, with the validator that makes it safe to run.
+//
+// The schema is ir/lnet.fbs; flatc's object API type (ProgramT) is the
+// in-memory Program. Reading and writing .lnet files is formats/lnet.h; this
+// header has no file I/O, so a consumer of the runtime links no reader.
+//
+// A Program that ValidateProgram accepts is safe to run without further
+// checks: every index is in range, every CSR offset array is consistent, and
+// every field is within the hardware limits of loihi_model/chip.h.
+#ifndef SDDPG_IR_PROGRAM_H_
+#define SDDPG_IR_PROGRAM_H_
+
+#include <cstdint>
+
+#include "sddpg/base/status.h"
+#include "sddpg/ir/lnet_generated.h"
+
+namespace sddpg::ir {
+
+using Program = sddpg::lnet::ProgramT;
+
+// The newest schema this code reads and the one it writes. Bump it for any
+// change an older reader cannot safely ignore (see lnet.fbs).
+inline constexpr std::uint32_t kLnetSchemaVersion = 1;
+
+// "LNET", the flatbuffers file identifier (bytes 4..7 of every file).
+inline constexpr char kLnetFileIdentifier[] = "LNET";
+
+// A format sanity bound, not a chip limit: SDDPG runs T + 5 <= 55 steps, and
+// a bound keeps a hostile file from asking the emulator for billions of steps.
+inline constexpr std::uint32_t kMaxEpochLength = std::uint32_t{1} << 20;
+
+// Semantic checks that make `program` safe for the emulator: unique core ids
+// and locations, vector sizes matching their counts, consistent CSR offsets,
+// every index (compartment, profile, core, axon, port, layer) in range, field
+// ranges per chip.h, and the schedule's steps inside the epoch.
+// InvalidArgument for inconsistencies and out-of-range fields,
+// ResourceExhausted when a core exceeds a per-core limit. Messages name the
+// core (by logical id) / port / field, the value and the limit, e.g.
+// "core 3: Input axons (5000) exceeded max (4096)".
+// schema_version may be 0 (a program built in memory; the writer stamps it)
+// or any version up to kLnetSchemaVersion.
+Status ValidateProgram(const Program& program);
+
+}  // namespace sddpg::ir
+
+#endif  // SDDPG_IR_PROGRAM_H_

@@ -1,0 +1,106 @@
+// The framework-neutral float networks that importers produce and the
+// compiler consumes: the spiking actor (SanModel) and the deep baseline actor
+// (AnnModel). Defaults follow spec/SDDPG.md section 1.
+#ifndef SDDPG_IR_SAN_MODEL_H_
+#define SDDPG_IR_SAN_MODEL_H_
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "sddpg/base/status.h"
+
+namespace sddpg::ir {
+
+// A fully connected layer: weights are (out x in), row-major, as PyTorch and
+// the SDDPG pickles store them.
+struct DenseLayer {
+  std::string name;  // "fc1", "layer0", ...
+  int inputs = 0;
+  int outputs = 0;
+  std::vector<float> weights;  // outputs * inputs
+  std::vector<float> bias;     // outputs
+
+  float Weight(int out, int in) const {
+    return weights[static_cast<std::size_t>(out) * inputs + in];
+  }
+  float MaxAbsWeight() const;
+  float MaxAbsBias() const;
+};
+
+// The two-state current-based LIF of SDDPG.md 1:
+//   c(t) = d_c c(t-1) + W o(t) + b;  v(t) = d_v v(t-1) (1 - o(t-1)) + c(t);
+//   o(t) = v(t) > threshold.
+struct LifParams {
+  float threshold = 0.5f;
+  float current_decay = 0.5f;   // d_c: fraction of c KEPT each step
+  float voltage_decay = 0.75f;  // d_v: fraction of v KEPT each step
+};
+
+struct SanLayer {
+  DenseLayer dense;
+  LifParams neuron;
+  // Optional recurrent weights from this layer's own spikes of the previous
+  // step: outputs x outputs, bias empty (the layer has one bias, dense.bias).
+  // With them the current is
+  //   c(t) = d_c c(t-1) + W o_prev(t) + W_rec o(t-1) + b.
+  // The name is informational (importers record where the weights came from).
+  std::optional<DenseLayer> recurrent;
+};
+
+// Actions are spike_count / T; wheel speed = action * (max - min) + min.
+struct OutputDecoding {
+  float wheel_speed_min_mps = 0.05f;
+  float wheel_speed_max_mps = 0.5f;
+};
+
+struct Provenance {
+  std::vector<std::string> source_files;
+  std::string format;                    // "sddpg-pickle", "torch-legacy", "torch-zip", ...
+  std::vector<std::string> conversions;  // human-readable steps applied on import
+};
+
+struct SanModel {
+  std::vector<SanLayer> layers;  // in order, layers[0] reads the inputs
+  int timesteps = 5;
+  int num_inputs = 0;
+  OutputDecoding decoding;
+  Provenance provenance;
+
+  int num_outputs() const { return layers.empty() ? 0 : layers.back().dense.outputs; }
+  // "24-256-256-256-2"
+  std::string ShapeString() const;
+  // Checks the layer chain, vector sizes, finiteness and neuron parameters.
+  // Messages name the layer and the index.
+  Status Validate() const;
+};
+
+enum class Activation { kRelu, kSigmoid, kTanh, kIdentity };
+std::string_view ActivationName(Activation activation);
+
+struct AnnLayer {
+  DenseLayer dense;
+  Activation activation = Activation::kRelu;
+};
+
+// The non-spiking DDPG actor (ReLU hidden layers, sigmoid output): the
+// paper's CPU/GPU baseline and the source for DNN-to-SNN conversion.
+struct AnnModel {
+  std::vector<AnnLayer> layers;
+  int num_inputs = 0;
+  OutputDecoding decoding;
+  Provenance provenance;
+
+  int num_outputs() const { return layers.empty() ? 0 : layers.back().dense.outputs; }
+  std::string ShapeString() const;
+  Status Validate() const;
+};
+
+// Shared check of a dense chain: shapes agree, sizes match, values finite.
+// `what` prefixes messages ("fc2", "layer 1").
+Status ValidateDenseLayer(const DenseLayer& layer, int expected_inputs, const std::string& what);
+
+}  // namespace sddpg::ir
+
+#endif  // SDDPG_IR_SAN_MODEL_H_

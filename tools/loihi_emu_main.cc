@@ -1,0 +1,325 @@
+// loihi-emu: runs a compiled program on the emulated chip, one inference per
+// input row, and reports spikes, actions, energy and time.
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <map>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <variant>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "sddpg/base/file_util.h"
+#include "sddpg/fidelity/float_reference.h"
+#include "sddpg/formats/checkpoint.h"
+#include "sddpg/formats/lnet.h"
+#include "sddpg/formats/traces.h"
+#include "sddpg/runtime/controller.h"
+#include "sddpg/runtime/energy_report.h"
+#include "sddpg/runtime/report.h"
+
+namespace {
+
+using sddpg::Status;
+using sddpg::StatusOr;
+namespace formats = sddpg::formats;
+namespace runtime = sddpg::runtime;
+namespace x86 = sddpg::x86_host;
+namespace ir = sddpg::ir;
+namespace fidelity = sddpg::fidelity;
+
+struct RunArgs {
+  std::string program;
+  std::string states;
+  std::string spikes;
+  std::uint64_t seed = 1;
+  std::string timing = "cycle";
+  std::string energy_profile = "sanafe";
+  std::string reset = "staggered";
+  std::string out;
+  std::string report;
+  std::string report_svg;
+  bool trace_layers = false;
+  bool full_precision_rates = false;
+  double action_noise = 0.0;
+  bool quiet = false;
+};
+
+// The simulator's own speed on this machine, which the peer comparison
+// (bench/peers) reads; not the modelled chip time.
+void PrintWallTime(const std::string& what, int inferences, double wall_s) {
+  std::printf(
+      "%s wall time: %.3f s for %d inferences (%.0f inferences/s on this machine, "
+      "measured)\n",
+      what.c_str(), wall_s, inferences, wall_s > 0 ? inferences / wall_s : 0.0);
+}
+
+Status RunEmu(const RunArgs& args) {
+  ASSIGN_OR_RETURN(const ir::Program program, formats::ReadProgramFile(args.program));
+  runtime::ControllerConfig config;
+  config.seed = args.seed;
+  config.noise_seed = args.seed ^ 0x5eed5eed5eedull;
+  config.rates = args.full_precision_rates ? x86::RateQuantization::kFullPrecision
+                                           : x86::RateQuantization::kHundredths;
+  ASSIGN_OR_RETURN(config.reset, x86::ParseResetPolicy(args.reset));
+  config.energy_profile = args.energy_profile;
+  config.decoder.action_noise = args.action_noise;
+  ASSIGN_OR_RETURN(config.timing, runtime::ParseTimingMode(args.timing));
+
+  std::optional<ir::StatesTrace> states;
+  std::optional<ir::SpikesTrace> spikes;
+  const int inputs = static_cast<int>(program.num_inputs);
+  const int timesteps = static_cast<int>(program.schedule->timesteps);
+  if (!args.states.empty()) {
+    ASSIGN_OR_RETURN(states, formats::ReadStatesCsv(args.states, inputs));
+  } else {
+    ASSIGN_OR_RETURN(spikes, formats::ReadSpikesCsv(args.spikes, inputs, timesteps));
+  }
+  ASSIGN_OR_RETURN(runtime::Controller controller, runtime::Controller::Create(program, config));
+  runtime::RunRecorder recorder(program, controller, config.timing);
+
+  const int inferences = states ? states->num_rows() : spikes->num_inferences;
+  ir::ActionsTrace actions;
+  actions.num_outputs = 2;
+  actions.num_layers = args.trace_layers ? static_cast<int>(program.layers.size()) : 0;
+  actions.rows.reserve(inferences);
+  const std::size_t spikes_per_inference = static_cast<std::size_t>(timesteps) * inputs;
+  const auto started = std::chrono::steady_clock::now();
+  for (int n = 0; n < inferences; ++n) {
+    runtime::ActResult result;
+    controller.mutable_engine().ClearLayerCounts();
+    const runtime::ControllerStatus status =
+        states
+            ? controller.Act(states->Row(n), &result)
+            : controller.ActOnSpikes(
+                  std::span(spikes->spikes).subspan(n * spikes_per_inference, spikes_per_inference),
+                  &result);
+    if (status != runtime::ControllerStatus::kOk) {
+      return sddpg::InternalError("inference " + std::to_string(n) + " failed");
+    }
+    recorder.EndInference(result);
+    ir::ActionRow row;
+    row.inference = n;
+    row.counts = {result.counts[0], result.counts[1]};
+    row.left_mps = result.command.left_mps;
+    row.right_mps = result.command.right_mps;
+    if (args.trace_layers) {
+      const auto layers = controller.engine().layer_spike_counts();
+      row.layer_spikes.assign(layers.begin(), layers.end());
+    }
+    actions.rows.push_back(std::move(row));
+  }
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+
+  const runtime::RunSummary summary = recorder.Summarize(args.program);
+  // Build every output first; write them only when all can be made.
+  std::string actions_text, report_text, svg_text;
+  if (!args.out.empty()) {
+    ASSIGN_OR_RETURN(actions_text, formats::FormatActionsCsv(actions));
+  }
+  if (!args.report.empty()) report_text = runtime::RunSummaryJson(summary);
+  if (!args.report_svg.empty()) svg_text = runtime::RunSummarySvg(summary);
+  if (!args.out.empty()) RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.out, actions_text));
+  if (!args.report.empty()) RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.report, report_text));
+  if (!args.report_svg.empty()) {
+    RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.report_svg, svg_text));
+  }
+  if (!args.quiet) {
+    std::cout << runtime::FormatRunSummary(summary);
+    PrintWallTime("emulator (" + args.timing + " timing)", inferences, wall_s);
+  }
+  return sddpg::OkStatus();
+}
+
+struct ReferenceArgs {
+  std::vector<std::string> checkpoint;
+  std::string states;
+  std::string spikes;
+  int timesteps = 5;
+  std::uint64_t seed = 1;
+  bool full_precision_rates = false;
+  std::string out;
+  bool trace_layers = false;
+  bool quiet = false;
+};
+
+// The float SAN (fidelity::FloatReferenceExecutor, SDDPG.md 1) on the same
+// inputs as `run`: the yardstick, and the peer simulators' reference.
+Status RunReference(const ReferenceArgs& args) {
+  formats::CheckpointOptions load;
+  load.timesteps = args.timesteps;
+  load.torch_is_spiking = true;
+  ASSIGN_OR_RETURN(const formats::ActorModel actor,
+                   formats::LoadActorCheckpoint(args.checkpoint, load));
+  const auto* model = std::get_if<ir::SanModel>(&actor);
+  if (model == nullptr) return sddpg::InvalidArgumentError("checkpoint is not a spiking actor");
+  ASSIGN_OR_RETURN(fidelity::FloatReferenceExecutor executor,
+                   fidelity::FloatReferenceExecutor::Create(*model));
+  const int inputs = model->num_inputs;
+  const int timesteps = args.timesteps;
+  std::optional<ir::StatesTrace> states;
+  std::optional<ir::SpikesTrace> spikes;
+  if (!args.states.empty()) {
+    ASSIGN_OR_RETURN(states, formats::ReadStatesCsv(args.states, inputs));
+  } else {
+    ASSIGN_OR_RETURN(spikes, formats::ReadSpikesCsv(args.spikes, inputs, timesteps));
+  }
+  const int inferences = states ? states->num_rows() : spikes->num_inferences;
+  x86::PoissonEncoder encoder(args.seed, args.full_precision_rates
+                                             ? x86::RateQuantization::kFullPrecision
+                                             : x86::RateQuantization::kHundredths);
+  x86::RateDecoder decoder({}, 0);
+  const std::size_t per_inference = static_cast<std::size_t>(timesteps) * inputs;
+  std::vector<std::uint8_t> encoded(per_inference);
+  ir::ActionsTrace actions;
+  actions.num_outputs = model->num_outputs();
+  actions.num_layers = args.trace_layers ? static_cast<int>(model->layers.size()) : 0;
+  actions.rows.reserve(inferences);
+  fidelity::FloatInference out;
+  double wall_s = 0;
+  for (int n = 0; n < inferences; ++n) {
+    std::span<const std::uint8_t> in;
+    if (states) {
+      encoder.EncodeWindow(states->Row(n), timesteps, encoded);
+      in = encoded;
+    } else {
+      in = std::span(spikes->spikes).subspan(n * per_inference, per_inference);
+    }
+    const auto started = std::chrono::steady_clock::now();
+    RETURN_IF_ERROR(executor.Run(in, timesteps, &out));
+    wall_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    ir::ActionRow row;
+    row.inference = n;
+    row.counts.assign(out.output_counts().begin(), out.output_counts().end());
+    if (row.counts.size() >= 2) {
+      const x86::WheelCommand c = decoder.Decode(row.counts, timesteps);
+      row.left_mps = c.left_mps;
+      row.right_mps = c.right_mps;
+    }
+    if (args.trace_layers) {
+      for (const auto& layer : out.neuron_spike_counts) {
+        long total = 0;
+        for (int c : layer) total += c;
+        row.layer_spikes.push_back(static_cast<std::uint64_t>(total));
+      }
+    }
+    actions.rows.push_back(std::move(row));
+  }
+  if (!args.out.empty()) {
+    ASSIGN_OR_RETURN(const std::string text, formats::FormatActionsCsv(actions));
+    RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.out, text));
+  }
+  if (!args.quiet) {
+    std::cout << "float reference: " << model->ShapeString() << ", T = " << timesteps << ", "
+              << inferences << " inferences\n";
+    PrintWallTime("float reference", inferences, wall_s);
+  }
+  return sddpg::OkStatus();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "loihi-emu: runs a compiled SAN program (.lnet) on an emulated Loihi chip, bit-exactly,\n"
+      "one inference per input row, and reports actions, spike counts, energy and time.\n"
+      "Chip energy is modelled from event counters and an energy profile; chip time from the\n"
+      "cycle-level timing model; host (embedded x86 + channel) costs are calibrated to the\n"
+      "SDDPG paper's measured Table II."};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "loihi-emu 0.1.0 (lnet schema 1)");
+  RunArgs args;
+  CLI::App* run = app.add_subcommand("run", "Run NET.lnet on --states or --spikes");
+  run->add_option("program", args.program, "Compiled program (.lnet)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  auto* states = run->add_option("--states", args.states,
+                                 "STATES.csv: header p0..p{N-1}, input probabilities in [0,1]; "
+                                 "Poisson-encoded by the emulated x86")
+                     ->check(CLI::ExistingFile);
+  auto* spikes = run->add_option("--spikes", args.spikes,
+                                 "SPIKES.csv: header inference,t,i0..i{N-1}, explicit 0/1 spikes, "
+                                 "t = 1..T")
+                     ->check(CLI::ExistingFile);
+  states->excludes(spikes);
+  spikes->excludes(states);
+  run->add_option("--seed", args.seed, "Poisson encoder seed (same seed, same output)")
+      ->capture_default_str();
+  run->add_option("--timing", args.timing,
+                  "cycle: cycle-level chip timing; functional: counters only (identical spikes)")
+      ->check(CLI::IsMember({"functional", "cycle"}))
+      ->capture_default_str();
+  run->add_option("--energy-profile", args.energy_profile, "Chip energy profile")
+      ->check(CLI::IsMember({"davies2018", "sanafe"}))
+      ->capture_default_str();
+  run->add_option("--reset", args.reset,
+                  "staggered: compiled per-layer resets (matches the float model); epoch: clear "
+                  "all at epoch end; none: as the reference chip ran")
+      ->check(CLI::IsMember({"staggered", "epoch", "none"}))
+      ->capture_default_str();
+  run->add_flag("--full-precision-rates", args.full_precision_rates,
+                "Do not quantize input probabilities to 1/100 (the reference encoder does)");
+  run->add_option("--action-noise", args.action_noise,
+                  "e in a = (1-e) a + e N(0,1) on the decoded actions (0: deterministic)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  run->add_option("--out", args.out,
+                  "ACTIONS.csv: inference,count0,count1,left_mps,right_mps[,layer0..]");
+  run->add_option("--report", args.report, "REPORT.json with energy, time and counters");
+  run->add_option("--report-svg", args.report_svg, "Bar chart of the energy per category and core");
+  run->add_flag("--trace-layers", args.trace_layers,
+                "Add per-layer spike counts per inference to ACTIONS.csv");
+  run->add_flag("-q,--quiet", args.quiet, "Print nothing on success");
+
+  ReferenceArgs ref;
+  CLI::App* reference = app.add_subcommand(
+      "reference",
+      "Run the float SAN (float32, no delays, SDDPG.md 1) of a checkpoint on --states or "
+      "--spikes: the yardstick the emulator is verified against, with the same ACTIONS.csv "
+      "output (--trace-layers: whole-layer spike counts).");
+  reference->add_option("checkpoint", ref.checkpoint, "WEIGHTS.p BIAS.p, MODEL.pt or MODEL.nir")
+      ->required()
+      ->check(CLI::ExistingFile);
+  auto* ref_states = reference->add_option("--states", ref.states, "STATES.csv (Poisson-encoded)")
+                         ->check(CLI::ExistingFile);
+  auto* ref_spikes = reference->add_option("--spikes", ref.spikes, "SPIKES.csv (explicit spikes)")
+                         ->check(CLI::ExistingFile);
+  ref_states->excludes(ref_spikes);
+  ref_spikes->excludes(ref_states);
+  reference->add_option("--timesteps", ref.timesteps, "T, timesteps per inference")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  reference->add_option("--seed", ref.seed, "Poisson encoder seed for --states")
+      ->capture_default_str();
+  reference->add_flag("--full-precision-rates", ref.full_precision_rates,
+                      "Do not quantize input probabilities to 1/100");
+  reference->add_option("--out", ref.out,
+                        "ACTIONS.csv: inference,count0,count1,left_mps,right_mps");
+  reference->add_flag("--trace-layers", ref.trace_layers, "Add per-layer spike counts");
+  reference->add_flag("-q,--quiet", ref.quiet, "Print nothing on success");
+  try {
+    app.parse(argc, argv);
+    if (run->parsed() && args.states.empty() && args.spikes.empty()) {
+      throw CLI::RequiredError("one of --states or --spikes");
+    }
+    if (reference->parsed() && ref.states.empty() && ref.spikes.empty()) {
+      throw CLI::RequiredError("one of --states or --spikes");
+    }
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  const bool is_run = run->parsed();
+  const Status status = is_run ? RunEmu(args) : RunReference(ref);
+  if (!status.ok()) {
+    std::cerr << "loihi-emu " << (is_run ? "run" : "reference") << ": error: " << status.message()
+              << "\n";
+    return 1;
+  }
+  return 0;
+}

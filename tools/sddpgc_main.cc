@@ -1,0 +1,303 @@
+// sddpgc: the SDDPG-to-Loihi compiler's command line.
+#include <iostream>
+#include <map>
+#include <optional>
+#include <string>
+#include <variant>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "sddpg/base/file_util.h"
+#include "sddpg/compiler/compile.h"
+#include "sddpg/compiler/inspect_cli.h"
+#include "sddpg/converter/convert_cli.h"
+#include "sddpg/fidelity/verify_cli.h"
+#include "sddpg/formats/checkpoint.h"
+#include "sddpg/formats/export_nir_cli.h"
+#include "sddpg/formats/lnet.h"
+
+namespace {
+
+using sddpg::Status;
+namespace compiler = sddpg::compiler;
+namespace formats = sddpg::formats;
+namespace ir = sddpg::ir;
+namespace fidelity = sddpg::fidelity;
+namespace converter = sddpg::converter;
+
+struct CompileArgs {
+  std::vector<std::string> inputs;
+  std::string output;
+  std::string report_path;
+  std::string format;
+  compiler::CompileOptions options;
+  bool quiet = false;
+  std::string verify_states;  // --verify STATES.csv
+  int verify_limit = 1000;
+  double nir_dt_s = sddpg::formats::kDefaultNirDtSeconds;  // --nir-dt for a .nir input
+};
+
+Status RunCompile(const CompileArgs& args, bool* verify_failed) {
+  ASSIGN_OR_RETURN(
+      const ir::SanModel model,
+      formats::LoadSpikingModel(args.inputs, args.format, args.options.timesteps, args.nir_dt_s));
+  auto compiled = compiler::Compile(model, args.options);
+  if (!compiled.ok()) {
+    return compiled.status().WithContext(
+        args.inputs.size() == 2 ? args.inputs[0] + " + " + args.inputs[1] : args.inputs[0]);
+  }
+  // Serialize and verify first: no output file unless all outputs can be made.
+  ASSIGN_OR_RETURN(const std::vector<std::uint8_t> bytes,
+                   formats::SerializeProgram(compiled->program));
+  std::optional<sddpg::fidelity::VerifyReport> verified;
+  if (!args.verify_states.empty()) {
+    ASSIGN_OR_RETURN(verified, fidelity::QuickVerify(compiled->program, model, args.verify_states,
+                                                     args.verify_limit));
+  }
+  std::string report_json = compiler::CompileReportJson(compiled->report);
+  if (verified) {
+    nlohmann::ordered_json merged = nlohmann::ordered_json::parse(report_json);
+    merged["verify"] = nlohmann::ordered_json::parse(sddpg::fidelity::VerifyReportJson(*verified));
+    report_json = merged.dump(2) + "\n";
+  }
+  RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.output, bytes));
+  if (!args.report_path.empty()) {
+    Status written = sddpg::WriteFileAtomically(args.report_path, report_json);
+    if (!written.ok()) {
+      std::remove(args.output.c_str());
+      return written;
+    }
+  }
+  if (!args.quiet) {
+    std::cout << compiler::FormatCompileReport(compiled->report) << "wrote " << args.output << " ("
+              << bytes.size() << " bytes)\n";
+    if (verified) std::cout << "\n" << sddpg::fidelity::FormatVerifyReport(*verified);
+  }
+  if (verified && !verified->passed()) *verify_failed = true;
+  return sddpg::OkStatus();
+}
+
+template <typename Enum>
+CLI::Option* AddEnum(CLI::App* app, const std::string& name, Enum& value,
+                     const std::map<std::string, Enum>& choices, const std::string& help) {
+  return app->add_option(name, value, help)
+      ->transform(CLI::CheckedTransformer(choices, CLI::ignore_case))
+      ->capture_default_str();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "sddpgc: compiles a trained spiking actor network (SDDPG pickles, PyTorch .pt, NIR) into a\n"
+      "Loihi-style program of cores, axons and synapses (.lnet), and inspects both."};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "sddpgc 0.1.0 (lnet schema 1)");
+
+  CompileArgs compile_args;
+  CLI::App* compile = app.add_subcommand("compile",
+                                         "Compile WEIGHTS.p BIAS.p (SDDPG pickle pair), MODEL.pt "
+                                         "or MODEL.nir into NET.lnet, printing the "
+                                         "resource report. On error nothing is written.");
+  compile->add_option("checkpoint", compile_args.inputs, "WEIGHTS.p BIAS.p, or MODEL.pt")
+      ->required()
+      ->check(CLI::ExistingFile);
+  compile->add_option("-o,--output", compile_args.output, "The program to write (.lnet)")
+      ->required();
+  compile->add_option("--timesteps", compile_args.options.timesteps, "T, timesteps per inference")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  compile
+      ->add_option("--format", compile_args.format,
+                   "Override content detection: sddpg, torch or nir")
+      ->check(CLI::IsMember({"sddpg", "torch", "nir"}));
+  AddEnum(compile, "--weight-rounding", compile_args.options.weight_rounding,
+          {{"round", compiler::WeightRounding::kRound},
+           {"truncate", compiler::WeightRounding::kTruncate}},
+          "round (the paper) or truncate (toward zero, as the reference code did)");
+  AddEnum(
+      compile, "--scaling", compile_args.options.scaling,
+      {{"per-layer", compiler::Scaling::kPerLayer}, {"per-neuron", compiler::Scaling::kPerNeuron}},
+      "One scale per layer (the reference), or per neuron in --threshold-profiles groups");
+  compile
+      ->add_option("--threshold-profiles", compile_args.options.threshold_profiles,
+                   "Scale groups (distinct thresholds) per layer for --scaling per-neuron")
+      ->check(CLI::Range(1, 31))
+      ->capture_default_str();
+  AddEnum(compile, "--sign-mode", compile_args.options.sign_handling,
+          {{"split", compiler::SignHandling::kSplit}, {"mixed", compiler::SignHandling::kMixed}},
+          "split: excitatory and inhibitory axons, 8-bit magnitudes (the reference); mixed: one "
+          "signed axon, weights in steps of 2");
+  compile->add_flag("--reference-decays", compile_args.options.reference_decays,
+                    "Use the reference deployment's dU = 2048, dV = 1024 instead of the exact "
+                    "dU = 2047 for d_c = 0.5");
+  AddEnum(compile, "--placement", compile_args.options.placement,
+          {{"pack", compiler::Placement::kPack},
+           {"spread", compiler::Placement::kSpread},
+           {"reference", compiler::Placement::kReference}},
+          "pack: fewest cores; spread: balance synaptic work over cores; reference: the 9-core "
+          "layout of the SDDPG deployment");
+  AddEnum(compile, "--synapse-encoding", compile_args.options.synapse_encoding,
+          {{"auto", compiler::SynapseEncodingChoice::kAuto},
+           {"sparse", compiler::SynapseEncodingChoice::kSparse},
+           {"dense", compiler::SynapseEncodingChoice::kDense}},
+          "auto: fewest synapse-memory bits per list (dense lists store zero weights, which the "
+          "chip reads as synaptic ops); sparse: only non-zero weights; dense: always dense");
+  compile
+      ->add_option("--spread-cores", compile_args.options.spread_cores,
+                   "Cores to spread over with --placement spread (0: one per 64 neurons)")
+      ->check(CLI::Range(0, 100000));
+  compile
+      ->add_option("--chips", compile_args.options.max_chips,
+                   "Most chips the program may use (Kapoho Bay has 2)")
+      ->check(CLI::Range(1, 65535))
+      ->capture_default_str();
+  compile->add_option("--report", compile_args.report_path,
+                      "Also write the resource report as JSON to this file");
+  compile->add_flag("-q,--quiet", compile_args.quiet, "Print nothing on success");
+  compile->add_flag("!--no-source-provenance", compile_args.options.source_provenance,
+                    "Leave the source files, their format and the import conversions out of the "
+                    "program, so that one network compiles to the same bytes from any file "
+                    "format (e.g. the SDDPG pickles and their NIR export)");
+  formats::AddNirDtOption(compile, &compile_args.nir_dt_s);
+  formats::ExportNirArgs export_nir_args;
+  CLI::App* export_nir = formats::AddExportNirCommand(app, &export_nir_args);
+  converter::ConvertArgs convert_args;
+  CLI::App* convert = converter::AddConvertCommand(app, &convert_args);
+  compile
+      ->add_option("--verify", compile_args.verify_states,
+                   "Also run a quick verify (as `sddpgc verify`, default criteria) of the new "
+                   "program against the checkpoint on these states; its report is printed and "
+                   "added to --report as \"verify\". The program is still written when a "
+                   "criterion fails, but the exit code is 2.")
+      ->check(CLI::ExistingFile);
+  compile
+      ->add_option("--verify-limit", compile_args.verify_limit,
+                   "Use at most this many states for --verify")
+      ->check(CLI::Range(1, 100000000))
+      ->capture_default_str();
+
+  fidelity::VerifyArgs verify_args;
+  CLI::App* verify = app.add_subcommand(
+      "verify",
+      "Run NET.lnet on the emulator, its own integers dequantized (exact arithmetic) and the "
+      "float checkpoint on identical Poisson input spikes drawn from STATES.csv, and report "
+      "per-layer spike-count agreement, identical-output fraction, action error and the worst "
+      "inferences. Exit 0 when every criterion holds, 2 when one fails, 1 on bad input.");
+  verify->add_option("program", verify_args.program_path, "The compiled program (.lnet)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  verify
+      ->add_option("--checkpoint", verify_args.checkpoint,
+                   "The float checkpoint it was compiled from: WEIGHTS.p BIAS.p, MODEL.pt or "
+                   "MODEL.nir")
+      ->required()
+      ->check(CLI::ExistingFile);
+  verify
+      ->add_option("--format", verify_args.format,
+                   "Override checkpoint content detection: sddpg, torch or nir")
+      ->check(CLI::IsMember({"sddpg", "torch", "nir"}));
+  verify
+      ->add_option("--states", verify_args.states_path,
+                   "Input probabilities, header p0,...; one inference per row (e.g. nav-eval "
+                   "--record-states)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  verify->add_option("--seed", verify_args.options.seed, "Seed of the Poisson encoder")
+      ->capture_default_str();
+  verify->add_flag("--full-precision-rates", verify_args.full_precision_rates,
+                   "Spike with probability p itself instead of the host's 1/100 rates");
+  verify
+      ->add_option("--reset", verify_args.reset,
+                   "Host reset policy for the emulator: staggered, epoch or none")
+      ->check(CLI::IsMember({"staggered", "epoch", "none"}))
+      ->capture_default_str();
+  verify
+      ->add_option("--limit", verify_args.options.max_inferences,
+                   "Use at most this many states (0: all)")
+      ->check(CLI::NonNegativeNumber);
+  verify->add_option("--worst", verify_args.options.worst, "Worst inferences to list")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  verify
+      ->add_option("--max-action-error", verify_args.options.max_mean_action_error,
+                   "Fail when the mean |action difference| (emulator vs float, [0,1] action "
+                   "scale) exceeds this")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  verify
+      ->add_option("--min-identical", verify_args.options.min_identical_outputs,
+                   "Fail when fewer inferences than this fraction have output counts identical "
+                   "to the float checkpoint's")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  verify
+      ->add_option("--min-emulator-agreement", verify_args.options.min_emulator_agreement,
+                   "Fail when the emulator's outputs equal its dequantized integers' on fewer "
+                   "inferences than this fraction")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  formats::AddNirDtOption(verify, &verify_args.nir_dt_s);
+  verify->add_flag("--json", verify_args.json, "Print the report as JSON instead of tables");
+  verify->add_option("--report", verify_args.report_path, "Also write the JSON report here");
+
+  sddpg::compiler::InspectOptions inspect_options;
+  std::vector<std::string> inspect_paths;
+  CLI::App* inspect = app.add_subcommand(
+      "inspect",
+      "Print what a checkpoint (WEIGHTS.p BIAS.p pair, MODEL.pt or MODEL.nir) or a compiled "
+      "NET.lnet "
+      "holds: per layer its shape, weight and bias ranges (float units, read from the file) "
+      "and T; for a program its layers, scales, thresholds, decays, cores with their "
+      "resources, and the epoch schedule.");
+  inspect->add_option("files", inspect_paths, "Checkpoint file(s) or .lnet program(s)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  inspect->add_flag("--json", inspect_options.json, "Print JSON instead of tables");
+  inspect
+      ->add_option("--timesteps", inspect_options.timesteps,
+                   "T to assume for a checkpoint that does not record it")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  inspect
+      ->add_option("--format", inspect_options.format,
+                   "Override content detection: sddpg, torch, nir or lnet")
+      ->check(CLI::IsMember({"sddpg", "torch", "nir", "lnet"}));
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+
+  if (compile->parsed()) {
+    bool verify_failed = false;
+    const Status status = RunCompile(compile_args, &verify_failed);
+    if (!status.ok()) {
+      std::cerr << "sddpgc compile: error: " << status.message() << "\n";
+      return 1;
+    }
+    if (verify_failed) return fidelity::kVerifyFailedExitCode;
+  }
+  if (export_nir->parsed()) return formats::RunExportNirCommand(export_nir_args);
+  if (convert->parsed()) return converter::RunConvertCommand(convert_args);
+  if (verify->parsed()) {
+    bool passed = false;
+    const Status status = fidelity::RunVerify(verify_args, std::cout, &passed);
+    if (!status.ok()) {
+      std::cerr << "sddpgc verify: error: " << status.message() << "\n";
+      return 1;
+    }
+    if (!passed) return fidelity::kVerifyFailedExitCode;
+  }
+  if (inspect->parsed()) {
+    const Status status = sddpg::compiler::RunInspect(inspect_paths, inspect_options, std::cout);
+    if (!status.ok()) {
+      std::cerr << "sddpgc inspect: error: " << status.message() << "\n";
+      return 1;
+    }
+  }
+  return 0;
+}
