@@ -13,7 +13,10 @@ add_custom_command(
 add_custom_target(sddpg_lnet_schema DEPENDS ${LNET_GENERATED})
 
 sddpg_add_library(formats
-  SOURCES ndarray.cc pickle.cc pickle_writer.cc san_model.cc sddpg_checkpoint.cc torch_pt.cc lnet.cc traces.cc
+  # The pickle reader: codecs, the allow-listed callables and the opcode
+  # machine (pickle_internal.h is what they share).
+  SOURCES ndarray.cc pickle_codecs.cc pickle_callables.cc pickle_machine.cc pickle_writer.cc
+          san_model.cc sddpg_checkpoint.cc torch_pt.cc lnet.cc traces.cc
           checkpoint.cc nir.cc nir_isolated.cc ${LNET_GENERATED}
   PUBLIC_DEPS sddpg_loihi::base sddpg_loihi::loihi_model flatbuffers::flatbuffers
   PRIVATE_DEPS PkgConfig::LIBZIP hdf5::hdf5)

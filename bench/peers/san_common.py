@@ -3,7 +3,7 @@ input spikes, read exactly as loihi-emu reads them.
 
 The checkpoint pickles are loaded with Python's pickle module, as the
 reference implementation does; only run this on files you trust (our C++
-reader, formats/pickle.cc, is the one that is safe on untrusted input).
+reader, formats/pickle_*.cc, is the one that is safe on untrusted input).
 """
 import csv
 import pickle
