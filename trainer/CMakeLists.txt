@@ -3,7 +3,8 @@
 # simulator, and the sddpg-train tool.
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 sddpg_add_library(trainer
-  SOURCES networks.cc nav_env.cc trainer.cc
+  SOURCES networks.cc nav_env.cc trainer_config.cc replay_buffer.cc trainer_snapshot.cc
+          trainer_loop.cc
   # OpenMP lets Eigen split its matrix products over cores (--threads).
   PUBLIC_DEPS sddpg_loihi::base sddpg_loihi::formats sddpg_loihi::nav sddpg_loihi::x86_host
               Eigen3::Eigen OpenMP::OpenMP_CXX
