@@ -24,7 +24,8 @@ endfunction()
 file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
 
 sddpg_add_test(status_test SOURCES status_test.cc file_util_test.cc DEPS sddpg_loihi::base)
-sddpg_add_test(pickle_test SOURCES pickle_test.cc DEPS sddpg_loihi::formats)
+sddpg_add_test(pickle_test SOURCES pickle_test.cc pickle_numpy_test.cc pickle_torch_test.cc
+               DEPS sddpg_loihi::formats)
 sddpg_add_test(checkpoint_test SOURCES sddpg_checkpoint_test.cc torch_pt_test.cc san_model_test.cc
                DEPS sddpg_loihi::formats PkgConfig::LIBZIP)
 sddpg_add_test(lnet_test SOURCES lnet_test.cc DEPS sddpg_loihi::formats)
