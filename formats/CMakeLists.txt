@@ -9,8 +9,10 @@ sddpg_add_library(lnet_io
   PUBLIC_DEPS sddpg_loihi::base sddpg_loihi::loihi_model sddpg_loihi::ir flatbuffers::flatbuffers)
 
 sddpg_add_library(formats
-  SOURCES ndarray.cc pickle.cc pickle_writer.cc sddpg_checkpoint.cc torch_pt.cc traces.cc
-          checkpoint.cc nir.cc nir_isolated.cc
+  # The pickle reader: codecs, the allow-listed callables and the opcode
+  # machine (pickle_internal.h is what they share).
+  SOURCES ndarray.cc pickle_codecs.cc pickle_callables.cc pickle_machine.cc pickle_writer.cc
+          sddpg_checkpoint.cc torch_pt.cc traces.cc checkpoint.cc nir.cc nir_isolated.cc
   PUBLIC_DEPS sddpg_loihi::base sddpg_loihi::loihi_model sddpg_loihi::ir sddpg_loihi::lnet_io
   PRIVATE_DEPS PkgConfig::LIBZIP hdf5::hdf5)
 
