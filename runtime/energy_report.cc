@@ -20,7 +20,10 @@ std::string Line(std::string_view label, loihi::Picojoules e, const std::string&
 EnergyBreakdown ComputeCoreEnergy(const CoreCounters& c, const loihi::EnergyProfile& p,
                                   const loihi::BoardProfile& board) {
   EnergyBreakdown e;
-  e.synaptic_ops_pj = p.synaptic_op_pj * Count(c, Counter::kSynapticOps);
+  // synaptic_ops_sparse is the part of synaptic_ops read from sparse lists.
+  const double sparse = Count(c, Counter::kSynapticOpsSparse);
+  const double dense = Count(c, Counter::kSynapticOps) - sparse;
+  e.synaptic_ops_pj = p.synaptic_op_pj * dense + p.synaptic_op_sparse_pj * sparse;
   e.compartment_updates_pj =
       p.compartment_active_pj * Count(c, Counter::kCompartmentUpdatesActive) +
       p.compartment_inactive_pj * Count(c, Counter::kCompartmentUpdatesInactive);
@@ -43,11 +46,9 @@ EnergyReport ComputeEnergyReport(std::span<const CoreCounters> counters,
   r.profile_name = std::string(profile.name);
   r.board_name = std::string(board.name);
   r.basis = "modelled (profile " + r.profile_name + ", board " + r.board_name + ")";
-  r.barrier_note = "barrier energy 0: profile " + r.profile_name +
-                   " publishes only the barrier latency (" +
-                   std::to_string(static_cast<int>(profile.barrier_1_tile_ns.value)) + ".." +
-                   std::to_string(static_cast<int>(profile.barrier_32_tiles_ns.value)) +
-                   " ns for 1..32 tiles), no energy; not measured to be free";
+  r.barrier_note =
+      "barrier energy 0: profile " + r.profile_name + " publishes only the barrier latency (" +
+      loihi::BarrierCurveText(profile.barrier) + "), no energy; not measured to be free";
   r.per_core.reserve(counters.size());
   std::uint64_t inter_chip = 0;
   for (const CoreCounters& c : counters) {

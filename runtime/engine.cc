@@ -282,17 +282,19 @@ struct EmittedMessage {
   std::uint32_t messages = 0;      // output axons merged
   std::uint32_t axon = 0;          // the first merged axon (the only one if sparse)
   std::uint32_t core = 0;          // target core index
+  std::uint32_t sparse_ops = 0;    // of `ops`, those read from sparse-encoded lists
 };
 
 struct DeliveryTables {
-  const std::uint32_t* syn_offset;   // per global axon, +1 (sparse lists)
-  const std::uint32_t* axon_group;   // per global axon: group, or kNoGroup if sparse
-  const std::uint32_t* dense_row;    // per global axon: its row in dense_weight
-  const std::uint32_t* axon_core;    // per global axon: core index
-  const std::uint32_t* axon_ops;     // per global axon: its list's length
-  const std::int16_t* weight;        // per synapse: SynapticInput / 2^6
-  const std::uint32_t* target;       // per synapse: global compartment
-  const std::int16_t* dense_weight;  // padded dense rows
+  const std::uint32_t* syn_offset;       // per global axon, +1 (sparse lists)
+  const std::uint32_t* axon_group;       // per global axon: group, or kNoGroup if sparse
+  const std::uint32_t* dense_row;        // per global axon: its row in dense_weight
+  const std::uint32_t* axon_core;        // per global axon: core index
+  const std::uint32_t* axon_ops;         // per global axon: its list's length
+  const std::uint32_t* axon_sparse_ops;  // per global axon: its length if Sparse-encoded, else 0
+  const std::int16_t* weight;            // per synapse: SynapticInput / 2^6
+  const std::uint32_t* target;           // per synapse: global compartment
+  const std::int16_t* dense_weight;      // padded dense rows
   const DeliveryGroup* groups;
   std::uint32_t* group_count;         // per group, all zero between steps
   const EmittedMessage* vms;          // what pending[0, n_emitted) index
@@ -311,6 +313,7 @@ inline void DeliverOne(std::uint32_t a, const DeliveryTables& t, std::uint32_t* 
   t.touched[core] = 1;
   CoreCounters& cc = counters[core];
   cc.value[Idx(Counter::kSynapticOps)] += t.axon_ops[a];
+  cc.value[Idx(Counter::kSynapticOpsSparse)] += t.axon_sparse_ops[a];
   cc.value[Idx(Counter::kMessagesIn)] += 1;
   const std::uint32_t g = t.axon_group[a];
   if (g != kNoGroup) {
@@ -357,16 +360,19 @@ void DeliverMessages(const std::uint32_t* __restrict messages, std::size_t n_emi
     count[g] = 0;
     const std::uint32_t* __restrict in = bucket + bucket_begin[g];
     std::uint64_t ops = 0;
+    std::uint64_t sparse_ops = 0;
     std::uint64_t msgs = 0;
     for (std::uint32_t r = 0; r < c; ++r) {
       const EmittedMessage& vm = t.vms[in[r]];
       rows[r] = vm.row;
       ops += vm.ops;
+      sparse_ops += vm.sparse_ops;
       msgs += vm.messages;
     }
     t.touched[grp.core] = 1;
     CoreCounters& cc = counters[grp.core];
     cc.value[Idx(Counter::kSynapticOps)] += ops;
+    cc.value[Idx(Counter::kSynapticOpsSparse)] += sparse_ops;
     cc.value[Idx(Counter::kMessagesIn)] += msgs;
     t.block_add(t.dense_weight, rows, c, grp.len, q + grp.base);
   }
@@ -456,10 +462,11 @@ struct Engine::Impl {
   std::vector<std::uint32_t> out_target;  // global axon per output-axon entry
 
   // Input axons and synapses, global index.
-  std::vector<std::uint32_t> syn_offset;  // +1
-  std::vector<std::uint32_t> axon_group;  // kNoGroup for sparse lists
-  std::vector<std::uint32_t> dense_row;   // offset into dense_weight
-  std::vector<std::uint32_t> axon_ops;    // list length per axon
+  std::vector<std::uint32_t> syn_offset;       // +1
+  std::vector<std::uint32_t> axon_group;       // kNoGroup for sparse lists
+  std::vector<std::uint32_t> dense_row;        // offset into dense_weight
+  std::vector<std::uint32_t> axon_ops;         // list length per axon
+  std::vector<std::uint32_t> axon_sparse_ops;  // list length per Sparse-encoded axon, else 0
   std::vector<std::uint32_t> axon_core;
   std::vector<std::int16_t> weight;
   std::vector<std::uint32_t> target;
@@ -529,12 +536,12 @@ void Engine::Impl::Step() {
   const std::uint32_t s = ++step;
 
   // (1) deliver the messages sent at step s-1.
-  const DeliveryTables tables{
-      syn_offset.data(), axon_group.data(),    dense_row.data(), axon_core.data(),
-      axon_ops.data(),   weight.data(),        target.data(),    dense_weight.data(),
-      groups.data(),     group_count.data(),   vms.data(),       bucket_begin.data(),
-      bucket.data(),     active_groups.data(), rows.data(),      touched.data(),
-      block_add};
+  const DeliveryTables tables{syn_offset.data(),   axon_group.data(),  dense_row.data(),
+                              axon_core.data(),    axon_ops.data(),    axon_sparse_ops.data(),
+                              weight.data(),       target.data(),      dense_weight.data(),
+                              groups.data(),       group_count.data(), vms.data(),
+                              bucket_begin.data(), bucket.data(),      active_groups.data(),
+                              rows.data(),         touched.data(),     block_add};
   DeliverMessages(pending.data(), pending_emitted, pending_size, tables, q.data(), counters.data());
 
   // (2) update and (3) emit, core by core. Sizes and counters live in locals
@@ -702,7 +709,9 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
   e.syn_offset.push_back(0);
   e.axon_group.reserve(total_axons);
   e.dense_row.reserve(total_axons);
-  e.axon_ops.reserve(total_axons);  // (base, padded length) -> group index.
+  e.axon_ops.reserve(total_axons);
+  e.axon_sparse_ops.reserve(total_axons);
+  // (base, padded length) -> group index.
   std::map<std::pair<std::uint32_t, std::uint32_t>, std::uint32_t> group_index;
   std::vector<std::int16_t> units_scratch;
   std::vector<bool> seen_scratch;
@@ -770,6 +779,7 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
       const std::uint32_t end = c.axon_synapse_offset[a + 1];
       e.axon_core.push_back(static_cast<std::uint32_t>(k));
       e.axon_ops.push_back(end - first);
+      e.axon_sparse_ops.push_back(f.encoding() == lnet::SynapseEncoding::Sparse ? end - first : 0);
       // The list's weights in SynapticInput units and its target range.
       std::uint32_t lo = std::numeric_limits<std::uint32_t>::max();
       std::uint32_t hi = 0;
@@ -924,11 +934,13 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
           }
           merged->row = row;
           merged->ops += e.axon_ops[a];
+          merged->sparse_ops += e.axon_sparse_ops[a];
           merged->messages += 1;
           continue;
         }
       }
-      e.vms.push_back({g, e.dense_row[a], e.axon_ops[a], 1, a, e.axon_core[a]});
+      e.vms.push_back(
+          {g, e.dense_row[a], e.axon_ops[a], 1, a, e.axon_core[a], e.axon_sparse_ops[a]});
     }
     e.vm_offset[c + 1] = static_cast<std::uint32_t>(e.vms.size());
   }
@@ -1090,11 +1102,12 @@ std::size_t Engine::memory_bytes() const {
   return sizeof(Impl) + b(e.cores) + b(e.id_to_index) + b(e.u) + b(e.v) + b(e.refractory) + b(e.q) +
          b(e.spiked) + b(e.runs) + b(e.emit) + b(e.last_spike_step) + b(e.profiles) +
          b(e.out_target) + b(e.syn_offset) + b(e.axon_group) + b(e.dense_row) + b(e.axon_ops) +
-         b(e.axon_core) + b(e.weight) + b(e.target) + b(e.dense_weight) + b(e.groups) +
-         b(e.group_count) + b(e.bucket_begin) + b(e.vm_offset) + b(e.vms) + b(e.bucket) +
-         b(e.active_groups) + b(e.input_offset) + b(e.input_axon) + b(e.output_compartment) +
-         b(e.pending) + b(e.rows) + b(e.host) + b(e.spikes) + b(e.output_counts) +
-         b(e.last_output) + b(e.layer_counts) + b(e.counters) + b(e.quiet) + b(e.touched);
+         b(e.axon_sparse_ops) + b(e.axon_core) + b(e.weight) + b(e.target) + b(e.dense_weight) +
+         b(e.groups) + b(e.group_count) + b(e.bucket_begin) + b(e.vm_offset) + b(e.vms) +
+         b(e.bucket) + b(e.active_groups) + b(e.input_offset) + b(e.input_axon) +
+         b(e.output_compartment) + b(e.pending) + b(e.rows) + b(e.host) + b(e.spikes) +
+         b(e.output_counts) + b(e.last_output) + b(e.layer_counts) + b(e.counters) + b(e.quiet) +
+         b(e.touched);
 }
 
 }  // namespace sddpg::runtime

@@ -70,20 +70,18 @@ struct CompRoutes {
   std::uint32_t hops_inter_chip = 0;
 };
 
-// A routed message waiting to enter link `hop` of its route at time t.
+// Message `msg` (index in the step's injection order) reaches the router of
+// hop msg_hop[msg] of its route at time t: from its core (hop 0) or at the
+// end of crossing the previous link. A message has at most one event at a
+// time, so (t, msg) orders events totally: earliest first, ties in
+// injection order.
 struct Event {
   double t;
-  double waited;  // queueing so far
-  std::uint32_t seq;
-  std::uint32_t route;
-  std::uint32_t hop;
-  std::uint32_t next;  // hop 0: the same core's next routed message (inject index) or kNone
+  std::uint32_t msg;
 };
-
-// Min-heap order on (t, seq): earliest first, ties in injection order.
 struct Later {
   bool operator()(const Event& a, const Event& b) const {
-    return a.t > b.t || (a.t == b.t && a.seq > b.seq);
+    return a.t > b.t || (a.t == b.t && a.msg > b.msg);
   }
 };
 
@@ -131,6 +129,8 @@ StatusOr<TimingPerInference> PerInference(const TimingTotals& totals, std::uint6
   r.hops_inter_chip = static_cast<double>(totals.hops_inter_chip) * k;
   r.queueing_delay_ns = totals.queueing_delay_ns * k;
   r.max_queueing_delay_ns = totals.max_queueing_delay_ns;
+  r.backpressure_stall_ns = totals.backpressure_stall_ns * k;
+  r.blocked_messages = static_cast<double>(totals.blocked_messages) * k;
   r.max_link_utilisation = totals.max_link_utilisation;
   r.cores = totals.cores;
   for (CoreStageTime& c : r.cores) {
@@ -160,18 +160,29 @@ struct TimingModel::Impl {
 
   std::vector<LinkInfo> links;
   std::vector<double> link_occupancy;
-  std::vector<double> link_free;  // per step
-  std::vector<double> link_busy;  // per step
+  std::uint32_t link_buffer = 0;  // messages per link buffer, 0 = unbounded
 
   // Per-step scratch, sized at Create.
-  // Routed messages of the step in injection order, and the event heap.
-  // Each core's messages leave in time order, so the heap holds only the
-  // next one of each core plus those in the network: it stays small.
-  std::vector<Event> inject;
+  // Per link: busy time; idle (no message crossing or held at its end);
+  // its buffer as an intrusive FIFO over msg_next (head, tail, count); the
+  // messages waiting for a slot in it, an intrusive FIFO too.
+  std::vector<double> link_busy;
+  std::vector<std::uint8_t> link_idle;
+  std::vector<std::uint32_t> fifo_head, fifo_tail, fifo_count;
+  std::vector<std::uint32_t> wait_head, wait_tail;
+  // Per message of the step (within-tile and routed), in injection order:
+  // route (or kWithinTile), core index, nominal leave time (no stall), hop,
+  // time it reached its current router, its queueing so far, list link.
+  std::vector<std::uint32_t> msg_route, msg_core, msg_hop, msg_next;
+  std::vector<double> msg_nominal, msg_arrive, msg_waited;
+  // The event heap: each core's next routed message plus those in the
+  // network, so it stays around the number of sending cores.
   std::vector<Event> heap;
   std::vector<double> core_clock;  // end of (B)
   std::vector<std::uint32_t> core_spikes;
   std::vector<std::uint32_t> core_messages;
+  std::vector<std::uint32_t> core_first_msg, core_end_msg, core_cursor;
+  std::vector<double> core_stall;
   std::vector<CoreCounters> delta;
 
   // Baseline for the counter deltas.
@@ -203,6 +214,19 @@ struct TimingModel::Impl {
 
   Status ComputeDeltas(const Engine& engine);
   void Time(const Engine& engine);
+
+  // The network simulation of Time() (per-step state below).
+  void Issue(std::size_t core);
+  void Cross(std::uint32_t link, std::uint32_t msg, double t);
+  bool Admit(std::uint32_t link, std::uint32_t msg, double t);
+  void LeaveOrigin(std::uint32_t msg, std::uint32_t hop, double t);
+  void Release(std::uint32_t link, double t);
+  std::size_t n_events_ = 0;
+  double end_ = 0.0;
+  double queueing_ = 0.0;
+  double max_queueing_ = 0.0;
+  double backpressure_ = 0.0;
+  std::uint64_t blocked_ = 0;
 };
 
 Status TimingModel::Impl::ComputeDeltas(const Engine& engine) {
@@ -261,49 +285,47 @@ void TimingModel::Impl::Time(const Engine& engine) {
   const loihi::EnergyProfile& p = options.profile;
   const double msg_in = p.message_in_ns.value;
   const double syn_op = p.synaptic_op_ns.value;
+  const double syn_op_sparse = p.synaptic_op_sparse_ns.value;
   const double active_ns = p.compartment_active_ns.value;
   const double inactive_ns = p.compartment_inactive_ns.value;
   const double spike_out = p.spike_out_ns.value;
   const double msg_out = p.message_out_ns.value;
-  const double within = p.spike_within_tile_ns.value;
 
   StepTiming& st = last;
   st.step = engine.current_step();
-  st.messages = 0;
-  st.messages_within_tile = 0;
-  st.hops_east_west = 0;
-  st.hops_north_south = 0;
-  st.hops_inter_chip = 0;
-  double end = 0.0;
+  end_ = 0.0;
 
   // (A) and (B) from the counter deltas.
   const std::size_t ncores = core_id.size();
   for (std::size_t k = 0; k < ncores; ++k) {
     const CoreCounters& d = delta[k];
     CoreStageTime& c = st.cores[k];
+    const std::uint64_t sparse = d.value[Idx(Counter::kSynapticOpsSparse)];
+    const std::uint64_t dense = d.value[Idx(Counter::kSynapticOps)] - sparse;
     c.input_ns = {static_cast<double>(d.value[Idx(Counter::kMessagesIn)]) * msg_in +
-                  static_cast<double>(d.value[Idx(Counter::kSynapticOps)]) * syn_op};
+                  static_cast<double>(dense) * syn_op +
+                  static_cast<double>(sparse) * syn_op_sparse};
     c.update_ns = {
         static_cast<double>(d.value[Idx(Counter::kCompartmentUpdatesActive)]) * active_ns +
         static_cast<double>(d.value[Idx(Counter::kCompartmentUpdatesInactive)]) * inactive_ns};
     core_clock[k] = c.input_ns.value + c.update_ns.value;
   }
 
-  // (C): spikes arrive grouped by core, ascending. Injection times are
+  // (C): spikes arrive grouped by core, ascending. Nominal leave times are
   // base + spikes x spike_out + messages x message_out (counts so far on the
   // core), not a running sum, so that they carry no accumulated rounding.
-  std::size_t n_inject = 0;
-  std::size_t n_events = 0;
-  std::uint32_t seq = 0;
+  std::size_t n_msgs = 0;
   std::uint64_t within_msgs = 0;
   std::uint64_t ew = 0;
   std::uint64_t ns = 0;
   std::uint64_t ic = 0;
   const CompRoutes* const cr = comp_routes.data();
   const std::uint32_t* const orr = out_route.data();
-  Event* const inj = inject.data();
   std::fill(core_spikes.begin(), core_spikes.end(), 0u);
   std::fill(core_messages.begin(), core_messages.end(), 0u);
+  std::fill(core_first_msg.begin(), core_first_msg.end(), 0u);
+  std::fill(core_end_msg.begin(), core_end_msg.end(), 0u);
+  std::fill(core_stall.begin(), core_stall.end(), 0.0);
   const std::span<const std::uint32_t> spikes = engine.last_step_spikes();
   std::size_t i = 0;
   std::size_t k = 0;
@@ -314,7 +336,7 @@ void TimingModel::Impl::Time(const Engine& engine) {
     const double clock = core_clock[k];
     std::uint32_t n_spk = 0;
     std::uint32_t sent = 0;
-    std::size_t first_inject = n_inject;
+    core_first_msg[k] = static_cast<std::uint32_t>(n_msgs);
     for (; i < spikes.size() && spikes[i] < run_end; ++i) {
       const CompRoutes& c = cr[spikes[i]];
       within_msgs += c.within_tile;
@@ -323,80 +345,83 @@ void TimingModel::Impl::Time(const Engine& engine) {
       ic += c.hops_inter_chip;
       const double base = clock + static_cast<double>(++n_spk) * spike_out;
       for (std::uint32_t j = c.out_begin; j < c.out_end; ++j) {
-        const double t = base + static_cast<double>(++sent) * msg_out;
-        const std::uint32_t r = orr[j];
-        if (r & kWithinTile) {
-          end = std::max(end, t + within);
-        } else {
-          inj[n_inject] = Event{t, 0.0, seq, r, 0, static_cast<std::uint32_t>(n_inject + 1)};
-          ++n_inject;
-        }
-        ++seq;
+        msg_nominal[n_msgs] = base + static_cast<double>(++sent) * msg_out;
+        msg_route[n_msgs] = orr[j];
+        msg_core[n_msgs] = static_cast<std::uint32_t>(k);
+        ++n_msgs;
       }
     }
-    if (n_inject > first_inject) {
-      inj[n_inject - 1].next = kNone;
-      heap[n_events++] = inj[first_inject];
-    }
+    core_end_msg[k] = static_cast<std::uint32_t>(n_msgs);
     core_spikes[k] = n_spk;
     core_messages[k] = sent;
   }
-  st.messages = seq;
+  st.messages = n_msgs;
   st.messages_within_tile = within_msgs;
   st.hops_east_west = ew;
   st.hops_north_south = ns;
   st.hops_inter_chip = ic;
+
+  // The network, in global time order (see the header for the rules).
+  std::fill(link_busy.begin(), link_busy.end(), 0.0);
+  std::fill(link_idle.begin(), link_idle.end(), std::uint8_t{1});
+  std::fill(fifo_count.begin(), fifo_count.end(), 0u);
+  std::fill(wait_head.begin(), wait_head.end(), kNone);
+  queueing_ = 0.0;
+  max_queueing_ = 0.0;
+  backpressure_ = 0.0;
+  blocked_ = 0;
+  n_events_ = 0;
+  for (std::size_t c = 0; c < ncores; ++c) {
+    core_cursor[c] = core_first_msg[c];
+    Issue(c);
+  }
+  Event* const h = heap.data();
+  const Route* const rt = routes.data();
+  while (n_events_ > 0) {
+    std::pop_heap(h, h + n_events_, Later{});
+    const Event e = h[--n_events_];
+    const std::uint32_t m = e.msg;
+    const Route& route = rt[msg_route[m]];
+    const std::uint32_t hop = msg_hop[m];
+    if (hop == route.link_count) {  // delivered into the target core's input
+      end_ = std::max(end_, e.t);
+      max_queueing_ = std::max(max_queueing_, msg_waited[m]);
+      Release(route_links[route.link_begin + hop - 1], e.t);
+      continue;
+    }
+    const std::uint32_t l = route_links[route.link_begin + hop];
+    if (Admit(l, m, e.t)) {
+      LeaveOrigin(m, hop, e.t);
+    } else {
+      // The buffer is full: m waits at its origin (its core stalls, or it
+      // holds the link it has just crossed) until a slot frees.
+      ++blocked_;
+      msg_next[m] = kNone;
+      if (wait_head[l] == kNone) {
+        wait_head[l] = m;
+      } else {
+        msg_next[wait_tail[l]] = m;
+      }
+      wait_tail[l] = m;
+    }
+  }
+
+  double output_end = 0.0;
   for (std::size_t c = 0; c < ncores; ++c) {
     CoreStageTime& ct = st.cores[c];
     ct.output_ns = {static_cast<double>(core_spikes[c]) * spike_out +
-                    static_cast<double>(core_messages[c]) * msg_out};
-    end = std::max(end, core_clock[c] + ct.output_ns.value);
+                    static_cast<double>(core_messages[c]) * msg_out + core_stall[c]};
+    output_end = std::max(output_end, core_clock[c] + ct.output_ns.value);
   }
+  end_ = std::max(end_, output_end);
 
-  // The network, in global time order.
-  std::fill(link_free.begin(), link_free.end(), 0.0);
-  std::fill(link_busy.begin(), link_busy.end(), 0.0);
-  double queueing = 0.0;
-  double max_queueing = 0.0;
-  Event* const h = heap.data();
-  const Route* const rt = routes.data();
-  std::make_heap(h, h + n_events, Later{});
-  while (n_events > 0) {
-    std::pop_heap(h, h + n_events, Later{});
-    Event e = h[--n_events];
-    if (e.hop == 0 && e.next != kNone) {
-      h[n_events++] = inj[e.next];
-      std::push_heap(h, h + n_events, Later{});
-    }
-    const Route& route = rt[e.route];
-    for (;;) {
-      const std::uint32_t l = route_links[route.link_begin + e.hop];
-      const double start = std::max(e.t, link_free[l]);
-      const double wait = start - e.t;
-      const double occ = link_occupancy[l];
-      queueing += wait;
-      e.waited += wait;
-      e.t = start + occ;
-      link_free[l] = e.t;
-      link_busy[l] += occ;
-      if (++e.hop == route.link_count) {
-        end = std::max(end, e.t);
-        max_queueing = std::max(max_queueing, e.waited);
-        break;
-      }
-      // Still the earliest event: take its next hop without the heap.
-      if (n_events == 0 || !Later{}(e, h[0])) continue;
-      h[n_events++] = e;
-      std::push_heap(h, h + n_events, Later{});
-      break;
-    }
-  }
-
-  st.active_ns = {end};
+  st.active_ns = {end_};
   st.barrier_ns = loihi::BarrierTime(p, static_cast<int>(engine.tiles_in_use()));
   st.latency_ns = st.active_ns + st.barrier_ns;
-  st.queueing_delay_ns = {queueing};
-  st.max_queueing_delay_ns = {max_queueing};
+  st.queueing_delay_ns = {queueing_};
+  st.max_queueing_delay_ns = {max_queueing_};
+  st.backpressure_stall_ns = {backpressure_};
+  st.blocked_messages = blocked_;
   double busiest = 0.0;
   st.busiest_link = -1;
   for (std::size_t l = 0; l < link_busy.size(); ++l) {
@@ -419,6 +444,8 @@ void TimingModel::Impl::Time(const Engine& engine) {
   tt.hops_inter_chip += st.hops_inter_chip;
   tt.queueing_delay_ns = tt.queueing_delay_ns + st.queueing_delay_ns;
   tt.max_queueing_delay_ns = std::max(tt.max_queueing_delay_ns, st.max_queueing_delay_ns);
+  tt.backpressure_stall_ns = tt.backpressure_stall_ns + st.backpressure_stall_ns;
+  tt.blocked_messages += st.blocked_messages;
   tt.max_link_utilisation = std::max(tt.max_link_utilisation, st.max_link_utilisation);
   for (std::size_t c = 0; c < ncores; ++c) {
     CoreStageTime& a = tt.cores[c];
@@ -426,6 +453,103 @@ void TimingModel::Impl::Time(const Engine& engine) {
     a.input_ns = a.input_ns + b.input_ns;
     a.update_ns = a.update_ns + b.update_ns;
     a.output_ns = a.output_ns + b.output_ns;
+  }
+}
+
+// Core c sends its next messages: within-tile ones need no link and arrive
+// spike_within_tile after they leave; the first routed one becomes an event.
+// Leave times are nominal + the core's stall so far.
+void TimingModel::Impl::Issue(std::size_t c) {
+  const double within = options.profile.spike_within_tile_ns.value;
+  std::uint32_t j = core_cursor[c];
+  const std::uint32_t stop = core_end_msg[c];
+  for (; j < stop && (msg_route[j] & kWithinTile); ++j) {
+    end_ = std::max(end_, msg_nominal[j] + core_stall[c] + within);
+  }
+  if (j < stop) {
+    const double t = msg_nominal[j] + core_stall[c];
+    msg_hop[j] = 0;
+    msg_arrive[j] = t;
+    msg_waited[j] = 0.0;
+    heap[n_events_++] = Event{t, j};
+    std::push_heap(heap.data(), heap.data() + n_events_, Later{});
+    ++j;
+  }
+  core_cursor[c] = j;
+}
+
+// m starts crossing link l at t.
+void TimingModel::Impl::Cross(std::uint32_t l, std::uint32_t m, double t) {
+  const double wait = t - msg_arrive[m];
+  queueing_ += wait;
+  msg_waited[m] += wait;
+  const double occ = link_occupancy[l];
+  link_busy[l] += occ;
+  link_idle[l] = 0;
+  msg_hop[m] += 1;
+  msg_arrive[m] = t + occ;
+  heap[n_events_++] = Event{t + occ, m};
+  std::push_heap(heap.data(), heap.data() + n_events_, Later{});
+}
+
+// m, at l's router at t, enters l (idle link) or its buffer; false: full.
+bool TimingModel::Impl::Admit(std::uint32_t l, std::uint32_t m, double t) {
+  if (link_idle[l]) {
+    Cross(l, m, t);
+    return true;
+  }
+  if (link_buffer != 0 && fifo_count[l] >= link_buffer) return false;
+  msg_next[m] = kNone;
+  if (fifo_count[l] == 0) {
+    fifo_head[l] = m;
+  } else {
+    msg_next[fifo_tail[l]] = m;
+  }
+  fifo_tail[l] = m;
+  fifo_count[l] += 1;
+  return true;
+}
+
+// m has entered link `hop` of its route (its buffer or the link itself) at
+// t: what it was holding is free. Its core sends on (hop 0), or the link it
+// had crossed is released.
+void TimingModel::Impl::LeaveOrigin(std::uint32_t m, std::uint32_t hop, double t) {
+  if (hop == 0) {
+    Issue(msg_core[m]);
+    return;
+  }
+  const Route& route = routes[msg_route[m]];
+  Release(route_links[route.link_begin + hop - 1], t);
+}
+
+// Link l's last message has left it at t: l starts its buffer's head, and
+// the slot that frees takes the first message waiting for it, which in turn
+// frees its own origin (a chain back along the blocked route, or a stalled
+// core that sends on).
+void TimingModel::Impl::Release(std::uint32_t l, double t) {
+  for (;;) {
+    if (fifo_count[l] == 0) {
+      link_idle[l] = 1;
+      return;
+    }
+    const std::uint32_t x = fifo_head[l];
+    fifo_head[l] = msg_next[x];
+    fifo_count[l] -= 1;
+    Cross(l, x, t);
+    const std::uint32_t w = wait_head[l];
+    if (w == kNone) return;
+    wait_head[l] = msg_next[w];
+    const double blocked = t - msg_arrive[w];
+    backpressure_ += blocked;
+    Admit(l, w, t);  // l is crossing x and has a free slot: w enters the buffer
+    const std::uint32_t hop = msg_hop[w];
+    if (hop == 0) {
+      core_stall[msg_core[w]] += blocked;
+      Issue(msg_core[w]);
+      return;
+    }
+    const Route& route = routes[msg_route[w]];
+    l = route_links[route.link_begin + hop - 1];
   }
 }
 
@@ -437,6 +561,7 @@ StatusOr<TimingModel> TimingModel::Create(const formats::Program& program,
   const loihi::EnergyProfile& p = options.profile;
   const std::pair<std::string_view, double> latencies[] = {
       {"synaptic_op_ns", p.synaptic_op_ns.value},
+      {"synaptic_op_sparse_ns", p.synaptic_op_sparse_ns.value},
       {"compartment_active_ns", p.compartment_active_ns.value},
       {"compartment_inactive_ns", p.compartment_inactive_ns.value},
       {"spike_out_ns", p.spike_out_ns.value},
@@ -445,10 +570,14 @@ StatusOr<TimingModel> TimingModel::Create(const formats::Program& program,
       {"spike_within_tile_ns", p.spike_within_tile_ns.value},
       {"hop_east_west_ns", p.hop_east_west_ns.value},
       {"hop_north_south_ns", p.hop_north_south_ns.value},
-      {"barrier_1_tile_ns", p.barrier_1_tile_ns.value},
-      {"barrier_32_tiles_ns", p.barrier_32_tiles_ns.value},
   };
   for (const auto& [field, v] : latencies) RETURN_IF_ERROR(CheckLatency(p.name, field, v));
+  RETURN_IF_ERROR(loihi::ValidateBarrierCurve(p.name, p.barrier));
+  if (p.link_buffer_messages < 0) {
+    return InvalidArgumentError(
+        "timing profile '" + std::string(p.name) + "': link_buffer_messages (" +
+        std::to_string(p.link_buffer_messages) + ") must be >= 0 (0: unbounded)");
+  }
   const int chips = program.geometry->num_chips;
   if (chips > 1) {
     if (chips > options.board.chips) {
@@ -573,15 +702,33 @@ StatusOr<TimingModel> TimingModel::Create(const formats::Program& program,
 
   m.link_occupancy.reserve(m.links.size());
   for (const LinkInfo& l : m.links) m.link_occupancy.push_back(l.occupancy_ns.value);
-  m.link_free.assign(m.links.size(), 0.0);
-  m.link_busy.assign(m.links.size(), 0.0);
+  const std::size_t nlinks = m.links.size();
+  m.link_buffer = static_cast<std::uint32_t>(p.link_buffer_messages);
+  m.link_busy.assign(nlinks, 0.0);
+  m.link_idle.assign(nlinks, 1);
+  m.fifo_head.assign(nlinks, kNone);
+  m.fifo_tail.assign(nlinks, kNone);
+  m.fifo_count.assign(nlinks, 0);
+  m.wait_head.assign(nlinks, kNone);
+  m.wait_tail.assign(nlinks, kNone);
   // Each compartment spikes at most once a step: at most total_out messages.
-  m.inject.resize(std::max<std::uint64_t>(total_out, 1));
-  m.heap.resize(std::max<std::uint64_t>(total_out, 1));
+  const std::size_t max_msgs = std::max<std::uint64_t>(total_out, 1);
+  m.msg_route.assign(max_msgs, 0);
+  m.msg_core.assign(max_msgs, 0);
+  m.msg_hop.assign(max_msgs, 0);
+  m.msg_next.assign(max_msgs, kNone);
+  m.msg_nominal.assign(max_msgs, 0.0);
+  m.msg_arrive.assign(max_msgs, 0.0);
+  m.msg_waited.assign(max_msgs, 0.0);
+  m.heap.resize(max_msgs);
   const std::size_t ncores = m.core_id.size();
   m.core_clock.assign(ncores, 0.0);
   m.core_spikes.assign(ncores, 0);
   m.core_messages.assign(ncores, 0);
+  m.core_first_msg.assign(ncores, 0);
+  m.core_end_msg.assign(ncores, 0);
+  m.core_cursor.assign(ncores, 0);
+  m.core_stall.assign(ncores, 0.0);
   m.delta.resize(ncores);
   m.prev.resize(ncores);
   m.last.cores.resize(ncores);
@@ -638,9 +785,13 @@ std::size_t TimingModel::memory_bytes() const {
   const Impl& m = *impl_;
   auto b = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
   return sizeof(Impl) + b(m.core_id) + b(m.comp_end) + b(m.comp_routes) + b(m.out_route) +
-         b(m.routes) + b(m.route_links) + b(m.links) + b(m.link_occupancy) + b(m.link_free) +
-         b(m.link_busy) + b(m.inject) + b(m.heap) + b(m.core_clock) + b(m.core_spikes) +
-         b(m.core_messages) + b(m.delta) + b(m.prev) + b(m.last.cores) + b(m.totals.cores);
+         b(m.routes) + b(m.route_links) + b(m.links) + b(m.link_occupancy) + b(m.link_busy) +
+         b(m.link_idle) + b(m.fifo_head) + b(m.fifo_tail) + b(m.fifo_count) + b(m.wait_head) +
+         b(m.wait_tail) + b(m.msg_route) + b(m.msg_core) + b(m.msg_hop) + b(m.msg_next) +
+         b(m.msg_nominal) + b(m.msg_arrive) + b(m.msg_waited) + b(m.heap) + b(m.core_clock) +
+         b(m.core_spikes) + b(m.core_messages) + b(m.core_first_msg) + b(m.core_end_msg) +
+         b(m.core_cursor) + b(m.core_stall) + b(m.delta) + b(m.prev) + b(m.last.cores) +
+         b(m.totals.cores);
 }
 
 // ------------------------------------------------------------ formatting
@@ -657,6 +808,8 @@ std::string FormatStepTiming(const StepTiming& s) {
   AppendField(out, "hops_ic", s.hops_inter_chip);
   AppendField(out, "queueing_ns", s.queueing_delay_ns.value);
   AppendField(out, "max_queueing_ns", s.max_queueing_delay_ns.value);
+  AppendField(out, "backpressure_ns", s.backpressure_stall_ns.value);
+  AppendField(out, "blocked", s.blocked_messages);
   AppendField(out, "max_link_util", s.max_link_utilisation);
   out += " busiest_link=" + std::to_string(s.busiest_link);
   AppendCores(out, s.cores);
@@ -675,6 +828,8 @@ std::string FormatTimingTotals(const TimingTotals& t) {
   AppendField(out, "hops_ic", t.hops_inter_chip);
   AppendField(out, "queueing_ns", t.queueing_delay_ns.value);
   AppendField(out, "max_queueing_ns", t.max_queueing_delay_ns.value);
+  AppendField(out, "backpressure_ns", t.backpressure_stall_ns.value);
+  AppendField(out, "blocked", t.blocked_messages);
   AppendField(out, "max_link_util", t.max_link_utilisation);
   AppendCores(out, t.cores);
   return out;

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <utility>
+
 #include <set>
 #include <string>
 
@@ -18,6 +20,9 @@ TEST(EnergyProfileTest, Davies2018Table2) {
   EXPECT_NE(p.source.find("IEEE Micro"), std::string_view::npos);
   EXPECT_DOUBLE_EQ(p.synaptic_op_pj.value, 23.6);
   EXPECT_DOUBLE_EQ(p.synaptic_op_ns.value, 3.5);
+  // Davies 2018 does not tell the encodings apart: one cost for both.
+  EXPECT_DOUBLE_EQ(p.synaptic_op_sparse_pj.value, 23.6);
+  EXPECT_DOUBLE_EQ(p.synaptic_op_sparse_ns.value, 3.5);
   EXPECT_DOUBLE_EQ(p.compartment_active_pj.value, 81.0);
   EXPECT_DOUBLE_EQ(p.compartment_active_ns.value, 8.4);
   EXPECT_DOUBLE_EQ(p.compartment_inactive_pj.value, 52.0);
@@ -41,6 +46,10 @@ TEST(EnergyProfileTest, SanafeCalibratedSet) {
   EXPECT_NE(p.source.find("SANA-FE"), std::string_view::npos);
   EXPECT_DOUBLE_EQ(p.synaptic_op_pj.value, 35.5);
   EXPECT_DOUBLE_EQ(p.synaptic_op_ns.value, 3.8);
+  // SANA-FE's loihi_sparse_synapse: cheaper in energy, slower per entry.
+  EXPECT_DOUBLE_EQ(p.synaptic_op_sparse_pj.value, 33.6);
+  EXPECT_DOUBLE_EQ(p.synaptic_op_sparse_ns.value, 4.7);
+  EXPECT_EQ(p.link_buffer_messages, 16);
   // Access 51.2 pJ / 6.0 ns; an updated compartment adds 21.6 pJ / 3.7 ns.
   EXPECT_DOUBLE_EQ(p.compartment_inactive_pj.value, 51.2);
   EXPECT_DOUBLE_EQ(p.compartment_inactive_ns.value, 6.0);
@@ -80,18 +89,47 @@ TEST(EnergyProfileTest, NamesUniqueAndSourced) {
   EXPECT_EQ(names.size(), 2u);
 }
 
-TEST(BarrierTest, LinearInTileCount) {
+TEST(BarrierTest, DaviesIsLinearInTileCount) {
   const EnergyProfile& d = kDavies2018Profile;
   EXPECT_DOUBLE_EQ(BarrierTime(d, 1).value, 113.0);
   EXPECT_DOUBLE_EQ(BarrierTime(d, 32).value, 465.0);
   EXPECT_DOUBLE_EQ(BarrierTime(d, 0).value, 113.0);  // treated as 1 tile
   // 113 + 16 * (465 - 113) / 31 = 113 + 181.677... = 294.677...
   EXPECT_NEAR(BarrierTime(d, 17).value, 294.677419, 1e-5);
+  // Two chips (64 tiles) extrapolate the line: 465 + 32 * 352 / 31 = 828.354...
+  EXPECT_NEAR(BarrierTime(d, 64).value, 828.354839, 1e-5);
+  EXPECT_EQ(BarrierCurveText(d.barrier), "linear 1..32 tiles: 113..465 ns");
+}
+
+TEST(BarrierTest, SanafeIsAStepTableByTileCount) {
+  // SANA-FE's loihi.yaml: {1: 0.6, 2: 1.0, 4: 1.4, 29: 1.8} us, the value of
+  // the largest key not above the tile count.
   const EnergyProfile& s = kSanafeProfile;
-  EXPECT_DOUBLE_EQ(BarrierTime(s, 1).value, 600.0);
-  EXPECT_DOUBLE_EQ(BarrierTime(s, 32).value, 1800.0);
-  // Two chips (64 tiles) extrapolate: 1800 + 32 * 1200 / 31 = 3038.709...
-  EXPECT_NEAR(BarrierTime(s, 64).value, 3038.709677, 1e-5);
+  const std::pair<int, double> expected[] = {
+      {0, 600.0},  {1, 600.0},   {2, 1000.0},  {3, 1000.0},  {4, 1400.0},
+      {5, 1400.0}, {28, 1400.0}, {29, 1800.0}, {32, 1800.0}, {40, 1800.0},
+  };
+  for (const auto& [tiles, ns] : expected) {
+    EXPECT_DOUBLE_EQ(BarrierTime(s, tiles).value, ns) << tiles << " tiles";
+  }
+  EXPECT_EQ(BarrierCurveText(s.barrier), "steps {1: 600, 2: 1000, 4: 1400, 29: 1800} ns by tiles");
+}
+
+TEST(BarrierTest, CurvesAreValidated) {
+  for (const EnergyProfile& p : EnergyProfiles()) {
+    EXPECT_TRUE(ValidateBarrierCurve(p.name, p.barrier).ok()) << p.name;
+  }
+  BarrierCurve c = kSanafeProfile.barrier;
+  c.points[2].tiles = 2;  // not ascending
+  const Status bad = ValidateBarrierCurve("x", c);
+  EXPECT_EQ(bad.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(bad.message().find("not above the previous one"), std::string::npos);
+  c = kSanafeProfile.barrier;
+  c.count = 0;
+  EXPECT_FALSE(ValidateBarrierCurve("x", c).ok());
+  c = kSanafeProfile.barrier;
+  c.points[1].ns = {-1.0};
+  EXPECT_FALSE(ValidateBarrierCurve("x", c).ok());
 }
 
 TEST(MeshRouteTest, DimensionOrderedHops) {

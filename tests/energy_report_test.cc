@@ -58,6 +58,24 @@ TEST(EnergyReportTest, SanafeHandCase) {
   EXPECT_EQ(e.barrier_pj.value, 0.0);
 }
 
+TEST(EnergyReportTest, SparseSynapticOpsPriceTheirOwnCost) {
+  // 400 of the 1000 synaptic ops read sparse lists: sanafe 600 x 35.5 +
+  // 400 x 33.6 = 21300 + 13440 = 34740 pJ; davies2018 one cost, 1000 x 23.6.
+  CoreCounters c = HandCore();
+  c[Counter::kSynapticOpsSparse] = 400;
+  EXPECT_NEAR(
+      ComputeCoreEnergy(c, loihi::kSanafeProfile, loihi::kKapohoBayBoard).synaptic_ops_pj.value,
+      34740.0, 1e-9);
+  EXPECT_NEAR(
+      ComputeCoreEnergy(c, loihi::kDavies2018Profile, loihi::kKapohoBayBoard).synaptic_ops_pj.value,
+      23600.0, 1e-9);
+  // All sparse: 1000 x 33.6.
+  c[Counter::kSynapticOpsSparse] = 1000;
+  EXPECT_NEAR(
+      ComputeCoreEnergy(c, loihi::kSanafeProfile, loihi::kKapohoBayBoard).synaptic_ops_pj.value,
+      33600.0, 1e-9);
+}
+
 TEST(EnergyReportTest, ReportSumsCoresAndSaysItIsModelled) {
   CoreCounters a = HandCore();
   CoreCounters b;
@@ -102,7 +120,7 @@ TEST(EnergyReportTest, NoInterChipNoteWithoutInterChipHops) {
   const std::vector<CoreCounters> cores = {c};
   const EnergyReport r = ComputeEnergyReport(cores, loihi::kSanafeProfile, loihi::kNahuku32Board);
   EXPECT_TRUE(r.inter_chip_note.empty());
-  EXPECT_TRUE(HasSubstr(r.barrier_note, "600..1800 ns"));
+  EXPECT_TRUE(HasSubstr(r.barrier_note, "steps {1: 600, 2: 1000, 4: 1400, 29: 1800} ns"));
   EXPECT_EQ(r.basis, "modelled (profile sanafe, board nahuku32)");
 }
 

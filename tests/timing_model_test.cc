@@ -4,14 +4,14 @@
 //   sanafe:     synaptic_op 3.8, message_in 16.0, compartment active 9.7
 //               (6.0 access + 3.7 update), inactive 6.0, spike_out 30.0,
 //               message_out 5.1, within tile 2.1, hop E-W 4.1, N-S 6.5,
-//               barrier 600 (1 tile) .. 1800 (32 tiles) ns
+//               barrier steps {1: 600, 2: 1000, 4: 1400, 29: 1800} ns
 //   davies2018: synaptic_op 3.5, active 8.4, inactive 5.3, spike_out /
 //               message_out / message_in 0, hop E-W 4.1, barrier 113 .. 465 ns
 //   kapoho_bay: inter-chip hop 100 ns
 //
-// BarrierTime interpolates linearly in tile count between the two ends:
-// sanafe at 2 tiles = 600 + 1200/31 = 638.7096774193548 ns, at 3 tiles =
-// 600 + 2400/31 = 677.4193548387097 ns.
+// sanafe's barrier is SANA-FE's step table (the value of the largest key not
+// above the tile count): 2 tiles and 3 tiles both take the 2-tile step,
+// 1000 ns. davies2018's is the line 113 (1 tile) .. 465 ns (32 tiles).
 //
 // The relay compartment (dU = dV = 4095, vth_mant 60, weight 120) fed by a
 // host spike sent while the engine is at step s-1 receives it at step s+1
@@ -43,8 +43,8 @@ using lnet::Synapse;
 using lnet::SynapseEncoding;
 
 constexpr double kEps = 1e-9;
-constexpr double kSanafeBarrier2 = 600.0 + 1200.0 / 31.0;
-constexpr double kSanafeBarrier3 = 600.0 + 2400.0 / 31.0;
+constexpr double kSanafeBarrier2 = 1000.0;
+constexpr double kSanafeBarrier3 = 1000.0;
 
 using ::sddpg::testing::HasSubstr;
 
@@ -449,12 +449,21 @@ TEST(TimingModelTest, BarrierCostByTileCount) {
     double barrier;
   };
   // One inactive update per core (sanafe 6.0, davies2018 5.3), all cores in
-  // parallel, then the barrier at the profile's 1-tile or 32-tile end.
+  // parallel, then the barrier: sanafe's step of the largest key <= tiles of
+  // {1: 600, 2: 1000, 4: 1400, 29: 1800}; davies2018's line at its ends and
+  // at 17 tiles, 113 + 16 x 352/31 = 294.6774193548387.
   const Case cases[] = {
       {1, Sanafe(), 6.0, 600.0},
+      {2, Sanafe(), 6.0, 1000.0},
+      {3, Sanafe(), 6.0, 1000.0},
+      {4, Sanafe(), 6.0, 1400.0},
+      {5, Sanafe(), 6.0, 1400.0},
+      {28, Sanafe(), 6.0, 1400.0},
+      {29, Sanafe(), 6.0, 1800.0},
       {32, Sanafe(), 6.0, 1800.0},
       {1, TimingOptions{}, 5.3, 113.0},
       {32, TimingOptions{}, 5.3, 465.0},
+      {17, TimingOptions{}, 5.3, 113.0 + 16.0 * 352.0 / 31.0},
   };
   for (const Case& c : cases) {
     const formats::Program p = IdleTiles(c.tiles);
@@ -473,6 +482,196 @@ TEST(TimingModelTest, BarrierCostByTileCount) {
   TimingModel t = MakeTiming(p, Sanafe());
   StepAndObserve(e, t);
   EXPECT_NEAR(t.last_step().latency_ns.value, 6.0 + 600.0, kEps);
+}
+
+// ------------------------------------------------ sparse lists, back pressure
+
+// A profile in which only message_out (1 ns), the E-W hop (10 ns) and the
+// N-S hop (200 ns) take time, so that link contention is easy to follow by
+// hand; barrier 0.
+TimingOptions LinkOnly(int buffer, double hop_ew = 10.0, double hop_ns = 200.0) {
+  TimingOptions o;
+  loihi::EnergyProfile& p = o.profile;
+  p.synaptic_op_ns = {0.0};
+  p.synaptic_op_sparse_ns = {0.0};
+  p.compartment_active_ns = {0.0};
+  p.compartment_inactive_ns = {0.0};
+  p.spike_out_ns = {0.0};
+  p.message_out_ns = {1.0};
+  p.message_in_ns = {0.0};
+  p.spike_within_tile_ns = {0.0};
+  p.hop_east_west_ns = {hop_ew};
+  p.hop_north_south_ns = {hop_ns};
+  p.barrier = {.shape = loihi::BarrierShape::kSteps, .count = 1, .points = {{{1, {0.0}}}}};
+  p.link_buffer_messages = buffer;
+  return o;
+}
+
+TEST(TimingModelTest, SparseListsCostTheirOwnLatency) {
+  // sanafe: a dense entry takes 3.8 ns, a sparse one 4.7 ns (SANA-FE's
+  // loihi_sparse_synapse); davies2018 has one cost, 3.5 ns, for both.
+  // The relay (core 0) sends one message to core 1, whose input axon has
+  // three synapses, dense or sparse. At step 3 core 1 takes the message:
+  // input = 16 + 3 x 3.8 = 27.4 (dense) or 16 + 3 x 4.7 = 30.1 (sparse);
+  // davies2018: 0 + 3 x 3.5 = 10.5 either way.
+  for (const bool sparse : {false, true}) {
+    Builder b;
+    lnet::CoreT& src = b.Core(0, 0, 0, 0, 0, 1, kRelay);
+    Builder::Axon(src, 0);
+    Builder::Out(src, 0, {AxonTarget(0, 1, 0)});
+    lnet::CoreT& dst = b.Core(1, 0, 1, 0, 0, 3, kSink);
+    const SynapseEncoding enc = sparse ? SynapseEncoding::Sparse : SynapseEncoding::Dense;
+    dst.axon_format.emplace_back(SignMode::Excitatory, 0, 8, enc);
+    for (std::uint16_t c = 0; c < 3; ++c) dst.synapses.emplace_back(c, 120);
+    dst.axon_synapse_offset.push_back(3);
+    dst.num_input_axons = 1;
+    dst.synapse_bits = static_cast<std::uint64_t>(
+        loihi::SynapseListBits(
+            3, 8, sparse ? loihi::SynapseEncoding::kSparse : loihi::SynapseEncoding::kDense, 2)
+            .value());
+    const formats::Program p = b.Take();
+    for (const bool use_sanafe : {true, false}) {
+      Engine e = MakeEngine(p);
+      TimingModel t = MakeTiming(p, use_sanafe ? Sanafe() : TimingOptions{});
+      ASSERT_OK(e.SendHostSpike(0, 0));
+      StepAndObserve(e, t);
+      StepAndObserve(e, t);
+      StepAndObserve(e, t);
+      const CoreCounters& c1 = e.counters()[1];
+      EXPECT_EQ(c1[Counter::kSynapticOps], 3u);
+      EXPECT_EQ(c1[Counter::kSynapticOpsSparse], sparse ? 3u : 0u);
+      const double expected = use_sanafe ? (sparse ? 30.1 : 27.4) : 10.5;
+      EXPECT_NEAR(t.last_step().cores[1].input_ns.value, expected, kEps)
+          << "sparse " << sparse << " sanafe " << use_sanafe;
+    }
+  }
+}
+
+// One relay compartment (core 0, tile (0,0)) whose spike sends n_east
+// messages to core 1 on tile (1,0), then `north` messages to core 2 on
+// tile (0,1), in that output-axon order.
+formats::Program FanOutProgram(int n_east, int north, int east_dy = 0) {
+  Builder b;
+  lnet::CoreT& src = b.Core(0, 0, 0, 0, 0, 1, kRelay);
+  Builder::Axon(src, 0);
+  std::vector<AxonTarget> targets;
+  for (int i = 0; i < n_east; ++i) targets.emplace_back(0, 1, static_cast<std::uint32_t>(i));
+  for (int i = 0; i < north; ++i) targets.emplace_back(0, 2, static_cast<std::uint32_t>(i));
+  Builder::Out(src, 0, targets);
+  lnet::CoreT& east = b.Core(1, 0, 1, east_dy, 0, 1, kSink);
+  for (int i = 0; i < n_east; ++i) Builder::Axon(east, 0);
+  if (north > 0) {
+    lnet::CoreT& n = b.Core(2, 0, 0, 1, 0, 1, kSink);
+    for (int i = 0; i < north; ++i) Builder::Axon(n, 0);
+  }
+  return b.Take();
+}
+
+TEST(TimingModelTest, BackPressureStallsTheSendingCore) {
+  // LinkOnly(16): 40 messages east then 1 north leave the relay's core at
+  // nominal times j = 1..41 ns (j x message_out). The east link takes
+  // 10 ns a message, so it is the bottleneck: m1 crosses at once (the
+  // crossing message is not in the buffer) and m_k starts at 1 + 10(k-1),
+  // the last east delivery at 1 + 10 x 40 = 401 ns, with or without a
+  // buffer limit.
+  //
+  // Buffer occupancy when m_j arrives at j (before any stall): m2..m_(j-1)
+  // admitted, of which floor((j-1)/10) have started, so
+  // j - 2 - floor((j-1)/10) wait. That reaches 16 first at j = 19:
+  // m19 is blocked at 19 ns until m3 starts at 21 (stall 2). From then on
+  // every message tries 1 ns after the previous one got in and waits for
+  // the next start: m_j (j >= 19) is admitted at 1 + 10(j-17), so the core's
+  // stall after m_j is 1 + 10(j-17) - j = 9j - 169; after m40 it is 191 ns
+  // (blocked m19: 2 ns, m20..m40: 9 ns each; 22 blockings, 191 ns).
+  //
+  // The north message (m41) then leaves at 41 + 191 = 232 and arrives at
+  // 232 + 200 = 432 ns: back pressure makes the step 31 ns longer than with
+  // unbounded buffers, where it leaves at 41 and arrives at 241 (step 401).
+  // The core's output stage is 41 x 1 + 191 = 232 ns.
+  //
+  // Queueing (start - arrival at the router), east link only:
+  //   m1..m18 arrive at k, start at 10k - 9: sum of 9k - 9 = 1377;
+  //   m19 arrives at 19 and starts at 1 + 10 x 18 = 181: 162;
+  //   m20..m40 arrive at 10k - 178 (1 ns after m_(k-1) got in)
+  //   and start at 10k - 9: 169 each, 21 x 169 = 3549.
+  //   Total 1377 + 162 + 3549 = 5088; the largest, 169.
+  // Unbounded: m_k waits 9k - 9 for k = 1..40: 7020, the largest 351.
+  const formats::Program p = FanOutProgram(40, 1);
+  struct Case {
+    int buffer;
+    double active, stall, output, queueing, max_queueing;
+    std::uint64_t blocked;
+  };
+  for (const Case& c : {Case{16, 432.0, 191.0, 232.0, 5088.0, 169.0, 22},
+                        Case{0, 401.0, 0.0, 41.0, 7020.0, 351.0, 0}}) {
+    Engine e = MakeEngine(p);
+    TimingModel t = MakeTiming(p, LinkOnly(c.buffer));
+    ASSERT_OK(e.SendHostSpike(0, 0));
+    StepAndObserve(e, t);
+    StepAndObserve(e, t);
+    const StepTiming& s = t.last_step();
+    ASSERT_EQ(s.messages, 41u);
+    EXPECT_NEAR(s.active_ns.value, c.active, kEps) << c.buffer;
+    EXPECT_NEAR(s.backpressure_stall_ns.value, c.stall, kEps) << c.buffer;
+    EXPECT_EQ(s.blocked_messages, c.blocked) << c.buffer;
+    EXPECT_NEAR(s.cores[0].output_ns.value, c.output, kEps) << c.buffer;
+    EXPECT_NEAR(s.queueing_delay_ns.value, c.queueing, 1e-6) << c.buffer;
+    EXPECT_NEAR(s.max_queueing_delay_ns.value, c.max_queueing, kEps) << c.buffer;
+    EXPECT_NEAR(s.latency_ns.value, c.active, kEps);  // barrier 0
+    // The east link is busy 40 x 10 ns either way.
+    EXPECT_NEAR(s.max_link_utilisation, 400.0 / c.active, kEps);
+  }
+}
+
+TEST(TimingModelTest, BackPressureHoldsTheUpstreamLink) {
+  // LinkOnly(1, E-W 1 ns, N-S 10 ns): 5 messages from tile (0,0) to tile
+  // (1,1): east 1 hop, then north 1 hop; they leave the core at 1..5 ns.
+  // Buffers of one message (the crossing one not counted):
+  //   m1: east 1..2, north 2..12.
+  //   m2: east 2..3; at 3 north is busy, its buffer empty: m2 waits in it.
+  //   m3: east 3..4; at 4 north's buffer is full: m3 blocks, holding the
+  //       east link.  m4 at 4: east is held, its buffer empty: m4 waits in
+  //       it.  m5 at 5: east's buffer is full: the core stalls.
+  //   12: m1 delivered; m2 starts north 12..22; m3 takes the freed slot
+  //       (blocked 8) and frees east: m4 starts east 12..13; m5 takes east's
+  //       slot (blocked 7 = the core's stall).
+  //   13: m4 finds north's buffer full (m3): blocks, holding east.
+  //   22: m3 starts north 22..32; m4 gets in (blocked 9); m5 starts east
+  //       22..23.  23: m5 blocks on north (m4's slot).
+  //   32: m4 starts north 32..42, m5 gets in (blocked 9).  42: m5 north
+  //       42..52; delivered at 52.
+  // Blocked 4 times, 8 + 7 + 9 + 9 = 33 ns. Queueing per message (east +
+  // north): m1 0, m2 0 + 9, m3 0 + 18, m4 8 + 19, m5 17 + 19 = 90, largest
+  // 36. The core's output stage: 5 x 1 + 7 = 12 ns. With unbounded buffers
+  // the north link alone serializes them: starts 2, 12, 22, 32, 42 against
+  // arrivals 2..6, the same 90 ns of queueing and the same end, 52 ns, but
+  // no stall.
+  const formats::Program p = FanOutProgram(5, 0, /*east_dy=*/1);
+  for (const int buffer : {1, 0}) {
+    Engine e = MakeEngine(p);
+    TimingModel t = MakeTiming(p, LinkOnly(buffer, 1.0, 10.0));
+    ASSERT_EQ(t.links().size(), 2u);
+    ASSERT_OK(e.SendHostSpike(0, 0));
+    StepAndObserve(e, t);
+    StepAndObserve(e, t);
+    const StepTiming& s = t.last_step();
+    EXPECT_NEAR(s.active_ns.value, 52.0, kEps) << buffer;
+    EXPECT_NEAR(s.queueing_delay_ns.value, 90.0, kEps) << buffer;
+    EXPECT_NEAR(s.max_queueing_delay_ns.value, 36.0, kEps) << buffer;
+    EXPECT_EQ(s.blocked_messages, buffer == 1 ? 4u : 0u);
+    EXPECT_NEAR(s.backpressure_stall_ns.value, buffer == 1 ? 33.0 : 0.0, kEps);
+    EXPECT_NEAR(s.cores[0].output_ns.value, buffer == 1 ? 12.0 : 5.0, kEps);
+  }
+}
+
+TEST(TimingModelTest, NegativeLinkBufferOrBadBarrierIsRejected) {
+  TimingOptions o = LinkOnly(-1);
+  EXPECT_STATUS(TimingModel::Create(OneHopProgram(), o).status(), StatusCode::kInvalidArgument,
+                "link_buffer_messages (-1) must be >= 0");
+  o = LinkOnly(16);
+  o.profile.barrier.points[0].tiles = 2;
+  EXPECT_STATUS(TimingModel::Create(OneHopProgram(), o).status(), StatusCode::kInvalidArgument,
+                "barrier starts at 2 tiles; expected 1");
 }
 
 TEST(TimingModelTest, TwoChipPlacementOneInterChipMessage) {
@@ -696,11 +895,13 @@ TEST(TimingModelTest, FunctionalAndCycleGiveIdenticalSpikesAndCounts) {
   EXPECT_DOUBLE_EQ(per->messages, static_cast<double>(tt.messages) / 4.0);
   EXPECT_DOUBLE_EQ(per->cores[1].input_ns.value, tt.cores[1].input_ns.value / 4.0);
   EXPECT_DOUBLE_EQ(per->max_link_utilisation, tt.max_link_utilisation);
-  // Stage input time over the run is messages_in x 16 + synaptic ops x 3.8.
+  // Stage input time over the run is messages_in x 16 + dense synaptic ops
+  // x 3.8 + sparse ones x 4.7.
   const CoreCounters& c1 = cycle.counters()[1];
+  const auto sparse = static_cast<double>(c1[Counter::kSynapticOpsSparse]);
   EXPECT_NEAR(tt.cores[1].input_ns.value,
               static_cast<double>(c1[Counter::kMessagesIn]) * 16.0 +
-                  static_cast<double>(c1[Counter::kSynapticOps]) * 3.8,
+                  (static_cast<double>(c1[Counter::kSynapticOps]) - sparse) * 3.8 + sparse * 4.7,
               1e-6 * tt.cores[1].input_ns.value);
   t.ResetTotals();
   EXPECT_EQ(t.totals().steps, 0u);

@@ -17,8 +17,12 @@
 #ifndef SDDPG_LOIHI_MODEL_ENERGY_PROFILE_H_
 #define SDDPG_LOIHI_MODEL_ENERGY_PROFILE_H_
 
+#include <array>
 #include <compare>
+#include <cstddef>
+#include <cstdint>
 #include <span>
+#include <string>
 #include <string_view>
 
 #include "sddpg/base/status.h"
@@ -47,8 +51,31 @@ struct Watts {
   friend constexpr auto operator<=>(const Watts&, const Watts&) = default;
 };
 
+// The end-of-timestep barrier's latency as a function of the tiles taking
+// part: a few (tiles, ns) points, ascending in tiles, the first at 1 tile.
+//  kLinear: straight lines between consecutive points, the last segment
+//           extended beyond the last point (Davies 2018 gives a range "1..32
+//           tiles: 113..465 ns" and nothing between);
+//  kSteps:  the value of the largest point whose tile count is not above the
+//           count (SANA-FE's loihi.yaml gives the barrier as such a table).
+// Fewer than 1 tile counts as 1. See BarrierTime.
+enum class BarrierShape : std::uint8_t { kLinear, kSteps };
+struct BarrierPoint {
+  int tiles = 1;
+  Nanoseconds ns;
+};
+inline constexpr std::size_t kMaxBarrierPoints = 8;
+struct BarrierCurve {
+  BarrierShape shape = BarrierShape::kLinear;
+  std::size_t count = 0;  // points used, 1..kMaxBarrierPoints
+  std::array<BarrierPoint, kMaxBarrierPoints> points{};
+  constexpr std::span<const BarrierPoint> used() const { return {points.data(), count}; }
+};
+
 // Per-event costs of one chip. Event definitions (what a counter counts):
-//  synaptic_op           one synapse entry read and added to a dendrite
+//  synaptic_op           one synapse entry read and added to a dendrite, from
+//                        a dense-encoded list (synaptic_op_sparse: from a
+//                        sparse-encoded list, whose entries carry an index)
 //  compartment_active    one compartment updated in a step in which it had
 //                        input or non-zero state
 //  compartment_inactive  one compartment visited with nothing to do
@@ -57,14 +84,15 @@ struct Watts {
 //  message_in            one spike message received by a core
 //  spike_within_tile     one message delivered to a core of the same tile
 //  hop_east_west / hop_north_south   one mesh hop between adjacent tiles
-//  barrier               the end-of-timestep barrier; linear in tile count
-//                        (see BarrierTime)
+//  barrier               the end-of-timestep barrier (see BarrierCurve)
 struct EnergyProfile {
   std::string_view name;
   std::string_view source;
 
-  Picojoules synaptic_op_pj;
+  Picojoules synaptic_op_pj;  // dense lists
   Nanoseconds synaptic_op_ns;
+  Picojoules synaptic_op_sparse_pj;  // sparse lists
+  Nanoseconds synaptic_op_sparse_ns;
   Picojoules compartment_active_pj;
   Nanoseconds compartment_active_ns;
   Picojoules compartment_inactive_pj;
@@ -81,18 +109,21 @@ struct EnergyProfile {
   Nanoseconds hop_east_west_ns;
   Picojoules hop_north_south_pj;
   Nanoseconds hop_north_south_ns;
-  // Barrier latency at 1 tile and at kBarrierMaxTiles tiles (no energy is
-  // published for it by either source).
-  Nanoseconds barrier_1_tile_ns;
-  Nanoseconds barrier_32_tiles_ns;
+  // Barrier latency by tile count (no energy is published for it by either
+  // source).
+  BarrierCurve barrier;
+  // Messages one mesh link's router buffer holds while they wait for the
+  // link; a message finding it full waits upstream (back pressure, see
+  // runtime/timing_model.h). 0: unbounded.
+  int link_buffer_messages = 0;
 };
-
-inline constexpr int kBarrierMaxTiles = 32;
 
 // Davies 2018 Table 2. No separate spike-generation, message-out or
 // message-in costs are given (0 here): the table's "spike within a tile" and
 // "tile hop" rows cover a spike's transport; learning (synaptic update,
-// 120 pJ / 6.1 ns) is not used by the SAN and not listed.
+// 120 pJ / 6.1 ns) is not used by the SAN and not listed. One synaptic-op
+// cost for both list encodings (the table does not tell them apart). Barrier:
+// the table's range "1..32 tiles: 113..465 ns", read as a line.
 inline constexpr EnergyProfile kDavies2018Profile{
     .name = "davies2018",
     .source =
@@ -100,6 +131,8 @@ inline constexpr EnergyProfile kDavies2018Profile{
         "IEEE Micro 38(1) 2018, Table 2 (pre-silicon, 0.75 V)",
     .synaptic_op_pj = {23.6},
     .synaptic_op_ns = {3.5},
+    .synaptic_op_sparse_pj = {23.6},
+    .synaptic_op_sparse_ns = {3.5},
     .compartment_active_pj = {81.0},
     .compartment_active_ns = {8.4},
     .compartment_inactive_pj = {52.0},
@@ -116,8 +149,12 @@ inline constexpr EnergyProfile kDavies2018Profile{
     .hop_east_west_ns = {4.1},
     .hop_north_south_pj = {4.0},
     .hop_north_south_ns = {6.5},
-    .barrier_1_tile_ns = {113.0},
-    .barrier_32_tiles_ns = {465.0},
+    .barrier = {.shape = BarrierShape::kLinear,
+                .count = 2,
+                .points = {{{1, {113.0}}, {32, {465.0}}}}},
+    // Not in Davies 2018: SANA-FE's 16 (see kSanafeProfile), so that both
+    // profiles model the same network structure.
+    .link_buffer_messages = 16,
 };
 
 // SANA-FE's calibrated Loihi set. SANA-FE charges every compartment a
@@ -127,6 +164,12 @@ inline constexpr EnergyProfile kDavies2018Profile{
 // within a tile: SANA-FE's loihi.yaml charges no energy for it (its energy is
 // folded into message out) and keeps Davies' 2.1 ns latency. The synaptic-op
 // latency is 3.8 ns as LOIHI.md records (some versions of loihi.yaml use 4.0).
+// Sparse synapse lists (loihi.yaml's loihi_sparse_synapse) cost 33.6 pJ /
+// 4.7 ns per entry. Links have 16-entry buffers with back pressure. The
+// barrier is loihi.yaml's step table by tile count,
+// {1: 0.6, 2: 1.0, 4: 1.4, 29: 1.8 us}, as recorded in issue 19's review of
+// that file (provenance of our SANA-FE figures: ../shared/reference/sanafe/
+// README.md).
 inline constexpr EnergyProfile kSanafeProfile{
     .name = "sanafe",
     .source =
@@ -134,6 +177,8 @@ inline constexpr EnergyProfile kSanafeProfile{
         "Boyle et al., IEEE TCAD 2025)",
     .synaptic_op_pj = {35.5},
     .synaptic_op_ns = {3.8},
+    .synaptic_op_sparse_pj = {33.6},
+    .synaptic_op_sparse_ns = {4.7},
     .compartment_active_pj = {51.2 + 21.6},
     .compartment_active_ns = {6.0 + 3.7},
     .compartment_inactive_pj = {51.2},
@@ -150,8 +195,10 @@ inline constexpr EnergyProfile kSanafeProfile{
     .hop_east_west_ns = {4.1},
     .hop_north_south_pj = {4.2},
     .hop_north_south_ns = {6.5},
-    .barrier_1_tile_ns = {600.0},
-    .barrier_32_tiles_ns = {1800.0},
+    .barrier = {.shape = BarrierShape::kSteps,
+                .count = 4,
+                .points = {{{1, {600.0}}, {2, {1000.0}}, {4, {1400.0}}, {29, {1800.0}}}}},
+    .link_buffer_messages = 16,
 };
 
 // All chip profiles, davies2018 first.
@@ -160,17 +207,37 @@ std::span<const EnergyProfile> EnergyProfiles();
 // Looks a profile up by exact name. NotFound lists the known names.
 StatusOr<const EnergyProfile*> FindEnergyProfile(std::string_view name);
 
-// Barrier latency for `tiles` participating tiles. Both sources give only the
-// 1-tile and 32-tile ends; we interpolate linearly in tile count (our
-// assumption: a barrier is a tree/mesh wave whose cost grows with the tiles it
-// spans). Fewer than 1 tile counts as 1; more than 32 (a multi-chip system)
-// extrapolates the same line, which is an uncalibrated estimate.
+// Barrier latency for `tiles` participating tiles under p.barrier (see
+// BarrierCurve). Beyond the last point (more tiles than the source measured,
+// e.g. a multi-chip system) the value is an uncalibrated estimate: the last
+// step for kSteps, the last segment extended for kLinear.
 constexpr Nanoseconds BarrierTime(const EnergyProfile& p, int tiles) {
+  const std::span<const BarrierPoint> pts = p.barrier.used();
+  if (pts.empty()) return {0.0};
   const int t = tiles < 1 ? 1 : tiles;
-  const double slope = (p.barrier_32_tiles_ns.value - p.barrier_1_tile_ns.value) /
-                       static_cast<double>(kBarrierMaxTiles - 1);
-  return {p.barrier_1_tile_ns.value + slope * static_cast<double>(t - 1)};
+  if (p.barrier.shape == BarrierShape::kSteps || pts.size() == 1) {
+    Nanoseconds v = pts[0].ns;
+    for (const BarrierPoint& b : pts) {
+      if (b.tiles <= t) v = b.ns;
+    }
+    return v;
+  }
+  // kLinear: the segment [i-1, i] holding t (the last one beyond the end).
+  std::size_t i = 1;
+  while (i + 1 < pts.size() && pts[i].tiles < t) ++i;
+  const BarrierPoint& a = pts[i - 1];
+  const BarrierPoint& b = pts[i];
+  const double slope = (b.ns.value - a.ns.value) / static_cast<double>(b.tiles - a.tiles);
+  return {a.ns.value + slope * static_cast<double>(t - a.tiles)};
 }
+
+// Human-readable curve, e.g. "steps {1: 600, 2: 1000, 4: 1400, 29: 1800} ns"
+// or "linear 1..32 tiles: 113..465 ns" (for reports).
+std::string BarrierCurveText(const BarrierCurve& curve);
+
+// InvalidArgument unless the curve has 1..kMaxBarrierPoints points, the first
+// at 1 tile, tile counts strictly ascending and latencies finite and >= 0.
+Status ValidateBarrierCurve(std::string_view profile, const BarrierCurve& curve);
 
 struct EventCost {
   Picojoules energy_pj;

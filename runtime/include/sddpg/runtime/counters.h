@@ -8,7 +8,7 @@
 // counters generically through kCounterInfo (name, unit, description).
 //
 // Which core a counter is charged to:
-//  - synaptic_ops, messages_in, host_spikes_in: the core that RECEIVES the
+//  - synaptic_ops (and its sparse part), messages_in, host_spikes_in: the core that RECEIVES the
 //    message (its synapse memory is read, its input port takes the message);
 //  - spikes_out, messages_out, hops_*, messages_within_tile: the core that
 //    SENDS (the route of a message is charged to its source, counted when the
@@ -39,8 +39,10 @@ enum class Counter : std::uint8_t {
   kBarrierSyncs,
   kHostSpikesIn,
   kCompartmentsReset,
+  // Appended (reports list counters in this order; new ones go last).
+  kSynapticOpsSparse,
 };
-inline constexpr std::size_t kNumCounters = 13;
+inline constexpr std::size_t kNumCounters = 14;
 
 struct CounterInfo {
   Counter counter;
@@ -76,6 +78,8 @@ inline constexpr std::array<CounterInfo, kNumCounters> kCounterInfo = {{
      "spikes injected by the host (embedded x86) into the core's input axons"},
     {Counter::kCompartmentsReset, "compartments_reset", "compartment",
      "compartments hard-reset by the host (u = v = 0, refractory cleared)"},
+    {Counter::kSynapticOpsSparse, "synaptic_ops_sparse", "synapse_entry",
+     "of synaptic_ops, the entries read from sparse-encoded synapse lists (the rest are dense)"},
 }};
 
 constexpr const CounterInfo& GetCounterInfo(Counter c) {

@@ -4,7 +4,8 @@
 // the engine itself never computes energy.
 //
 // Categories (per core and in total, picojoules):
-//   synaptic_ops         synaptic_ops x synaptic_op
+//   synaptic_ops         (synaptic_ops - synaptic_ops_sparse) x synaptic_op
+//                        + synaptic_ops_sparse x synaptic_op_sparse
 //   compartment_updates  active x compartment_active + inactive x compartment_inactive
 //   spike_routing        spikes_out x spike_out + messages_out x message_out
 //                        + messages_in x message_in + messages_within_tile x

@@ -10,9 +10,10 @@
 //   Engine engine = ...;  TimingModel timing = ...;   // same Program
 //   for each step:  engine.Send*(...);  engine.Step();  timing.Observe(engine);
 //
-// All latencies come from a loihi::EnergyProfile (synaptic_op, message_in,
-// compartment_active / _inactive, spike_out, message_out, spike_within_tile,
-// hop_east_west / hop_north_south, BarrierTime) and a loihi::BoardProfile
+// All latencies come from a loihi::EnergyProfile (synaptic_op and
+// synaptic_op_sparse, message_in, compartment_active / _inactive, spike_out,
+// message_out, spike_within_tile, hop_east_west / hop_north_south,
+// link_buffer_messages, BarrierTime) and a loihi::BoardProfile
 // (inter_chip_hop) of loihi_model/energy_profile.h; none is re-typed here.
 // Times are double nanoseconds (loihi::Nanoseconds) from the start of the
 // step.
@@ -22,7 +23,9 @@
 // Step s on every core k, three stages back to back from time 0 (the end of
 // step s-1's barrier):
 //
-//  (A) input   = messages_in(k, s) x message_in + synaptic_ops(k, s) x synaptic_op.
+//  (A) input   = messages_in(k, s) x message_in + dense synaptic ops(k, s) x
+//      synaptic_op + synaptic_ops_sparse(k, s) x synaptic_op_sparse (the
+//      entries of sparse-encoded lists cost their own latency).
 //      The messages are those the engine delivers at step s: sent by
 //      compartments at step s-1 (they crossed the mesh during step s-1, before
 //      its barrier, and wait in k's input buffer) or by the host while the
@@ -42,7 +45,10 @@
 //      last_step_spikes()); each costs spike_out, then message_out per entry
 //      of its output-axon list, and each message enters the network when its
 //      message_out ends: the i-th message of a core leaves at
-//      A + B + (spikes so far) x spike_out + i x message_out.
+//      A + B + (spikes so far) x spike_out + i x message_out + the core's
+//      stall so far (back pressure, below): a core whose message finds its
+//      first link's buffer full waits, and everything it sends afterwards
+//      leaves that much later. output_ns includes the stall.
 //
 // Network (mesh and board), event driven over the messages of one step:
 //  - a message to a core of its own tile (same chip and tile, including its
@@ -61,16 +67,34 @@
 //    an uncalibrated estimate because the board latency is an assumption;
 //  - every directed link (tile to neighbouring tile in one direction, or
 //    chip to chip) carries one message at a time and is occupied for its hop
-//    latency; messages wanting a busy link wait in a FIFO at its router (in
-//    the order they reached it; simultaneous ones in injection order: core
-//    order of the Program, then spike order, then output-axon order). Queues
-//    are unbounded and a waiting message never stalls its core (no
-//    backpressure). queueing delay = sum over messages of (link start - time
-//    it reached the router), over all links of its route.
+//    latency; messages wanting a busy link wait in a FIFO buffer at its
+//    router (in the order they entered it; simultaneous events in injection
+//    order: core order of the Program, then spike order, then output-axon
+//    order);
+//  - back pressure: a link's buffer holds at most B =
+//    profile.link_buffer_messages messages (16 in both profiles, SANA-FE's
+//    Loihi figure; the message crossing the link is not in it; B = 0:
+//    unbounded). A message reaching the router of a link whose buffer is
+//    full waits where it is: at its core, which then stalls (sends nothing
+//    more until the message is in), or at the end of the link it has just
+//    crossed, which then carries nothing else until the message is in. When
+//    the link starts its buffer's head, the freed slot goes to the first
+//    message that found the buffer full (FIFO), which frees what it held.
+//    XY routes (and inter-chip links only at the end of a route) make the
+//    link dependencies acyclic, so this never deadlocks. The target core's
+//    input buffer is unbounded (its messages are processed in stage A of the
+//    next step);
+//  - queueing delay = sum over messages of (link start - time it reached the
+//    router), over all links of its route, blocked time included; the
+//    backpressure stall is the part spent waiting for a full buffer, and
+//    blocked_messages counts how often a message found one full. With
+//    unbounded buffers the model is the earlier one, event for event.
 //
 // End of step: active = the time at which every core has finished (C) and
 // every message has reached its target core (then every link is idle too);
-// latency = active + BarrierTime(profile, engine.tiles_in_use()).
+// latency = active + BarrierTime(profile, engine.tiles_in_use()): a step
+// table by tile count for sanafe (SANA-FE's loihi.yaml), a line for
+// davies2018 (loihi_model/energy_profile.h).
 // Link utilisation of a step = busy time of the link / latency (barrier
 // included); the report keeps the busiest link's.
 //
@@ -84,8 +108,12 @@
 // and target tile, with per-compartment hop totals), synaptic work comes
 // from counter deltas, and the event heap holds only each core's next
 // routed message plus the messages inside the network (each core's messages
-// leave in time order), so h stays around the number of sending cores. All
-// buffers are allocated at Create, so Observe() never allocates.
+// leave in order), so h stays around the number of sending cores. All
+// buffers (per link and per message of a step) are allocated at Create, so
+// Observe() never allocates. Its inputs are per core (counter deltas, the
+// engine's ascending spike list) and events are ordered totally by (time,
+// injection index), so the result does not depend on how the engine was
+// run (threads, ranks).
 #ifndef SDDPG_RUNTIME_TIMING_MODEL_H_
 #define SDDPG_RUNTIME_TIMING_MODEL_H_
 
@@ -133,6 +161,8 @@ struct StepTiming {
   std::uint64_t hops_inter_chip = 0;
   loihi::Nanoseconds queueing_delay_ns;      // summed over all messages
   loihi::Nanoseconds max_queueing_delay_ns;  // of one message
+  loihi::Nanoseconds backpressure_stall_ns;  // of queueing_delay: waiting for a full buffer
+  std::uint64_t blocked_messages = 0;        // times a message found a buffer full
   double max_link_utilisation = 0.0;         // busiest link's busy / latency, 0..1
   std::int32_t busiest_link = -1;            // index into TimingModel::links(), -1: none busy
   std::vector<CoreStageTime> cores;          // Program.cores order
@@ -154,6 +184,8 @@ struct TimingTotals {
   std::uint64_t hops_inter_chip = 0;
   loihi::Nanoseconds queueing_delay_ns;
   loihi::Nanoseconds max_queueing_delay_ns;
+  loihi::Nanoseconds backpressure_stall_ns;
+  std::uint64_t blocked_messages = 0;
   double max_link_utilisation = 0.0;
   std::vector<CoreStageTime> cores;
 };
@@ -173,6 +205,8 @@ struct TimingPerInference {
   double hops_inter_chip = 0.0;
   loihi::Nanoseconds queueing_delay_ns;
   loihi::Nanoseconds max_queueing_delay_ns;
+  loihi::Nanoseconds backpressure_stall_ns;
+  double blocked_messages = 0.0;
   double max_link_utilisation = 0.0;
   std::vector<CoreStageTime> cores;
 };
@@ -243,7 +277,8 @@ class TimingModel {
 // round-trip form (std::to_chars): byte-identical for identical timings.
 //   step=2 latency_ns=... active_ns=... barrier_ns=... messages=1 within_tile=0
 //   hops_ew=1 hops_ns=0 hops_ic=0 queueing_ns=0 max_queueing_ns=0
-//   max_link_util=... busiest_link=0 core0=19.8/9.7/35.1 core1=0/6/0
+//   backpressure_ns=0 blocked=0 max_link_util=... busiest_link=0
+//   core0=19.8/9.7/35.1 core1=0/6/0
 // (coreN = input/update/output ns of the core with id N).
 std::string FormatStepTiming(const StepTiming& step);
 // The same fields for totals (steps=N first, busiest_link omitted).
