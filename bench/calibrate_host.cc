@@ -9,6 +9,11 @@
 // (zero) host, and solves, per quantity q in {time, energy}:
 //   q_step * steps(T) + q_inference = measured(T) - chip(T),  T in {5, 50}.
 //
+// Only the T = 5 actor was published, so every T runs the T = 5 weights with
+// a T-step window, whereas the paper measured actors trained at each T: the
+// T = 10, 25 "predictions" (and the T = 50 fit) compare a network that is
+// not the one the paper measured, and any figure quoted from here must say so.
+//
 //   calibrate_host STATES.csv [energy-profile]
 #include <algorithm>
 #include <cstdio>
@@ -65,7 +70,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: calibrate_host STATES.csv [davies2018|sanafe]\n");
     return 2;
   }
-  const std::string profile = argc > 2 ? argv[2] : "sanafe";
+  const std::string profile = argc > 2 ? argv[2] : "davies2018";
   auto states = sddpg::formats::ReadStatesCsv(argv[1], 24);
   if (!states.ok()) {
     std::fprintf(stderr, "%s\n", states.status().ToString().c_str());
@@ -119,7 +124,9 @@ int main(int argc, char** argv) {
               &inference_uj);
   std::printf(
       "states: %s (%d rows), chip profile %s, reference deployment (9 cores, truncate, "
-      "dU 2048, no resets)\n",
+      "dU 2048, no resets)\n"
+      "note: every T runs the published T = 5 weights with a T-step window; the paper measured "
+      "actors trained at each T\n",
       argv[1], states->num_rows(), profile.c_str());
   std::printf(
       "fitted: step_time_us %.4f, inference_time_us %.4f, step_energy_uj %.6f, "

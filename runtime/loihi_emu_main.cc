@@ -37,7 +37,7 @@ struct RunArgs {
   std::string spikes;
   std::uint64_t seed = 1;
   std::string timing = "cycle";
-  std::string energy_profile = "sanafe";
+  std::string energy_profile = "davies2018";
   std::string reset = "staggered";
   std::string out;
   std::string report;
@@ -253,7 +253,10 @@ int main(int argc, char** argv) {
                   "cycle: cycle-level chip timing; functional: counters only (identical spikes)")
       ->check(CLI::IsMember({"functional", "cycle"}))
       ->capture_default_str();
-  run->add_option("--energy-profile", args.energy_profile, "Chip energy profile")
+  run->add_option("--energy-profile", args.energy_profile,
+                  "Chip energy and latency profile: davies2018 (Davies et al. 2018, Table 2; "
+                  "the default, closest to the paper's measured energy) or sanafe (SANA-FE's "
+                  "calibrated Loihi set)")
       ->check(CLI::IsMember({"davies2018", "sanafe"}))
       ->capture_default_str();
   run->add_option("--reset", args.reset,

@@ -20,9 +20,30 @@ std::optional<PaperLoihiRow> PaperRowFor(int timesteps) {
   return std::nullopt;
 }
 
+bool IsSddpgActor(const formats::Program& program) {
+  static constexpr std::uint32_t kShape[][2] = {{24, 256}, {256, 256}, {256, 256}, {256, 2}};
+  if (program.num_inputs != 24 || program.num_outputs != 2 || program.layers.size() != 4) {
+    return false;
+  }
+  for (std::size_t i = 0; i < 4; ++i) {
+    const auto& layer = program.layers[i];
+    if (layer == nullptr || layer->inputs != kShape[i][0] || layer->outputs != kShape[i][1]) {
+      return false;
+    }
+  }
+  return true;
+}
+
+std::string RunSummary::rate_basis() const {
+  if (!chip_time_modelled) {
+    return "not modelled: no chip time with --timing functional (use --timing cycle)";
+  }
+  return "1e6 / total time: modelled chip (profile " + energy_profile + ") + calibrated host";
+}
+
 RunRecorder::RunRecorder(const formats::Program& program, const Controller& controller,
                          TimingMode timing)
-    : controller_(controller), timing_(timing) {
+    : controller_(controller), timing_(timing), sddpg_actor_(IsSddpgActor(program)) {
   timesteps_ = static_cast<int>(program.schedule->timesteps);
   epoch_steps_ = static_cast<int>(program.schedule->epoch_length);
   reset_policy_ = std::string(x86_host::ResetPolicyName(controller.config().reset));
@@ -42,7 +63,9 @@ RunSummary RunRecorder::Summarize(const std::string& program_path) const {
   s.energy_profile = std::string(controller_.energy_profile().name);
   s.timing_mode = std::string(TimingModeName(timing_));
   s.reset_policy = reset_policy_;
-  s.paper = PaperRowFor(timesteps_);
+  s.chip_time_modelled = timing_ == TimingMode::kCycle;
+  s.sddpg_actor = sddpg_actor_;
+  if (s.sddpg_actor) s.paper = PaperRowFor(timesteps_);
   const double n = std::max(1, inferences_);
   const auto counters = controller_.engine().counters();
   const EnergyReport energy =
@@ -62,8 +85,10 @@ RunSummary RunRecorder::Summarize(const std::string& program_path) const {
   s.host_basis = controller_.host_model().basis;
   s.chip_us = chip_us_ / n;
   s.timing_basis = timing_ == TimingMode::kCycle
-                       ? "modelled (cycle-level timing, profile " + s.energy_profile + ")"
-                       : "not modelled (--timing functional): chip time counted as 0";
+                       ? "modelled (cycle-level timing, profile " + s.energy_profile + ", " +
+                             std::to_string(controller_.energy_profile().link_buffer_messages) +
+                             "-message link buffers)"
+                       : "not modelled (--timing functional)";
   const CoreCounters total = TotalCounters(counters);
   s.synaptic_ops = static_cast<double>(total[Counter::kSynapticOps]) / n;
   s.compartment_updates = static_cast<double>(total.compartment_updates()) / n;
@@ -93,12 +118,20 @@ std::string FormatRunSummary(const RunSummary& s) {
   out += "  (static: " + FormatFixed(s.static_uj, 1) +
          " uJ per inference at the board's idle power, reported apart as the paper does)\n\n";
   out += "time per inference                          us\n";
+  const std::string none = "-";
+  out += "  " + PadCell("chip", 40) +
+         PadCell(s.chip_time_modelled ? FormatFixed(s.chip_us, 1) : none, 10) + s.timing_basis +
+         "\n";
+  out += "  " + PadCell("host: embedded x86 + channel", 40) +
+         PadCell(FormatFixed(s.host_us, 1), 10) + s.host_basis + "\n";
   out +=
-      "  " + PadCell("chip", 40) + PadCell(FormatFixed(s.chip_us, 1), 10) + s.timing_basis + "\n";
-  out += "  " + PadCell("host", 40) + PadCell(FormatFixed(s.host_us, 1), 10) + s.host_basis + "\n";
-  out += "  " + PadCell("total", 40) + PadCell(FormatFixed(s.total_us(), 1), 10) + "\n";
+      "  " + PadCell("total", 40) +
+      PadCell(s.chip_time_modelled ? FormatFixed(s.total_us(), 1) : none, 10) +
+      (s.chip_time_modelled ? "modelled chip + calibrated host" : "not modelled (no chip time)") +
+      "\n";
+  const std::optional<double> rate = s.inferences_per_second();
   out += "  " + PadCell("inferences per second", 40) +
-         PadCell(FormatFixed(s.inferences_per_second(), 1), 10) + "modelled\n\n";
+         PadCell(rate ? FormatFixed(*rate, 1) : none, 10) + s.rate_basis() + "\n\n";
   out += "per inference: " + FormatFixed(s.synaptic_ops, 0) + " synaptic ops, " +
          FormatFixed(s.compartment_updates, 0) + " compartment updates, " +
          FormatFixed(s.spikes, 1) + " spikes, " + FormatFixed(s.hops, 1) +
@@ -107,8 +140,13 @@ std::string FormatRunSummary(const RunSummary& s) {
     out += "\nSDDPG paper, Table II, Loihi T = " + std::to_string(s.paper->timesteps) + ": " +
            FormatFixed(s.paper->dynamic_uj_per_inference, 2) + " uJ per inference, " +
            FormatFixed(s.paper->inferences_per_second, 0) +
-           " inferences/s (measured on Kapoho Bay); this run: " + FormatFixed(s.total_uj(), 2) +
-           " uJ, " + FormatFixed(s.inferences_per_second(), 0) + " inferences/s (modelled)\n";
+           " inferences/s (measured on Kapoho Bay, an actor trained at that T); this run: " +
+           FormatFixed(s.total_uj(), 2) + " uJ (modelled chip + calibrated host)";
+    if (rate) {
+      out += ", " + FormatFixed(*rate, 0) +
+             " inferences/s (modelled chip time + calibrated host time)";
+    }
+    out += "\n";
   }
   return out;
 }
@@ -135,20 +173,33 @@ std::string RunSummaryJson(const RunSummary& s) {
                                    {{"chip", s.energy_basis},
                                     {"x86_host", s.host_basis},
                                     {"static", "board idle power x time (not in total)"}}}};
-  j["time_us_per_inference"] = {{"chip", s.chip_us},
-                                {"host", s.host_us},
-                                {"total", s.total_us()},
-                                {"basis", {{"chip", s.timing_basis}, {"host", s.host_basis}}}};
-  j["inferences_per_second"] = s.inferences_per_second();
+  // chip and total are null when no chip time was modelled (--timing
+  // functional), and so is inferences_per_second.
+  const ordered_json unmodelled = nullptr;
+  j["time_us_per_inference"] = {
+      {"chip", s.chip_time_modelled ? ordered_json(s.chip_us) : unmodelled},
+      {"host", s.host_us},
+      {"total", s.chip_time_modelled ? ordered_json(s.total_us()) : unmodelled},
+      {"chip_modelled", s.chip_time_modelled},
+      {"basis",
+       {{"chip", s.timing_basis},
+        {"host", s.host_basis},
+        {"total", s.chip_time_modelled ? "modelled chip + calibrated host"
+                                       : "not modelled (no chip time)"}}}};
+  const std::optional<double> rate = s.inferences_per_second();
+  j["inferences_per_second"] = rate ? ordered_json(*rate) : unmodelled;
+  j["inferences_per_second_basis"] = s.rate_basis();
   j["counters_per_inference"] = {{"synaptic_ops", s.synaptic_ops},
                                  {"compartment_updates", s.compartment_updates},
                                  {"spikes", s.spikes},
                                  {"hops", s.hops}};
+  j["sddpg_actor"] = s.sddpg_actor;
   if (s.paper) {
-    j["paper_measured"] = {{"source", "SDDPG paper Table II, Kapoho Bay"},
-                           {"timesteps", s.paper->timesteps},
-                           {"energy_uj_per_inference", s.paper->dynamic_uj_per_inference},
-                           {"inferences_per_second", s.paper->inferences_per_second}};
+    j["paper_measured"] = {
+        {"source", "SDDPG paper Table II, Kapoho Bay (an actor trained at this T)"},
+        {"timesteps", s.paper->timesteps},
+        {"energy_uj_per_inference", s.paper->dynamic_uj_per_inference},
+        {"inferences_per_second", s.paper->inferences_per_second}};
   }
   j["per_core"] = ordered_json::array();
   for (std::size_t c = 0; c < s.per_core_total.size(); ++c) {

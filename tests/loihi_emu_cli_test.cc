@@ -54,7 +54,7 @@ TEST(LoihiEmuTest, StatesRunFollowsTheContract) {
   const auto report = nlohmann::json::parse(testing::Slurp(dir + "/report.json"));
   EXPECT_EQ(report["inferences"], 3);
   EXPECT_EQ(report["timesteps_per_inference"], 5);
-  EXPECT_EQ(report["energy_profile"], "sanafe");
+  EXPECT_EQ(report["energy_profile"], "davies2018");
   for (const char* key :
        {"total", "synaptic_ops", "compartment_updates", "spike_routing", "barrier", "x86_host"}) {
     EXPECT_TRUE(report["energy_uj_per_inference"].contains(key)) << key;
@@ -69,6 +69,135 @@ TEST(LoihiEmuTest, StatesRunFollowsTheContract) {
   EXPECT_EQ(report["per_core"].size(), 1u);
   EXPECT_NE(r.out.find("uJ"), std::string::npos);
   EXPECT_NE(r.out.find("modelled"), std::string::npos);
+}
+
+// A program of the SDDPG actor's shape (24-256-256-256-2; SDDPG.md), with
+// small made-up weights, compiled at `timesteps`.
+std::string WriteSddpgShapedProgram(const std::string& dir, int timesteps) {
+  formats::SanModel model;
+  model.num_inputs = 24;
+  const int sizes[] = {24, 256, 256, 256, 2};
+  for (int l = 0; l < 4; ++l) {
+    formats::SanLayer layer;
+    const int in = sizes[l], out = sizes[l + 1];
+    std::vector<float> w(static_cast<std::size_t>(in) * out);
+    for (std::size_t i = 0; i < w.size(); ++i) w[i] = static_cast<float>((i * 37 % 11) - 5) / 20;
+    layer.dense = {"fc" + std::to_string(l + 1), in, out, w, std::vector<float>(out, 0.1f)};
+    model.layers.push_back(layer);
+  }
+  compiler::CompileOptions options;
+  options.timesteps = timesteps;
+  auto compiled = compiler::Compile(model, options);
+  EXPECT_TRUE(compiled.ok()) << compiled.status().ToString();
+  const std::string path = dir + "/sddpg_t" + std::to_string(timesteps) + ".lnet";
+  EXPECT_TRUE(formats::WriteProgramFile(path, compiled->program).ok());
+  return path;
+}
+
+std::string StatesCsv(int inputs, int rows) {
+  std::string csv;
+  for (int i = 0; i < inputs; ++i) csv += (i ? ",p" : "p") + std::to_string(i);
+  csv += "\n";
+  for (int r = 0; r < rows; ++r) {
+    for (int i = 0; i < inputs; ++i) csv += (i ? ",0." : "0.") + std::to_string((r + i) % 10);
+    csv += "\n";
+  }
+  return csv;
+}
+
+// The printed line of a label, e.g. "  inferences per second ...".
+std::string LineOf(const std::string& out, const std::string& label) {
+  const std::size_t at = out.find("  " + label);
+  if (at == std::string::npos) return "";
+  return out.substr(at, out.find('\n', at) - at);
+}
+
+TEST(LoihiEmuTest, FunctionalTimingPrintsNoModelledRate) {
+  // --timing functional models no chip time, so neither the chip time, the
+  // total nor a rate is printed as a number, and REPORT.json has null there
+  // (the host time, calibrated, still is).
+  const std::string dir = testing::TestTempDir();
+  const std::string program = WriteTinyProgram(dir);
+  ASSERT_TRUE(WriteFileAtomically(dir + "/states.csv", StatesCsv(2, 3)).ok());
+  const auto r = testing::RunTool(kEmu,
+                                  "run " + program + " --states " + dir +
+                                      "/states.csv --timing functional --report " + dir + "/f.json",
+                                  dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string rate = LineOf(r.out, "inferences per second");
+  EXPECT_NE(rate.find(" - "), std::string::npos) << rate;
+  EXPECT_NE(rate.find("not modelled"), std::string::npos) << rate;
+  EXPECT_EQ(r.out.find("inferences/s (modelled"), std::string::npos) << r.out;
+  EXPECT_NE(LineOf(r.out, "chip ").find("not modelled (--timing functional)"), std::string::npos)
+      << r.out;
+  EXPECT_NE(LineOf(r.out, "host: embedded x86 + channel").find("calibrated to SDDPG Table II"),
+            std::string::npos)
+      << r.out;
+  const auto report = nlohmann::json::parse(testing::Slurp(dir + "/f.json"));
+  EXPECT_TRUE(report["inferences_per_second"].is_null());
+  EXPECT_TRUE(report["time_us_per_inference"]["chip"].is_null());
+  EXPECT_TRUE(report["time_us_per_inference"]["total"].is_null());
+  EXPECT_GT(report["time_us_per_inference"]["host"].get<double>(), 0.0);
+  EXPECT_EQ(report["time_us_per_inference"]["chip_modelled"], false);
+  EXPECT_NE(report["inferences_per_second_basis"].get<std::string>().find("not modelled"),
+            std::string::npos);
+}
+
+TEST(LoihiEmuTest, CycleTimingRateIsChipPlusHostWithLabels) {
+  const std::string dir = testing::TestTempDir();
+  const std::string program = WriteTinyProgram(dir);
+  ASSERT_TRUE(WriteFileAtomically(dir + "/states.csv", StatesCsv(2, 3)).ok());
+  const auto r = testing::RunTool(
+      kEmu, "run " + program + " --states " + dir + "/states.csv --report " + dir + "/c.json", dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto report = nlohmann::json::parse(testing::Slurp(dir + "/c.json"));
+  const auto& time = report["time_us_per_inference"];
+  const double chip = time["chip"], host = time["host"], total = time["total"];
+  EXPECT_GT(chip, 0.0);
+  EXPECT_GT(host, 0.0);
+  EXPECT_DOUBLE_EQ(total, chip + host);
+  EXPECT_DOUBLE_EQ(report["inferences_per_second"].get<double>(), 1e6 / (chip + host));
+  EXPECT_EQ(report["energy_profile"], "davies2018");  // the default
+  EXPECT_NE(LineOf(r.out, "chip ").find("modelled (cycle-level timing, profile davies2018"),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(LineOf(r.out, "total   ").find("modelled chip + calibrated host"), std::string::npos)
+      << r.out;
+  EXPECT_NE(LineOf(r.out, "inferences per second")
+                .find("1e6 / total time: modelled chip (profile davies2018) + calibrated host"),
+            std::string::npos)
+      << r.out;
+  // Not the SDDPG actor: no Table II row.
+  EXPECT_EQ(r.out.find("SDDPG paper"), std::string::npos) << r.out;
+  EXPECT_FALSE(report.contains("paper_measured"));
+  EXPECT_EQ(report["sddpg_actor"], false);
+}
+
+TEST(LoihiEmuTest, TableTwoRowOnlyForTheSddpgActorAtAMeasuredT) {
+  // Table II measured T = 5, 10, 25, 50 (5: 15.53 uJ, 453 inferences/s).
+  const std::string dir = testing::TestTempDir();
+  ASSERT_TRUE(WriteFileAtomically(dir + "/states.csv", StatesCsv(24, 2)).ok());
+  for (const int t : {5, 7}) {
+    const std::string program = WriteSddpgShapedProgram(dir, t);
+    const auto r = testing::RunTool(
+        kEmu, "run " + program + " --states " + dir + "/states.csv --report " + dir + "/r.json",
+        dir);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const auto report = nlohmann::json::parse(testing::Slurp(dir + "/r.json"));
+    EXPECT_EQ(report["sddpg_actor"], true);
+    if (t == 5) {
+      EXPECT_NE(r.out.find("SDDPG paper, Table II, Loihi T = 5: 15.53 uJ per inference, 453 "
+                           "inferences/s (measured on Kapoho Bay"),
+                std::string::npos)
+          << r.out;
+      ASSERT_TRUE(report.contains("paper_measured"));
+      EXPECT_EQ(report["paper_measured"]["timesteps"], 5);
+      EXPECT_DOUBLE_EQ(report["paper_measured"]["energy_uj_per_inference"].get<double>(), 15.53);
+    } else {
+      EXPECT_EQ(r.out.find("SDDPG paper"), std::string::npos) << r.out;
+      EXPECT_FALSE(report.contains("paper_measured"));
+    }
+  }
 }
 
 TEST(LoihiEmuTest, SameSeedGivesByteIdenticalOutputs) {

@@ -13,7 +13,12 @@ namespace {
 //   time:   step_time * steps(T) + inference_time = 1e6 / inf_per_s(T) - chip_us(T)
 //   energy: step_energy * steps(T) + inference_energy = uJ(T) - chip_uJ(T)
 // With sanafe the modelled chip energy alone already exceeds the
-// measurement (23.0 uJ against 15.53 at T = 5), so its host energy is 0.
+// measurement (22.5 uJ against 15.53 at T = 5), so its host energy is 0; and
+// its chip time grows faster with T than the measured time does (the
+// per-step host time would be negative), so its host time is one
+// per-inference constant (least squares over T = 5 and 50).
+// Every T runs the published T = 5 weights with a T-step window; the paper
+// measured actors trained at each T (bench/calibrate_host.cc).
 // Reset costs cannot be fitted (the measured runs made no resets): they are
 // assumptions, one x86 register write of 10 ns and 50 pJ per compartment
 // plus 0.5 us to address each range.
@@ -37,7 +42,7 @@ HostModel Calibrated(std::string name, double step_us, double inference_us, doub
 
 const HostModel& CalibratedKapohoBayHost(std::string_view energy_profile) {
   static const HostModel davies2018 = Calibrated("davies2018", 18.8078, 1226.8350, 0.220006, 0.0);
-  static const HostModel sanafe = Calibrated("sanafe", 0.7350, 1270.3860, 0.0, 0.0);
+  static const HostModel sanafe = Calibrated("sanafe", 0.0, 892.1112, 0.0, 0.0);
   return energy_profile == "davies2018" ? davies2018 : sanafe;
 }
 

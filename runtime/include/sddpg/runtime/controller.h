@@ -52,7 +52,10 @@ struct ControllerConfig {
   x86_host::RateQuantization rates = x86_host::RateQuantization::kHundredths;
   x86_host::ResetPolicy reset = x86_host::ResetPolicy::kStaggered;
   x86_host::DecoderConfig decoder;  // wheel speeds and action noise (default 0)
-  std::string energy_profile = "sanafe";
+  // davies2018 by default: with the calibrated host it lands within 9 % of
+  // the paper's measured energy at every T, sanafe 42-48 % above (README,
+  // docs/FIDELITY.md "Host calibration").
+  std::string energy_profile = "davies2018";
   std::string board = "kapoho_bay";
   EngineOptions engine;
   TimingMode timing = TimingMode::kCycle;

@@ -1,7 +1,14 @@
 // The run report of loihi-emu: energy per category, time per inference,
 // inferences per second and counters, per inference and per core, each
 // labelled with its basis (modelled with which profile, calibrated to what,
-// or measured), and the paper's measured row for the same T beside it.
+// or measured), and, for the SDDPG actor at a T the paper measured, the
+// paper's row beside it.
+//
+// Time per inference = chip (modelled by the cycle-level timing model; not
+// modelled with --timing functional) + host (the embedded x86 and the
+// channel, calibrated to SDDPG Table II). Inferences per second = 1e6 /
+// that sum, so at the paper's settings it is mostly the calibrated host
+// constant; with no chip time modelled there is no rate (REPORT.json: null).
 #ifndef SDDPG_RUNTIME_REPORT_H_
 #define SDDPG_RUNTIME_REPORT_H_
 
@@ -24,6 +31,11 @@ struct PaperLoihiRow {
 };
 std::optional<PaperLoihiRow> PaperRowFor(int timesteps);
 
+// Whether `program` has the SDDPG actor's shape (SDDPG.md: 24 inputs, layers
+// 24-256-256-256-2), the network the paper's Table II measured. Only such
+// programs get the paper's row beside their figures.
+bool IsSddpgActor(const formats::Program& program);
+
 struct RunSummary {
   std::string program;
   int inferences = 0;
@@ -34,6 +46,8 @@ struct RunSummary {
   std::string host_basis;    // "calibrated (...)"
   std::string timing_basis;  // "modelled (cycle-level ...)" or "not modelled (--timing functional)"
   std::string timing_mode;
+  bool chip_time_modelled = false;  // --timing cycle
+  bool sddpg_actor = false;         // IsSddpgActor(program)
   std::string reset_policy;
   // Per inference.
   double synaptic_ops_uj = 0, compartment_updates_uj = 0, spike_routing_uj = 0, barrier_uj = 0;
@@ -43,6 +57,7 @@ struct RunSummary {
   double static_uj = 0;  // static power x time per inference, kept apart
   std::vector<CoreCounters> per_core_total;
   std::vector<double> per_core_uj;  // dynamic chip energy per core per inference
+  // Set only for the SDDPG actor at a T of Table II.
   std::optional<PaperLoihiRow> paper;
 
   double chip_uj() const {
@@ -50,7 +65,14 @@ struct RunSummary {
   }
   double total_uj() const { return chip_uj() + host_uj; }
   double total_us() const { return chip_us + host_us; }
-  double inferences_per_second() const { return total_us() > 0 ? 1e6 / total_us() : 0; }
+  // 1e6 / (modelled chip + calibrated host time); nullopt when no chip time
+  // was modelled (--timing functional).
+  std::optional<double> inferences_per_second() const {
+    if (!chip_time_modelled || total_us() <= 0) return std::nullopt;
+    return 1e6 / total_us();
+  }
+  // What inferences_per_second() stands on, or why there is none.
+  std::string rate_basis() const;
 };
 
 // Accumulates what a Controller did over a run.
@@ -63,6 +85,7 @@ class RunRecorder {
  private:
   const Controller& controller_;
   TimingMode timing_;
+  bool sddpg_actor_ = false;
   int timesteps_ = 0, epoch_steps_ = 0, inferences_ = 0;
   std::string reset_policy_;
   double chip_us_ = 0;

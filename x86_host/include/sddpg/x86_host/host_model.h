@@ -8,6 +8,9 @@
 // constants CALIBRATED to Table II at T = 5 and T = 50 (two points, two
 // constants each), after subtracting the modelled chip part; T = 10 and 25
 // are then predictions, reported with their residuals (docs/FIDELITY.md).
+// Only the T = 5 actor is published, so the fit runs its weights at every T,
+// while the paper measured actors trained at each T: the predictions carry
+// that difference too.
 //
 // Resets are an assumption on top: the measured runs made none (the
 // reference's reset bug, SDDPG.md 6), so their cost cannot be calibrated and
