@@ -14,6 +14,8 @@
 #include "sddpg/formats/lnet.h"
 #include "sddpg/formats/sddpg_checkpoint.h"
 #include "sddpg/formats/traces.h"
+#include "sddpg/nav/nav_controller.h"
+#include "sddpg/runtime/controller.h"
 #include "test_util.h"
 
 namespace {
@@ -167,6 +169,46 @@ TEST_F(NavEvalTest, EmulatorAndFloatDriveToGoals) {
       1);
   EXPECT_NE(Slurp(dir_ + "/wrong.log").find("holds a spiking actor"), std::string::npos);
   EXPECT_FALSE(fs::exists(dir_ + "/wrong/summary.json"));
+}
+
+// nav-eval's energy is what loihi-emu reports as the total: the modelled
+// chip energy plus the calibrated host's (docs/CONVERSION.md, README), here
+// checked against a Controller of the same program, seeds and profile.
+TEST(NavEnergyTest, EmulatorEnergyIsChipPlusCalibratedHost) {
+  // 24 inputs (the observation) -> 2 outputs, output j reading input j.
+  sddpg::formats::SanModel model;
+  model.num_inputs = 24;
+  sddpg::formats::SanLayer layer;
+  std::vector<float> w(2 * 24, 0.0f);
+  w[0] = 1.0f;
+  w[24 + 1] = 1.0f;
+  layer.dense = {"out", 24, 2, w, {0.0f, 0.0f}};
+  model.layers = {layer};
+  auto compiled = sddpg::compiler::Compile(model, {});
+  ASSERT_TRUE(compiled.ok()) << compiled.status().ToString();
+  sddpg::nav::BackendOptions options;  // davies2018, functional timing
+  auto backend = sddpg::nav::MakeEmulatorBackend(compiled->program, options);
+  ASSERT_TRUE(backend.ok()) << backend.status().ToString();
+  ASSERT_TRUE((*backend)->Reseed(3).ok());
+  sddpg::runtime::ControllerConfig config;
+  config.seed = 3;
+  config.noise_seed = 3 ^ 0x5eed5eed5eedull;
+  config.decoder.action_noise = options.action_noise;
+  config.timing = options.timing;
+  ASSERT_EQ(config.energy_profile, options.energy_profile);
+  auto controller = sddpg::runtime::Controller::Create(compiled->program, config);
+  ASSERT_TRUE(controller.ok());
+  std::vector<float> p(24, 0.1f);
+  p[0] = 0.7f;
+  for (int n = 0; n < 3; ++n) {
+    sddpg::x86_host::WheelCommand command;
+    double energy = 0;
+    ASSERT_TRUE((*backend)->Act(p, &command, &energy).ok());
+    sddpg::runtime::ActResult result;
+    ASSERT_EQ(controller->Act(p, &result), sddpg::runtime::ControllerStatus::kOk);
+    EXPECT_GT(result.host_energy_uj, 0.0);  // davies2018's host: 0.22 uJ per step
+    EXPECT_DOUBLE_EQ(energy, result.chip_energy_uj + result.host_energy_uj) << n;
+  }
 }
 
 TEST_F(NavEvalTest, BadInputsWriteNothing) {

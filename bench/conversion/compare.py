@@ -7,9 +7,10 @@ the upper reference. Writes OUT/conversion.md, OUT/conversion.json and
 OUT/conversion.svg. Standard library only.
 
 Only T = 5 SDDPG weights exist; the other T run those weights with a longer
-window (labelled so). Energy per inference is modelled (event counters x the
-sanafe profile, plus the calibrated host) by nav-eval over the whole
-evaluation; inferences/s is the modelled chip + host rate of loihi-emu run on
+window (labelled so). Energy per inference is nav-eval's over the whole
+evaluation: modelled chip (event counters x nav-eval's default profile, named
+in the table) plus the calibrated host, the same total loihi-emu reports;
+inferences/s is the modelled chip + calibrated host rate of loihi-emu run on
 the calibration states.
 """
 import argparse
@@ -139,6 +140,7 @@ def main():
                          "success": summary["success"], "collision": summary["collision"],
                          "timeout": summary["timeout"], "success_rate": summary["success_rate"],
                          "energy_uj": summary["energy_uj_per_inference"],
+                         "energy_profile": summary.get("energy_profile", ""),
                          "inferences_per_second": emu_report["inferences_per_second"],
                          "conversion_action_error": None if conversion is None
                          else conversion["mean_action_error"],
@@ -158,9 +160,11 @@ def main():
                           "success_rate": s["success_rate"]})
 
     episodes_total = 4 * a.count
+    profile = rows[0]["energy_profile"] if rows else ""
     lines = [f"{episodes_total} generated training-world episodes ({a.count} per environment, "
-             f"seed {a.seed}), action noise 0.01, emulator backend; energy modelled (`sanafe` "
-             "profile + calibrated host), inferences/s modelled (cycle timing + host) on "
+             f"seed {a.seed}), action noise 0.01, emulator backend; energy modelled chip "
+             f"(`{profile}` profile) + calibrated host, inferences/s modelled chip (cycle "
+             "timing) + calibrated host on "
              f"{a.calibration}+ calibration states; `bench/conversion/run`.", "",
              "| actor | T | success | collision | timeout | energy / inference | inferences/s "
              "| calibration: action / steering error, thresholds hidden / output |",

@@ -215,7 +215,9 @@ std::string FormatSummaryJson(const EvalSummary& s, const std::string& extra_jso
   j["inferences"] = s.inferences;
   if (s.energy_modelled && s.inferences > 0) {
     j["energy_uj_per_inference"] = s.energy_uj / static_cast<double>(s.inferences);
-    j["energy_source"] = "modelled: emulator event counters x energy profile (chip dynamic)";
+    j["energy_source"] =
+        "modelled chip (emulator event counters x energy profile) + calibrated host (x86 and "
+        "channel, SDDPG Table II), dynamic; the same total as loihi-emu's";
   } else {
     j["energy_uj_per_inference"] = nullptr;
     j["energy_source"] =

@@ -46,7 +46,9 @@ class EmulatorBackend final : public ActorBackend {
                            ")");
     }
     *command = result.command;
-    *energy_uj = result.chip_energy_uj;
+    // What loihi-emu reports as the total: modelled chip + calibrated host
+    // (the paper's measured energy covers both).
+    *energy_uj = result.chip_energy_uj + result.host_energy_uj;
     return OkStatus();
   }
 

@@ -41,7 +41,7 @@ struct Args {
   double lidar_noise = 0.01;
   double velocity_lag = 0.0;
   int max_steps = 1000;
-  std::string energy_profile = "sanafe";
+  std::string energy_profile = "davies2018";
   std::string record_states;
   std::string generate;  // env1..env4, all, or 1..4
   int count = 50;
@@ -263,7 +263,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 100.0))
       ->capture_default_str();
   app.add_option("--max-steps", args.max_steps, "Steps before a timeout")->capture_default_str();
-  app.add_option("--energy-profile", args.energy_profile, "Chip energy profile (emulator)")
+  app.add_option("--energy-profile", args.energy_profile,
+                 "Chip energy profile (emulator): davies2018 or sanafe; energy_uj is modelled "
+                 "chip + calibrated host, as loihi-emu's total")
       ->check(CLI::IsMember({"davies2018", "sanafe"}))
       ->capture_default_str();
   app.add_option("--record-states", args.record_states,

@@ -35,7 +35,7 @@ struct EpisodeResult {
   int steps = 0;  // control steps = inferences
   double path_m = 0;
   double time_s = 0;
-  double energy_uj = 0;     // modelled chip energy summed over the episode's inferences
+  double energy_uj = 0;     // modelled chip + calibrated host energy, summed over inferences
   std::vector<Vec2> route;  // start, then the pose after every step
 };
 

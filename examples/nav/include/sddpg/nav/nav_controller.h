@@ -71,7 +71,7 @@ struct BackendOptions {
   x86_host::RateQuantization rates = x86_host::RateQuantization::kHundredths;
   // Emulator only. Functional timing: the energy counters are the same, and
   // a closed-loop run does not need the chip's cycle timing.
-  std::string energy_profile = "sanafe";
+  std::string energy_profile = "davies2018";
   runtime::TimingMode timing = runtime::TimingMode::kFunctional;
 };
 
