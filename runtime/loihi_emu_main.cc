@@ -250,7 +250,8 @@ int main(int argc, char** argv) {
   run->add_option("--seed", args.seed, "Poisson encoder seed (same seed, same output)")
       ->capture_default_str();
   run->add_option("--timing", args.timing,
-                  "cycle: cycle-level chip timing; functional: counters only (identical spikes)")
+                  "cycle: cycle-level chip timing (chip time modelled); functional: counters "
+                  "only (identical spikes, no chip time, so no inferences/s)")
       ->check(CLI::IsMember({"functional", "cycle"}))
       ->capture_default_str();
   run->add_option("--energy-profile", args.energy_profile,
