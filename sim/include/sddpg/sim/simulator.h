@@ -56,7 +56,7 @@ struct EpisodeResult {
   int steps = 0;  // control steps = inferences
   double path_m = 0;
   double time_s = 0;
-  double energy_uj = 0;     // the driver's modelled energy summed over the episode's steps
+  double energy_uj = 0;     // the driver's energy (modelled chip + calibrated host), summed
   std::vector<Vec2> route;  // start, then the pose after every step
 };
 
