@@ -25,6 +25,7 @@ StatusOr<TimingMode> ParseTimingMode(std::string_view name) {
 struct TimedChip {
   Engine& engine;
   TimingModel* timing;
+  RunObserver* observer;
   bool timing_failed = false;
 
   Status SendInput(std::uint32_t input) { return engine.SendInput(input); }
@@ -34,6 +35,7 @@ struct TimedChip {
   void Step() {
     engine.Step();
     if (timing != nullptr && !timing->Observe(engine).ok()) timing_failed = true;
+    if (observer != nullptr) observer->AfterStep(engine, timing ? &timing->last_step() : nullptr);
   }
   std::span<const std::uint8_t> last_step_output_spikes() const {
     return engine.last_step_output_spikes();
@@ -59,6 +61,7 @@ struct Controller::State {
   std::vector<std::uint8_t> spikes;
   std::vector<int> counts;
   std::vector<CoreCounters> before;
+  RunObserver* observer = nullptr;
 };
 
 StatusOr<Controller> Controller::Create(const formats::Program& program,
@@ -135,7 +138,8 @@ ControllerStatus Controller::ActOnSpikes(std::span<const std::uint8_t> spikes, A
   const auto counters = s.engine.counters();
   std::copy(counters.begin(), counters.end(), s.before.begin());
   x86_host::HostWork work;
-  TimedChip chip{s.engine, s.timing ? &*s.timing : nullptr};
+  if (s.observer != nullptr) s.observer->BeginInference(s.engine, spikes);
+  TimedChip chip{s.engine, s.timing ? &*s.timing : nullptr, s.observer};
   const double chip_ns_before = s.timing ? s.timing->totals().latency_ns.value : 0.0;
   if (!s.plan.Run(chip, spikes, s.counts, &work).ok() || chip.timing_failed) {
     return ControllerStatus::kInternal;
@@ -161,6 +165,7 @@ ControllerStatus Controller::ActOnSpikes(std::span<const std::uint8_t> spikes, A
   const x86_host::HostCost host = x86_host::HostCostPerInference(*s.host, work, 1);
   result->host_energy_uj = host.energy_uj;
   result->host_time_us = host.time_us;
+  if (s.observer != nullptr) s.observer->EndInference(s.engine, *result);
   return ControllerStatus::kOk;
 }
 
@@ -174,5 +179,6 @@ const loihi::BoardProfile& Controller::board() const { return *state_->board; }
 const x86_host::HostModel& Controller::host_model() const { return *state_->host; }
 const x86_host::HostWork& Controller::host_work() const { return state_->work; }
 const ControllerConfig& Controller::config() const { return state_->config; }
+void Controller::set_observer(RunObserver* observer) { state_->observer = observer; }
 
 }  // namespace sddpg::runtime

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <iostream>
 #include <map>
+#include <memory>
 #include <optional>
 #include <sstream>
 #include <string>
@@ -21,7 +22,9 @@
 #include "sddpg/runtime/controller.h"
 #include "sddpg/runtime/energy_report.h"
 #include "sddpg/runtime/float_reference.h"
+#include "sddpg/runtime/html_report.h"
 #include "sddpg/runtime/report.h"
+#include "sddpg/runtime/run_trace.h"
 
 namespace {
 
@@ -42,6 +45,8 @@ struct RunArgs {
   std::string out;
   std::string report;
   std::string report_svg;
+  std::string html;
+  int html_inferences = 100;
   bool trace_layers = false;
   bool full_precision_rates = false;
   double action_noise = 0.0;
@@ -56,6 +61,39 @@ void PrintWallTime(const std::string& what, int inferences, double wall_s) {
       "measured)\n",
       what.c_str(), wall_s, inferences, wall_s > 0 ? inferences / wall_s : 0.0);
 }
+
+// --html RUN.html: a RunTrace observes the run (the first --html-inferences
+// step by step), and the page is rendered from the same summary as --report.
+struct HtmlOutput {
+  std::unique_ptr<runtime::RunTrace> trace;  // stable address: the controller points at it
+
+  static StatusOr<HtmlOutput> Start(const RunArgs& args, const formats::Program& program,
+                                    runtime::Controller& controller) {
+    HtmlOutput html;
+    if (args.html.empty()) return html;
+    runtime::RunTraceOptions options;
+    options.max_inferences = args.html_inferences;
+    ASSIGN_OR_RETURN(runtime::RunTrace trace,
+                     runtime::RunTrace::Create(program, controller.engine(), options));
+    html.trace = std::make_unique<runtime::RunTrace>(std::move(trace));
+    controller.set_observer(html.trace.get());
+    return html;
+  }
+
+  StatusOr<std::string> Render(const RunArgs& args, const formats::Program& program,
+                               const runtime::RunSummary& summary,
+                               const runtime::Controller& controller) const {
+    if (trace == nullptr) return std::string();
+    runtime::HtmlReportInput input;
+    input.title = "loihi-emu run " + args.program;
+    input.program = &program;
+    input.summary = &summary;
+    input.profile = &controller.energy_profile();
+    input.board = &controller.board();
+    input.trace = trace.get();
+    return runtime::RenderHtmlReport(input);
+  }
+};
 
 Status RunEmu(const RunArgs& args) {
   ASSIGN_OR_RETURN(const formats::Program program, formats::ReadProgramFile(args.program));
@@ -80,6 +118,7 @@ Status RunEmu(const RunArgs& args) {
   }
   ASSIGN_OR_RETURN(runtime::Controller controller, runtime::Controller::Create(program, config));
   runtime::RunRecorder recorder(program, controller, config.timing);
+  ASSIGN_OR_RETURN(const HtmlOutput html, HtmlOutput::Start(args, program, controller));
 
   const int inferences = states ? states->num_rows() : spikes->num_inferences;
   formats::ActionsTrace actions;
@@ -123,14 +162,17 @@ Status RunEmu(const RunArgs& args) {
   }
   if (!args.report.empty()) report_text = runtime::RunSummaryJson(summary);
   if (!args.report_svg.empty()) svg_text = runtime::RunSummarySvg(summary);
+  ASSIGN_OR_RETURN(const std::string html_text, html.Render(args, program, summary, controller));
   if (!args.out.empty()) RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.out, actions_text));
   if (!args.report.empty()) RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.report, report_text));
   if (!args.report_svg.empty()) {
     RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.report_svg, svg_text));
   }
+  if (!args.html.empty()) RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.html, html_text));
   if (!args.quiet) {
     std::cout << runtime::FormatRunSummary(summary);
     PrintWallTime("emulator (" + args.timing + " timing)", inferences, wall_s);
+    if (!args.html.empty()) std::cout << "html report: " << args.html << "\n";
   }
   return sddpg::OkStatus();
 }
@@ -271,6 +313,14 @@ int main(int argc, char** argv) {
                   "ACTIONS.csv: inference,count0,count1,left_mps,right_mps[,layer0..]");
   run->add_option("--report", args.report, "REPORT.json with energy, time and counters");
   run->add_option("--report-svg", args.report_svg, "Bar chart of the energy per category and core");
+  run->add_option("--html", args.html,
+                  "RUN.html: one self-contained page (no external URL): the chip mesh coloured by "
+                  "energy or use per core, energy per category and layer, spike rasters and the "
+                  "per-step critical path of the first --html-inferences");
+  run->add_option("--html-inferences", args.html_inferences,
+                  "Inferences recorded step by step for --html (rasters, critical path)")
+      ->check(CLI::Range(0, 10000))
+      ->capture_default_str();
   run->add_flag("--trace-layers", args.trace_layers,
                 "Add per-layer spike counts per inference to ACTIONS.csv");
   run->add_flag("-q,--quiet", args.quiet, "Print nothing on success");

@@ -26,6 +26,7 @@
 #include "sddpg/loihi_model/energy_profile.h"
 #include "sddpg/runtime/counters.h"
 #include "sddpg/runtime/engine.h"
+#include "sddpg/runtime/run_observer.h"
 #include "sddpg/x86_host/decoder.h"
 #include "sddpg/x86_host/encoder.h"
 #include "sddpg/x86_host/epoch.h"
@@ -101,6 +102,10 @@ class Controller {
   // Everything the host did since Create (for reports).
   const x86_host::HostWork& host_work() const;
   const ControllerConfig& config() const;
+
+  // Optional, not owned, null by default (then a step costs one branch):
+  // told about every inference and step from now on (run_observer.h).
+  void set_observer(RunObserver* observer);
 
  private:
   struct State;
