@@ -34,19 +34,36 @@ void RunRecorder::EndInference(const ActResult& result) {
 }
 
 RunSummary RunRecorder::Summarize(const std::string& program_path) const {
+  RunTotals t;
+  t.program_path = program_path;
+  t.inferences = inferences_;
+  t.timesteps = timesteps_;
+  t.epoch_steps = epoch_steps_;
+  t.reset_policy = reset_policy_;
+  t.timing = timing_;
+  t.counters = controller_.engine().counters();
+  t.chip_us_total = chip_us_;
+  t.host = x86_host::HostCostPerInference(controller_.host_model(), controller_.host_work(),
+                                          static_cast<std::uint64_t>(inferences_));
+  t.host_model = &controller_.host_model();
+  t.profile = &controller_.energy_profile();
+  t.board = &controller_.board();
+  return SummarizeRun(t);
+}
+
+RunSummary SummarizeRun(const RunTotals& t) {
   RunSummary s;
-  s.program = program_path;
-  s.inferences = inferences_;
-  s.timesteps = timesteps_;
-  s.epoch_steps = epoch_steps_;
-  s.energy_profile = std::string(controller_.energy_profile().name);
-  s.timing_mode = std::string(TimingModeName(timing_));
-  s.reset_policy = reset_policy_;
-  s.paper = PaperRowFor(timesteps_);
-  const double n = std::max(1, inferences_);
-  const auto counters = controller_.engine().counters();
-  const EnergyReport energy =
-      ComputeEnergyReport(counters, controller_.energy_profile(), controller_.board());
+  s.program = t.program_path;
+  s.inferences = t.inferences;
+  s.timesteps = t.timesteps;
+  s.epoch_steps = t.epoch_steps;
+  s.energy_profile = std::string(t.profile->name);
+  s.timing_mode = std::string(TimingModeName(t.timing));
+  s.reset_policy = t.reset_policy;
+  s.paper = PaperRowFor(t.timesteps);
+  const double n = std::max(1, t.inferences);
+  const auto counters = t.counters;
+  const EnergyReport energy = ComputeEnergyReport(counters, *t.profile, *t.board);
   s.energy_basis = energy.basis;
   s.synaptic_ops_uj = ToMicrojoules(energy.total.synaptic_ops_pj) / n;
   s.compartment_updates_uj = ToMicrojoules(energy.total.compartment_updates_pj) / n;
@@ -55,13 +72,11 @@ RunSummary RunRecorder::Summarize(const std::string& program_path) const {
   for (const CoreEnergy& core : energy.per_core) {
     s.per_core_uj.push_back(ToMicrojoules(core.energy.total_pj()) / n);
   }
-  const x86_host::HostCost host = x86_host::HostCostPerInference(
-      controller_.host_model(), controller_.host_work(), static_cast<std::uint64_t>(inferences_));
-  s.host_uj = host.energy_uj;
-  s.host_us = host.time_us;
-  s.host_basis = controller_.host_model().basis;
-  s.chip_us = chip_us_ / n;
-  s.timing_basis = timing_ == TimingMode::kCycle
+  s.host_uj = t.host.energy_uj;
+  s.host_us = t.host.time_us;
+  s.host_basis = t.host_model->basis;
+  s.chip_us = t.chip_us_total / n;
+  s.timing_basis = t.timing == TimingMode::kCycle
                        ? "modelled (cycle-level timing, profile " + s.energy_profile + ")"
                        : "not modelled (--timing functional): chip time counted as 0";
   const CoreCounters total = TotalCounters(counters);
@@ -70,8 +85,7 @@ RunSummary RunRecorder::Summarize(const std::string& program_path) const {
   s.spikes = static_cast<double>(total[Counter::kSpikesOut]) / n;
   s.hops = static_cast<double>(total.hops()) / n;
   s.per_core_total.assign(counters.begin(), counters.end());
-  s.static_uj =
-      ToMicrojoules(StaticEnergy(controller_.board(), loihi::Nanoseconds{s.total_us() * 1e3}));
+  s.static_uj = ToMicrojoules(StaticEnergy(*t.board, loihi::Nanoseconds{s.total_us() * 1e3}));
   return s;
 }
 

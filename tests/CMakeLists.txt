@@ -111,3 +111,18 @@ target_compile_definitions(converter_test PRIVATE SDDPGC_PATH="$<TARGET_FILE:sdd
 add_dependencies(converter_test sddpgc)
 
 sddpg_add_test(nir_isolated_test SOURCES nir_isolated_test.cc DEPS sddpg_loihi::formats)
+
+# The HTML run report: the writer and the trace, then the page in headless
+# Chromium (skipped with a message where Chromium is absent, a failure when
+# CI=true). The browser test runs the quick start's pipeline on the project's
+# own T = 5 SAN.
+sddpg_add_test(html_report_test SOURCES html_report_test.cc alloc_counter.cc
+               DEPS sddpg_loihi::runtime sddpg_loihi::compiler nlohmann_json::nlohmann_json)
+target_compile_options(html_report_test PRIVATE -Wno-mismatched-new-delete)
+sddpg_add_test(html_browser_test SOURCES html_browser_test.cc
+               DEPS sddpg_loihi::base nlohmann_json::nlohmann_json)
+target_compile_definitions(html_browser_test PRIVATE
+  LOIHI_EMU_PATH="$<TARGET_FILE:loihi-emu>" SDDPGC_PATH="$<TARGET_FILE:sddpgc>"
+  NAV_EVAL_PATH="$<TARGET_FILE:nav-eval>"
+  SDDPG_MODELS_DIR="${PROJECT_SOURCE_DIR}/examples/models")
+add_dependencies(html_browser_test loihi-emu sddpgc nav-eval)

@@ -34,6 +34,7 @@ class EmulatorBackend final : public ActorBackend {
     config.timing = options_.timing;
     ASSIGN_OR_RETURN(runtime::Controller c, runtime::Controller::Create(program_, config));
     controller_.emplace(std::move(c));
+    controller_->set_observer(options_.observer);
     return OkStatus();
   }
 

@@ -21,6 +21,10 @@
 #include "sddpg/nav/evaluation.h"
 #include "sddpg/nav/nav_controller.h"
 #include "sddpg/nav/world.h"
+#include "sddpg/runtime/html_report.h"
+#include "sddpg/runtime/report.h"
+#include "sddpg/runtime/run_trace.h"
+#include "sddpg/x86_host/host_model.h"
 
 namespace {
 
@@ -43,6 +47,8 @@ struct Args {
   int max_steps = 1000;
   std::string energy_profile = "sanafe";
   std::string record_states;
+  std::string html;
+  int html_inferences = 100;
   std::string generate;  // env1..env4, all, or 1..4
   int count = 50;
   bool quiet = false;
@@ -91,6 +97,67 @@ void Progress(int done, int total, const nav::EvalSummary& s) {
   std::fflush(stderr);
 }
 
+// --html RUN.html: the run report page of the emulator backend (every
+// episode's inferences, the first --html-inferences step by step, timed
+// cycle by cycle) with the episodes' routes and the summary figures.
+struct NavHtml {
+  std::unique_ptr<sddpg::runtime::RunTrace> trace;  // stable: the backend points at it
+  formats::Program program;
+
+  static StatusOr<NavHtml> Start(const Args& args, nav::BackendOptions* options) {
+    NavHtml html;
+    if (args.html.empty()) return html;
+    ASSIGN_OR_RETURN(html.program, formats::ReadProgramFile(args.model));
+    ASSIGN_OR_RETURN(const sddpg::runtime::Engine engine,
+                     sddpg::runtime::Engine::Create(html.program));
+    sddpg::runtime::RunTraceOptions trace_options;
+    trace_options.max_inferences = args.html_inferences;
+    ASSIGN_OR_RETURN(sddpg::runtime::RunTrace trace,
+                     sddpg::runtime::RunTrace::Create(html.program, engine, trace_options));
+    html.trace = std::make_unique<sddpg::runtime::RunTrace>(std::move(trace));
+    options->observer = html.trace.get();
+    // Cycle timing changes no spike, count or energy; it adds the critical path.
+    options->timing = sddpg::runtime::TimingMode::kCycle;
+    return html;
+  }
+
+  StatusOr<std::string> Render(const Args& args, const std::string& routes_svg,
+                               const std::string& summary_json) const {
+    if (trace == nullptr) return std::string();
+    namespace runtime = sddpg::runtime;
+    ASSIGN_OR_RETURN(const sddpg::loihi::EnergyProfile* profile,
+                     sddpg::loihi::FindEnergyProfile(args.energy_profile));
+    ASSIGN_OR_RETURN(const sddpg::loihi::BoardProfile* board,
+                     sddpg::loihi::FindBoardProfile(runtime::ControllerConfig{}.board));
+    runtime::RunTotals totals;
+    totals.program_path = args.model;
+    totals.inferences = trace->inferences();
+    totals.timesteps = static_cast<int>(program.schedule->timesteps);
+    totals.epoch_steps = static_cast<int>(program.schedule->epoch_length);
+    totals.reset_policy =
+        std::string(sddpg::x86_host::ResetPolicyName(runtime::ControllerConfig{}.reset));
+    totals.timing = runtime::TimingMode::kCycle;
+    totals.counters = trace->counters();
+    totals.chip_us_total = trace->chip_time_us();
+    const double n = std::max(1, trace->inferences());
+    totals.host = {trace->host_time_us() / n, trace->host_energy_uj() / n};
+    totals.host_model = &sddpg::x86_host::CalibratedKapohoBayHost(profile->name);
+    totals.profile = profile;
+    totals.board = board;
+    const runtime::RunSummary summary = runtime::SummarizeRun(totals);
+    runtime::HtmlReportInput input;
+    input.title = "nav-eval " + args.episodes + " on " + args.model;
+    input.program = &program;
+    input.summary = &summary;
+    input.profile = profile;
+    input.board = board;
+    input.trace = trace.get();
+    input.routes_svg = routes_svg;
+    input.navigation_json = summary_json;
+    return runtime::RenderHtmlReport(input);
+  }
+};
+
 Status Evaluate(const Args& args) {
   ASSIGN_OR_RETURN(const nav::BackendKind kind, nav::ParseBackendName(args.backend));
   if (args.episodes.empty()) return sddpg::InvalidArgumentError("--episodes is required");
@@ -107,6 +174,11 @@ Status Evaluate(const Args& args) {
   options.seed = args.seed;
   options.action_noise = args.action_noise;
   options.energy_profile = args.energy_profile;
+  if (!args.html.empty() && kind != nav::BackendKind::kEmulator) {
+    return sddpg::InvalidArgumentError(
+        "--html reports the emulated chip: it needs --backend emulator");
+  }
+  ASSIGN_OR_RETURN(const NavHtml html, NavHtml::Start(args, &options));
   std::unique_ptr<nav::ActorBackend> backend;
   if (kind == nav::BackendKind::kEmulator) {
     if (args.model.empty()) {
@@ -194,6 +266,7 @@ Status Evaluate(const Args& args) {
   const std::string json = nav::FormatSummaryJson(summary, extra.dump());
   const std::string routes = nav::RoutesSvg(world, episodes, results);
   const std::string heatmap = nav::HeatmapSvg(world, results);
+  ASSIGN_OR_RETURN(const std::string html_text, html.Render(args, routes, json));
   std::string states_text;
   if (states_ptr != nullptr) {
     formats::StatesTrace trace;
@@ -209,6 +282,7 @@ Status Evaluate(const Args& args) {
   if (states_ptr != nullptr) {
     RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.record_states, states_text));
   }
+  if (!args.html.empty()) RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.html, html_text));
   if (!args.quiet) {
     std::fprintf(stderr,
                  "nav-eval: %zu episodes (%s): %d success, %d collision, %d timeout "
@@ -216,6 +290,7 @@ Status Evaluate(const Args& args) {
                  results.size(), args.backend.c_str(), summary.success, summary.collision,
                  summary.timeout, summary.success_rate, static_cast<long long>(summary.inferences),
                  wall_s);
+    if (!args.html.empty()) std::fprintf(stderr, "nav-eval: html report: %s\n", args.html.c_str());
   }
   return sddpg::OkStatus();
 }
@@ -269,6 +344,14 @@ int main(int argc, char** argv) {
   app.add_option("--record-states", args.record_states,
                  "Write every step's 24 input probabilities as STATES.csv (p0..p23), the "
                  "loihi-emu --states format");
+  app.add_option("--html", args.html,
+                 "RUN.html: one self-contained page (no external URL) of the emulator run: the "
+                 "chip mesh, energy per category and layer, spike rasters and critical paths "
+                 "(with cycle timing) of the first --html-inferences, and the routes");
+  app.add_option("--html-inferences", args.html_inferences,
+                 "Inferences recorded step by step for --html")
+      ->check(CLI::Range(0, 10000))
+      ->capture_default_str();
   auto* gen = app.add_option("--generate", args.generate,
                              "Sample episodes instead: env1|env2|env3|env4|all (SDDPG.md 4)");
   app.add_option("--count", args.count, "Episodes per environment with --generate")

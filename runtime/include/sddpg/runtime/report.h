@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -52,6 +53,25 @@ struct RunSummary {
   double total_us() const { return chip_us + host_us; }
   double inferences_per_second() const { return total_us() > 0 ? 1e6 / total_us() : 0; }
 };
+
+// What a summary is computed from, however it was gathered: one
+// Controller's counters (RunRecorder) or a RunTrace's sums over several
+// (nav-eval, one Controller per episode).
+struct RunTotals {
+  std::string program_path;
+  int inferences = 0;
+  int timesteps = 0;
+  int epoch_steps = 0;
+  std::string reset_policy;
+  TimingMode timing = TimingMode::kCycle;
+  std::span<const CoreCounters> counters;  // per core, summed over the run
+  double chip_us_total = 0;                // modelled chip time, summed
+  x86_host::HostCost host;                 // per inference, from host_model
+  const x86_host::HostModel* host_model = nullptr;
+  const loihi::EnergyProfile* profile = nullptr;
+  const loihi::BoardProfile* board = nullptr;
+};
+RunSummary SummarizeRun(const RunTotals& totals);
 
 // Accumulates what a Controller did over a run.
 class RunRecorder {

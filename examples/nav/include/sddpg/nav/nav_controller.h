@@ -73,6 +73,9 @@ struct BackendOptions {
   // a closed-loop run does not need the chip's cycle timing.
   std::string energy_profile = "sanafe";
   runtime::TimingMode timing = runtime::TimingMode::kFunctional;
+  // Emulator only, optional and not owned: observes every inference of
+  // every Controller the backend makes (nav-eval --html).
+  runtime::RunObserver* observer = nullptr;
 };
 
 // The compiled program on the emulated chip (runtime::Controller). Takes
