@@ -227,8 +227,18 @@ void ExpectCleanLoad(const BrowserLoad& load) {
   EXPECT_TRUE(load.console.empty()) << "console messages:\n" << Join(load.console);
   EXPECT_TRUE(load.page_requests.empty()) << "the page requested:\n" << Join(load.page_requests);
   EXPECT_TRUE(load.connections.empty()) << "network traffic:\n" << Join(load.connections);
-  EXPECT_NE(load.dom.find("id=\"render-status\" class=\"status\">ok<"), std::string::npos)
-      << load.dom.substr(0, 2000);
+  const std::smatch status = [&] {
+    std::smatch m;
+    std::regex_search(load.dom, m,
+                      std::regex("id=\"render-status\" class=\"status\" data-render-ms=\"([0-9.]+)\">ok<"));
+    return m;
+  }();
+  ASSERT_FALSE(status.empty()) << "the page did not finish rendering:\n" << load.dom.substr(0, 2000);
+  // Under a second on an idle machine (about 0.2 s for the quick start's
+  // page); the bound leaves room for a CI machine shared with builds.
+  const double render_ms = std::stod(status.str(1));
+  std::cout << "[ note ] the page's script ran " << render_ms << " ms\n";
+  EXPECT_LT(render_ms, 3000.0);
   EXPECT_NE(load.dom.find("id=\"js-errors\" class=\"errors\" hidden=\"\"></p>"), std::string::npos);
 }
 

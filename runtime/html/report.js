@@ -3,6 +3,7 @@
 // anywhere: the page must work from a file with the network off.
 (function () {
   'use strict';
+  const started = performance.now();
 
   const errorBox = document.getElementById('js-errors');
   function reportError(message) {
@@ -302,9 +303,12 @@
     for (const gr of trace.groups) blocks.push({ name: gr.name, rows: gr.rows, first: gr.first });
     blocks.push({ name: 'output spikes', rows: trace.outputs });
     const totalRows = blocks.reduce(function (a, b) { return a + b.rows; }, 0);
-    const rowPx = Math.max(1, Math.min(6, Math.floor(560 / Math.max(1, totalRows))));
+    const scaled = Math.max(1, Math.min(6, Math.floor(560 / Math.max(1, totalRows))));
+    // Small blocks (inputs, outputs, a 2-neuron layer) stay readable.
+    for (const b of blocks) b.px = b.rows <= 32 ? Math.max(scaled, 4) : scaled;
     const gap = 14, left = 150, top = 18;
-    const height = top + totalRows * rowPx + gap * blocks.length + 24;
+    const height = top + blocks.reduce(function (a, b) { return a + b.rows * b.px; }, 0) +
+      gap * blocks.length + 24;
     const width = canvas.width;
     canvas.height = height;
     const colW = (width - left - 10) / steps;
@@ -319,14 +323,15 @@
     for (const b of blocks) {
       blockTop.push(y);
       ctx.fillStyle = '#1d2329';
-      ctx.fillText(b.name + ' (' + b.rows + ')', 4, y + Math.min(10, b.rows * rowPx / 2 + 4));
+      ctx.fillText(b.name + ' (' + b.rows + ')', 4, y + Math.min(10, b.rows * b.px / 2 + 4));
       ctx.strokeStyle = '#d5dbe0';
-      ctx.strokeRect(left, y - 1, width - left - 10, b.rows * rowPx + 2);
-      y += b.rows * rowPx + gap;
+      ctx.strokeRect(left, y - 1, width - left - 10, b.rows * b.px + 2);
+      y += b.rows * b.px + gap;
     }
     const dot = function (block, r, st, fill) {
       ctx.fillStyle = fill;
-      ctx.fillRect(left + (st - 1) * colW + 1, blockTop[block] + r * rowPx, Math.max(1, colW - 2), rowPx);
+      const px = blocks[block].px;
+      ctx.fillRect(left + (st - 1) * colW + 1, blockTop[block] + r * px, Math.max(1, colW - 2), px);
     };
     let shown = 0;
     inputs.forEach(function (list, t) {
@@ -430,6 +435,9 @@
     renderTrace();
     renderNavigation();
     if (errorBox.hidden) $('render-status').textContent = 'ok';
+    // Script time from parse to the last section drawn (the browser's own
+    // layout and paint come after).
+    $('render-status').setAttribute('data-render-ms', fixed(performance.now() - started, 1));
   } catch (e) {
     reportError(e && e.stack ? e.stack : String(e));
   }
