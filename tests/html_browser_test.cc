@@ -229,11 +229,13 @@ void ExpectCleanLoad(const BrowserLoad& load) {
   EXPECT_TRUE(load.connections.empty()) << "network traffic:\n" << Join(load.connections);
   const std::smatch status = [&] {
     std::smatch m;
-    std::regex_search(load.dom, m,
-                      std::regex("id=\"render-status\" class=\"status\" data-render-ms=\"([0-9.]+)\">ok<"));
+    std::regex_search(
+        load.dom, m,
+        std::regex("id=\"render-status\" class=\"status\" data-render-ms=\"([0-9.]+)\">ok<"));
     return m;
   }();
-  ASSERT_FALSE(status.empty()) << "the page did not finish rendering:\n" << load.dom.substr(0, 2000);
+  ASSERT_FALSE(status.empty()) << "the page did not finish rendering:\n"
+                               << load.dom.substr(0, 2000);
   // Under a second on an idle machine (about 0.2 s for the quick start's
   // page); the bound leaves room for a CI machine shared with builds.
   const double render_ms = std::stod(status.str(1));
@@ -317,6 +319,85 @@ TEST(HtmlBrowserTest, QuickStartPageLoadsCleanAndShowsTheReportTotals) {
   EXPECT_NE(nav.dom.find("<section id=\"routes\">"), std::string::npos);
   EXPECT_NE(nav.dom.find("<svg"), std::string::npos);
   EXPECT_NE(nav.dom.find("<td>success_rate</td>"), std::string::npos);
+}
+
+// One row per value, all 24 probabilities equal to it.
+std::string StatesCsv(std::initializer_list<float> rows) {
+  std::string csv;
+  for (int i = 0; i < 24; ++i) csv += (i ? ",p" : "p") + std::to_string(i);
+  csv += "\n";
+  for (float p : rows) {
+    for (int i = 0; i < 24; ++i) csv += (i ? "," : "") + std::to_string(p);
+    csv += "\n";
+  }
+  return csv;
+}
+
+// A functional-timing run of a tiny program with nothing recorded step by
+// step: the page still renders, says why there is no critical path, and has
+// its one core.
+TEST(HtmlBrowserTest, FunctionalRunWithoutRecordedInferencesRenders) {
+  const std::string chromium = FindChromium();
+  SDDPG_REQUIRE_CHROMIUM(chromium);
+  const std::string dir = testing::TestTempDir();
+  const std::string program = dir + "/tiny.lnet";
+  auto r = testing::RunTool(
+      kSddpgc,
+      "compile " + kModels + "/sddpg_t5_weights.p " + kModels + "/sddpg_t5_bias.p -o " + program,
+      dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  ASSERT_TRUE(WriteFileAtomically(dir + "/states.csv", StatesCsv({0.5f, 0.9f, 0.1f})).ok());
+  r = testing::RunTool(kEmu,
+                       "run " + program + " --states " + dir +
+                           "/states.csv --timing functional --html-inferences 0 --html " + dir +
+                           "/run.html",
+                       dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("html report: " + dir + "/run.html"), std::string::npos) << r.out;
+  const BrowserLoad load = LoadInChromium(chromium, dir + "/run.html", dir);
+  ExpectCleanLoad(load);
+  EXPECT_NE(load.dom.find("Not timed: this run used --timing functional"), std::string::npos);
+  EXPECT_NE(load.dom.find("No inference was recorded step by step."), std::string::npos);
+}
+
+// Bad requests get one clear error and no page.
+TEST(HtmlCliTest, HtmlNeedsTheEmulatorAndAWritablePath) {
+  const std::string dir = testing::TestTempDir();
+  const std::string world = testing::ReferencePath("training_worlds.world");
+  SDDPG_REQUIRE_REFERENCE(world);
+  ASSERT_TRUE(WriteFileAtomically(dir + "/episodes.csv",
+                                  "start_x,start_y,start_yaw,goal_x,goal_y\n-7,7,0,-6,6\n")
+                  .ok());
+  auto r = testing::RunTool(kNavEval,
+                            "--world " + world + " --episodes " + dir +
+                                "/episodes.csv --backend float --checkpoint " + kModels +
+                                "/sddpg_t5_weights.p " + kModels + "/sddpg_t5_bias.p --out " + dir +
+                                "/nav --html " + dir + "/nav.html -q",
+                            dir);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("--html reports the emulated chip: it needs --backend emulator"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/nav.html"));
+
+  r = testing::RunTool(kSddpgc,
+                       "compile " + kModels + "/sddpg_t5_weights.p " + kModels +
+                           "/sddpg_t5_bias.p -o " + dir + "/net.lnet",
+                       dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  ASSERT_TRUE(WriteFileAtomically(dir + "/states.csv", StatesCsv({0.5f})).ok());
+  r = testing::RunTool(kEmu,
+                       "run " + dir + "/net.lnet --states " + dir + "/states.csv --html " + dir +
+                           "/missing/run.html -q",
+                       dir);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find(dir + "/missing/run.html"), std::string::npos) << r.err;
+  r = testing::RunTool(kEmu,
+                       "run " + dir + "/net.lnet --states " + dir +
+                           "/states.csv --html-inferences -1 --html " + dir + "/run.html -q",
+                       dir);
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_FALSE(std::filesystem::exists(dir + "/run.html"));
 }
 
 // The checks above can fail: a page with a console message, a script error
