@@ -35,7 +35,7 @@ ChipCost Measure(const sddpg::formats::SanModel& model, int timesteps,
   sddpg::compiler::CompileOptions options;
   options.timesteps = timesteps;
   options.placement = sddpg::compiler::Placement::kReference;
-  options.weight_rounding = sddpg::compiler::WeightRounding::kTruncate;
+  options.weight_rounding = sddpg::loihi::WeightRounding::kTowardZero;
   options.reference_decays = true;
   auto compiled = sddpg::compiler::Compile(model, options);
   if (!compiled.ok()) {

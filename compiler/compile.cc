@@ -133,7 +133,7 @@ struct Router {
       profile_index[key] = static_cast<std::uint8_t>(core->profiles.size());
       const auto [du, dv, vth] = key;
       core->profiles.emplace_back(static_cast<std::uint16_t>(du), static_cast<std::uint16_t>(dv),
-                                  vth, 0, 0, 1, loihi::kNegVmLimitMax, loihi::kPosVmLimitMax);
+                                  vth, 0, 0, 1, loihi::kNegVmLimitDefault, loihi::kPosVmLimitMax);
     }
     core->compartment_profile.assign(core->num_compartments, 0);
     core->axon_synapse_offset.push_back(0);
@@ -265,14 +265,9 @@ Status CheckRecurrentLayersSettle(const Network& net) {
   return OkStatus();
 }
 
-lnet::WeightRounding ToLnet(WeightRounding r) {
-  return r == WeightRounding::kTruncate ? lnet::WeightRounding::Truncate
-                                        : lnet::WeightRounding::Round;
-}
-
 std::vector<std::string> OptionStrings(const CompileOptions& o) {
   return {"timesteps=" + std::to_string(o.timesteps),
-          "weight_rounding=" + std::string(WeightRoundingName(o.weight_rounding)),
+          "weight_rounding=" + std::string(loihi::WeightRoundingName(o.weight_rounding)),
           "scaling=" + std::string(ScalingName(o.scaling)),
           "threshold_profiles=" + std::to_string(o.threshold_profiles),
           "sign_mode=" + std::string(SignHandlingName(o.sign_handling)),
@@ -397,7 +392,7 @@ StatusOr<CompileResult> Compile(const formats::SanModel& model, const CompileOpt
     meta->outputs = static_cast<std::uint32_t>(q.report.outputs);
     meta->scale = q.report.scale;
     meta->vth_mant = q.report.vth_mant;
-    meta->weight_rounding = ToLnet(options.weight_rounding);
+    meta->weight_rounding = formats::ToLnet(options.weight_rounding);
     meta->scaling = options.scaling == Scaling::kPerNeuron ? lnet::ScalingMode::PerNeuron
                                                            : lnet::ScalingMode::PerLayer;
     if (options.scaling == Scaling::kPerNeuron) {
@@ -435,7 +430,7 @@ StatusOr<CompileResult> Compile(const formats::SanModel& model, const CompileOpt
   }
   program.provenance->conversions.push_back(
       std::string(ScalingName(options.scaling)) + " rescaling to 8-bit weights (" +
-      std::string(WeightRoundingName(options.weight_rounding)) + ", " +
+      std::string(loihi::WeightRoundingName(options.weight_rounding)) + ", " +
       std::string(SignHandlingName(options.sign_handling)) + " sign groups)");
   program.provenance->compiler = kCompilerName;
   program.provenance->compiler_options = OptionStrings(options);

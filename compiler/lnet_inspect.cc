@@ -35,7 +35,7 @@ ordered_json WindowJson(const lnet::StepWindow* w) {
 }
 
 const char* RoundingName(lnet::WeightRounding r) {
-  return r == lnet::WeightRounding::Truncate ? "truncate" : "round";
+  return loihi::WeightRoundingName(formats::FromLnet(r));
 }
 const char* ScalingName(lnet::ScalingMode s) {
   return s == lnet::ScalingMode::PerNeuron ? "per-neuron" : "per-layer";

@@ -18,26 +18,14 @@ int MaxWeightMagnitude(SignHandling sign) {
                                       : loihi::RepresentableWeights(8, loihi::SignMode::kMixed).max;
 }
 
-loihi::WeightRounding HardwareRounding(WeightRounding r) {
-  return r == WeightRounding::kTruncate ? loihi::WeightRounding::kTowardZero
-                                        : loihi::WeightRounding::kNearestEven;
-}
-
-// Scaled value -> integer weight, and whether the unclipped result was
-// outside the representable range.
-std::int32_t QuantizeValue(double scaled, const CompileOptions& options, bool* clipped) {
+// Scaled value -> integer weight, and whether the rounded value was outside
+// the representable range (split: an 8-bit magnitude on the axon of its sign).
+loihi::QuantizedWeight QuantizeValue(double scaled, const CompileOptions& options) {
   const loihi::SignMode mode =
       options.sign_handling == SignHandling::kMixed
           ? loihi::SignMode::kMixed
           : (scaled < 0 ? loihi::SignMode::kInhibitory : loihi::SignMode::kExcitatory);
-  const std::int32_t step = loihi::WeightQuantStep(8, mode);
-  const double steps = scaled / step;
-  const double unclipped =
-      (options.weight_rounding == WeightRounding::kTruncate ? std::trunc(steps)
-                                                            : std::nearbyint(steps)) *
-      step;
-  *clipped = std::fabs(unclipped) > MaxWeightMagnitude(options.sign_handling);
-  return loihi::QuantizeWeight(scaled, 8, mode, HardwareRounding(options.weight_rounding));
+  return loihi::QuantizeWeight(scaled, 8, mode, options.weight_rounding);
 }
 
 // Sorts neurons by their own best scale and cuts them into `groups` runs of
@@ -61,9 +49,6 @@ std::vector<double> GroupScales(const std::vector<double>& own_scale, int groups
 
 }  // namespace
 
-std::string_view WeightRoundingName(WeightRounding r) {
-  return r == WeightRounding::kTruncate ? "truncate" : "round";
-}
 std::string_view ScalingName(Scaling s) {
   return s == Scaling::kPerNeuron ? "per-neuron" : "per-layer";
 }
@@ -150,9 +135,9 @@ StatusOr<std::vector<QuantizedLayer>> Quantize(const formats::SanModel& model,
       const double s = q.neuron_scale[n];
       std::int64_t positive = 0, negative = 0;
       auto quantize = [&](float w) {
-        bool clipped = false;
-        const std::int32_t wi = QuantizeValue(s * w, options, &clipped);
-        r.values_clipped += clipped ? 1 : 0;
+        const loihi::QuantizedWeight quantized = QuantizeValue(s * w, options);
+        const std::int32_t wi = quantized.value;
+        r.values_clipped += quantized.clipped ? 1 : 0;
         r.weights_rounded_to_zero += (w != 0 && wi == 0) ? 1 : 0;
         const double err = std::fabs(wi / s - w);
         r.max_abs_error = std::max(r.max_abs_error, err);

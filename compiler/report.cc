@@ -33,7 +33,7 @@ std::string FormatCompileReport(const CompileReport& r) {
          std::to_string(r.pipeline_depth) + "\n\n";
 
   out += "quantization (" + std::string(ScalingName(r.options.scaling)) + ", " +
-         std::string(WeightRoundingName(r.options.weight_rounding)) + ", " +
+         std::string(loihi::WeightRoundingName(r.options.weight_rounding)) + ", " +
          std::string(SignHandlingName(r.options.sign_handling)) +
          " sign groups); errors are |w_int/scale - w| in float units\n";
   out += PadCell("layer", 8) + PadCell("shape", 11) + PadCell("scale", 10) +
@@ -96,7 +96,7 @@ std::string CompileReportJson(const CompileReport& r) {
   ordered_json j;
   j["source"] = r.source;
   j["options"] = {{"timesteps", r.options.timesteps},
-                  {"weight_rounding", WeightRoundingName(r.options.weight_rounding)},
+                  {"weight_rounding", loihi::WeightRoundingName(r.options.weight_rounding)},
                   {"scaling", ScalingName(r.options.scaling)},
                   {"threshold_profiles", r.options.threshold_profiles},
                   {"sign_mode", SignHandlingName(r.options.sign_handling)},

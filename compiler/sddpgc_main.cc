@@ -111,9 +111,10 @@ int main(int argc, char** argv) {
                    "Override content detection: sddpg, torch or nir")
       ->check(CLI::IsMember({"sddpg", "torch", "nir"}));
   AddEnum(compile, "--weight-rounding", compile_args.options.weight_rounding,
-          {{"round", compiler::WeightRounding::kRound},
-           {"truncate", compiler::WeightRounding::kTruncate}},
-          "round (the paper) or truncate (toward zero, as the reference code did)");
+          {{"round", sddpg::loihi::WeightRounding::kNearestEven},
+           {"truncate", sddpg::loihi::WeightRounding::kTowardZero}},
+          "How weights, biases and threshold mantissas become integers: round (the paper) or "
+          "truncate (toward zero, as the reference code did)");
   AddEnum(
       compile, "--scaling", compile_args.options.scaling,
       {{"per-layer", compiler::Scaling::kPerLayer}, {"per-neuron", compiler::Scaling::kPerNeuron}},

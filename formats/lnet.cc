@@ -45,14 +45,10 @@ std::string Cat(const Args&... args) {
 }
 
 // ------------------------------------------------------ field ranges (LOIHI.md)
-// Only the ranges chip.h does not hold live here.
-
-// The weight-bit counts Loihi's wgtBits code can select.
-constexpr bool IsValidWeightBits(int bits) { return (bits >= 0 && bits <= 6) || bits == 8; }
-// v is 23 bits + sign, so a floor below -2^23 + 1 cannot be expressed.
-constexpr int kNegVmLimitMax = 23;
-// 3-bit field: vmax = 2^(9 + 2 * 7) - 1 = 2^23 - 1 at most.
-constexpr int kPosVmLimitMax = 7;
+// Every range comes from loihi_model (chip.h, arithmetic.h).
+using loihi::IsValidWeightBits;
+using loihi::kNegVmLimitMax;  // 5-bit field: 0..31, as nengo-loihi accepts
+using loihi::kPosVmLimitMax;  // 3-bit field: vmax = 2^(9 + 2 * 7) - 1 at most
 
 // Weights of a synapse format are multiples of 2^(8 - bits + mixed): mixed
 // sign mode spends one of the 8 stored bits on the sign.
@@ -884,6 +880,43 @@ StatusOr<Program> ParseProgram(std::span<const std::uint8_t> bytes,
 StatusOr<Program> ReadProgramFile(const std::string& path) {
   ASSIGN_OR_RETURN(const std::vector<std::uint8_t> bytes, ReadFileBytes(path));
   return ParseProgram(bytes, path);
+}
+
+loihi::CompartmentProfile ToModelProfile(const lnet::CompartmentProfile& p) {
+  loihi::CompartmentProfile cp;
+  cp.decay_u = p.decay_u();
+  cp.decay_v = p.decay_v();
+  cp.vth_mant = p.vth_mant();
+  cp.bias_mant = p.bias_mant();
+  cp.bias_exp = p.bias_exp();
+  cp.refract_delay = p.refract_delay();
+  cp.neg_vm_limit = p.neg_vm_limit();
+  cp.pos_vm_limit = p.pos_vm_limit();
+  return cp;
+}
+
+lnet::WeightRounding ToLnet(loihi::WeightRounding rounding) {
+  switch (rounding) {
+    case loihi::WeightRounding::kNearestEven:
+      return lnet::WeightRounding::Round;
+    case loihi::WeightRounding::kTowardZero:
+      return lnet::WeightRounding::Truncate;
+    case loihi::WeightRounding::kFloor:
+      return lnet::WeightRounding::Floor;
+  }
+  return lnet::WeightRounding::Round;
+}
+
+loihi::WeightRounding FromLnet(lnet::WeightRounding rounding) {
+  switch (rounding) {
+    case lnet::WeightRounding::Round:
+      return loihi::WeightRounding::kNearestEven;
+    case lnet::WeightRounding::Truncate:
+      return loihi::WeightRounding::kTowardZero;
+    case lnet::WeightRounding::Floor:
+      return loihi::WeightRounding::kFloor;
+  }
+  return loihi::WeightRounding::kNearestEven;
 }
 
 }  // namespace sddpg::formats

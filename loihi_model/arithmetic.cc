@@ -73,12 +73,26 @@ StatusOr<BiasMantExp> BiasToMantExp(std::int64_t bias) {
       " (mantissa +-4095, exponent 0..7)");
 }
 
-std::int32_t QuantizeWeight(double w, int real_bits, SignMode mode, WeightRounding rounding) {
+const char* WeightRoundingName(WeightRounding rounding) {
+  switch (rounding) {
+    case WeightRounding::kNearestEven:
+      return "round";
+    case WeightRounding::kTowardZero:
+      return "truncate";
+    case WeightRounding::kFloor:
+      return "floor";
+  }
+  return "unknown";
+}
+
+QuantizedWeight QuantizeWeight(double w, int real_bits, SignMode mode, WeightRounding rounding) {
   assert(IsValidWeightBits(real_bits));
-  if (std::isnan(w)) return 0;
+  if (std::isnan(w)) return {};
   const std::int32_t step = WeightQuantStep(real_bits, mode);
   const WeightRange range = RepresentableWeights(real_bits, mode);
-  // Clip first so the conversion to an integer below is always in range.
+  // Clip first so the conversion to an integer below is always in range. A
+  // margin of one step keeps every value that rounds outside the range
+  // outside it, so `clipped` is what rounding the unclipped value would say.
   const double lo = static_cast<double>(range.min) - step;
   const double hi = static_cast<double>(range.max) + step;
   const double x = (w < lo ? lo : (w > hi ? hi : w)) / step;
@@ -95,10 +109,62 @@ std::int32_t QuantizeWeight(double w, int real_bits, SignMode mode, WeightRoundi
       break;
   }
   const std::int32_t q = static_cast<std::int32_t>(k) * step;
-  return q < range.min ? range.min : (q > range.max ? range.max : q);
+  if (q < range.min) return {range.min, true};
+  if (q > range.max) return {range.max, true};
+  return {q, false};
 }
 
-StatusOr<StepParams> MakeStepParams(const CompartmentProfile& p, VoltageLimitMode mode) {
+std::int64_t QuantizeMantissa(double x, WeightRounding rounding) {
+  switch (rounding) {
+    case WeightRounding::kNearestEven:
+      return std::llround(x);
+    case WeightRounding::kTowardZero:
+      return static_cast<std::int64_t>(std::trunc(x));
+    case WeightRounding::kFloor:
+      return static_cast<std::int64_t>(std::floor(x));
+  }
+  return 0;
+}
+
+std::int32_t LavaQuantizeWeight(double w, int num_weight_bits, SignMode mode) {
+  assert(num_weight_bits >= 1 && num_weight_bits <= 8);
+  if (std::isnan(w)) return 0;
+  // The int32 store truncates toward zero; clipping to +-512 first keeps the
+  // cast defined and changes nothing after the 8-bit clip below.
+  const double bounded = w < -512.0 ? -512.0 : (w > 512.0 ? 512.0 : w);
+  const std::int32_t whole = static_cast<std::int32_t>(std::trunc(bounded));
+  const bool mixed = mode == SignMode::kMixed;
+  const int shift = 8 - num_weight_bits + (mixed ? 1 : 0);
+  // Inhibitory weights are clipped and truncated as magnitudes.
+  std::int32_t m = mode == SignMode::kInhibitory ? -whole : whole;
+  const std::int32_t m_lo = mixed ? kWeightMin : 0;
+  m = m < m_lo ? m_lo : (m > kWeightMax ? kWeightMax : m);
+  m = (m >> shift) * (std::int32_t{1} << shift);  // arithmetic shift: floor
+  return mode == SignMode::kInhibitory ? -m : m;
+}
+
+std::int32_t RoundWeightForExponent(std::int32_t w, int real_bits, SignMode mode, int weight_exp) {
+  assert(IsValidWeightBits(real_bits));
+  const int shift = WeightShiftBits(real_bits, mode);
+  const int s2 = shift + weight_exp;
+  if (s2 >= 0) return w;
+  const std::int64_t max_mant = shift >= 8 ? 0 : (std::int64_t{1} << (8 - shift)) - 1;
+  const std::int64_t mant = w / (std::int64_t{1} << shift);  // exact for a value of the format
+  const std::int64_t unit = std::int64_t{1} << -s2;
+  // Round half-even of mant / unit, exactly, then back to a multiple of unit.
+  const std::int64_t mag = mant < 0 ? -mant : mant;
+  std::int64_t k = mag / unit;
+  const std::int64_t r = mag % unit;
+  if (2 * r > unit || (2 * r == unit && (k & 1) != 0)) ++k;
+  std::int64_t rounded = (mant < 0 ? -k : k) * unit;
+  rounded = rounded < -max_mant ? -max_mant : (rounded > max_mant ? max_mant : rounded);
+  // The chip then shifts by s2 (floor); nengo-loihi writes that result back
+  // in stored-weight units, q / 2^(6 + e).
+  const std::int64_t shifted = rounded >> -s2;  // arithmetic shift: floor
+  return static_cast<std::int32_t>(shifted * (std::int64_t{1} << -weight_exp));
+}
+
+StatusOr<StepParams> MakeStepParams(const CompartmentProfile& p, ArithmeticMode mode) {
   RETURN_IF_ERROR(CheckRange("decay_u", p.decay_u, 0, kDecayMax));
   RETURN_IF_ERROR(CheckRange("decay_v", p.decay_v, 0, kDecayMax));
   RETURN_IF_ERROR(CheckRange("vth_mant", p.vth_mant, 0, kVthMantMax));
@@ -107,6 +173,12 @@ StatusOr<StepParams> MakeStepParams(const CompartmentProfile& p, VoltageLimitMod
   RETURN_IF_ERROR(CheckRange("refract_delay", p.refract_delay, kRefractDelayMin, kRefractDelayMax));
   RETURN_IF_ERROR(CheckRange("neg_vm_limit", p.neg_vm_limit, 0, kNegVmLimitMax));
   RETURN_IF_ERROR(CheckRange("pos_vm_limit", p.pos_vm_limit, 0, kPosVmLimitMax));
+  if (mode == ArithmeticMode::kLava && p.refract_delay != 1) {
+    return InvalidArgumentError(
+        "compartment profile field refract_delay = " + std::to_string(p.refract_delay) +
+        " needs a refractory period, which Lava's bit-accurate LIF "
+        "(ArithmeticMode::kLava) does not have; use 1 or kNengoLoihi");
+  }
   const VoltageLimits lim = ComputeVoltageLimits(p.neg_vm_limit, p.pos_vm_limit, mode);
   StepParams s;
   s.u_retained = CurrentRetained(p.decay_u);
@@ -116,6 +188,7 @@ StatusOr<StepParams> MakeStepParams(const CompartmentProfile& p, VoltageLimitMod
   s.vmin = lim.vmin;
   s.vmax = lim.vmax;
   s.refract_hold = static_cast<std::uint8_t>(p.refract_delay - 1);
+  s.mode = mode;
   return s;
 }
 

@@ -257,16 +257,11 @@ Status QuantizedReferenceExecutor::Run(std::span<const std::uint8_t> input_spike
         double v_before_decision = 0;
         bool fire = false;
         if (s.decays == DecayArithmetic::kTruncating) {
-          // v is 0 after a spike, and StepCompartment reports it only after
-          // that reset, so the decided value is recomputed from the inputs.
-          const std::int32_t v_old = l.v[n];
-          fire = loihi::StepCompartment(l.q[n], p, l.u[n], l.v[n], l.refractory[n]);
-          if (record_voltages) {
-            const std::int32_t u2 = loihi::WrapU(std::int64_t{l.u[n]} + p.bias);
-            std::int64_t vn = std::int64_t{loihi::DecayByRetained(v_old, p.v_retained)} + u2;
-            vn = std::clamp<std::int64_t>(vn, p.vmin, p.vmax);
-            v_before_decision = static_cast<double>(vn);
-          }
+          // v is 0 after a spike; the voltage the threshold saw is reported.
+          const loihi::StepOutcome step =
+              loihi::StepCompartmentWithVoltage(l.q[n], p, l.u[n], l.v[n], l.refractory[n]);
+          fire = step.spiked;
+          v_before_decision = static_cast<double>(step.v_decided);
         } else {
           double& u = l.exact_u[n];
           double& v = l.exact_v[n];

@@ -386,6 +386,22 @@ std::uint32_t UpdateRun(std::uint32_t n, const loihi::StepParams& params, bool h
                         std::uint8_t* __restrict spiked) {
   const loihi::StepParams p = params;
   std::uint32_t active = 0;
+  if (p.mode == loihi::ArithmeticMode::kLava) {
+    // Lava's int32 arithmetic: q modulo 2^32, as the uint32 sum already is.
+    for (std::uint32_t i = 0; i < n; ++i) {
+      const std::int32_t qw = static_cast<std::int32_t>(q[i] << kQUnitShift);
+      q[i] = 0;
+      std::int32_t ui = u[i];
+      std::int32_t vi = v[i];
+      std::uint8_t ri = refractory[i];
+      active += ((qw | ui | vi | ri) != 0) | has_bias;
+      spiked[i] = loihi::StepLava(qw, p, ui, vi, ri).spiked ? 1 : 0;
+      u[i] = ui;
+      v[i] = vi;
+      refractory[i] = ri;
+    }
+    return active;
+  }
   for (std::uint32_t i = 0; i < n; ++i) {
     const std::int32_t qw = loihi::WrapQ(static_cast<std::int32_t>(q[i] << kQUnitShift));
     q[i] = 0;
@@ -393,7 +409,7 @@ std::uint32_t UpdateRun(std::uint32_t n, const loihi::StepParams& params, bool h
     std::int32_t vi = v[i];
     std::uint8_t ri = refractory[i];
     active += ((qw | ui | vi | ri) != 0) | has_bias;
-    spiked[i] = loihi::StepCompartment(qw, p, ui, vi, ri) ? 1 : 0;
+    spiked[i] = loihi::StepNengoLoihi(qw, p, ui, vi, ri).spiked ? 1 : 0;
     u[i] = ui;
     v[i] = vi;
     refractory[i] = ri;
@@ -716,17 +732,8 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
 
     const auto profile_base = static_cast<std::uint32_t>(e.profiles.size());
     for (std::size_t p = 0; p < c.profiles.size(); ++p) {
-      const lnet::CompartmentProfile& lp = c.profiles[p];
-      loihi::CompartmentProfile cp;
-      cp.decay_u = lp.decay_u();
-      cp.decay_v = lp.decay_v();
-      cp.vth_mant = lp.vth_mant();
-      cp.bias_mant = lp.bias_mant();
-      cp.bias_exp = lp.bias_exp();
-      cp.refract_delay = lp.refract_delay();
-      cp.neg_vm_limit = lp.neg_vm_limit();
-      cp.pos_vm_limit = lp.pos_vm_limit();
-      auto params = loihi::MakeStepParams(cp, options.voltage_limit_mode);
+      auto params =
+          loihi::MakeStepParams(formats::ToModelProfile(c.profiles[p]), options.arithmetic_mode);
       if (!params.ok()) {
         return params.status().WithContext(Cat("core ", c.id, " profile ", p));
       }

@@ -120,8 +120,8 @@ StatusOr<std::vector<compiler::QuantizedLayer>> ExtractQuantizedLayers(
             " has no compartment in the program");
       }
     }
-    q.report.effective_current_decay = (4095.0 - q.report.decay_u) / 4096;
-    q.report.effective_voltage_decay = (4096.0 - q.report.decay_v) / 4096;
+    q.report.effective_current_decay = loihi::EffectiveCurrentDecay(q.report.decay_u);
+    q.report.effective_voltage_decay = loihi::EffectiveVoltageDecay(q.report.decay_v);
   }
 
   // Walk every connection: source compartment -> output axon -> synapse list.

@@ -77,7 +77,7 @@ StatusOr<formats::Program> MakeSyntheticProgram(const SyntheticProgramSpec& spec
   auto relay = NewCore(0);
   relay->num_compartments = spec.num_inputs;
   relay->num_input_axons = spec.num_inputs;
-  relay->profiles = {lnet::CompartmentProfile(4095, 4095, 60, 0, 0, 1, loihi::kNegVmLimitMax,
+  relay->profiles = {lnet::CompartmentProfile(4095, 4095, 60, 0, 0, 1, loihi::kNegVmLimitDefault,
                                               loihi::kPosVmLimitMax)};
   relay->compartment_profile.assign(spec.num_inputs, 0);
   relay->axon_synapse_offset.push_back(0);
@@ -130,7 +130,7 @@ StatusOr<formats::Program> MakeSyntheticProgram(const SyntheticProgramSpec& spec
       c->num_input_axons = fan_in;
       c->profiles = {lnet::CompartmentProfile(
           static_cast<std::uint16_t>(spec.decay_u), static_cast<std::uint16_t>(spec.decay_v),
-          spec.vth_mant, static_cast<std::int16_t>(spec.bias_mant), 0, 1, loihi::kNegVmLimitMax,
+          spec.vth_mant, static_cast<std::int16_t>(spec.bias_mant), 0, 1, loihi::kNegVmLimitDefault,
           loihi::kPosVmLimitMax)};
       c->compartment_profile.assign(count, 0);
       c->axon_synapse_offset.push_back(0);

@@ -47,6 +47,8 @@ add_dependencies(sddpgc_cli_test sddpgc)
 
 sddpg_add_test(loihi_model_test SOURCES loihi_arithmetic_test.cc synapse_memory_test.cc
                energy_profile_test.cc DEPS sddpg_loihi::loihi_model)
+# Every row of ../shared/reference/golden (nengo-loihi and Lava models).
+sddpg_add_test(golden_vectors_test SOURCES golden_vectors_test.cc DEPS sddpg_loihi::loihi_model)
 
 sddpg_add_test(compiler_test SOURCES compiler_test.cc DEPS sddpg_loihi::compiler)
 

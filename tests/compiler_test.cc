@@ -182,7 +182,7 @@ TEST_F(ReferenceCompileTest, ScheduleAndStaggeredResets) {
 TEST_F(ReferenceCompileTest, ReferenceDecaysAndTruncation) {
   CompileOptions options;
   options.reference_decays = true;
-  options.weight_rounding = WeightRounding::kTruncate;
+  options.weight_rounding = loihi::WeightRounding::kTowardZero;
   auto result = Compile(model_, options);
   ASSERT_TRUE(result.ok());
   EXPECT_EQ(result->report.layers[0].decay_u, 2048);
@@ -258,7 +258,7 @@ TEST(CompileTest, TruncateRoundsTowardZero) {
   // truncate 191 / 254.
   const auto model = Model(1, {Dense(1, 2, {0.75f, 0.999f}, {1.0f, 0.0f})});
   CompileOptions options;
-  options.weight_rounding = WeightRounding::kTruncate;
+  options.weight_rounding = loihi::WeightRounding::kTowardZero;
   auto q = Quantize(model, options);
   ASSERT_TRUE(q.ok());
   EXPECT_EQ((*q)[0].weights, (std::vector<std::int32_t>{191, 254}));

@@ -378,21 +378,21 @@ TEST(EngineTest, BiasEntersVoltageEveryStep) {
   EXPECT_EQ(e.counters()[0][Counter::kCompartmentUpdatesInactive], 0u);
 }
 
-TEST(EngineTest, VoltageLimitModeSelectsTheClip) {
+TEST(EngineTest, ArithmeticModeSelectsTheClip) {
   // pos_vm_limit 0: nengo-loihi clips v to 2^9 - 1 = 511; Lava to 2^23 - 1.
   // q = 100 * 64 = 6400; dU = dV = 4095, so v = u = 6400 before the clip.
   formats::Program p = BaseProgram();
   auto c = NewCore(0, {0, 0, 0, 0}, 1, {CompartmentProfile(4095, 4095, 100000, 0, 0, 1, 23, 0)});
   AddAxon(*c, SignMode::Excitatory, 0, SynapseEncoding::Dense, {Synapse(0, 100)});
   p.cores.push_back(std::move(c));
-  for (const auto mode : {loihi::VoltageLimitMode::kNengoLoihi, loihi::VoltageLimitMode::kLava}) {
+  for (const auto mode : {loihi::ArithmeticMode::kNengoLoihi, loihi::ArithmeticMode::kLava}) {
     EngineOptions o;
-    o.voltage_limit_mode = mode;
+    o.arithmetic_mode = mode;
     Engine e = MakeEngine(p, o);
     ASSERT_OK(e.SendHostSpike(0, 0));
     e.Step();
     e.Step();
-    const std::int32_t want_v = mode == loihi::VoltageLimitMode::kLava ? 6400 : 511;
+    const std::int32_t want_v = mode == loihi::ArithmeticMode::kLava ? 6400 : 511;
     EXPECT_EQ(State(e, 0, 0), (loihi::CompartmentState{6400, want_v, 0}));
   }
 }
@@ -498,16 +498,7 @@ class NaiveReference {
       q_.emplace_back(c->num_compartments, 0);
       std::vector<loihi::StepParams> params;
       for (const auto& pr : c->profiles) {
-        loihi::CompartmentProfile cp;
-        cp.decay_u = pr.decay_u();
-        cp.decay_v = pr.decay_v();
-        cp.vth_mant = pr.vth_mant();
-        cp.bias_mant = pr.bias_mant();
-        cp.bias_exp = pr.bias_exp();
-        cp.refract_delay = pr.refract_delay();
-        cp.neg_vm_limit = pr.neg_vm_limit();
-        cp.pos_vm_limit = pr.pos_vm_limit();
-        params.push_back(loihi::MakeStepParams(cp).value());
+        params.push_back(loihi::MakeStepParams(formats::ToModelProfile(pr)).value());
       }
       params_.push_back(params);
     }

@@ -30,7 +30,7 @@ namespace {
 using compiler::CompileOptions;
 using compiler::QuantizedLayer;
 using compiler::Scaling;
-using compiler::WeightRounding;
+using loihi::WeightRounding;
 using x86_host::ResetPolicy;
 
 #ifdef SDDPG_FIDELITY_SLOW
@@ -458,7 +458,7 @@ TEST_F(FidelityTest, EmulatorMatchesDequantizedModelAndDifferencesAreDecayTrunca
   for (const bool reference_decays : {false, true}) {
     Measurement m =
         Measure(*model_, *spikes_, *original_counts_,
-                Options(WeightRounding::kRound, Scaling::kPerLayer, 8, reference_decays),
+                Options(WeightRounding::kNearestEven, Scaling::kPerLayer, 8, reference_decays),
                 ResetPolicy::kStaggered, kInferences);
     m.label = reference_decays ? "round, per-layer, reference decays" : "round, per-layer";
     Print(m);
@@ -502,17 +502,17 @@ TEST_F(FidelityTest, QuantizationFidelityAgainstTheOriginalFloatModel) {
     CompileOptions options;
   };
   std::vector<Config> configs = {
-      {"round, per-layer", Options(WeightRounding::kRound, Scaling::kPerLayer)},
-      {"truncate, per-layer", Options(WeightRounding::kTruncate, Scaling::kPerLayer)},
-      {"round, per-neuron 8", Options(WeightRounding::kRound, Scaling::kPerNeuron, 8)},
+      {"round, per-layer", Options(WeightRounding::kNearestEven, Scaling::kPerLayer)},
+      {"truncate, per-layer", Options(WeightRounding::kTowardZero, Scaling::kPerLayer)},
+      {"round, per-neuron 8", Options(WeightRounding::kNearestEven, Scaling::kPerNeuron, 8)},
   };
 #ifdef SDDPG_FIDELITY_SLOW
   configs.push_back(
-      {"round, per-neuron 16", Options(WeightRounding::kRound, Scaling::kPerNeuron, 16)});
+      {"round, per-neuron 16", Options(WeightRounding::kNearestEven, Scaling::kPerNeuron, 16)});
   configs.push_back(
-      {"truncate, per-neuron 8", Options(WeightRounding::kTruncate, Scaling::kPerNeuron, 8)});
+      {"truncate, per-neuron 8", Options(WeightRounding::kTowardZero, Scaling::kPerNeuron, 8)});
   configs.push_back({"truncate, per-layer, reference decays",
-                     Options(WeightRounding::kTruncate, Scaling::kPerLayer, 8, true)});
+                     Options(WeightRounding::kTowardZero, Scaling::kPerLayer, 8, true)});
 #endif
   std::vector<Measurement> results;
   for (const Config& c : configs) {

@@ -702,8 +702,8 @@ std::vector<SemanticCase> SemanticCases() {
        [](P p) { Layer(p).profiles[0] = CompartmentProfile(0, 0, 1, 0, 0, 64, 0, 0); }, kInvalid,
        "core 5: profiles[0]: refract_delay 64 out of range 1..63"},
       {"NegVmLimitTooLarge",
-       [](P p) { Layer(p).profiles[0] = CompartmentProfile(0, 0, 1, 0, 0, 1, 24, 0); }, kInvalid,
-       "core 5: profiles[0]: neg_vm_limit 24 out of range 0..23"},
+       [](P p) { Layer(p).profiles[0] = CompartmentProfile(0, 0, 1, 0, 0, 1, 32, 0); }, kInvalid,
+       "core 5: profiles[0]: neg_vm_limit 32 out of range 0..31"},
       {"PosVmLimitTooLarge",
        [](P p) { Layer(p).profiles[0] = CompartmentProfile(0, 0, 1, 0, 0, 1, 0, 8); }, kInvalid,
        "core 5: profiles[0]: pos_vm_limit 8 out of range 0..7"},
@@ -898,8 +898,8 @@ std::vector<SemanticCase> SemanticCases() {
       {"LayerDecayTooLarge", [](P p) { p.layers[0]->decay_v = 4096; }, kInvalid,
        "layers[0] (fc1): decay_v 4096 out of range 0..4095"},
       {"LayerRoundingInvalid",
-       [](P p) { p.layers[0]->weight_rounding = static_cast<lnet::WeightRounding>(2); }, kInvalid,
-       "layers[0] (fc1): weight_rounding 2 out of range 0..1"},
+       [](P p) { p.layers[0]->weight_rounding = static_cast<lnet::WeightRounding>(3); }, kInvalid,
+       "layers[0] (fc1): weight_rounding 3 out of range 0..2"},
       {"LayerScalingInvalid", [](P p) { p.layers[0]->scaling = static_cast<lnet::ScalingMode>(5); },
        kInvalid, "layers[0] (fc1): scaling 5 out of range 0..1"},
       {"PerNeuronScalesShort", [](P p) { p.layers[0]->neuron_scales.pop_back(); }, kInvalid,
@@ -943,6 +943,25 @@ TEST(LnetTest, LimitsThemselvesAreAccepted) {
   p.cores[1]->synapses[1] = Synapse(2, -256);
   const Status s = ValidateProgram(p);
   EXPECT_TRUE(s.ok()) << s.ToString();
+}
+
+TEST(LnetTest, ConversionsToLoihiModelKeepEveryField) {
+  const lnet::CompartmentProfile wire(2048, 1024, 302, -4096, 7, 63, 31, 5);
+  const loihi::CompartmentProfile model = ToModelProfile(wire);
+  EXPECT_EQ(model.decay_u, 2048);
+  EXPECT_EQ(model.decay_v, 1024);
+  EXPECT_EQ(model.vth_mant, 302);
+  EXPECT_EQ(model.bias_mant, -4096);
+  EXPECT_EQ(model.bias_exp, 7);
+  EXPECT_EQ(model.refract_delay, 63);
+  EXPECT_EQ(model.neg_vm_limit, 31);
+  EXPECT_EQ(model.pos_vm_limit, 5);
+  // The wire enum and loihi::WeightRounding name the same three roundings.
+  using R = loihi::WeightRounding;
+  EXPECT_EQ(ToLnet(R::kNearestEven), lnet::WeightRounding::Round);
+  EXPECT_EQ(ToLnet(R::kTowardZero), lnet::WeightRounding::Truncate);
+  EXPECT_EQ(ToLnet(R::kFloor), lnet::WeightRounding::Floor);
+  for (const R r : {R::kNearestEven, R::kTowardZero, R::kFloor}) EXPECT_EQ(FromLnet(ToLnet(r)), r);
 }
 
 }  // namespace

@@ -16,7 +16,7 @@ namespace {
 static_assert(DecayCurrent(-3, 2047) == -1);
 static_assert(WrapQ(kQMax + std::int64_t{1}) == kQMin);
 static_assert(SynapticInput(100, 0) == 6400);
-static_assert(ComputeVoltageLimits(0, 0, VoltageLimitMode::kNengoLoihi) == VoltageLimits{0, 511});
+static_assert(ComputeVoltageLimits(0, 0, ArithmeticMode::kNengoLoihi) == VoltageLimits{0, 511});
 
 TEST(WrapTest, RangesAreTwosComplement) {
   EXPECT_EQ(kQMin, -2097152);  // -2^21
@@ -155,7 +155,7 @@ TEST(ThresholdBiasTest, BiasTooLargeIsOutOfRange) {
 }
 
 TEST(VoltageLimitTest, NengoLoihiAndLava) {
-  using M = VoltageLimitMode;
+  using M = ArithmeticMode;
   EXPECT_EQ(ComputeVoltageLimits(0, 0, M::kNengoLoihi), (VoltageLimits{0, 511}));
   EXPECT_EQ(ComputeVoltageLimits(10, 3, M::kNengoLoihi), (VoltageLimits{-1023, 32767}));
   EXPECT_EQ(ComputeVoltageLimits(23, 7, M::kNengoLoihi), (VoltageLimits{-8388607, 8388607}));
@@ -197,33 +197,90 @@ TEST(WeightQuantizeTest, RoundingModes) {
   using R = WeightRounding;
   constexpr SignMode kExc = SignMode::kExcitatory;
   constexpr SignMode kMix = SignMode::kMixed;
-  EXPECT_EQ(QuantizeWeight(100.4, 8, kExc, R::kNearestEven), 100);
-  EXPECT_EQ(QuantizeWeight(100.5, 8, kExc, R::kNearestEven), 100);  // tie -> even
-  EXPECT_EQ(QuantizeWeight(101.5, 8, kExc, R::kNearestEven), 102);
-  EXPECT_EQ(QuantizeWeight(100.9, 8, kExc, R::kTowardZero), 100);
+  auto q = [](double w, SignMode mode, R r) { return QuantizeWeight(w, 8, mode, r); };
+  EXPECT_EQ(q(100.4, kExc, R::kNearestEven), (QuantizedWeight{100, false}));
+  EXPECT_EQ(q(100.5, kExc, R::kNearestEven), (QuantizedWeight{100, false}));  // tie -> even
+  EXPECT_EQ(q(101.5, kExc, R::kNearestEven), (QuantizedWeight{102, false}));
+  EXPECT_EQ(q(100.9, kExc, R::kTowardZero), (QuantizedWeight{100, false}));
   // Mixed 8-bit, step 2: 101 / 2 = 50.5 -> 50 -> 100; 103 / 2 = 51.5 -> 52 -> 104.
-  EXPECT_EQ(QuantizeWeight(101, 8, kMix, R::kNearestEven), 100);
-  EXPECT_EQ(QuantizeWeight(103, 8, kMix, R::kNearestEven), 104);
-  EXPECT_EQ(QuantizeWeight(-103, 8, kMix, R::kNearestEven), -104);
-  EXPECT_EQ(QuantizeWeight(-103, 8, kMix, R::kTowardZero), -102);  // -51.5 -> -51
-  EXPECT_EQ(QuantizeWeight(-103, 8, kMix, R::kFloor), -104);       // -51.5 -> -52
-  EXPECT_EQ(QuantizeWeight(-101, 8, kMix, R::kFloor), -102);       // -50.5 -> -51
-  EXPECT_EQ(QuantizeWeight(-0.4, 8, SignMode::kInhibitory, R::kNearestEven), 0);
+  EXPECT_EQ(q(101, kMix, R::kNearestEven).value, 100);
+  EXPECT_EQ(q(103, kMix, R::kNearestEven).value, 104);
+  EXPECT_EQ(q(-103, kMix, R::kNearestEven).value, -104);
+  EXPECT_EQ(q(-103, kMix, R::kTowardZero).value, -102);  // -51.5 -> -51
+  EXPECT_EQ(q(-103, kMix, R::kFloor).value, -104);       // -51.5 -> -52
+  EXPECT_EQ(q(-101, kMix, R::kFloor).value, -102);       // -50.5 -> -51
+  EXPECT_EQ(q(-0.4, SignMode::kInhibitory, R::kNearestEven), (QuantizedWeight{0, false}));
 }
 
-TEST(WeightQuantizeTest, ClipsToFormat) {
+TEST(WeightQuantizeTest, ClipsToFormatAndSaysSo) {
   using R = WeightRounding;
-  EXPECT_EQ(QuantizeWeight(300, 8, SignMode::kExcitatory, R::kNearestEven), 255);
-  EXPECT_EQ(QuantizeWeight(300, 8, SignMode::kMixed, R::kNearestEven), 254);
-  EXPECT_EQ(QuantizeWeight(-300, 8, SignMode::kMixed, R::kFloor), -254);
-  EXPECT_EQ(QuantizeWeight(-300, 8, SignMode::kInhibitory, R::kTowardZero), -255);
-  EXPECT_EQ(QuantizeWeight(-5, 8, SignMode::kExcitatory, R::kNearestEven), 0);  // wrong sign
-  EXPECT_EQ(QuantizeWeight(5, 8, SignMode::kInhibitory, R::kNearestEven), 0);
-  EXPECT_EQ(QuantizeWeight(std::nan(""), 8, SignMode::kMixed, R::kNearestEven), 0);
-  EXPECT_EQ(QuantizeWeight(std::numeric_limits<double>::infinity(), 8, SignMode::kExcitatory,
-                           R::kNearestEven),
-            255);
-  EXPECT_EQ(QuantizeWeight(-1e300, 6, SignMode::kMixed, R::kNearestEven), -248);
+  auto q = [](double w, int bits, SignMode mode, R r) { return QuantizeWeight(w, bits, mode, r); };
+  EXPECT_EQ(q(300, 8, SignMode::kExcitatory, R::kNearestEven), (QuantizedWeight{255, true}));
+  EXPECT_EQ(q(300, 8, SignMode::kMixed, R::kNearestEven), (QuantizedWeight{254, true}));
+  EXPECT_EQ(q(-300, 8, SignMode::kMixed, R::kFloor), (QuantizedWeight{-254, true}));
+  EXPECT_EQ(q(-300, 8, SignMode::kInhibitory, R::kTowardZero), (QuantizedWeight{-255, true}));
+  EXPECT_EQ(q(-5, 8, SignMode::kExcitatory, R::kNearestEven), (QuantizedWeight{0, true}));  // sign
+  EXPECT_EQ(q(5, 8, SignMode::kInhibitory, R::kNearestEven), (QuantizedWeight{0, true}));
+  EXPECT_EQ(q(std::nan(""), 8, SignMode::kMixed, R::kNearestEven), (QuantizedWeight{0, false}));
+  EXPECT_EQ(q(std::numeric_limits<double>::infinity(), 8, SignMode::kExcitatory, R::kNearestEven),
+            (QuantizedWeight{255, true}));
+  EXPECT_EQ(q(-1e300, 6, SignMode::kMixed, R::kNearestEven), (QuantizedWeight{-248, true}));
+  // At the edge: 255.4 rounds to 255 (kept), 255.5 to 256 (clipped); mixed
+  // 254.9 / 2 = 127.45 -> 127 (kept), 255 / 2 = 127.5 -> 128 (clipped).
+  EXPECT_EQ(q(255.4, 8, SignMode::kExcitatory, R::kNearestEven), (QuantizedWeight{255, false}));
+  EXPECT_EQ(q(255.5, 8, SignMode::kExcitatory, R::kNearestEven), (QuantizedWeight{255, true}));
+  EXPECT_EQ(q(255.9, 8, SignMode::kExcitatory, R::kTowardZero), (QuantizedWeight{255, false}));
+  EXPECT_EQ(q(254.9, 8, SignMode::kMixed, R::kNearestEven), (QuantizedWeight{254, false}));
+  EXPECT_EQ(q(255, 8, SignMode::kMixed, R::kNearestEven), (QuantizedWeight{254, true}));
+}
+
+TEST(WeightQuantizeTest, MantissaRounding) {
+  using R = WeightRounding;
+  // The SDDPG reference's layer 1 threshold: 255 / 0.4228324 * 0.5 = 301.54.
+  EXPECT_EQ(QuantizeMantissa(301.54, R::kNearestEven), 302);
+  EXPECT_EQ(QuantizeMantissa(301.54, R::kTowardZero), 301);
+  EXPECT_EQ(QuantizeMantissa(127.5, R::kNearestEven), 128);  // ties away from zero
+  EXPECT_EQ(QuantizeMantissa(-1.5, R::kTowardZero), -1);
+  EXPECT_EQ(QuantizeMantissa(-1.5, R::kFloor), -2);
+}
+
+TEST(WeightQuantizeTest, LavaWeightPath) {
+  // Examples of the golden README (8-bit mixed): 127 -> 126, -255 -> -256,
+  // 1.5 -> 0, 3.5 -> 2; 1-bit mixed holds {-256, 0}.
+  EXPECT_EQ(LavaQuantizeWeight(127, 8, SignMode::kMixed), 126);
+  EXPECT_EQ(LavaQuantizeWeight(-255, 8, SignMode::kMixed), -256);
+  EXPECT_EQ(LavaQuantizeWeight(1.5, 8, SignMode::kMixed), 0);
+  EXPECT_EQ(LavaQuantizeWeight(3.5, 8, SignMode::kMixed), 2);
+  EXPECT_EQ(LavaQuantizeWeight(-1, 1, SignMode::kMixed), -256);
+  // Toward zero first, then floor: -2.5 -> -2 -> -2 (the real's floor is -4).
+  EXPECT_EQ(LavaQuantizeWeight(-2.5, 8, SignMode::kMixed), -2);
+  // Magnitudes: inhibitory -3 at 7 bits (step 2) -> -2; wrong signs clip to 0.
+  EXPECT_EQ(LavaQuantizeWeight(-3, 7, SignMode::kInhibitory), -2);
+  EXPECT_EQ(LavaQuantizeWeight(-300, 8, SignMode::kInhibitory), -255);
+  EXPECT_EQ(LavaQuantizeWeight(-3, 8, SignMode::kExcitatory), 0);
+  EXPECT_EQ(LavaQuantizeWeight(300, 8, SignMode::kExcitatory), 255);
+  EXPECT_EQ(LavaQuantizeWeight(std::nan(""), 8, SignMode::kMixed), 0);
+}
+
+TEST(WeightQuantizeTest, RoundWeightForExponentAsNengoLoihiWritesIt) {
+  // Golden README examples: 254 at e = -2 (8-bit mixed) gives 63 * 64 per
+  // spike, i.e. the chip weight 252; -254 gives -64 * 64 (weight -256).
+  EXPECT_EQ(RoundWeightForExponent(254, 8, SignMode::kMixed, -2), 252);
+  EXPECT_EQ(SynapticInput(252, -2), 63 * 64);
+  EXPECT_EQ(RoundWeightForExponent(-254, 8, SignMode::kMixed, -2), -256);
+  EXPECT_EQ(SynapticInput(-256, -2), -64 * 64);
+  // -2 at e = -7: the mantissa -1 rounds to 0 (half-even of -1/64), so
+  // nengo-loihi sends 0 where the plain floor shift gives -64.
+  EXPECT_EQ(RoundWeightForExponent(-2, 8, SignMode::kMixed, -7), 0);
+  EXPECT_EQ(SynapticInput(-2, -7), -64);
+  // 2;2 at e = -2: each 2 -> mantissa 1 -> 1/2 rounds (half-even) to 0.
+  EXPECT_EQ(RoundWeightForExponent(2, 8, SignMode::kMixed, -2), 0);
+  // Exponents whose shift the format's dropped bits absorb keep w: 8-bit
+  // mixed drops one bit, so e = -1 keeps 254; e >= 0 always keeps it.
+  EXPECT_EQ(RoundWeightForExponent(254, 8, SignMode::kMixed, -1), 254);
+  EXPECT_EQ(RoundWeightForExponent(7, 8, SignMode::kExcitatory, 3), 7);
+  // 8-bit excitatory, 100 at e = -3: 12.5 rounds to 12 (even) -> 96.
+  EXPECT_EQ(RoundWeightForExponent(100, 8, SignMode::kExcitatory, -3), 96);
 }
 
 TEST(SynapticInputTest, ExponentShifts) {
@@ -264,8 +321,7 @@ CompartmentProfile ClearingProfile() {
   return p;
 }
 
-StepParams Params(const CompartmentProfile& p,
-                  VoltageLimitMode mode = VoltageLimitMode::kNengoLoihi) {
+StepParams Params(const CompartmentProfile& p, ArithmeticMode mode = ArithmeticMode::kNengoLoihi) {
   StatusOr<StepParams> s = MakeStepParams(p, mode);
   EXPECT_TRUE(s.ok()) << s.status().ToString();
   return s.ok() ? *s : StepParams{};
@@ -329,7 +385,7 @@ TEST(StepTest, VoltageClipsAtBothLimits) {
   EXPECT_EQ(n.u, -100000);
 
   // Lava's limits ignore the exponents: +-(2^23 - 1).
-  const StepParams lava = Params(prof, VoltageLimitMode::kLava);
+  const StepParams lava = Params(prof, ArithmeticMode::kLava);
   EXPECT_EQ(lava.vmin, -8388607);
   EXPECT_EQ(lava.vmax, 8388607);
   CompartmentState l;
@@ -483,7 +539,7 @@ TEST(MakeStepParamsTest, RejectsOutOfRangeFields) {
       {"bias_exp = 8", with([](CompartmentProfile& p) { p.bias_exp = 8; })},
       {"refract_delay = 0", with([](CompartmentProfile& p) { p.refract_delay = 0; })},
       {"refract_delay = 64", with([](CompartmentProfile& p) { p.refract_delay = 64; })},
-      {"neg_vm_limit = 24", with([](CompartmentProfile& p) { p.neg_vm_limit = 24; })},
+      {"neg_vm_limit = 32", with([](CompartmentProfile& p) { p.neg_vm_limit = 32; })},
       {"pos_vm_limit = 8", with([](CompartmentProfile& p) { p.pos_vm_limit = 8; })},
   };
   for (const Case& c : cases) {
@@ -492,6 +548,89 @@ TEST(MakeStepParamsTest, RejectsOutOfRangeFields) {
     EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument) << c.field;
     EXPECT_NE(r.status().message().find(c.field), std::string::npos) << r.status().message();
   }
+}
+
+TEST(MakeStepParamsTest, AcceptsEveryNegVmLimitTheRegisterHolds) {
+  // The 5-bit field holds 0..31, which nengo-loihi accepts; vmin reaches
+  // -(2^31) + 1, still an int32.
+  CompartmentProfile p;
+  p.neg_vm_limit = 31;
+  const StatusOr<StepParams> r = MakeStepParams(p);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_EQ(r->vmin, -2147483647);
+  p.neg_vm_limit = 24;
+  EXPECT_EQ(MakeStepParams(p)->vmin, -16777215);
+}
+
+TEST(MakeStepParamsTest, LavaModeHasNoRefractoryPeriod) {
+  CompartmentProfile p;
+  p.refract_delay = 2;
+  const StatusOr<StepParams> r = MakeStepParams(p, ArithmeticMode::kLava);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(r.status().message().find("refract_delay = 2"), std::string::npos);
+  EXPECT_TRUE(MakeStepParams(p, ArithmeticMode::kNengoLoihi).ok());
+}
+
+// Lava's arithmetic on hand-worked values (dU = 4095 clears u, dV = 0 keeps v).
+TEST(StepTest, LavaWrapsUOnceAndNeitherQNorU2) {
+  CompartmentProfile prof;
+  prof.decay_u = 4095;
+  prof.decay_v = 4095;  // keeps 1/4096 of v: 0 for these magnitudes
+  prof.vth_mant = kVthMantMax;
+  const StepParams lava = MakeStepParams(prof, ArithmeticMode::kLava).value();
+  const StepParams nengo = MakeStepParams(prof, ArithmeticMode::kNengoLoihi).value();
+  // q = 2^21: nengo wraps it to -2^21; Lava keeps it.
+  CompartmentState a, b;
+  StepCompartment(a, std::int64_t{1} << 21, lava);
+  StepCompartment(b, std::int64_t{1} << 21, nengo);
+  EXPECT_EQ(a.u, 1 << 21);
+  EXPECT_EQ(b.u, -(1 << 21));
+  // u = +2^23 exactly: Lava keeps it (its range is (-2^23, 2^23]); nengo
+  // wraps it to -2^23. -2^23 becomes +2^23 in Lava.
+  CompartmentState c{}, d{};
+  c.u = 0;
+  StepCompartment(c, std::int64_t{1} << 23, lava);
+  EXPECT_EQ(c.u, 1 << 23);
+  StepCompartment(d, -(std::int64_t{1} << 23), lava);
+  EXPECT_EQ(d.u, 1 << 23);
+  // 2^23 + 1 wraps to -2^23 + 1 in both.
+  CompartmentState e{};
+  StepCompartment(e, (std::int64_t{1} << 23) + 1, lava);
+  EXPECT_EQ(e.u, -(1 << 23) + 1);
+  // u + bias past 2^23: Lava does not wrap it (v clips at 2^23 - 1).
+  // bias = 4095 * 2^7 = 524160, u = 2^23 - 100. (The golden vectors cover
+  // nengo-loihi's u2 wrap: u2_wrap_pos, u2_wrap_neg.)
+  prof.bias_mant = 4095;
+  prof.bias_exp = 7;
+  const StepParams lava_b = MakeStepParams(prof, ArithmeticMode::kLava).value();
+  const StepParams nengo_b = MakeStepParams(prof, ArithmeticMode::kNengoLoihi).value();
+  CompartmentState f{}, g{};
+  const StepOutcome lava_step =
+      StepCompartmentWithVoltage((std::int64_t{1} << 23) - 100, lava_b, f.u, f.v, f.refractory);
+  StepCompartment(g, (std::int64_t{1} << 23) - 100, nengo_b);
+  EXPECT_EQ(lava_step.v_decided, (1 << 23) - 1);
+  EXPECT_TRUE(lava_step.spiked);  // 2^23 - 1 > vth = 131071 * 64
+  // nengo-loihi wraps that q to 21 bits first: 2^23 - 100 -> -100.
+  EXPECT_EQ(g.u, -100);
+  EXPECT_EQ(g.v, -100 + 524160);
+}
+
+TEST(StepTest, WithVoltageReportsTheValueTheThresholdSaw) {
+  CompartmentProfile prof;
+  prof.decay_u = 4095;
+  prof.decay_v = 4095;
+  prof.vth_mant = 1;  // vth = 64
+  const StepParams p = MakeStepParams(prof).value();
+  std::int32_t u = 0, v = 0;
+  std::uint8_t r = 0;
+  const StepOutcome below = StepCompartmentWithVoltage(50, p, u, v, r);
+  EXPECT_FALSE(below.spiked);
+  EXPECT_EQ(below.v_decided, 50);
+  const StepOutcome above = StepCompartmentWithVoltage(100, p, u, v, r);
+  EXPECT_TRUE(above.spiked);
+  EXPECT_EQ(above.v_decided, 100);  // v itself is reset to 0
+  EXPECT_EQ(v, 0);
 }
 
 }  // namespace

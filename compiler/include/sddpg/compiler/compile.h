@@ -24,10 +24,10 @@
 #include "sddpg/base/status.h"
 #include "sddpg/formats/lnet.h"
 #include "sddpg/formats/san_model.h"
+#include "sddpg/loihi_model/arithmetic.h"
 
 namespace sddpg::compiler {
 
-enum class WeightRounding { kRound, kTruncate };
 enum class Scaling { kPerLayer, kPerNeuron };
 // kSplit: positive and negative weights on separate excitatory and inhibitory
 // axons (8-bit magnitudes, as the reference). kMixed: one signed axon per
@@ -41,7 +41,6 @@ enum class Placement { kPack, kSpread, kReference };
 // counts them); kDense: always dense.
 enum class SynapseEncodingChoice { kAuto, kSparse, kDense };
 
-std::string_view WeightRoundingName(WeightRounding r);
 std::string_view ScalingName(Scaling s);
 std::string_view SignHandlingName(SignHandling s);
 std::string_view PlacementName(Placement p);
@@ -49,7 +48,9 @@ std::string_view SynapseEncodingChoiceName(SynapseEncodingChoice e);
 
 struct CompileOptions {
   int timesteps = 5;
-  WeightRounding weight_rounding = WeightRounding::kRound;
+  // Weights, biases and threshold mantissas: kNearestEven (the paper's round)
+  // or kTowardZero (the reference code's int()); kFloor is accepted too.
+  loihi::WeightRounding weight_rounding = loihi::WeightRounding::kNearestEven;
   Scaling scaling = Scaling::kPerLayer;
   // Distinct thresholds (scale groups) a core may hold for one layer under
   // per-neuron scaling. Loihi 1 has 8 VthProfiles per core in NxSDK's

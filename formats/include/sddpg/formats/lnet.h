@@ -24,6 +24,7 @@
 
 #include "sddpg/base/status.h"
 #include "sddpg/formats/lnet_generated.h"
+#include "sddpg/loihi_model/arithmetic.h"
 
 namespace sddpg::formats {
 
@@ -69,6 +70,14 @@ StatusOr<Program> ParseProgram(std::span<const std::uint8_t> bytes, const std::s
 
 // ReadFileBytes + ParseProgram.
 StatusOr<Program> ReadProgramFile(const std::string& path);
+
+// The one conversion between the wire types and loihi_model's: every reader of
+// a program (the engine, the tests, the tools) goes through these.
+// A profile's register fields as loihi::MakeStepParams takes them.
+loihi::CompartmentProfile ToModelProfile(const lnet::CompartmentProfile& profile);
+// loihi::WeightRounding <-> LayerQuantization.weight_rounding (same values).
+lnet::WeightRounding ToLnet(loihi::WeightRounding rounding);
+loihi::WeightRounding FromLnet(lnet::WeightRounding rounding);
 
 }  // namespace sddpg::formats
 

@@ -52,10 +52,14 @@ inline constexpr std::int32_t kDecayUnity = std::int32_t{1} << kDecayShift;  // 
 inline constexpr int kVthExp = 6;
 inline constexpr int kWeightAlignShift = 6;
 
-// Voltage-limit exponents. The NegVmLimit register field is 5 bits wide, but
-// exponents above 23 would put vmin outside v's 24-bit range, so (like the
-// lnet schema) we accept 0..23. PosVmLimit is a 3-bit field: 0..7.
-inline constexpr int kNegVmLimitMax = 23;
+// Voltage-limit exponents. The NegVmLimit register field is 5 bits wide and
+// nengo-loihi accepts all of 0..31 (discretize.py clips to 2^5 - 1), so we do
+// too: v is not wrapped, so exponents above 23 simply let it go below -2^23
+// (down to -(2^31) + 1, which still fits int32). 23 is the widest floor within
+// v's nominal 24 bits and the default the compiler writes. PosVmLimit is a
+// 3-bit field: 0..7.
+inline constexpr int kNegVmLimitMax = 31;
+inline constexpr int kNegVmLimitDefault = 23;
 inline constexpr int kPosVmLimitMax = 7;
 
 // -------------------------------------------------------------- wrapping
@@ -159,14 +163,22 @@ struct BiasMantExp {
 // guarantees after rounding. |bias| > 4095 * 128 = 524160 is OutOfRange.
 StatusOr<BiasMantExp> BiasToMantExp(std::int64_t bias);
 
-// -------------------------------------------------------- voltage limits
+// ---------------------------------------------------- arithmetic modes
 
-// How v is clipped after the voltage update (LOIHI.md step 5).
-enum class VoltageLimitMode : std::uint8_t {
-  // nengo-loihi (hardware/builder.py, discretize.py): per-core register
-  // exponents, vmin = -2^negVmLimit + 1, vmax = 2^(9 + 2*posVmLimit) - 1.
+// Whose model of the compartment update a StepParams follows. Both were
+// checked row by row against golden vectors of the two upstream models
+// (tests/golden_vectors_test.cc; ../shared/reference/golden/README.md).
+enum class ArithmeticMode : std::uint8_t {
+  // nengo-loihi CompartmentState.update, which nengo-loihi matched against
+  // the chip: q wrapped to 21 bits + sign, u and u2 = u + bias wrapped to 23
+  // bits + sign, v clipped to the per-core register exponents
+  // vmin = -2^negVmLimit + 1, vmax = 2^(9 + 2*posVmLimit) - 1, refractory
+  // period R. The default.
   kNengoLoihi = 0,
-  // Lava PyLifModelBitAcc: always clip to +-(2^23 - 1); the exponents are ignored.
+  // Lava PyLifModelBitAcc.run_spk: no q wrap (int32 arithmetic), u wrapped
+  // into (-2^23, 2^23] by one conditional 2^24 correction, no u2 wrap, v
+  // clipped to +-(2^23 - 1) whatever the exponents, no refractory period
+  // (MakeStepParams refuses R > 1 in this mode).
   kLava = 1,
 };
 
@@ -176,14 +188,15 @@ struct VoltageLimits {
   friend bool operator==(const VoltageLimits&, const VoltageLimits&) = default;
 };
 
-// Requires neg_vm_limit in 0..23 and pos_vm_limit in 0..7 (validated by
+// Requires neg_vm_limit in 0..31 and pos_vm_limit in 0..7 (validated by
 // MakeStepParams). negVmLimit = 0 gives vmin = 0 (v never goes negative).
 constexpr VoltageLimits ComputeVoltageLimits(int neg_vm_limit, int pos_vm_limit,
-                                             VoltageLimitMode mode) {
-  if (mode == VoltageLimitMode::kLava) return {-kUMax, kUMax};
+                                             ArithmeticMode mode) {
+  if (mode == ArithmeticMode::kLava) return {-kUMax, kUMax};
   assert(neg_vm_limit >= 0 && neg_vm_limit <= kNegVmLimitMax);
   assert(pos_vm_limit >= 0 && pos_vm_limit <= kPosVmLimitMax);
-  return {-(std::int32_t{1} << neg_vm_limit) + 1, (std::int32_t{1} << (9 + 2 * pos_vm_limit)) - 1};
+  return {static_cast<std::int32_t>(-(std::int64_t{1} << neg_vm_limit) + 1),
+          (std::int32_t{1} << (9 + 2 * pos_vm_limit)) - 1};
 }
 
 // --------------------------------------------------------------- weights
@@ -235,7 +248,8 @@ struct WeightRange {
 // Weight values a format can hold: k * step with |k| <= 2^(8 - shift) - 1 and
 // the sign the mode allows. Mixed mode is symmetric as in nengo-loihi
 // discretize_weights (8-bit mixed: -254..254 step 2); Lava's clip_weights
-// would also admit -256 in mixed mode, which we do not use.
+// also admits -256 in mixed mode (LavaQuantizeWeight), which the compiler does
+// not use.
 constexpr WeightRange RepresentableWeights(int real_bits, SignMode mode) {
   const int shift = WeightShiftBits(real_bits, mode);
   const std::int32_t max_mant = shift >= 8 ? 0 : (std::int32_t{1} << (8 - shift)) - 1;
@@ -256,31 +270,72 @@ constexpr bool IsRepresentableWeight(std::int32_t w, int real_bits, SignMode mod
   return w >= r.min && w <= r.max && w % WeightQuantStep(real_bits, mode) == 0;
 }
 
-// How the compiler turns a real-valued (already scaled) weight into a stored one.
+// How the compiler turns a real-valued (already scaled) weight or threshold
+// into an integer field. The one C++ enum for it: the compiler's options, the
+// reports and the lnet schema's LayerQuantization.weight_rounding (its wire
+// form, converted in formats/lnet.h) all use these values.
 enum class WeightRounding : std::uint8_t {
   // Nearest step, ties to even: nengo-loihi discretize_weights (np.round) and
   // Python's round(); the SDDPG paper's "round". The default.
   kNearestEven = 0,
-  // Toward zero: what the SDDPG reference code's int() cast did, and Lava's
-  // truncate_weights for excitatory/inhibitory (magnitude) formats.
+  // Toward zero: what the SDDPG reference code's int() cast did (to weights
+  // and to the threshold mantissa), and Lava's truncate_weights for
+  // excitatory/inhibitory (magnitude) formats.
   kTowardZero = 1,
   // Toward -infinity: Lava truncate_weights on mixed-sign weights (an
   // arithmetic right shift of the two's-complement value).
   kFloor = 2,
 };
+// "round", "truncate" or "floor" (the CLI's and the reports' spelling).
+const char* WeightRoundingName(WeightRounding rounding);
+
+struct QuantizedWeight {
+  std::int32_t value = 0;
+  // Whether the rounded value lay outside RepresentableWeights and was
+  // clipped (a weight of the wrong sign for the mode counts as clipped).
+  bool clipped = false;
+  friend bool operator==(const QuantizedWeight&, const QuantizedWeight&) = default;
+};
 
 // Quantises w (in stored-weight units, nominally -256..255) to a value the
 // format holds: divides by the step, rounds as asked, clips the mantissa to
 // RepresentableWeights (a weight of the wrong sign for the mode clips to 0)
-// and multiplies back. NaN maps to 0. Not for the hot loop (it uses doubles).
-std::int32_t QuantizeWeight(double w, int real_bits, SignMode mode, WeightRounding rounding);
+// and multiplies back. Rounding is exact and independent of the
+// floating-point environment (ties to even by comparison, not by
+// std::nearbyint's current mode). NaN maps to 0, not clipped. Not for the hot
+// loop (it uses doubles).
+QuantizedWeight QuantizeWeight(double w, int real_bits, SignMode mode, WeightRounding rounding);
 
-// Where the weight exponent's right shift rounds when wgtExp < 0.
+// A threshold (or any non-negative register mantissa) from a real value:
+// nearest with ties away from zero (std::lround, the compiler's historical
+// rounding of V_th = round(scale * 0.5)) for kNearestEven, and toward zero /
+// toward -infinity for the other two, as the reference code's int(vth * scale)
+// did. Returns the rounded value as int64 for the caller's range check.
+std::int64_t QuantizeMantissa(double x, WeightRounding rounding);
+
+// Lava's weight path (PyDenseModelBitAcc with clip_weights and
+// truncate_weights, num_bits = 8): the real weight is first cast to an integer
+// toward zero (the builder's int32 store), clipped to [-256, 255] (mixed),
+// [0, 255] (excitatory) or [-255, 0] (inhibitory), then its low
+// 8 - num_weight_bits + is_mixed bits are dropped: by an arithmetic shift of
+// the two's-complement value for mixed weights (toward -infinity, so -256
+// stays), of the magnitude otherwise. num_weight_bits 1..8 (Lava also takes 7,
+// which Loihi's wgtBits code cannot hold). NaN maps to 0.
+std::int32_t LavaQuantizeWeight(double w, int num_weight_bits, SignMode mode);
+
+// Where the weight exponent's right shift rounds when wgtExp < 0. On the chip
+// the stored weight is shifted by wgtExp (an arithmetic shift: floor) and then
+// aligned by 6: nengo-loihi's discretize_weights says so ("Just shifting would
+// floor everything", lossy_shift mimics "the two-part weight shift that
+// currently happens on the chip") and compensates at build time by rounding
+// each weight to a multiple of 2^-wgtExp before writing it
+// (RoundWeightForExponent). So the floor below is the hardware; the rounding
+// belongs to whoever writes the weights.
 enum class WeightExpRounding : std::uint8_t {
-  // nengo-loihi (discretize_weights, lossy_shift=True, documented as the
-  // chip's two-part shift): each synapse's weight is shifted by wgtExp
-  // (arithmetic shift, i.e. floor) before it is aligned by 6 and accumulated.
-  // Use SynapticInput per synapse. The default.
+  // The chip (and nengo-loihi's emulator, given the weights its builder
+  // wrote): each synapse's stored weight is shifted by wgtExp (floor) before
+  // it is aligned by 6 and accumulated. Use SynapticInput per synapse. The
+  // default.
   kPerSynapse = 0,
   // Lava PyDenseModelBitAcc: raw weights of one connection are summed first
   // and the sum is shifted (floor) once, then aligned by 6 in the LIF model.
@@ -290,7 +345,8 @@ enum class WeightExpRounding : std::uint8_t {
 // For wgtExp >= 0 both give exactly w * 2^(6 + wgtExp).
 
 // A stored weight w with exponent e adds w * 2^(6 + e) to q; for e < 0 this is
-// floor(w / 2^-e) * 2^6 (kPerSynapse). |result| <= 255 * 2^13 < 2^21.
+// floor(w / 2^-e) * 2^6 (kPerSynapse), the chip's arithmetic shift.
+// |result| <= 256 * 2^13 = 2^21.
 constexpr std::int32_t SynapticInput(std::int32_t w, int weight_exp) {
   assert(weight_exp >= kWeightExpMin && weight_exp <= kWeightExpMax);
   const std::int32_t scaled =
@@ -305,6 +361,18 @@ constexpr std::int64_t ScaleAccumulatedInput(std::int64_t weight_sum, int weight
       weight_exp >= 0 ? weight_sum * (std::int64_t{1} << weight_exp) : weight_sum >> (-weight_exp);
   return scaled * (std::int64_t{1} << kWeightAlignShift);
 }
+
+// The stored weight nengo-loihi's builder writes for an already quantised
+// weight w (a value of the format, e.g. from QuantizeWeight kNearestEven) under
+// exponent e, so that the chip's floor shift loses nothing: when
+// s2 = shift_bits + e < 0, the mantissa w / step is rounded half-even to a
+// multiple of 2^-s2, clipped to +-(2^(8 - shift_bits) - 1), and the weight
+// written is floor(mantissa * 2^s2) * 2^-e (discretize_weights with
+// lossy_shift, builder.py: weight = q / 2^(6 + e)). For s2 >= 0 w is
+// returned unchanged. The clip after rounding makes it asymmetric: 254 at
+// e = -2 (8-bit mixed) gives 252, -254 gives -256 (the register holds -256).
+// SynapticInput of the result equals nengo-loihi's per-spike input.
+std::int32_t RoundWeightForExponent(std::int32_t w, int real_bits, SignMode mode, int weight_exp);
 
 // Real-valued scale of a stored weight inside q: 2^(6 + e).
 constexpr double WeightScale(int weight_exp) {
@@ -325,10 +393,10 @@ struct CompartmentProfile {
   int bias_mant = 0;      // -4096..4095
   int bias_exp = 0;       // 0..7
   int refract_delay = 1;  // R, 1..63
-  // Widest limits by default: vmin = 0 (exponent 0) would silently floor the
-  // SAN's negative voltages.
-  int neg_vm_limit = kNegVmLimitMax;  // 0..23
-  int pos_vm_limit = kPosVmLimitMax;  // 0..7
+  // Widest limits within 24 bits by default: vmin = 0 (exponent 0) would
+  // silently floor the SAN's negative voltages.
+  int neg_vm_limit = kNegVmLimitDefault;  // 0..31
+  int pos_vm_limit = kPosVmLimitMax;      // 0..7
 };
 
 // Derived values the hot loop reads: everything shifted and subtracted once.
@@ -340,12 +408,14 @@ struct StepParams {
   std::int32_t vmin = 0;
   std::int32_t vmax = 0;
   std::uint8_t refract_hold = 0;  // R - 1: steps v is held at 0 after a spike
+  ArithmeticMode mode = ArithmeticMode::kNengoLoihi;
 };
 
 // Validates every field (InvalidArgument naming the field, its value and the
-// allowed range) and derives StepParams.
+// allowed range) and derives StepParams. kLava also refuses refract_delay > 1
+// (PyLifModelBitAcc has no refractory period).
 StatusOr<StepParams> MakeStepParams(const CompartmentProfile& profile,
-                                    VoltageLimitMode mode = VoltageLimitMode::kNengoLoihi);
+                                    ArithmeticMode mode = ArithmeticMode::kNengoLoihi);
 
 // One compartment's state. `refractory` counts the steps still to be held at
 // v = 0 (0 = not refractory); it is at most 62.
@@ -356,20 +426,27 @@ struct CompartmentState {
   friend bool operator==(const CompartmentState&, const CompartmentState&) = default;
 };
 
+// What one timestep decided.
+struct StepOutcome {
+  bool spiked = false;
+  // v as compared against the threshold: after the clip and the refractory
+  // hold, before the spike reset (the voltage a float model would report).
+  std::int32_t v_decided = 0;
+};
+
 // One timestep of a CUBA LIF compartment, in hardware order (LOIHI.md steps
 // 1-7; nengo-loihi CompartmentState.update). `q_sum` is the sum of the
 // SynapticInput terms that arrived for this step; it is wrapped here.
 //   q  = wrap21(q_sum)
 //   u  = wrap23(decay_u(u) + q)
-//   u2 = wrap23(u + bias)        nengo-loihi wraps u2; Lava does not (differs
-//                                only when |u + bias| >= 2^23)
+//   u2 = wrap23(u + bias)
 //   v  = clip(decay_v(v) + u2, vmin, vmax)
 //   if refractory: v = 0 and the counter counts down (u keeps integrating)
 //   spike = v > vth (strict); on a spike v = 0, u is kept, counter = R - 1
-// Holding v at 0 can never spike because vth >= 0. Returns whether it spiked.
+// Holding v at 0 can never spike because vth >= 0. Ignores p.mode.
 // Branch-light (selects, no loops) so the emulator can run it per compartment.
-inline bool StepCompartment(std::int64_t q_sum, const StepParams& p, std::int32_t& u,
-                            std::int32_t& v, std::uint8_t& refractory) {
+inline StepOutcome StepNengoLoihi(std::int64_t q_sum, const StepParams& p, std::int32_t& u,
+                                  std::int32_t& v, std::uint8_t& refractory) {
   const std::int32_t q = WrapQ(q_sum);
   u = WrapU(std::int64_t{DecayByRetained(u, p.u_retained)} + q);
   const std::int32_t u2 = WrapU(std::int64_t{u} + p.bias);
@@ -380,7 +457,56 @@ inline bool StepCompartment(std::int64_t q_sum, const StepParams& p, std::int32_
   const bool spiked = v_held > p.vth;
   v = spiked ? 0 : v_held;
   refractory = spiked ? p.refract_hold : static_cast<std::uint8_t>(hold ? refractory - 1 : 0);
-  return spiked;
+  return {spiked, v_held};
+}
+
+// Two's-complement wrap to int32: what numpy's int32 arithmetic does.
+constexpr std::int32_t WrapInt32(std::int64_t x) {
+  return static_cast<std::int32_t>(static_cast<std::uint32_t>(static_cast<std::uint64_t>(x)));
+}
+
+// Lava's u range after its single conditional correction: (-2^23, 2^23].
+inline constexpr std::int32_t kLavaUHalfRange = std::int32_t{1} << kUMagnitudeBits;  // 2^23
+
+// One timestep of Lava's PyLifModelBitAcc (run_spk), in int32 as Lava's
+// numpy arrays hold it:
+//   dc = int32(decay_u(u) + q_sum)             no 21-bit accumulator wrap
+//   u  = dc - 2^24 if dc > 2^23, dc + 2^24 if dc <= -2^23, else dc
+//                                              one correction: +2^23 is kept,
+//                                              -2^23 becomes +2^23
+//   v  = clip(int32(decay_v(v) + u + bias), -(2^23 - 1), 2^23 - 1)
+//                                              no u2 wrap; p.vmin/p.vmax
+//   spike = v > vth; on a spike v = 0          no refractory period
+// `q_sum` is Lava's a_in << 6. `refractory` is left at 0. Ignores p.mode.
+inline StepOutcome StepLava(std::int64_t q_sum, const StepParams& p, std::int32_t& u,
+                            std::int32_t& v, std::uint8_t& refractory) {
+  const std::int32_t dc = WrapInt32(std::int64_t{DecayByRetained(u, p.u_retained)} + q_sum);
+  const std::int64_t span = std::int64_t{2} * kLavaUHalfRange;
+  u = static_cast<std::int32_t>(dc > kLavaUHalfRange     ? dc - span
+                                : dc <= -kLavaUHalfRange ? dc + span
+                                                         : std::int64_t{dc});
+  std::int64_t vn =
+      WrapInt32(std::int64_t{DecayByRetained(v, p.v_retained)} + std::int64_t{u} + p.bias);
+  vn = vn < p.vmin ? p.vmin : (vn > p.vmax ? p.vmax : vn);
+  const std::int32_t v_decided = static_cast<std::int32_t>(vn);
+  const bool spiked = v_decided > p.vth;
+  v = spiked ? 0 : v_decided;
+  refractory = 0;
+  return {spiked, v_decided};
+}
+
+// One timestep in p.mode's arithmetic, also yielding the decided voltage.
+inline StepOutcome StepCompartmentWithVoltage(std::int64_t q_sum, const StepParams& p,
+                                              std::int32_t& u, std::int32_t& v,
+                                              std::uint8_t& refractory) {
+  return p.mode == ArithmeticMode::kLava ? StepLava(q_sum, p, u, v, refractory)
+                                         : StepNengoLoihi(q_sum, p, u, v, refractory);
+}
+
+// One timestep in p.mode's arithmetic. Returns whether it spiked.
+inline bool StepCompartment(std::int64_t q_sum, const StepParams& p, std::int32_t& u,
+                            std::int32_t& v, std::uint8_t& refractory) {
+  return StepCompartmentWithVoltage(q_sum, p, u, v, refractory).spiked;
 }
 
 inline bool StepCompartment(CompartmentState& s, std::int64_t q_sum, const StepParams& p) {

@@ -108,8 +108,9 @@ enum class SimdPath : std::uint8_t {
 };
 
 struct EngineOptions {
-  // How v is clipped (nengo-loihi per-core exponents, or Lava's +-(2^23 - 1)).
-  loihi::VoltageLimitMode voltage_limit_mode = loihi::VoltageLimitMode::kNengoLoihi;
+  // Whose compartment arithmetic the update follows (loihi::ArithmeticMode:
+  // nengo-loihi, the default, or Lava's bit-accurate LIF).
+  loihi::ArithmeticMode arithmetic_mode = loihi::ArithmeticMode::kNengoLoihi;
   // Where negative weight exponents round. Only kPerSynapse (nengo-loihi,
   // loihi::SynapticInput) is implemented; kPerAccumulatedSum is accepted for
   // programs without negative exponents (where both agree) and Unimplemented
