@@ -157,7 +157,9 @@ StatusOr<std::vector<QuantizedLayer>> Quantize(const formats::SanModel& model,
         }
       }
       worst_q = std::max(worst_q, std::max(positive, negative) << loihi::kWeightAlignShift);
-      const long vth = std::lround(s * layer.neuron.threshold);
+      // Rounded like the weights: the reference code's int() truncated both.
+      const std::int64_t vth =
+          loihi::QuantizeMantissa(s * layer.neuron.threshold, options.weight_rounding);
       if (vth < 0 || vth > loihi::kVthMantMax) {
         return InvalidArgumentError(r.name + ": neuron " + std::to_string(n) +
                                     " threshold mantissa " + std::to_string(vth) +

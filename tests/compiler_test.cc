@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <set>
 
 #include <gtest/gtest.h>
 
@@ -192,6 +193,48 @@ TEST_F(ReferenceCompileTest, ReferenceDecaysAndTruncation) {
   ASSERT_TRUE(rounded.ok());
   EXPECT_GT(result->report.layers[1].weights_rounded_to_zero,
             rounded->report.layers[1].weights_rounded_to_zero);
+}
+
+// Every neuron compartment's threshold mantissa, by layer.
+std::vector<std::set<int>> NeuronThresholds(const formats::Program& program) {
+  std::vector<std::set<int>> out(program.layers.size());
+  for (const auto& core : program.cores) {
+    for (const auto& slice : core->slices) {
+      if (slice->role != lnet::SliceRole::Neuron) continue;
+      for (std::uint32_t i = 0; i < slice->count; ++i) {
+        const auto& profile =
+            core->profiles[core->compartment_profile[slice->first_compartment + i]];
+        out.at(slice->layer).insert(profile.vth_mant());
+      }
+    }
+  }
+  return out;
+}
+
+// The reference deployment (--placement reference --weight-rounding truncate
+// --reference-decays) truncates the threshold mantissa as the reference code's
+// int(vth * scale) did. By hand from the published checkpoint: max |W, b| per
+// layer is 0.5470014, 0.4228324, 0.33303615 and 0.16360359 (float32), so
+// 255 / max * 0.5 = 233.09, 301.54, 382.84 and 779.32: truncated 233, 301,
+// 382, 779; rounded 233, 302, 383, 779.
+TEST_F(ReferenceCompileTest, ReferenceDeploymentTruncatesThresholds) {
+  CompileOptions options;
+  options.placement = Placement::kReference;
+  options.weight_rounding = loihi::WeightRounding::kTowardZero;
+  options.reference_decays = true;
+  auto truncated = Compile(model_, options);
+  ASSERT_TRUE(truncated.ok()) << truncated.status().ToString();
+  const std::vector<std::set<int>> want = {{233}, {301}, {382}, {779}};
+  EXPECT_EQ(NeuronThresholds(truncated->program), want);
+  for (std::size_t k = 0; k < 4; ++k) {
+    EXPECT_EQ(truncated->report.layers[k].vth_mant, *want[k].begin()) << "layer " << k;
+    EXPECT_EQ(truncated->program.layers[k]->vth_mant, *want[k].begin()) << "layer " << k;
+  }
+  options.weight_rounding = loihi::WeightRounding::kNearestEven;
+  auto rounded = Compile(model_, options);
+  ASSERT_TRUE(rounded.ok()) << rounded.status().ToString();
+  EXPECT_EQ(NeuronThresholds(rounded->program),
+            (std::vector<std::set<int>>{{233}, {302}, {383}, {779}}));
 }
 
 TEST_F(ReferenceCompileTest, PerNeuronScalingStaysWithinTheProfileBudget) {
