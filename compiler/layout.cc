@@ -131,13 +131,28 @@ namespace {
 
 const loihi::CoreLimits& Limits() { return loihi::kCoreLimits; }
 
+// Whether a core's profiles fit its register files (the validator's check):
+// distinct (dU, dV) pairs (every compiled profile has R = 1) and distinct
+// thresholds. Per-neuron scaling's thresholds are what this usually limits.
+bool FitsRegisters(const std::set<ProfileKey>& profiles) {
+  std::set<std::pair<int, int>> decays;
+  std::set<int> thresholds;
+  for (const auto& [du, dv, vth] : profiles) {
+    decays.emplace(du, dv);
+    thresholds.insert(vth);
+  }
+  return static_cast<int>(profiles.size()) <= Limits().compartment_profiles &&
+         static_cast<int>(decays.size()) <= Limits().compartment_configs &&
+         static_cast<int>(thresholds.size()) <= Limits().threshold_configs;
+}
+
 bool Fits(const CoreBuild& core, const SliceCost& add, const std::set<ProfileKey>& profiles) {
   std::set<ProfileKey> merged = core.profiles;
   merged.insert(profiles.begin(), profiles.end());
   return core.cost.compartments + add.compartments <= Limits().compartments &&
          core.cost.input_axons + add.input_axons <= Limits().input_axons &&
          core.cost.synapse_bits + add.synapse_bits <= Limits().synapse_bits &&
-         static_cast<int>(merged.size()) <= Limits().compartment_profiles;
+         FitsRegisters(merged);
 }
 
 void AddSlice(CoreBuild& core, const Network& net, int population, int first, int count) {
@@ -221,8 +236,7 @@ StatusOr<int> LargestFit(const CoreBuild& core, const Network& net, int populati
     }
     profiles.insert({q.report.decay_u, q.report.decay_v, q.neuron_vth_mant[target]});
     if (next.compartments > Limits().compartments || next.input_axons > Limits().input_axons ||
-        next.synapse_bits > Limits().synapse_bits ||
-        static_cast<int>(profiles.size()) > Limits().compartment_profiles) {
+        next.synapse_bits > Limits().synapse_bits || !FitsRegisters(profiles)) {
       break;
     }
     cost = next;

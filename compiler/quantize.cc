@@ -82,11 +82,14 @@ std::string_view PlacementName(Placement p) {
 StatusOr<std::vector<QuantizedLayer>> Quantize(const formats::SanModel& model,
                                                const CompileOptions& options) {
   RETURN_IF_ERROR(model.Validate());
+  // A layer's groups share its cores' threshold registers (the partitioner
+  // splits cores so that no core holds more than the chip's 8).
   if (options.threshold_profiles < 1 ||
-      options.threshold_profiles > loihi::kCoreLimits.compartment_profiles - 1) {
+      options.threshold_profiles > loihi::kCoreLimits.threshold_configs) {
     return InvalidArgumentError("threshold profiles " + std::to_string(options.threshold_profiles) +
                                 " must be in 1.." +
-                                std::to_string(loihi::kCoreLimits.compartment_profiles - 1));
+                                std::to_string(loihi::kCoreLimits.threshold_configs) +
+                                " (a core holds 8 threshold configurations)");
   }
   const double w_max = MaxWeightMagnitude(options.sign_handling);
   std::vector<QuantizedLayer> out;

@@ -121,8 +121,9 @@ int main(int argc, char** argv) {
       "One scale per layer (the reference), or per neuron in --threshold-profiles groups");
   compile
       ->add_option("--threshold-profiles", compile_args.options.threshold_profiles,
-                   "Scale groups (distinct thresholds) per layer for --scaling per-neuron")
-      ->check(CLI::Range(1, 31))
+                   "Scale groups (distinct thresholds) per layer for --scaling per-neuron; a core "
+                   "holds 8 thresholds, so cores are split to keep each within them")
+      ->check(CLI::Range(1, 8))
       ->capture_default_str();
   AddEnum(compile, "--sign-mode", compile_args.options.sign_handling,
           {{"split", compiler::SignHandling::kSplit}, {"mixed", compiler::SignHandling::kMixed}},

@@ -350,6 +350,7 @@ class Validator {
     for (std::size_t i = 0; i < core.profiles.size(); ++i) {
       RETURN_IF_ERROR(CheckProfile(Cat(name, ": profiles[", i, "]"), core.profiles[i]));
     }
+    RETURN_IF_ERROR(CheckRegisterFiles(core));
     for (std::size_t c = 0; c < core.compartment_profile.size(); ++c) {
       if (core.compartment_profile[c] >= core.profiles.size()) {
         return InvalidArgumentError(Cat(name, ": compartment ", c, " uses profile ",
@@ -369,6 +370,31 @@ class Validator {
       }
     }
     return CheckSlices(core);
+  }
+
+  // The profile table must fit the core's register files: every entry holds
+  // one CxProfileCfg and one VthProfileCfg, and the voltage limits are one
+  // DendriteSharedCfg for the core.
+  static Status CheckRegisterFiles(const lnet::CoreT& core) {
+    const loihi::CoreLimits& lim = loihi::kCoreLimits;
+    std::set<std::tuple<int, int, int>> compartment_configs;
+    std::set<int> thresholds;
+    std::set<std::pair<int, int>> voltage_limits;
+    for (const lnet::CompartmentProfile& p : core.profiles) {
+      compartment_configs.emplace(p.decay_u(), p.decay_v(), p.refract_delay());
+      thresholds.insert(p.vth_mant());
+      voltage_limits.emplace(p.neg_vm_limit(), p.pos_vm_limit());
+    }
+    RETURN_IF_ERROR(CoreLimit(core,
+                              "Compartment configs (distinct decay_u, decay_v, refract_delay)",
+                              compartment_configs.size(), lim.compartment_configs,
+                              "Use fewer distinct decays per core or split the layer."));
+    RETURN_IF_ERROR(CoreLimit(core, "Threshold configs (distinct vth_mant)", thresholds.size(),
+                              lim.threshold_configs,
+                              "Use fewer distinct thresholds per core or split the layer."));
+    return CoreLimit(core, "Voltage-limit configs (distinct neg_vm_limit, pos_vm_limit)",
+                     voltage_limits.size(), lim.voltage_limit_configs,
+                     "Every compartment of a core shares one vmin and vmax.");
   }
 
   static Status CheckProfile(const std::string& where, const lnet::CompartmentProfile& pr) {

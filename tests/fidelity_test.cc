@@ -508,8 +508,6 @@ TEST_F(FidelityTest, QuantizationFidelityAgainstTheOriginalFloatModel) {
   };
 #ifdef SDDPG_FIDELITY_SLOW
   configs.push_back(
-      {"round, per-neuron 16", Options(WeightRounding::kNearestEven, Scaling::kPerNeuron, 16)});
-  configs.push_back(
       {"truncate, per-neuron 8", Options(WeightRounding::kTowardZero, Scaling::kPerNeuron, 8)});
   configs.push_back({"truncate, per-layer, reference decays",
                      Options(WeightRounding::kTowardZero, Scaling::kPerLayer, 8, true)});

@@ -72,8 +72,9 @@ std::unique_ptr<lnet::CoreT> LayerCore() {
   c->location = std::make_unique<lnet::CoreLocation>(0, 1, 1, 2);
   c->num_compartments = 3;
   c->num_input_axons = 2;
-  c->profiles = {CompartmentProfile(2047, 1024, 255, -3, 2, 1, 23, 7),
-                 CompartmentProfile(2047, 1024, 131071, 4095, 7, 63, 0, 0)};
+  // One voltage-limit pair per core (DendriteSharedCfg), at the field maxima.
+  c->profiles = {CompartmentProfile(2047, 1024, 255, -3, 2, 1, 31, 7),
+                 CompartmentProfile(2047, 1024, 131071, 4095, 7, 63, 31, 7)};
   c->compartment_profile = {0, 1, 1};
   c->axon_synapse_offset = {0, 2, 4};
   c->axon_format = {SynapseFormat(SignMode::Mixed, -3, 8, SynapseEncoding::Sparse),
@@ -252,8 +253,8 @@ void ExpectSample(const Program& p) {
   EXPECT_EQ(b.profiles[1].bias_mant(), 4095);
   EXPECT_EQ(b.profiles[1].bias_exp(), 7);
   EXPECT_EQ(b.profiles[1].refract_delay(), 63);
-  EXPECT_EQ(b.profiles[1].neg_vm_limit(), 0);
-  EXPECT_EQ(b.profiles[1].pos_vm_limit(), 0);
+  EXPECT_EQ(b.profiles[1].neg_vm_limit(), 31);
+  EXPECT_EQ(b.profiles[1].pos_vm_limit(), 7);
   EXPECT_EQ(b.compartment_profile, (std::vector<std::uint8_t>{0, 1, 1}));
   EXPECT_EQ(b.axon_synapse_offset, (std::vector<std::uint32_t>{0, 2, 4}));
   ASSERT_EQ(b.axon_format.size(), 2u);
@@ -624,26 +625,48 @@ std::vector<SemanticCase> SemanticCases() {
        },
        kExhausted, "core 0: Output axons (4097) exceeded max (4096)"},
       {"TooManyProfiles",
-       [](P p) { Layer(p).profiles.resize(33, CompartmentProfile(0, 0, 0, 0, 0, 1, 0, 0)); },
-       kExhausted, "core 5: Compartment profiles (33) exceeded max (32)"},
+       [](P p) { Layer(p).profiles.resize(257, CompartmentProfile(0, 0, 0, 0, 0, 1, 31, 7)); },
+       kExhausted, "core 5: Compartment profiles (257) exceeded max (256)"},
+      // The register files (nengo-loihi nxsdk_objects.py): 32 CxProfileCfg,
+      // 8 VthProfileCfg, one DendriteSharedCfg per core.
+      {"TooManyCompartmentConfigs",
+       [](P p) {
+         for (int du = 0; du < 32; ++du) {
+           Layer(p).profiles.emplace_back(du, 0, 255, 0, 0, 1, 31, 7);
+         }
+       },
+       kExhausted,
+       "core 5: Compartment configs (distinct decay_u, decay_v, refract_delay) (34) exceeded "
+       "max (32)"},
+      {"TooManyThresholds",
+       [](P p) {
+         for (int vth = 1; vth <= 7; ++vth) {
+           Layer(p).profiles.emplace_back(2047, 1024, vth, 0, 0, 1, 31, 7);
+         }
+       },
+       kExhausted, "core 5: Threshold configs (distinct vth_mant) (9) exceeded max (8)"},
+      {"VoltageLimitsDifferOnOneCore",
+       [](P p) { Layer(p).profiles[1] = CompartmentProfile(2047, 1024, 255, 0, 0, 1, 0, 0); },
+       kExhausted,
+       "core 5: Voltage-limit configs (distinct neg_vm_limit, pos_vm_limit) (2) exceeded max (1)"},
       {"TooManySynapseBits", [](P p) { Layer(p).synapse_bits = 1048577; }, kExhausted,
        "core 5: Total synapse bits (1048577) exceeded max (1048576)"},
       {"SynapseBitsNotWhatTheListsCost", [](P p) { Layer(p).synapse_bits = 64; }, kInvalid,
        "core 5: synapse_bits 64 does not match its synapse lists, which need 128 bits"},
       {"TooManySynapseFormats",
        [](P p) {
-         // 16 axons with exponents -7..7 plus one more bit width: 16 formats.
+         // 9 axons with exponents -4..4: 9 formats, one over the 8 SynapseFmt
+         // registers (nengo-loihi MAX_SYNAPSE_CFGS).
          lnet::CoreT& c = Layer(p);
-         c.num_input_axons = 16;
+         c.num_input_axons = 9;
          c.axon_format.clear();
-         for (int e = -7; e <= 7; ++e) {
+         for (int e = -4; e <= 4; ++e) {
            c.axon_format.emplace_back(SignMode::Excitatory, e, 8, SynapseEncoding::Sparse);
          }
-         c.axon_format.emplace_back(SignMode::Excitatory, 0, 6, SynapseEncoding::Sparse);
-         c.axon_synapse_offset.assign(17, 0);
+         c.axon_synapse_offset.assign(10, 0);
          c.synapses.clear();
        },
-       kExhausted, "core 5: Synapse formats (16) exceeded max (15)"},
+       kExhausted, "core 5: Synapse formats (9) exceeded max (8)"},
       // Vector sizes and CSR offsets.
       {"ProfileMapShort", [](P p) { Layer(p).compartment_profile.pop_back(); }, kInvalid,
        "core 5: compartment_profile has 2 entries, expected 3 (num_compartments)"},
@@ -938,7 +961,12 @@ TEST(LnetTest, LimitsThemselvesAreAccepted) {
   c.axon_format.resize(4096, SynapseFormat(SignMode::Mixed, -7, 0, SynapseEncoding::Sparse));
   c.axon_synapse_offset.resize(4097, 4);
   c.synapse_bits = 128;  // the added axons are empty and cost nothing
-  c.profiles.resize(32, CompartmentProfile(4095, 4095, 131071, -4096, 7, 63, 23, 7));
+  // A full profile table: every pair of 32 compartment configs and 8
+  // thresholds, with one voltage-limit pair.
+  c.profiles.clear();
+  for (int i = 0; i < 256; ++i) {
+    c.profiles.emplace_back(4095 - i % 32, 4095, 131071 - i / 32, -4096, 7, 63, 31, 7);
+  }
   p.cores[0]->synapses[1] = Synapse(1, 255);
   p.cores[1]->synapses[1] = Synapse(2, -256);
   const Status s = ValidateProgram(p);

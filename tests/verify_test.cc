@@ -4,6 +4,7 @@
 // reject.
 #include <cmath>
 #include <filesystem>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -294,6 +295,41 @@ TEST_F(VerifyReferenceTest, MisScaledProgramFailsLoudly) {
   EXPECT_GT(j["emulator_vs_float"]["layers"][0]["identical_fraction"].get<double>(), 0.95);
   EXPECT_LT(j["emulator_vs_float"]["layers"][1]["identical_fraction"].get<double>(), 0.7);
   EXPECT_NE(j["failures"][0].get<std::string>().find("mean action error"), std::string::npos);
+}
+
+// Per-neuron scaling under the chip's register limits: every core holds at
+// most 8 distinct thresholds (the validator refuses more, and the compiler
+// splits cores to stay within them), and the action error on closed-loop
+// robot states stays below per-layer scaling's.
+TEST_F(VerifyReferenceTest, PerNeuronScalingFitsTheRegistersAndBeatsPerLayer) {
+  const std::string states = RecordStates(kEpisodesPerEnv);
+  double error[2] = {0, 0};
+  const char* scaling[2] = {"per-layer", "per-neuron"};
+  for (int k = 0; k < 2; ++k) {
+    const std::string net = dir_ + "/" + scaling[k] + ".lnet";
+    const auto compile = RunTool(
+        kSddpgc, "compile " + checkpoint_ + " -o " + net + " -q --scaling " + scaling[k], dir_);
+    ASSERT_EQ(compile.exit_code, 0) << compile.err;
+    // Reading validates, register limits included.
+    auto program = formats::ReadProgramFile(net);
+    ASSERT_OK(program.status());
+    for (const auto& core : program->cores) {
+      std::set<int> thresholds;
+      for (const auto& p : core->profiles) thresholds.insert(p.vth_mant());
+      EXPECT_LE(thresholds.size(), 8u) << scaling[k] << " core " << core->id;
+    }
+    const auto r = RunTool(
+        kSddpgc,
+        "verify " + net + " --checkpoint " + checkpoint_ + " --states " + states + " --json", dir_);
+    ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+    const auto j = nlohmann::json::parse(r.out);
+    EXPECT_GE(j["inferences"].get<int>(), kMinInferences);
+    error[k] = j["emulator_vs_float"]["outputs"]["mean_action_error"].get<double>();
+    // The emulator still equals the program's own integers.
+    EXPECT_GE(j["emulator_vs_dequantized"]["outputs"]["identical_fraction"].get<double>(), 0.995)
+        << scaling[k];
+  }
+  EXPECT_LT(error[1], error[0]) << "per-neuron " << error[1] << " vs per-layer " << error[0];
 }
 
 TEST_F(VerifyReferenceTest, CompileWithQuickVerifyAndBadInputs) {

@@ -52,9 +52,10 @@ struct CompileOptions {
   // or kTowardZero (the reference code's int()); kFloor is accepted too.
   loihi::WeightRounding weight_rounding = loihi::WeightRounding::kNearestEven;
   Scaling scaling = Scaling::kPerLayer;
-  // Distinct thresholds (scale groups) a core may hold for one layer under
-  // per-neuron scaling. Loihi 1 has 8 VthProfiles per core in NxSDK's
-  // documentation and nengo-loihi models 16; 8 is the conservative choice.
+  // Distinct thresholds (scale groups) per layer under per-neuron scaling,
+  // 1..8: a Loihi 1 core holds 8 VthProfileCfg registers (nengo-loihi's
+  // nxsdk_objects.py), and the partitioner splits cores so that none holds
+  // more than 8 distinct thresholds of all the layers it carries.
   int threshold_profiles = 8;
   SignHandling sign_handling = SignHandling::kSplit;
   // dU = 2048 and dV = 1024 as the reference deployment set them (its u kept

@@ -21,8 +21,21 @@ struct CoreLimits {
   int input_axons = 4096;
   int output_axons = 4096;
   std::int64_t synapse_bits = 1048576;  // 128 KiB = 16384 words of 64 bits
-  int compartment_profiles = 32;        // nengo-loihi: exact limit uncertain
-  int synapse_formats = 15;             // 1..15, 0 reserved
+  // Register files of one core, from nengo-loihi hardware/nxsdk_objects.py
+  // (MAX_COMPARTMENT_CFGS = 32, MAX_VTH_CFGS = 8, MAX_SYNAPSE_CFGS = 8; its
+  // nxsdk_builder.build_core asserts each core stays below the first two, its
+  // validate.py allows 16 thresholds with a "check these numbers" TODO; we
+  // take the register counts). A compartment picks one of each.
+  int compartment_configs = 32;  // CxProfileCfg: distinct (dU, dV, refract_delay)
+  int threshold_configs = 8;     // VthProfileCfg: distinct vth_mant
+  int synapse_formats = 8;       // SynapseFmt: distinct (sign mode, wgtExp, wgtBits, encoding)
+  // DendriteSharedCfg holds one NegVmLimit/PosVmLimit pair for the whole core
+  // (nengo-loihi's hardware builder asserts every block on a core shares
+  // vmin and vmax).
+  int voltage_limit_configs = 1;
+  // An lnet core's profile table pairs a CxProfileCfg with a VthProfileCfg
+  // and the compartments' bias; compartments index it with one byte.
+  int compartment_profiles = 256;
 };
 inline constexpr CoreLimits kCoreLimits{};
 
