@@ -397,6 +397,30 @@ TEST(EngineTest, ArithmeticModeSelectsTheClip) {
   }
 }
 
+TEST(EngineTest, LavaModeKeepsQBeyondTwentyOneBits) {
+  // 130 host axons, each one weight 255 onto compartment 0, all in one step:
+  // q = 130 * 255 * 64 = 2 121 600 > 2^21 - 1. nengo-loihi wraps it to
+  // 2 121 600 - 2^22 = -2 072 704; Lava adds it as is. dU = dV = 4095 leave
+  // u = v = q; vth = 131071 * 64 is not reached.
+  formats::Program p = BaseProgram();
+  auto c = NewCore(0, {0, 0, 0, 0}, 1, {CompartmentProfile(4095, 4095, 131071, 0, 0, 1, 23, 7)});
+  constexpr int kAxons = 130;
+  for (int a = 0; a < kAxons; ++a) {
+    AddAxon(*c, SignMode::Excitatory, 0, SynapseEncoding::Dense, {Synapse(0, 255)});
+  }
+  p.cores.push_back(std::move(c));
+  for (const auto mode : {loihi::ArithmeticMode::kNengoLoihi, loihi::ArithmeticMode::kLava}) {
+    EngineOptions o;
+    o.arithmetic_mode = mode;
+    Engine e = MakeEngine(p, o);
+    for (int a = 0; a < kAxons; ++a) ASSERT_OK(e.SendHostSpike(0, static_cast<std::uint32_t>(a)));
+    e.Step();
+    e.Step();
+    const std::int32_t want = mode == loihi::ArithmeticMode::kLava ? 2121600 : -2072704;
+    EXPECT_EQ(State(e, 0, 0), (loihi::CompartmentState{want, want, 0}));
+  }
+}
+
 // ----------------------------------------------------------------- reset
 
 TEST(EngineTest, ResetCompartmentsClearsUVAndCountsReset) {
