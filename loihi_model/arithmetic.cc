@@ -115,6 +115,11 @@ QuantizedWeight QuantizeWeight(double w, int real_bits, SignMode mode, WeightRou
 }
 
 std::int64_t QuantizeMantissa(double x, WeightRounding rounding) {
+  // Bound first so every conversion below is defined; any value this large
+  // fails the caller's register range check anyway. NaN maps to 0.
+  constexpr double kBound = 4611686018427387904.0;  // 2^62
+  if (std::isnan(x)) return 0;
+  x = x < -kBound ? -kBound : (x > kBound ? kBound : x);
   switch (rounding) {
     case WeightRounding::kNearestEven:
       return std::llround(x);

@@ -242,6 +242,10 @@ TEST(WeightQuantizeTest, MantissaRounding) {
   EXPECT_EQ(QuantizeMantissa(127.5, R::kNearestEven), 128);  // ties away from zero
   EXPECT_EQ(QuantizeMantissa(-1.5, R::kTowardZero), -1);
   EXPECT_EQ(QuantizeMantissa(-1.5, R::kFloor), -2);
+  // Out-of-range reals stay defined and out of range (the caller refuses them).
+  EXPECT_GT(QuantizeMantissa(1e300, R::kTowardZero), kVthMantMax);
+  EXPECT_LT(QuantizeMantissa(-1e300, R::kNearestEven), 0);
+  EXPECT_EQ(QuantizeMantissa(std::nan(""), R::kFloor), 0);
 }
 
 TEST(WeightQuantizeTest, LavaWeightPath) {

@@ -310,7 +310,8 @@ QuantizedWeight QuantizeWeight(double w, int real_bits, SignMode mode, WeightRou
 // nearest with ties away from zero (std::lround, the compiler's historical
 // rounding of V_th = round(scale * 0.5)) for kNearestEven, and toward zero /
 // toward -infinity for the other two, as the reference code's int(vth * scale)
-// did. Returns the rounded value as int64 for the caller's range check.
+// did. Returns the rounded value as int64 for the caller's range check
+// (values beyond +-2^62 saturate there, NaN gives 0).
 std::int64_t QuantizeMantissa(double x, WeightRounding rounding);
 
 // Lava's weight path (PyDenseModelBitAcc with clip_weights and
