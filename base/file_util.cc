@@ -43,6 +43,16 @@ StatusOr<std::vector<std::uint8_t>> ReadFileBytes(const std::string& path,
 }
 
 Status WriteFileAtomically(const std::string& path, std::span<const std::uint8_t> data) {
+  // Renaming over a device, pipe or socket would replace it with a regular
+  // file (`-o /dev/null` once replaced the machine's /dev/null); refuse.
+  struct stat existing {};
+  if (::stat(path.c_str(), &existing) == 0 && !S_ISREG(existing.st_mode)) {
+    return InvalidArgumentError(
+        path + ": exists and is not a regular file (" +
+        (S_ISDIR(existing.st_mode) ? "a directory" : "a device, pipe or socket") +
+        "); outputs are written by renaming a new file over the path, "
+        "which would replace it");
+  }
   const std::filesystem::path target(path);
   std::filesystem::path dir = target.parent_path();
   if (dir.empty()) dir = ".";

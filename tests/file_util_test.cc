@@ -3,6 +3,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include <sys/stat.h>
+
 #include <gtest/gtest.h>
 
 #include "test_util.h"
@@ -53,6 +55,19 @@ TEST(FileUtilTest, UnwritableDirectoryLeavesNothing) {
   EXPECT_FALSE(s.ok());
   EXPECT_NE(s.message().find("out.lnet"), std::string::npos);
   EXPECT_FALSE(std::filesystem::exists(path));
+}
+
+TEST(FileUtilTest, RefusesToReplaceADevicePipeOrDirectory) {
+  const std::string dir = testing::TestTempDir();
+  const std::string fifo = dir + "/pipe";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  const Status s = WriteFileAtomically(fifo, std::string("data"));
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("not a regular file"), std::string::npos) << s.message();
+  EXPECT_TRUE(std::filesystem::is_fifo(fifo));
+  const Status d = WriteFileAtomically(dir, std::string("data"));
+  EXPECT_EQ(d.code(), StatusCode::kInvalidArgument);
+  EXPECT_TRUE(std::filesystem::is_directory(dir));
 }
 
 TEST(FileUtilTest, ReplacesAnExistingFileWhole) {

@@ -22,7 +22,9 @@ StatusOr<std::vector<std::uint8_t>> ReadFileBytes(const std::string& path,
                                                   std::uint64_t max_bytes = kMaxInputFileBytes);
 
 // Writes `data` to a temporary file next to `path`, then renames it over
-// `path`, so a failure at any point leaves no partial output.
+// `path`, so a failure at any point leaves no partial output. A `path` that
+// exists and is not a regular file (a directory, /dev/null, a FIFO) is
+// InvalidArgument and left alone.
 Status WriteFileAtomically(const std::string& path, std::span<const std::uint8_t> data);
 Status WriteFileAtomically(const std::string& path, const std::string& text);
 
