@@ -26,7 +26,6 @@ namespace {
 
 namespace fb = ::flatbuffers;
 namespace lnet = ::sddpg::lnet;
-namespace ir = sddpg::ir;
 using ir::kLnetFileIdentifier;
 using ir::kLnetSchemaVersion;
 using ir::kMaxEpochLength;
@@ -194,6 +193,7 @@ std::uint64_t PackedSizeBound(const Program& p) {
 }
 
 }  // namespace
+
 
 StatusOr<std::vector<std::uint8_t>> SerializeProgram(const Program& program) {
   RETURN_IF_ERROR(ir::ValidateProgram(program));

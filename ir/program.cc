@@ -1,5 +1,6 @@
 // The Program validator: the semantic checks that make a compiled program
-// safe to run (ir/include/sddpg/ir/program.h).
+// safe to run, and the one conversion between the schema's types and
+// loihi_model's (ir/include/sddpg/ir/program.h).
 #include "sddpg/ir/program.h"
 
 #include <algorithm>
@@ -45,14 +46,10 @@ std::string Cat(const Args&... args) {
 }
 
 // ------------------------------------------------------ field ranges (LOIHI.md)
-// Only the ranges chip.h does not hold live here.
-
-// The weight-bit counts Loihi's wgtBits code can select.
-constexpr bool IsValidWeightBits(int bits) { return (bits >= 0 && bits <= 6) || bits == 8; }
-// v is 23 bits + sign, so a floor below -2^23 + 1 cannot be expressed.
-constexpr int kNegVmLimitMax = 23;
-// 3-bit field: vmax = 2^(9 + 2 * 7) - 1 = 2^23 - 1 at most.
-constexpr int kPosVmLimitMax = 7;
+// Every range comes from loihi_model (chip.h, arithmetic.h).
+using loihi::IsValidWeightBits;
+using loihi::kNegVmLimitMax;  // 5-bit field: 0..31, as nengo-loihi accepts
+using loihi::kPosVmLimitMax;  // 3-bit field: vmax = 2^(9 + 2 * 7) - 1 at most
 
 // Weights of a synapse format are multiples of 2^(8 - bits + mixed): mixed
 // sign mode spends one of the 8 stored bits on the sign.
@@ -354,6 +351,7 @@ class Validator {
     for (std::size_t i = 0; i < core.profiles.size(); ++i) {
       RETURN_IF_ERROR(CheckProfile(Cat(name, ": profiles[", i, "]"), core.profiles[i]));
     }
+    RETURN_IF_ERROR(CheckRegisterFiles(core));
     for (std::size_t c = 0; c < core.compartment_profile.size(); ++c) {
       if (core.compartment_profile[c] >= core.profiles.size()) {
         return InvalidArgumentError(Cat(name, ": compartment ", c, " uses profile ",
@@ -373,6 +371,31 @@ class Validator {
       }
     }
     return CheckSlices(core);
+  }
+
+  // The profile table must fit the core's register files: every entry holds
+  // one CxProfileCfg and one VthProfileCfg, and the voltage limits are one
+  // DendriteSharedCfg for the core.
+  static Status CheckRegisterFiles(const lnet::CoreT& core) {
+    const loihi::CoreLimits& lim = loihi::kCoreLimits;
+    std::set<std::tuple<int, int, int>> compartment_configs;
+    std::set<int> thresholds;
+    std::set<std::pair<int, int>> voltage_limits;
+    for (const lnet::CompartmentProfile& p : core.profiles) {
+      compartment_configs.emplace(p.decay_u(), p.decay_v(), p.refract_delay());
+      thresholds.insert(p.vth_mant());
+      voltage_limits.emplace(p.neg_vm_limit(), p.pos_vm_limit());
+    }
+    RETURN_IF_ERROR(CoreLimit(core,
+                              "Compartment configs (distinct decay_u, decay_v, refract_delay)",
+                              compartment_configs.size(), lim.compartment_configs,
+                              "Use fewer distinct decays per core or split the layer."));
+    RETURN_IF_ERROR(CoreLimit(core, "Threshold configs (distinct vth_mant)", thresholds.size(),
+                              lim.threshold_configs,
+                              "Use fewer distinct thresholds per core or split the layer."));
+    return CoreLimit(core, "Voltage-limit configs (distinct neg_vm_limit, pos_vm_limit)",
+                     voltage_limits.size(), lim.voltage_limit_configs,
+                     "Every compartment of a core shares one vmin and vmax.");
   }
 
   static Status CheckProfile(const std::string& where, const lnet::CompartmentProfile& pr) {
@@ -640,5 +663,42 @@ class Validator {
 }  // namespace
 
 Status ValidateProgram(const Program& program) { return Validator(program).Run(); }
+
+loihi::CompartmentProfile ToModelProfile(const lnet::CompartmentProfile& p) {
+  loihi::CompartmentProfile cp;
+  cp.decay_u = p.decay_u();
+  cp.decay_v = p.decay_v();
+  cp.vth_mant = p.vth_mant();
+  cp.bias_mant = p.bias_mant();
+  cp.bias_exp = p.bias_exp();
+  cp.refract_delay = p.refract_delay();
+  cp.neg_vm_limit = p.neg_vm_limit();
+  cp.pos_vm_limit = p.pos_vm_limit();
+  return cp;
+}
+
+lnet::WeightRounding ToLnet(loihi::WeightRounding rounding) {
+  switch (rounding) {
+    case loihi::WeightRounding::kNearestEven:
+      return lnet::WeightRounding::Round;
+    case loihi::WeightRounding::kTowardZero:
+      return lnet::WeightRounding::Truncate;
+    case loihi::WeightRounding::kFloor:
+      return lnet::WeightRounding::Floor;
+  }
+  return lnet::WeightRounding::Round;
+}
+
+loihi::WeightRounding FromLnet(lnet::WeightRounding rounding) {
+  switch (rounding) {
+    case lnet::WeightRounding::Round:
+      return loihi::WeightRounding::kNearestEven;
+    case lnet::WeightRounding::Truncate:
+      return loihi::WeightRounding::kTowardZero;
+    case lnet::WeightRounding::Floor:
+      return loihi::WeightRounding::kFloor;
+  }
+  return loihi::WeightRounding::kNearestEven;
+}
 
 }  // namespace sddpg::ir

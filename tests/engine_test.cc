@@ -378,22 +378,46 @@ TEST(EngineTest, BiasEntersVoltageEveryStep) {
   EXPECT_EQ(e.counters()[0][Counter::kCompartmentUpdatesInactive], 0u);
 }
 
-TEST(EngineTest, VoltageLimitModeSelectsTheClip) {
+TEST(EngineTest, ArithmeticModeSelectsTheClip) {
   // pos_vm_limit 0: nengo-loihi clips v to 2^9 - 1 = 511; Lava to 2^23 - 1.
   // q = 100 * 64 = 6400; dU = dV = 4095, so v = u = 6400 before the clip.
   ir::Program p = BaseProgram();
   auto c = NewCore(0, {0, 0, 0, 0}, 1, {CompartmentProfile(4095, 4095, 100000, 0, 0, 1, 23, 0)});
   AddAxon(*c, SignMode::Excitatory, 0, SynapseEncoding::Dense, {Synapse(0, 100)});
   p.cores.push_back(std::move(c));
-  for (const auto mode : {loihi::VoltageLimitMode::kNengoLoihi, loihi::VoltageLimitMode::kLava}) {
+  for (const auto mode : {loihi::ArithmeticMode::kNengoLoihi, loihi::ArithmeticMode::kLava}) {
     EngineOptions o;
-    o.voltage_limit_mode = mode;
+    o.arithmetic_mode = mode;
     Engine e = MakeEngine(p, o);
     ASSERT_OK(e.SendHostSpike(0, 0));
     e.Step();
     e.Step();
-    const std::int32_t want_v = mode == loihi::VoltageLimitMode::kLava ? 6400 : 511;
+    const std::int32_t want_v = mode == loihi::ArithmeticMode::kLava ? 6400 : 511;
     EXPECT_EQ(State(e, 0, 0), (loihi::CompartmentState{6400, want_v, 0}));
+  }
+}
+
+TEST(EngineTest, LavaModeKeepsQBeyondTwentyOneBits) {
+  // 130 host axons, each one weight 255 onto compartment 0, all in one step:
+  // q = 130 * 255 * 64 = 2 121 600 > 2^21 - 1. nengo-loihi wraps it to
+  // 2 121 600 - 2^22 = -2 072 704; Lava adds it as is. dU = dV = 4095 leave
+  // u = v = q; vth = 131071 * 64 is not reached.
+  ir::Program p = BaseProgram();
+  auto c = NewCore(0, {0, 0, 0, 0}, 1, {CompartmentProfile(4095, 4095, 131071, 0, 0, 1, 23, 7)});
+  constexpr int kAxons = 130;
+  for (int a = 0; a < kAxons; ++a) {
+    AddAxon(*c, SignMode::Excitatory, 0, SynapseEncoding::Dense, {Synapse(0, 255)});
+  }
+  p.cores.push_back(std::move(c));
+  for (const auto mode : {loihi::ArithmeticMode::kNengoLoihi, loihi::ArithmeticMode::kLava}) {
+    EngineOptions o;
+    o.arithmetic_mode = mode;
+    Engine e = MakeEngine(p, o);
+    for (int a = 0; a < kAxons; ++a) ASSERT_OK(e.SendHostSpike(0, static_cast<std::uint32_t>(a)));
+    e.Step();
+    e.Step();
+    const std::int32_t want = mode == loihi::ArithmeticMode::kLava ? 2121600 : -2072704;
+    EXPECT_EQ(State(e, 0, 0), (loihi::CompartmentState{want, want, 0}));
   }
 }
 
@@ -498,16 +522,7 @@ class NaiveReference {
       q_.emplace_back(c->num_compartments, 0);
       std::vector<loihi::StepParams> params;
       for (const auto& pr : c->profiles) {
-        loihi::CompartmentProfile cp;
-        cp.decay_u = pr.decay_u();
-        cp.decay_v = pr.decay_v();
-        cp.vth_mant = pr.vth_mant();
-        cp.bias_mant = pr.bias_mant();
-        cp.bias_exp = pr.bias_exp();
-        cp.refract_delay = pr.refract_delay();
-        cp.neg_vm_limit = pr.neg_vm_limit();
-        cp.pos_vm_limit = pr.pos_vm_limit();
-        params.push_back(loihi::MakeStepParams(cp).value());
+        params.push_back(loihi::MakeStepParams(ir::ToModelProfile(pr)).value());
       }
       params_.push_back(params);
     }

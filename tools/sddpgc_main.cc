@@ -114,17 +114,19 @@ int main(int argc, char** argv) {
                    "Override content detection: sddpg, torch or nir")
       ->check(CLI::IsMember({"sddpg", "torch", "nir"}));
   AddEnum(compile, "--weight-rounding", compile_args.options.weight_rounding,
-          {{"round", compiler::WeightRounding::kRound},
-           {"truncate", compiler::WeightRounding::kTruncate}},
-          "round (the paper) or truncate (toward zero, as the reference code did)");
+          {{"round", sddpg::loihi::WeightRounding::kNearestEven},
+           {"truncate", sddpg::loihi::WeightRounding::kTowardZero}},
+          "How weights, biases and threshold mantissas become integers: round (the paper) or "
+          "truncate (toward zero, as the reference code did)");
   AddEnum(
       compile, "--scaling", compile_args.options.scaling,
       {{"per-layer", compiler::Scaling::kPerLayer}, {"per-neuron", compiler::Scaling::kPerNeuron}},
       "One scale per layer (the reference), or per neuron in --threshold-profiles groups");
   compile
       ->add_option("--threshold-profiles", compile_args.options.threshold_profiles,
-                   "Scale groups (distinct thresholds) per layer for --scaling per-neuron")
-      ->check(CLI::Range(1, 31))
+                   "Scale groups (distinct thresholds) per layer for --scaling per-neuron; a core "
+                   "holds 8 thresholds, so cores are split to keep each within them")
+      ->check(CLI::Range(1, 8))
       ->capture_default_str();
   AddEnum(compile, "--sign-mode", compile_args.options.sign_handling,
           {{"split", compiler::SignHandling::kSplit}, {"mixed", compiler::SignHandling::kMixed}},

@@ -25,13 +25,13 @@
 #include "sddpg/ir/program.h"
 #include "sddpg/ir/quantized_layer.h"
 #include "sddpg/ir/san_model.h"
+#include "sddpg/loihi_model/arithmetic.h"
 
 namespace sddpg::compiler {
 
 using ir::LayerReport;
 using ir::QuantizedLayer;
 
-enum class WeightRounding { kRound, kTruncate };
 enum class Scaling { kPerLayer, kPerNeuron };
 // kSplit: positive and negative weights on separate excitatory and inhibitory
 // axons (8-bit magnitudes, as the reference). kMixed: one signed axon per
@@ -45,7 +45,6 @@ enum class Placement { kPack, kSpread, kReference };
 // counts them); kDense: always dense.
 enum class SynapseEncodingChoice { kAuto, kSparse, kDense };
 
-std::string_view WeightRoundingName(WeightRounding r);
 std::string_view ScalingName(Scaling s);
 std::string_view SignHandlingName(SignHandling s);
 std::string_view PlacementName(Placement p);
@@ -53,11 +52,14 @@ std::string_view SynapseEncodingChoiceName(SynapseEncodingChoice e);
 
 struct CompileOptions {
   int timesteps = 5;
-  WeightRounding weight_rounding = WeightRounding::kRound;
+  // Weights, biases and threshold mantissas: kNearestEven (the paper's round)
+  // or kTowardZero (the reference code's int()); kFloor is accepted too.
+  loihi::WeightRounding weight_rounding = loihi::WeightRounding::kNearestEven;
   Scaling scaling = Scaling::kPerLayer;
-  // Distinct thresholds (scale groups) a core may hold for one layer under
-  // per-neuron scaling. Loihi 1 has 8 VthProfiles per core in NxSDK's
-  // documentation and nengo-loihi models 16; 8 is the conservative choice.
+  // Distinct thresholds (scale groups) per layer under per-neuron scaling,
+  // 1..8: a Loihi 1 core holds 8 VthProfileCfg registers (nengo-loihi's
+  // nxsdk_objects.py), and the partitioner splits cores so that none holds
+  // more than 8 distinct thresholds of all the layers it carries.
   int threshold_profiles = 8;
   SignHandling sign_handling = SignHandling::kSplit;
   // dU = 2048 and dV = 1024 as the reference deployment set them (its u kept

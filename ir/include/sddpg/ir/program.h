@@ -15,6 +15,7 @@
 
 #include "sddpg/base/status.h"
 #include "sddpg/ir/lnet_generated.h"
+#include "sddpg/loihi_model/arithmetic.h"
 
 namespace sddpg::ir {
 
@@ -42,6 +43,14 @@ inline constexpr std::uint32_t kMaxEpochLength = std::uint32_t{1} << 20;
 // schema_version may be 0 (a program built in memory; the writer stamps it)
 // or any version up to kLnetSchemaVersion.
 Status ValidateProgram(const Program& program);
+
+// The one conversion between the wire types and loihi_model's: every reader of
+// a program (the engine, the tests, the tools) goes through these.
+// A profile's register fields as loihi::MakeStepParams takes them.
+loihi::CompartmentProfile ToModelProfile(const lnet::CompartmentProfile& profile);
+// loihi::WeightRounding <-> LayerQuantization.weight_rounding (same values).
+lnet::WeightRounding ToLnet(loihi::WeightRounding rounding);
+loihi::WeightRounding FromLnet(lnet::WeightRounding rounding);
 
 }  // namespace sddpg::ir
 
