@@ -13,7 +13,9 @@ option(SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF
 option(FUZZ "Build libFuzzer targets (needs clang)" OFF)
 option(SDDPG_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SDDPG_BUILD_BENCH "Build the Google Benchmark programs" ON)
-set(SDDPG_REFERENCE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared/reference/sddpg"
+set(SDDPG_SHARED_REFERENCE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared/reference"
+    CACHE PATH "Third-party reference data: sddpg/, nir/, golden/ (read at test time, never copied)")
+set(SDDPG_REFERENCE_DIR "${SDDPG_SHARED_REFERENCE_DIR}/sddpg"
     CACHE PATH "Third-party SDDPG reference data (read at test time, never copied)")
 
 include(GNUInstallDirs)

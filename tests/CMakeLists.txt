@@ -10,6 +10,7 @@ function(sddpg_add_test name)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE
     SDDPG_REFERENCE_DIR="${SDDPG_REFERENCE_DIR}"
+    SDDPG_SHARED_REFERENCE_DIR="${SDDPG_SHARED_REFERENCE_DIR}"
     SDDPG_TEST_TMPDIR="${CMAKE_CURRENT_BINARY_DIR}/tmp")
   set(labels unit)
   if(ARG_LABELS)
@@ -23,8 +24,18 @@ function(sddpg_add_test name)
 endfunction()
 file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
 
-sddpg_add_test(status_test SOURCES status_test.cc file_util_test.cc DEPS sddpg_loihi::base)
+sddpg_add_test(status_test SOURCES status_test.cc file_util_test.cc reference_data_test.cc DEPS sddpg_loihi::base)
 sddpg_add_test(pickle_test SOURCES pickle_test.cc DEPS sddpg_loihi::formats)
+# In CI (CI=true) a missing reference directory fails the run, naming the
+# path; elsewhere it is a skip naming the path (tests/test_util.h).
+add_test(NAME reference_missing_fails_in_ci
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/reference_missing_test.sh SDDPG_REFERENCE_DIR
+                 $<TARGET_FILE:pickle_test> PickleReference.SddpgBiasPickle)
+add_test(NAME shared_reference_missing_fails_in_ci
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/reference_missing_test.sh SDDPG_SHARED_REFERENCE_DIR
+                 $<TARGET_FILE:status_test> ReferenceDataTest.NirSetIsPresent)
+set_tests_properties(reference_missing_fails_in_ci shared_reference_missing_fails_in_ci
+                     PROPERTIES LABELS unit TIMEOUT 60)
 sddpg_add_test(checkpoint_test SOURCES sddpg_checkpoint_test.cc torch_pt_test.cc san_model_test.cc
                DEPS sddpg_loihi::formats PkgConfig::LIBZIP)
 sddpg_add_test(lnet_test SOURCES lnet_test.cc DEPS sddpg_loihi::formats)
@@ -37,8 +48,9 @@ if(NOT SANITIZE AND NOT FUZZ)
   add_test(NAME install_consumer
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer_test.sh ${CMAKE_BINARY_DIR}
                    ${CMAKE_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/install_consumer)
-  set_tests_properties(install_consumer PROPERTIES LABELS "install" TIMEOUT 300
-                       PASS_REGULAR_EXPRESSION "output spikes: 3")
+  # No PASS_REGULAR_EXPRESSION: it would make CTest ignore the exit code; the
+  # script checks the consumer's output and every step's exit code itself.
+  set_tests_properties(install_consumer PROPERTIES LABELS "install" TIMEOUT 300)
 endif()
 
 sddpg_add_test(sddpgc_cli_test SOURCES sddpgc_cli_test.cc DEPS sddpg_loihi::base)

@@ -117,8 +117,8 @@ class ReferenceControllerTest : public ::testing::Test {
  protected:
   void SetUp() override {
     const std::string weights = testing::ReferencePath("sddpg_bw_5_weights.p");
-    if (!std::filesystem::exists(weights))
-      GTEST_SKIP() << "reference data not found at " << weights;
+    SDDPG_REQUIRE_REFERENCE(weights);
+    SDDPG_REQUIRE_REFERENCE(testing::ReferencePath("sddpg_bw_5_bias.p"));
     auto model = formats::ReadSddpgCheckpoint(weights, testing::ReferencePath("sddpg_bw_5_bias.p"));
     ASSERT_TRUE(model.ok());
     auto compiled = compiler::Compile(*model, {});

@@ -235,6 +235,7 @@ TEST(SddpgcConvertTest, ConvertsTheReferencePoissonActor) {
   EXPECT_EQ(j["conversion"]["objective"], "steering + speed / 4");
 
   // A spiking checkpoint is refused; nothing is written.
+  SDDPG_REQUIRE_REFERENCE(testing::ReferencePath("sddpg_bw_5_weights.p"));
   const auto sdp = testing::RunTool(SDDPGC_PATH,
                                     "convert " + testing::ReferencePath("sddpg_bw_5_weights.p") +
                                         " --states " + dir + "/states.csv -o " + dir + "/x.lnet",

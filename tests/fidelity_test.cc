@@ -252,6 +252,7 @@ class FidelityTest : public ::testing::Test {
   }
   void SetUp() override {
     SDDPG_REQUIRE_REFERENCE(testing::ReferencePath("sddpg_bw_5_weights.p"));
+    SDDPG_REQUIRE_REFERENCE(testing::ReferencePath("sddpg_bw_5_bias.p"));
     ASSERT_NE(model_, nullptr);
   }
 

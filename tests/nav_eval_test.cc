@@ -41,7 +41,7 @@ class NavEvalTest : public ::testing::Test {
     weights_ = ReferencePath("sddpg_bw_5_weights.p");
     bias_ = ReferencePath("sddpg_bw_5_bias.p");
     for (const auto& p : {world_, weights_, bias_}) {
-      if (!fs::exists(p)) GTEST_SKIP() << "reference data not found at " << p;
+      SDDPG_REQUIRE_REFERENCE(p);
     }
     dir_ = sddpg::testing::TestTempDir();
     const auto model = sddpg::formats::ReadSddpgCheckpoint(weights_, bias_);

@@ -267,13 +267,16 @@ TEST(SddpgcNirTest, ExportErrorsLeaveNoFile) {
   EXPECT_NE(r.err.find("sddpgc export-nir: error: "), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("junk.p"), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir + "/out.nir"));
-  // A NIR file whose time constants are shorter than the given dt.
+}
+
+TEST(SddpgcNirTest, TimeConstantsShorterThanDtAreRefused) {
   const std::string weights = ReferencePath("sddpg_bw_5_weights.p");
-  if (!std::filesystem::exists(weights)) return;
-  r = RunTool(kSddpgcNir,
-              "export-nir " + weights + " " + ReferencePath("sddpg_bw_5_bias.p") + " -o " + dir +
-                  "/t5.nir -q",
-              dir);
+  SDDPG_REQUIRE_REFERENCE(weights);
+  const std::string dir = testing::TestTempDir();
+  auto r = RunTool(kSddpgcNir,
+                   "export-nir " + weights + " " + ReferencePath("sddpg_bw_5_bias.p") + " -o " +
+                       dir + "/t5.nir -q",
+                   dir);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   r = RunTool(kSddpgcNir, "compile " + dir + "/t5.nir --nir-dt 0.01 -o " + dir + "/x.lnet", dir);
   EXPECT_EQ(r.exit_code, 1);
