@@ -484,6 +484,7 @@ TEST(LnetTest, CorruptionsGiveAnErrorOrAValidProgram) {
   std::uniform_int_distribution<int> how_many(1, 4);
   int errors = 0;
   int accepted = 0;
+  int unchanged = 0;
   constexpr int kTrials = 3000;
   for (int trial = 0; trial < kTrials; ++trial) {
     std::vector<std::uint8_t> bad = bytes;
@@ -498,6 +499,11 @@ TEST(LnetTest, CorruptionsGiveAnErrorOrAValidProgram) {
       }
     }
     auto parsed = ParseProgram(bad, "bad.lnet");
+    if (bad == bytes) {
+      // The flips cancelled out: the valid program must still load.
+      ++unchanged;
+      EXPECT_TRUE(parsed.ok()) << "trial " << trial << ": " << parsed.status().ToString();
+    }
     if (parsed.ok()) {
       ++accepted;
       const Status again = ValidateProgram(*parsed);
@@ -505,12 +511,22 @@ TEST(LnetTest, CorruptionsGiveAnErrorOrAValidProgram) {
     } else {
       ++errors;
       EXPECT_TRUE(HasSubstr(parsed.status().message(), "bad.lnet: "));
+      // An input error, never kInternal (our bug) or kOk.
+      const StatusCode code = parsed.status().code();
+      EXPECT_TRUE(code == StatusCode::kDataLoss || code == StatusCode::kOutOfRange ||
+                  code == StatusCode::kInvalidArgument || code == StatusCode::kUnimplemented ||
+                  code == StatusCode::kResourceExhausted)
+          << "trial " << trial << ": " << parsed.status().ToString();
     }
   }
   RecordProperty("errors", errors);
   RecordProperty("accepted", accepted);
-  EXPECT_EQ(errors + accepted, kTrials);
+  RecordProperty("unchanged", unchanged);
   EXPECT_GT(errors, kTrials / 4);  // the corruptions did reach checked data
+  // Most of a program's bytes are weights and register values whose every
+  // value is legal: some corruptions must be accepted as valid programs, or
+  // the reader refuses programs it should load.
+  EXPECT_GT(accepted, kTrials / 20);
 }
 
 // A verifier-clean buffer whose 1000 core offsets all name one core with a

@@ -937,10 +937,17 @@ TEST(PickleErrors, EveryPrefixOfAValidPickleIsOutOfRange) {
   }
 }
 
-TEST(PickleErrors, RandomByteFlipsNeverCrash) {
+// Corrupted pickles: never a crash (ASan runs this too), and every refusal is
+// one of the reader's input errors with a message (never kInternal, which
+// would be our bug), the same on a second read. A corruption that rewrote
+// every byte to its old value is the valid pickle and must still parse. Both
+// outcomes must occur: a flip inside the numpy fixtures' raw array bytes
+// changes data, not structure, so some corruptions are valid pickles.
+TEST(PickleErrors, RandomByteFlipsGiveAnInputErrorOrAValue) {
   std::mt19937 rng(20240611);
   int ok = 0;
   int failed = 0;
+  int unchanged = 0;
   for (std::string_view fixture : {kNumpyP2, kNumpyP3, kNumpyP4, kTorchStateDict}) {
     for (int trial = 0; trial < 1500; ++trial) {
       std::string s(fixture);
@@ -949,12 +956,33 @@ TEST(PickleErrors, RandomByteFlipsNeverCrash) {
         s[rng() % s.size()] = static_cast<char>(rng() & 0xff);
       }
       auto r = Parse(s);
-      (r.ok() ? ok : failed)++;
-      if (r.ok()) (void)r->value->KindName();
+      auto again = Parse(s);
+      ASSERT_EQ(r.ok(), again.ok()) << "trial " << trial;
+      if (s == fixture) {
+        ++unchanged;
+        EXPECT_TRUE(r.ok()) << r.status().ToString();
+      }
+      if (r.ok()) {
+        ++ok;
+        EXPECT_EQ(r->value->KindName(), again->value->KindName());
+        EXPECT_EQ(r->bytes_consumed, again->bytes_consumed);
+        EXPECT_LE(r->bytes_consumed, s.size());
+        continue;
+      }
+      ++failed;
+      const StatusCode code = r.status().code();
+      EXPECT_TRUE(code == StatusCode::kDataLoss || code == StatusCode::kOutOfRange ||
+                  code == StatusCode::kInvalidArgument || code == StatusCode::kUnimplemented ||
+                  code == StatusCode::kResourceExhausted || code == StatusCode::kPermissionDenied)
+          << "trial " << trial << ": " << r.status().ToString();
+      EXPECT_FALSE(r.status().message().empty());
+      EXPECT_EQ(r.status().ToString(), again.status().ToString());
     }
   }
-  EXPECT_EQ(ok + failed, 6000);
-  EXPECT_GT(failed, 0);
+  RecordProperty("accepted", ok);
+  RecordProperty("unchanged", unchanged);
+  EXPECT_GT(ok, 0);
+  EXPECT_GT(failed, 1000);  // most corruptions hit structure, and are refused
 }
 
 // ---------------------------------------------------------------------------

@@ -87,23 +87,54 @@ TEST(TorchLegacyTest, DdpgBecomesAnAnnWithSigmoidOutput) {
   EXPECT_EQ(*DetectFileFormat(path), FileFormat::kTorchLegacy);
 }
 
-TEST(TorchLegacyTest, TruncationAndCorruptionNeverCrash) {
+// Every proper prefix of the legacy file is refused with an error naming the
+// file (never kInternal, our bug), and byte flips in its pickled header give
+// either such an error or a state dict whose tensors are whole: each holds
+// exactly shape-product x 4 bytes (an accepted header corruption can rename a
+// key or change a value, never hand out a tensor shorter than its shape).
+TEST(TorchLegacyTest, TruncationAndCorruptionGiveAnErrorOrWholeTensors) {
   const std::string path = testing::ReferencePath("ddpg.pt");
   SDDPG_REQUIRE_REFERENCE(path);
   auto raw = ReadFileBytes(path);
   ASSERT_TRUE(raw.ok());
+  auto expect_input_error = [](const Status& status, const std::string& name) {
+    EXPECT_NE(status.code(), StatusCode::kInternal) << status.ToString();
+    EXPECT_NE(status.message().find(name + ": "), std::string::npos) << status.ToString();
+  };
   for (std::size_t length :
        {0ul, 10ul, 15ul, 20ul, 100ul, 500ul, 1119ul, 1130ul, 1258ul, 30000ul, raw->size() - 1}) {
     auto state = ParseTorchStateDict(std::span(raw->data(), length), "cut.pt");
-    EXPECT_FALSE(state.ok()) << "length " << length;
+    ASSERT_FALSE(state.ok()) << "length " << length;
+    expect_input_error(state.status(), "cut.pt");
   }
   std::uint32_t rng = 12345;
+  int accepted = 0;
+  int refused = 0;
   for (int trial = 0; trial < 300; ++trial) {
-    std::vector<std::uint8_t> copy(raw->begin(), raw->begin() + 2000);
+    std::vector<std::uint8_t> copy = *raw;
     rng = rng * 1664525u + 1013904223u;
     copy[15 + rng % 1200] ^= static_cast<std::uint8_t>(1 + (rng >> 24) % 255);
-    (void)ParseTorchStateDict(copy, "flipped.pt");  // any status, but no crash
+    auto state = ParseTorchStateDict(copy, "flipped.pt");
+    if (!state.ok()) {
+      ++refused;
+      expect_input_error(state.status(), "flipped.pt");
+      continue;
+    }
+    ++accepted;
+    EXPECT_FALSE(state->tensors.empty()) << "trial " << trial;
+    for (const auto& tensor : state->tensors) {
+      const std::int64_t elements = tensor.array.NumElements();
+      ASSERT_GE(elements, 0) << "trial " << trial << ": " << tensor.name;
+      EXPECT_EQ(tensor.array.data.size(),
+                static_cast<std::size_t>(elements) * DTypeSize(tensor.array.dtype))
+          << "trial " << trial << ": " << tensor.name;
+    }
   }
+  RecordProperty("accepted", accepted);
+  RecordProperty("refused", refused);
+  // The header is mostly structure (opcodes, lengths, storage keys): most
+  // flips there must be caught.
+  EXPECT_GT(refused, 100);
 }
 
 // --- zip format (PyTorch >= 1.6): the fixture is built here with libzip ---
