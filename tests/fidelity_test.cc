@@ -526,10 +526,18 @@ TEST_F(FidelityTest, QuantizationFidelityAgainstTheOriginalFloatModel) {
     EXPECT_EQ(m.differing_explained, kInferences - m.same_as_exactref) << c.label;
     results.push_back(m);
   }
-  // Per-layer 8-bit rescaling: a loose band around the 80-90%.
+  // Per-layer 8-bit rescaling keeps 71.11 % (round) and 63.42 % (truncate)
+  // of 10 000 inferences' output counts identical to the original float model
+  // (docs/FIDELITY.md, section 2, measured by the slow variant of this test).
+  // These inferences must agree with that within 3 binomial standard
+  // deviations (150 inferences: +-11 points; 10 000: +-1.4 points). A change
+  // that moves them (e.g. of the rounding) must update the document.
+  const double documented_identical[] = {0.7111, 0.6342};
   for (int i : {0, 1}) {
-    EXPECT_GE(results[i].same_as_original, 0.5 * kInferences) << configs[i].label;
-    EXPECT_LE(results[i].same_as_original, 0.95 * kInferences) << configs[i].label;
+    const double p = documented_identical[i];
+    const double three_sd = 3 * std::sqrt(p * (1 - p) / kInferences) * kInferences;
+    EXPECT_NEAR(results[i].same_as_original, p * kInferences, three_sd)
+        << configs[i].label << ": documented " << 100 * p << " %";
   }
   // Rounding beats truncation.
   EXPECT_LT(results[0].action_abs_diff, results[1].action_abs_diff);

@@ -1,10 +1,12 @@
 // End to end: the reference checkpoint, compiled here, drives the simulated
 // robot through nav-eval on the emulator and on the float backend.
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -63,6 +65,25 @@ TEST_F(NavEvalTest, EmulatorAndFloatDriveToGoals) {
       << Slurp(dir_ + "/gen.log");
   const std::string ep_text = Slurp(episodes);
   EXPECT_EQ(ep_text.rfind("start_x,start_y,start_yaw,goal_x,goal_y\n8,8,", 0), 0u) << ep_text;
+  // Straight-line start-goal distances: no route can reach the 0.5 m success
+  // radius on a shorter path.
+  std::vector<double> straight_line_m;
+  {
+    std::istringstream rows(ep_text);
+    std::string row;
+    std::getline(rows, row);
+    while (std::getline(rows, row)) {
+      double v[5];
+      std::istringstream fields(row);
+      for (double& x : v) {
+        std::string field;
+        std::getline(fields, field, ',');
+        x = std::stod(field);
+      }
+      straight_line_m.push_back(std::hypot(v[3] - v[0], v[4] - v[1]));
+    }
+  }
+  ASSERT_EQ(straight_line_m.size(), 4u);
   // The other spelling gives the same file.
   ASSERT_EQ(RunNavEval("--world " + world_ + " --generate-episodes 4 --env 1 --seed 3 --episodes " +
                            dir_ + "/episodes2.csv",
@@ -101,13 +122,22 @@ TEST_F(NavEvalTest, EmulatorAndFloatDriveToGoals) {
     EXPECT_GT(std::stoi(steps), 0);
     EXPECT_NEAR(std::stod(time), std::stoi(steps) * 0.1, 1e-9);
     EXPECT_GT(std::stod(path), 0);
+    if (outcome == "success") {
+      EXPECT_GE(std::stod(path), straight_line_m[rows] - 0.5) << line;
+      // Nothing stands between start and goal in this room: a route longer
+      // than 1.5 times the straight line is a detour, not driving to goal
+      // (these four measure 0.89 to 1.02 times it).
+      EXPECT_LE(std::stod(path), 1.5 * straight_line_m[rows]) << line;
+    }
     EXPECT_GT(std::stod(energy), 0);  // modelled chip energy
     successes += outcome == "success";
     total_steps += std::stoi(steps);
     ++rows;
   }
   EXPECT_EQ(rows, 4);
-  EXPECT_GE(successes, 1) << "the published SAN should reach goals in the empty room";
+  // docs/NAVIGATION.md: the published SAN on the emulator reached all 200
+  // generated goals (50 in this environment), so any miss is a regression.
+  EXPECT_EQ(successes, 4) << "the published SAN reaches every goal in the empty room";
 
   const auto summary = nlohmann::json::parse(Slurp(out + "/summary.json"));
   EXPECT_EQ(summary["success"].get<int>(), successes);
@@ -140,7 +170,7 @@ TEST_F(NavEvalTest, EmulatorAndFloatDriveToGoals) {
             0)
       << Slurp(dir_ + "/float.log");
   const auto fsum = nlohmann::json::parse(Slurp(dir_ + "/float/summary.json"));
-  EXPECT_GE(fsum["success"].get<int>(), 1);
+  EXPECT_EQ(fsum["success"].get<int>(), 4);  // 200 of 200 documented
   EXPECT_TRUE(fsum["energy_uj_per_inference"].is_null());
   EXPECT_EQ(fsum["backend"], "float");
 
@@ -155,7 +185,7 @@ TEST_F(NavEvalTest, EmulatorAndFloatDriveToGoals) {
               0)
         << Slurp(dir_ + "/ddpg.log");
     const auto dsum = nlohmann::json::parse(Slurp(ddpg_out + "/summary.json"));
-    EXPECT_GE(dsum["success"].get<int>(), 3) << actor;
+    EXPECT_EQ(dsum["success"].get<int>(), 4) << actor;  // 200 of 200 documented
     EXPECT_EQ(dsum["backend"], "ddpg");
     EXPECT_TRUE(dsum["energy_uj_per_inference"].is_null());
   }
@@ -203,6 +233,39 @@ TEST_F(NavEvalTest, BadInputsWriteNothing) {
   // An unknown environment.
   EXPECT_NE(RunNavEval("--world " + world_ + " --generate env9", dir_ + "/bad4.log"), 0);
   EXPECT_NE(Slurp(dir_ + "/bad4.log").find("unknown environment \"env9\""), std::string::npos);
+}
+
+}  // namespace
+
+namespace {
+
+// --velocity-lag: the achieved speeds follow the command through a first-order
+// lag (the arithmetic is tested in nav_robot_test). Through the CLI: the
+// option reaches the simulator (other routes on the same episodes and seed,
+// recorded in the summary), the SAN still reaches every goal of the empty room
+// with a 0.3 s lag (three control steps), and a negative lag is refused.
+TEST_F(NavEvalTest, VelocityLagChangesTheRoutesAndIsRecorded) {
+  const std::string episodes = dir_ + "/episodes.csv";
+  ASSERT_EQ(
+      RunNavEval("--world " + world_ + " --generate env1 --count 4 --seed 3 --episodes " + episodes,
+                 dir_ + "/gen.log"),
+      0);
+  const std::string run = "--world " + world_ + " --episodes " + episodes + " --model " + lnet_ +
+                          " --seed 5 -q --out " + dir_;
+  ASSERT_EQ(RunNavEval(run + "/none", dir_ + "/none.log"), 0) << Slurp(dir_ + "/none.log");
+  ASSERT_EQ(RunNavEval(run + "/lag --velocity-lag 0.3", dir_ + "/lag.log"), 0)
+      << Slurp(dir_ + "/lag.log");
+  const auto none = nlohmann::json::parse(Slurp(dir_ + "/none/summary.json"));
+  const auto lag = nlohmann::json::parse(Slurp(dir_ + "/lag/summary.json"));
+  EXPECT_DOUBLE_EQ(none["velocity_lag_s"].get<double>(), 0.0);
+  EXPECT_DOUBLE_EQ(lag["velocity_lag_s"].get<double>(), 0.3);
+  EXPECT_NE(Slurp(dir_ + "/lag/episodes.csv"), Slurp(dir_ + "/none/episodes.csv"));
+  EXPECT_EQ(lag["success"].get<int>(), 4);
+
+  EXPECT_NE(RunNavEval(run + "/bad --velocity-lag -1", dir_ + "/bad.log"), 0);
+  EXPECT_NE(Slurp(dir_ + "/bad.log").find("--velocity-lag"), std::string::npos)
+      << Slurp(dir_ + "/bad.log");
+  EXPECT_FALSE(fs::exists(dir_ + "/bad/summary.json"));
 }
 
 }  // namespace
