@@ -55,10 +55,16 @@ TEST(LoihiEmuTest, StatesRunFollowsTheContract) {
   EXPECT_EQ(report["inferences"], 3);
   EXPECT_EQ(report["timesteps_per_inference"], 5);
   EXPECT_EQ(report["energy_profile"], "sanafe");
-  for (const char* key :
-       {"total", "synaptic_ops", "compartment_updates", "spike_routing", "barrier", "x86_host"}) {
-    EXPECT_TRUE(report["energy_uj_per_inference"].contains(key)) << key;
-  }
+  // The energy figures are the counters times the profile (checked by value
+  // in EnergyIsTheCountersTimesTheProfileConstants); here: they add up.
+  const auto& energy = report["energy_uj_per_inference"];
+  EXPECT_GT(energy["synaptic_ops"].get<double>(), 0);
+  EXPECT_NEAR(energy["chip"].get<double>(),
+              energy["synaptic_ops"].get<double>() + energy["compartment_updates"].get<double>() +
+                  energy["spike_routing"].get<double>() + energy["barrier"].get<double>(),
+              1e-12);
+  EXPECT_NEAR(energy["total"].get<double>(),
+              energy["chip"].get<double>() + energy["x86_host"].get<double>(), 1e-12);
   for (const char* key : {"chip", "host", "total"}) {
     EXPECT_TRUE(report["time_us_per_inference"].contains(key)) << key;
   }
@@ -69,6 +75,60 @@ TEST(LoihiEmuTest, StatesRunFollowsTheContract) {
   EXPECT_EQ(report["per_core"].size(), 1u);
   EXPECT_NE(r.out.find("uJ"), std::string::npos);
   EXPECT_NE(r.out.find("modelled"), std::string::npos);
+}
+
+// What a user reads off the energy report, worked out independently: the
+// counters of a one-inference run by hand, and each energy term as those
+// counters times Davies et al. 2018 Table 2's per-event costs (LOIHI.md:
+// synaptic op 23.6 pJ, compartment update 81 active / 52 inactive, spike
+// within a tile 1.7, hops 3.0 east-west / 4.0 north-south; no separate
+// spike, message-out or message-in cost), not with the emulator's energy code.
+TEST(LoihiEmuTest, EnergyIsTheCountersTimesTheProfileConstants) {
+  const std::string dir = testing::TestTempDir();
+  const std::string program = WriteTinyProgram(dir);
+  // Input 0 spikes at all T = 5 steps, input 1 never.
+  std::string spikes = "inference,t,i0,i1\n";
+  for (int t = 1; t <= 5; ++t) spikes += "0," + std::to_string(t) + ",1,0\n";
+  ASSERT_TRUE(WriteFileAtomically(dir + "/spikes.csv", spikes).ok());
+  const auto r = testing::RunTool(kEmu,
+                                  "run " + program + " --spikes " + dir + "/spikes.csv --out " +
+                                      dir + "/actions.csv --energy-profile davies2018 --report " +
+                                      dir + "/report.json -q",
+                                  dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto report = nlohmann::json::parse(testing::Slurp(dir + "/report.json"));
+  EXPECT_EQ(report["energy_profile"], "davies2018");
+  ASSERT_EQ(report["inferences"], 1);
+  ASSERT_EQ(report["per_core"].size(), 1u);
+  const auto& c = report["per_core"][0]["counters_total"];
+  auto count = [&](const char* name) { return c[name].get<double>(); };
+  // By hand: the host sends 10 spikes, 5 into relay 0 and the bias train's
+  // 5 into the layer's bias neuron (one synapse each: 10 synaptic ops). Relay
+  // 0, the bias neuron and output 0 spike at every step (weight 1 against
+  // V_th 0.5; the bias neuron as the host drives it), relay 1 and output 1
+  // never: 15 spikes. Relay 0's list has one entry (output 0) and the bias
+  // neuron's lists none (b = 0): 5 more synaptic ops, 15 in all.
+  EXPECT_EQ(count("host_spikes_in"), 10);
+  EXPECT_EQ(count("synaptic_ops"), 15);
+  EXPECT_EQ(count("spikes_out"), 15);
+  EXPECT_EQ(count("hops_east_west") + count("hops_north_south") + count("hops_inter_chip"), 0);
+
+  const double synaptic_uj = 23.6e-6 * count("synaptic_ops");
+  const double compartment_uj =
+      81e-6 * count("compartment_updates_active") + 52e-6 * count("compartment_updates_inactive");
+  const double routing_uj = 1.7e-6 * count("messages_within_tile") +
+                            3.0e-6 * count("hops_east_west") + 4.0e-6 * count("hops_north_south");
+  const auto& energy = report["energy_uj_per_inference"];
+  EXPECT_NEAR(energy["synaptic_ops"].get<double>(), synaptic_uj, 1e-12);
+  EXPECT_NEAR(energy["compartment_updates"].get<double>(), compartment_uj, 1e-12);
+  EXPECT_NEAR(energy["spike_routing"].get<double>(), routing_uj, 1e-12);
+  EXPECT_EQ(energy["barrier"].get<double>(), 0.0);  // no source publishes barrier energy
+  EXPECT_NEAR(energy["chip"].get<double>(), synaptic_uj + compartment_uj + routing_uj, 1e-12);
+  // Every compartment is visited once per step, active or not.
+  EXPECT_EQ(count("compartment_updates_active") + count("compartment_updates_inactive"),
+            count("barrier_syncs") *
+                static_cast<double>(formats::ReadProgramFile(program)->cores[0]->num_compartments));
+  EXPECT_GT(count("compartment_updates_active"), 0);
 }
 
 TEST(LoihiEmuTest, SameSeedGivesByteIdenticalOutputs) {
@@ -224,6 +284,98 @@ TEST(LoihiEmuTest, ExplicitSpikesMatchTheDequantizedFloatModel) {
     identical += actions->rows[n].counts[0] == counts[0] && actions->rows[n].counts[1] == counts[1];
   }
   EXPECT_GE(identical, kInferences * 995 / 1000) << identical << " of " << kInferences;
+}
+
+}  // namespace
+}  // namespace sddpg
+
+#include "sddpg/formats/pickle_writer.h"
+
+namespace sddpg {
+namespace {
+
+// `loihi-emu reference`: the float SAN (SDDPG.md 1: V_th 0.5, d_c 0.5,
+// d_v 0.75, reset to 0) on explicit spikes, by hand. W = diag(0.3, 0.6),
+// b = (0.1, 0); input 0 spikes at all 5 steps, input 1 at step 1 only.
+//   neuron 0: c = 0.4, 0.6, 0.7, 0.75, 0.775; v = 0.4, 0.3 + 0.6 = 0.9 (spike),
+//             then v = c: 0.7, 0.75, 0.775 (spikes): 4 spikes
+//   neuron 1: c = 0.6, 0.3, 0.15, 0.075, 0.0375; v = 0.6 (spike), 0.3, 0.375,
+//             0.35625, 0.3046875: 1 spike
+// Wheels: 0.05 + 0.45 x 4/5 = 0.41 and 0.05 + 0.45 x 1/5 = 0.14 m/s. The
+// compiled program run on the emulator gives the same counts (every v is far
+// from the threshold, so the 8-bit quantization cannot flip a spike).
+TEST(LoihiEmuReferenceTest, FloatModelOnExplicitSpikesByHand) {
+  const std::string dir = testing::TestTempDir();
+  const formats::DenseLayer layer{"layer0", 2, 2, {0.3f, 0.0f, 0.0f, 0.6f}, {0.1f, 0.0f}};
+  ASSERT_TRUE(formats::WriteSddpgCheckpoint(std::span(&layer, 1), dir + "/w.p", dir + "/b.p").ok());
+  std::string spikes = "inference,t,i0,i1\n";
+  for (int t = 1; t <= 5; ++t) spikes += "0," + std::to_string(t) + (t == 1 ? ",1,1\n" : ",1,0\n");
+  ASSERT_TRUE(WriteFileAtomically(dir + "/spikes.csv", spikes).ok());
+
+  const auto r = testing::RunTool(kEmu,
+                                  "reference " + dir + "/w.p " + dir + "/b.p --spikes " + dir +
+                                      "/spikes.csv --out " + dir + "/ref.csv --trace-layers",
+                                  dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("float reference: 2-2, T = 5, 1 inferences"), std::string::npos) << r.out;
+  auto actions = formats::ReadActionsCsv(dir + "/ref.csv", 2, 1);
+  ASSERT_TRUE(actions.ok()) << actions.status().ToString();
+  ASSERT_EQ(actions->rows.size(), 1u);
+  EXPECT_EQ(actions->rows[0].counts, (std::vector<int>{4, 1}));
+  EXPECT_NEAR(actions->rows[0].left_mps, 0.41, 1e-12);
+  EXPECT_NEAR(actions->rows[0].right_mps, 0.14, 1e-12);
+  EXPECT_EQ(actions->rows[0].layer_spikes, (std::vector<std::int64_t>{5}));
+
+  // The compiled program on the emulator, on the same spikes.
+  auto model = formats::ReadSddpgCheckpoint(dir + "/w.p", dir + "/b.p");
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  auto compiled = compiler::Compile(*model, {});
+  ASSERT_TRUE(compiled.ok()) << compiled.status().ToString();
+  ASSERT_TRUE(formats::WriteProgramFile(dir + "/net.lnet", compiled->program).ok());
+  const auto emu = testing::RunTool(
+      kEmu, "run " + dir + "/net.lnet --spikes " + dir + "/spikes.csv --out " + dir + "/emu.csv -q",
+      dir);
+  ASSERT_EQ(emu.exit_code, 0) << emu.err;
+  auto emu_actions = formats::ReadActionsCsv(dir + "/emu.csv", 2, 0);
+  ASSERT_TRUE(emu_actions.ok()) << emu_actions.status().ToString();
+  EXPECT_EQ(emu_actions->rows[0].counts, (std::vector<int>{4, 1}));
+}
+
+TEST(LoihiEmuReferenceTest, StatesAreSeededAndBadInputIsOneError) {
+  const std::string dir = testing::TestTempDir();
+  const formats::DenseLayer layer{"layer0", 2, 2, {0.3f, 0.0f, 0.0f, 0.6f}, {0.1f, 0.0f}};
+  ASSERT_TRUE(formats::WriteSddpgCheckpoint(std::span(&layer, 1), dir + "/w.p", dir + "/b.p").ok());
+  ASSERT_TRUE(WriteFileAtomically(dir + "/states.csv",
+                                  std::string("p0,p1\n0.5,0.5\n0.9,0.1\n0.2,0.7\n0,1\n"))
+                  .ok());
+  const std::string base = "reference " + dir + "/w.p " + dir + "/b.p --states " + dir +
+                           "/states.csv -q --seed 9 --out " + dir;
+  const auto a = testing::RunTool(kEmu, base + "/a.csv", dir);
+  const auto b = testing::RunTool(kEmu, base + "/b.csv", dir);
+  ASSERT_EQ(a.exit_code, 0) << a.err;
+  ASSERT_EQ(b.exit_code, 0) << b.err;
+  EXPECT_TRUE(a.out.empty()) << a.out;
+  const std::string first = testing::Slurp(dir + "/a.csv");
+  EXPECT_EQ(first, testing::Slurp(dir + "/b.csv"));
+  // Last row: p = 0 never spikes and p = 1 spikes at every step, so output 1
+  // gets c = 0.6, 0.9, 1.05, ... and v = c after each reset: 5 spikes.
+  auto actions = formats::ReadActionsCsv(dir + "/a.csv", 2, 0);
+  ASSERT_TRUE(actions.ok()) << actions.status().ToString();
+  ASSERT_EQ(actions->rows.size(), 4u);
+  EXPECT_EQ(actions->rows[3].counts[1], 5);
+
+  // Neither --states nor --spikes; a states file of the wrong width.
+  auto r = testing::RunTool(kEmu, "reference " + dir + "/w.p " + dir + "/b.p", dir);
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_FALSE(r.err.empty());
+  ASSERT_TRUE(WriteFileAtomically(dir + "/wide.csv", std::string("p0,p1,p2\n0,0,0\n")).ok());
+  r = testing::RunTool(kEmu,
+                       "reference " + dir + "/w.p " + dir + "/b.p --states " + dir +
+                           "/wide.csv --out " + dir + "/o.csv",
+                       dir);
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.err.find("wide.csv"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/o.csv"));
 }
 
 }  // namespace
