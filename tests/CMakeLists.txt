@@ -64,7 +64,7 @@ sddpg_add_test(compiler_test SOURCES compiler_test.cc DEPS sddpg_loihi::compiler
 
 sddpg_add_test(engine_test SOURCES engine_test.cc energy_report_test.cc alloc_counter.cc DEPS sddpg_loihi::runtime)
 
-sddpg_add_test(x86_host_test SOURCES x86_host_test.cc DEPS sddpg_loihi::x86_host)
+sddpg_add_test(x86_host_test SOURCES x86_host_test.cc host_model_test.cc DEPS sddpg_loihi::x86_host)
 
 sddpg_add_test(controller_test SOURCES controller_test.cc alloc_counter.cc
                DEPS sddpg_loihi::runtime sddpg_loihi::compiler)
@@ -123,3 +123,6 @@ target_compile_definitions(converter_test PRIVATE SDDPGC_PATH="$<TARGET_FILE:sdd
 add_dependencies(converter_test sddpgc)
 
 sddpg_add_test(nir_isolated_test SOURCES nir_isolated_test.cc DEPS sddpg_loihi::formats)
+
+sddpg_add_test(placement_encoding_test SOURCES placement_encoding_test.cc
+               DEPS sddpg_loihi::runtime sddpg_loihi::compiler sddpg_loihi::x86_host)
