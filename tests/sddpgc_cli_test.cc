@@ -259,6 +259,59 @@ TEST(SddpgcNirTest, NirDtMustMatchTheExport) {
       << r.out;
 }
 
+// `sddpgc inspect X.nir`. The NIR export of the reference pickles shows the
+// same network as the pickles themselves (the table from the shape line on
+// is identical), with the format and the NIR conversions named; a benchmark
+// graph from the NIR paper (12 inputs, 7 classes, a recurrent CubaLIF layer:
+// ../shared/reference/nir/README.md) reads with its recurrence; the NIR 0.1
+// layout is refused with the file and the version named.
+std::string FromShapeLine(const std::string& text) {
+  const std::size_t at = text.find("spiking actor network");
+  return at == std::string::npos ? "" : text.substr(at);
+}
+
+TEST(SddpgcNirTest, InspectNirShowsTheSameNetworkAsItsSource) {
+  const std::string weights = ReferencePath("sddpg_bw_5_weights.p");
+  SDDPG_REQUIRE_REFERENCE(weights);
+  const std::string dir = testing::TestTempDir();
+  const std::string pair = weights + " " + ReferencePath("sddpg_bw_5_bias.p");
+  auto r = RunTool(kSddpgcNir, "export-nir " + pair + " -o " + dir + "/t5.nir -q", dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto nir = RunTool(kSddpgcNir, "inspect " + dir + "/t5.nir", dir);
+  ASSERT_EQ(nir.exit_code, 0) << nir.err;
+  const auto pickles = RunTool(kSddpgcNir, "inspect " + pair, dir);
+  ASSERT_EQ(pickles.exit_code, 0) << pickles.err;
+  EXPECT_NE(nir.out.find("t5.nir (nir-hdf5)"), std::string::npos) << nir.out;
+  EXPECT_NE(nir.out.find("conversion: NIR 1.0.0 graph discretised with dt = 0.0001 s"),
+            std::string::npos)
+      << nir.out;
+  ASSERT_FALSE(FromShapeLine(nir.out).empty()) << nir.out;
+  EXPECT_EQ(FromShapeLine(nir.out), FromShapeLine(pickles.out));
+  const auto json = RunTool(kSddpgcNir, "inspect --json " + dir + "/t5.nir", dir);
+  ASSERT_EQ(json.exit_code, 0) << json.err;
+  EXPECT_NE(json.out.find("\"format\": \"nir-hdf5\""), std::string::npos) << json.out;
+  EXPECT_NE(json.out.find("\"shape\": \"24-256-256-256-2\""), std::string::npos) << json.out;
+}
+
+TEST(SddpgcNirTest, InspectNirBenchmarkGraphsAndOldLayout) {
+  const std::string braille = testing::SharedReferencePath("nir/braille_noDelay_bias_zero.nir");
+  SDDPG_REQUIRE_REFERENCE(braille);
+  const std::string dir = testing::TestTempDir();
+  const auto r = RunTool(kSddpgcNir, "inspect " + braille, dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("(nir-hdf5)"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("spiking actor network 12-"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("-7, T = 5"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("recurrent weights"), std::string::npos) << r.out;
+
+  const std::string norse = testing::SharedReferencePath("nir/lif_norse.nir");
+  SDDPG_REQUIRE_REFERENCE(norse);
+  const auto old = RunTool(kSddpgcNir, "inspect " + norse, dir);
+  EXPECT_EQ(old.exit_code, 1);
+  EXPECT_NE(old.err.find("lif_norse.nir: NIR version '0.1.1'"), std::string::npos) << old.err;
+  EXPECT_TRUE(old.out.empty()) << old.out;
+}
+
 TEST(SddpgcNirTest, ExportErrorsLeaveNoFile) {
   const std::string dir = testing::TestTempDir();
   ASSERT_TRUE(WriteFileAtomically(dir + "/junk.p", std::string("junk")).ok());
