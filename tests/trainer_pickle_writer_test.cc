@@ -117,7 +117,11 @@ bool SystemPythonHasNumpy() {
 }
 
 TEST(PickleWriterTest, PythonPickleLoadReadsIt) {
-  if (!SystemPythonHasNumpy()) GTEST_SKIP() << "/usr/bin/python3 with numpy not installed";
+  if (!SystemPythonHasNumpy()) {
+    // scripts/setup installs python3-numpy, so in CI its absence is a failure.
+    if (sddpg::testing::RunningInCi()) GTEST_FAIL() << "/usr/bin/python3 with numpy not installed";
+    GTEST_SKIP() << "/usr/bin/python3 with numpy not installed";
+  }
   const std::string dir = sddpg::testing::TestTempDir();
   const std::vector<DenseLayer> layers = TinyChain();
   ASSERT_OK(WriteSddpgCheckpoint(layers, dir + "/w.p", dir + "/b.p"));
