@@ -13,6 +13,7 @@ option(SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF
 option(FUZZ "Build libFuzzer targets (needs clang)" OFF)
 option(SDDPG_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SDDPG_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(SDDPG_BUILD_PYTHON "Build the sddpg_loihi Python module (pybind11, system Python 3.11)" ON)
 set(SDDPG_REFERENCE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared/reference/sddpg"
     CACHE PATH "Third-party SDDPG reference data (read at test time, never copied)")
 
@@ -97,6 +98,10 @@ if(SDDPG_BUILD_TESTS)
 endif()
 if(SDDPG_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+# A sanitized extension cannot load into the unsanitized system python.
+if(SDDPG_BUILD_PYTHON AND NOT FUZZ AND NOT SANITIZE)
+  add_subdirectory(python)
 endif()
 
 install(EXPORT sddpg_loihiTargets NAMESPACE sddpg_loihi::

@@ -9,6 +9,7 @@
 #include <CLI/CLI.hpp>
 
 #include "sddpg/base/status.h"
+#include "sddpg/compiler/load_model.h"
 #include "sddpg/formats/nir.h"
 #include "sddpg/formats/san_model.h"
 
@@ -35,12 +36,6 @@ CLI::App* AddExportNirCommand(CLI::App& app, ExportNirArgs* args);
 Status RunExportNir(const ExportNirArgs& args, std::ostream& out);
 // RunExportNir with the error printed to stderr; the process exit code.
 int RunExportNirCommand(const ExportNirArgs& args);
-
-// The checkpoint as a spiking actor, as `sddpgc compile` reads it, except
-// that a NIR file (detected, or `format` "nir") is read with `nir_dt_s`.
-StatusOr<formats::SanModel> LoadSpikingModel(const std::vector<std::string>& paths,
-                                             const std::string& format, int timesteps,
-                                             double nir_dt_s);
 
 }  // namespace sddpg::compiler
 

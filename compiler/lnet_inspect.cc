@@ -4,6 +4,7 @@
 #include <string>
 
 #include "sddpg/base/text_format.h"
+#include "sddpg/compiler/program_summary.h"
 #include "sddpg/formats/lnet.h"
 #include "sddpg/loihi_model/chip.h"
 
@@ -41,10 +42,7 @@ const char* ScalingName(lnet::ScalingMode s) {
   return s == lnet::ScalingMode::PerNeuron ? "per-neuron" : "per-layer";
 }
 
-}  // namespace
-
-StatusOr<ordered_json> InspectProgramJson(const std::string& path) {
-  ASSIGN_OR_RETURN(const formats::Program program, formats::ReadProgramFile(path));
+ordered_json ProgramJson(const formats::Program& program, const std::string& path) {
   ordered_json j;
   j["file"] = path;
   j["schema_version"] = program.schema_version;
@@ -120,6 +118,17 @@ StatusOr<ordered_json> InspectProgramJson(const std::string& path) {
                        {"compiler_options", program.provenance->compiler_options}};
   }
   return j;
+}
+
+}  // namespace
+
+std::string ProgramSummaryJson(const formats::Program& program, const std::string& file) {
+  return ProgramJson(program, file).dump(2) + "\n";
+}
+
+StatusOr<ordered_json> InspectProgramJson(const std::string& path) {
+  ASSIGN_OR_RETURN(const formats::Program program, formats::ReadProgramFile(path));
+  return ProgramJson(program, path);
 }
 
 Status PrintProgram(const std::string& path, std::ostream& out) {

@@ -9,9 +9,8 @@
 namespace sddpg::formats {
 namespace {
 
-// The pickle must hold a list (or tuple) of arrays of the given rank.
-StatusOr<std::vector<const NdArray*>> ArrayList(const PyObject& root, const std::string& name,
-                                                std::size_t rank) {
+// The pickle must hold a list (or tuple) of arrays.
+StatusOr<std::vector<const NdArray*>> ArrayList(const PyObject& root, const std::string& name) {
   const std::vector<PyRef>* items = nullptr;
   if (const PyList* list = root.AsList()) {
     items = list;
@@ -29,15 +28,22 @@ StatusOr<std::vector<const NdArray*>> ArrayList(const PyObject& root, const std:
                                   ((*items)[k] ? (*items)[k]->KindName() : "null") +
                                   ", expected a numpy array");
     }
-    if (array->shape.size() != rank) {
-      return InvalidArgumentError(name + ": layer " + std::to_string(k) + " has shape " +
-                                  array->ShapeString() + ", expected " + std::to_string(rank) +
-                                  "-D");
-    }
     arrays.push_back(array);
   }
-  if (arrays.empty()) return InvalidArgumentError(name + ": the list of layers is empty");
   return arrays;
+}
+
+Status CheckRanks(std::span<const NdArray* const> arrays, const std::string& name,
+                  std::size_t rank) {
+  if (arrays.empty()) return InvalidArgumentError(name + ": the list of layers is empty");
+  for (std::size_t k = 0; k < arrays.size(); ++k) {
+    if (arrays[k]->shape.size() != rank) {
+      return InvalidArgumentError(name + ": layer " + std::to_string(k) + " has shape " +
+                                  arrays[k]->ShapeString() + ", expected " + std::to_string(rank) +
+                                  "-D");
+    }
+  }
+  return OkStatus();
 }
 
 }  // namespace
@@ -52,9 +58,22 @@ StatusOr<SanModel> ParseSddpgCheckpoint(std::span<const std::uint8_t> weights_by
   if (!bias_pickle.ok()) return bias_pickle.status().WithContext(bias_name);
 
   ASSIGN_OR_RETURN(const std::vector<const NdArray*> weights,
-                   ArrayList(*weights_pickle->value, weights_name, 2));
+                   ArrayList(*weights_pickle->value, weights_name));
   ASSIGN_OR_RETURN(const std::vector<const NdArray*> biases,
-                   ArrayList(*bias_pickle->value, bias_name, 1));
+                   ArrayList(*bias_pickle->value, bias_name));
+  SanModel model;
+  ASSIGN_OR_RETURN(model,
+                   SddpgModelFromArrays(weights, weights_name, biases, bias_name, timesteps));
+  model.provenance.format = "sddpg-pickle";
+  return model;
+}
+
+StatusOr<SanModel> SddpgModelFromArrays(std::span<const NdArray* const> weights,
+                                        const std::string& weights_name,
+                                        std::span<const NdArray* const> biases,
+                                        const std::string& bias_name, int timesteps) {
+  RETURN_IF_ERROR(CheckRanks(weights, weights_name, 2));
+  RETURN_IF_ERROR(CheckRanks(biases, bias_name, 1));
   if (weights.size() != biases.size()) {
     return InvalidArgumentError(weights_name + " holds " + std::to_string(weights.size()) +
                                 " layers but " + bias_name + " holds " +
@@ -65,7 +84,7 @@ StatusOr<SanModel> ParseSddpgCheckpoint(std::span<const std::uint8_t> weights_by
   model.timesteps = timesteps;
   model.num_inputs = static_cast<int>(weights[0]->shape[1]);
   model.provenance.source_files = {weights_name, bias_name};
-  model.provenance.format = "sddpg-pickle";
+  model.provenance.format = "sddpg-arrays";
   for (std::size_t k = 0; k < weights.size(); ++k) {
     const std::string layer_what = "layer " + std::to_string(k);
     SanLayer layer;

@@ -25,7 +25,6 @@ RunRecorder::RunRecorder(const formats::Program& program, const Controller& cont
     : controller_(controller), timing_(timing) {
   timesteps_ = static_cast<int>(program.schedule->timesteps);
   epoch_steps_ = static_cast<int>(program.schedule->epoch_length);
-  reset_policy_ = std::string(x86_host::ResetPolicyName(controller.config().reset));
 }
 
 void RunRecorder::EndInference(const ActResult& result) {
@@ -34,19 +33,33 @@ void RunRecorder::EndInference(const ActResult& result) {
 }
 
 RunSummary RunRecorder::Summarize(const std::string& program_path) const {
+  RunTotals totals;
+  totals.inferences = inferences_;
+  totals.timesteps = timesteps_;
+  totals.epoch_steps = epoch_steps_;
+  totals.timing = timing_;
+  totals.reset = controller_.config().reset;
+  totals.chip_us = chip_us_;
+  totals.counters = controller_.engine().counters();
+  totals.energy_profile = &controller_.energy_profile();
+  totals.board = &controller_.board();
+  totals.host_model = &controller_.host_model();
+  totals.host_work = controller_.host_work();
+  return SummarizeRun(totals, program_path);
+}
+
+RunSummary SummarizeRun(const RunTotals& t, const std::string& program_path) {
   RunSummary s;
   s.program = program_path;
-  s.inferences = inferences_;
-  s.timesteps = timesteps_;
-  s.epoch_steps = epoch_steps_;
-  s.energy_profile = std::string(controller_.energy_profile().name);
-  s.timing_mode = std::string(TimingModeName(timing_));
-  s.reset_policy = reset_policy_;
-  s.paper = PaperRowFor(timesteps_);
-  const double n = std::max(1, inferences_);
-  const auto counters = controller_.engine().counters();
-  const EnergyReport energy =
-      ComputeEnergyReport(counters, controller_.energy_profile(), controller_.board());
+  s.inferences = t.inferences;
+  s.timesteps = t.timesteps;
+  s.epoch_steps = t.epoch_steps;
+  s.energy_profile = std::string(t.energy_profile->name);
+  s.timing_mode = std::string(TimingModeName(t.timing));
+  s.reset_policy = std::string(x86_host::ResetPolicyName(t.reset));
+  s.paper = PaperRowFor(t.timesteps);
+  const double n = std::max(1, t.inferences);
+  const EnergyReport energy = ComputeEnergyReport(t.counters, *t.energy_profile, *t.board);
   s.energy_basis = energy.basis;
   s.synaptic_ops_uj = ToMicrojoules(energy.total.synaptic_ops_pj) / n;
   s.compartment_updates_uj = ToMicrojoules(energy.total.compartment_updates_pj) / n;
@@ -56,22 +69,21 @@ RunSummary RunRecorder::Summarize(const std::string& program_path) const {
     s.per_core_uj.push_back(ToMicrojoules(core.energy.total_pj()) / n);
   }
   const x86_host::HostCost host = x86_host::HostCostPerInference(
-      controller_.host_model(), controller_.host_work(), static_cast<std::uint64_t>(inferences_));
+      *t.host_model, t.host_work, static_cast<std::uint64_t>(t.inferences));
   s.host_uj = host.energy_uj;
   s.host_us = host.time_us;
-  s.host_basis = controller_.host_model().basis;
-  s.chip_us = chip_us_ / n;
-  s.timing_basis = timing_ == TimingMode::kCycle
+  s.host_basis = t.host_model->basis;
+  s.chip_us = t.chip_us / n;
+  s.timing_basis = t.timing == TimingMode::kCycle
                        ? "modelled (cycle-level timing, profile " + s.energy_profile + ")"
                        : "not modelled (--timing functional): chip time counted as 0";
-  const CoreCounters total = TotalCounters(counters);
+  const CoreCounters total = TotalCounters(t.counters);
   s.synaptic_ops = static_cast<double>(total[Counter::kSynapticOps]) / n;
   s.compartment_updates = static_cast<double>(total.compartment_updates()) / n;
   s.spikes = static_cast<double>(total[Counter::kSpikesOut]) / n;
   s.hops = static_cast<double>(total.hops()) / n;
-  s.per_core_total.assign(counters.begin(), counters.end());
-  s.static_uj =
-      ToMicrojoules(StaticEnergy(controller_.board(), loihi::Nanoseconds{s.total_us() * 1e3}));
+  s.per_core_total.assign(t.counters.begin(), t.counters.end());
+  s.static_uj = ToMicrojoules(StaticEnergy(*t.board, loihi::Nanoseconds{s.total_us() * 1e3}));
   return s;
 }
 

@@ -9,6 +9,7 @@
 #include <string>
 
 #include "sddpg/base/status.h"
+#include "sddpg/formats/ndarray.h"
 #include "sddpg/formats/san_model.h"
 
 namespace sddpg::formats {
@@ -19,6 +20,16 @@ namespace sddpg::formats {
 StatusOr<SanModel> ParseSddpgCheckpoint(std::span<const std::uint8_t> weights_bytes,
                                         const std::string& weights_name,
                                         std::span<const std::uint8_t> bias_bytes,
+                                        const std::string& bias_name, int timesteps = 5);
+
+// The same model from the arrays the pickles hold, already in memory (e.g.
+// numpy arrays handed to the Python module): `weights` (out, in) and
+// `biases` (out,) per layer, any NdArray dtype that converts exactly to
+// float32. Every check and message of ParseSddpgCheckpoint applies; the
+// provenance format is "sddpg-arrays".
+StatusOr<SanModel> SddpgModelFromArrays(std::span<const NdArray* const> weights,
+                                        const std::string& weights_name,
+                                        std::span<const NdArray* const> biases,
                                         const std::string& bias_name, int timesteps = 5);
 
 StatusOr<SanModel> ReadSddpgCheckpoint(const std::string& weights_path,

@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -53,6 +54,23 @@ struct RunSummary {
   double inferences_per_second() const { return total_us() > 0 ? 1e6 / total_us() : 0; }
 };
 
+// Everything a RunSummary is computed from. RunRecorder fills it from a
+// Controller; the Python module's Emulator from the engine it drives.
+struct RunTotals {
+  int inferences = 0;
+  int timesteps = 0;    // T, the input window
+  int epoch_steps = 0;  // chip steps per inference
+  TimingMode timing = TimingMode::kCycle;
+  x86_host::ResetPolicy reset = x86_host::ResetPolicy::kStaggered;
+  double chip_us = 0;                      // modelled chip time summed over inferences
+  std::span<const CoreCounters> counters;  // per core, summed over inferences
+  const loihi::EnergyProfile* energy_profile = nullptr;
+  const loihi::BoardProfile* board = nullptr;
+  const x86_host::HostModel* host_model = nullptr;
+  x86_host::HostWork host_work;  // summed over inferences
+};
+RunSummary SummarizeRun(const RunTotals& totals, const std::string& program_path);
+
 // Accumulates what a Controller did over a run.
 class RunRecorder {
  public:
@@ -64,7 +82,6 @@ class RunRecorder {
   const Controller& controller_;
   TimingMode timing_;
   int timesteps_ = 0, epoch_steps_ = 0, inferences_ = 0;
-  std::string reset_policy_;
   double chip_us_ = 0;
 };
 

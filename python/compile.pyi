@@ -1,0 +1,18 @@
+def compile(
+    source: Checkpoint,
+    bias: PathLike | None = None,
+    *,
+    timesteps: int = 5,
+    weight_rounding: str = "round",
+    scaling: str = "per-layer",
+    threshold_profiles: int = 8,
+    sign_mode: str = "split",
+    reference_decays: bool = False,
+    placement: str = "pack",
+    synapse_encoding: str = "auto",
+    spread_cores: int = 0,
+    chips: int = 2,
+    source_provenance: bool = True,
+    format: str | None = None,
+    nir_dt: float = 1e-4,
+) -> Program: ...

@@ -1,0 +1,204 @@
+// sddpg_loihi.Controller: runtime::Controller, the robot embedding API, one
+// state at a time. act() reads the state in place from its buffer (or
+// converts float64 into a buffer made at construction), releases the GIL
+// for the inference, and allocates nothing on the C++ side; the result
+// tuple is its only Python allocation.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <pybind11/stl.h>
+
+#include "arrays.h"
+#include "bindings.h"
+#include "errors.h"
+#include "sddpg/runtime/controller.h"
+#include "sddpg/runtime/report.h"
+
+namespace py = pybind11;
+
+namespace sddpg::python {
+namespace {
+
+class Controller {
+ public:
+  Controller(const ProgramHandle& program, std::uint64_t seed, const std::string& timing,
+             const std::string& energy_profile, const std::string& reset, double action_noise,
+             bool full_precision_rates)
+      : program_(program) {
+    if (!(action_noise >= 0.0 && action_noise <= 1.0)) {
+      ThrowValueError("action_noise: " + std::to_string(action_noise) + " is not in [0, 1]");
+    }
+    // The configuration `loihi-emu run --states` builds from the same options.
+    runtime::ControllerConfig config;
+    config.seed = seed;
+    config.noise_seed = seed ^ 0x5eed5eed5eedull;
+    config.rates = full_precision_rates ? x86_host::RateQuantization::kFullPrecision
+                                        : x86_host::RateQuantization::kHundredths;
+    config.reset = ValueOrThrow(x86_host::ParseResetPolicy(reset));
+    config.energy_profile = energy_profile;
+    config.decoder.action_noise = action_noise;
+    config.timing = ValueOrThrow(runtime::ParseTimingMode(timing));
+    controller_.emplace(ValueOrThrow(runtime::Controller::Create(*program_.program, config)));
+    recorder_.emplace(*program_.program, *controller_, config.timing);
+    converted_.resize(controller_->num_inputs());
+    spikes_.resize(static_cast<std::size_t>(controller_->timesteps()) * controller_->num_inputs());
+  }
+
+  py::tuple Act(py::handle state) {
+    const int inputs = controller_->num_inputs();
+    const BufferView view(state, "state");
+    view.RequireKind(false, true, "float32 or float64 input probabilities");
+    if (view.ndim() != 1 || view.shape(0) != inputs) {
+      ThrowValueError("state: expected shape (" + std::to_string(inputs) + ",), got " +
+                      view.ShapeString());
+    }
+    std::span<const float> probabilities;
+    if (view.itemsize() == 4 && view.is_c_contiguous()) {
+      probabilities = std::span(reinterpret_cast<const float*>(view.data()), inputs);
+    } else {
+      for (int i = 0; i < inputs; ++i) {
+        converted_[i] = static_cast<float>(view.ReadDouble(view.At(i)));
+      }
+      probabilities = converted_;
+    }
+    runtime::ControllerStatus status;
+    {
+      py::gil_scoped_release release;
+      status = controller_->Act(probabilities, &last_);
+    }
+    return Finish(status);
+  }
+
+  py::tuple ActOnSpikes(py::handle spikes) {
+    const int inputs = controller_->num_inputs();
+    const int timesteps = controller_->timesteps();
+    const std::string expected =
+        "(T = " + std::to_string(timesteps) + ", inputs = " + std::to_string(inputs) + ")";
+    const BufferView view(spikes, "spikes");
+    view.RequireKind(true, false, "integer (or bool) spikes, 0 or 1");
+    view.RequireShape(2, expected);
+    if (view.shape(0) != timesteps || view.shape(1) != inputs) {
+      ThrowValueError("spikes: expected shape " + expected + ", got " + view.ShapeString());
+    }
+    std::size_t k = 0;
+    for (int t = 0; t < timesteps; ++t) {
+      for (int i = 0; i < inputs; ++i, ++k) {
+        const std::int64_t v = view.ReadInteger(view.At(t, i));
+        if (v != 0 && v != 1) {
+          ThrowValueError("spikes[" + std::to_string(t) + ", " + std::to_string(i) +
+                          "] = " + std::to_string(v) + ": explicit spikes are 0 or 1");
+        }
+        spikes_[k] = static_cast<std::uint8_t>(v);
+      }
+    }
+    runtime::ControllerStatus status;
+    {
+      py::gil_scoped_release release;
+      status = controller_->ActOnSpikes(spikes_, &last_);
+    }
+    return Finish(status);
+  }
+
+  py::dict Last() const {
+    py::dict d;
+    d["left_mps"] = last_.command.left_mps;
+    d["right_mps"] = last_.command.right_mps;
+    d["counts"] = py::make_tuple(last_.counts[0], last_.counts[1]);
+    d["inputs_clamped"] = last_.inputs_clamped;
+    d["chip_energy_uj"] = last_.chip_energy_uj;
+    d["host_energy_uj"] = last_.host_energy_uj;
+    d["chip_time_us"] = last_.chip_time_us;
+    d["host_time_us"] = last_.host_time_us;
+    d["synaptic_ops"] = last_.synaptic_ops;
+    d["spikes"] = last_.spikes;
+    return d;
+  }
+
+  py::object Report() const {
+    return JsonToPython(runtime::RunSummaryJson(recorder_->Summarize(program_.name)));
+  }
+
+  const runtime::Controller& controller() const { return *controller_; }
+  const ProgramHandle& program() const { return program_; }
+
+  // The recorder refers to the controller inside this object.
+  Controller(const Controller&) = delete;
+  Controller& operator=(const Controller&) = delete;
+
+ private:
+  py::tuple Finish(runtime::ControllerStatus status) {
+    if (status == runtime::ControllerStatus::kInvalidInput) {
+      ThrowValueError("the controller refused the input (wrong size)");
+    }
+    if (status != runtime::ControllerStatus::kOk) {
+      ThrowStatus(InternalError("the emulator refused an action it prepared itself"));
+    }
+    recorder_->EndInference(last_);
+    return py::make_tuple(last_.command.left_mps, last_.command.right_mps);
+  }
+
+  ProgramHandle program_;
+  std::optional<runtime::Controller> controller_;
+  std::optional<runtime::RunRecorder> recorder_;
+  runtime::ActResult last_;
+  std::vector<float> converted_;
+  std::vector<std::uint8_t> spikes_;
+};
+
+}  // namespace
+
+void RegisterController(py::module_& m) {
+  py::class_<Controller>(m, "Controller", R"doc(
+Controller(program, seed=1, timing="cycle", energy_profile="sanafe", reset="staggered",
+           action_noise=0.0, full_precision_rates=False)
+
+The robot embedding API (C++ runtime::Controller): one inference per control step.
+act(state) Poisson-encodes the input probabilities on the emulated x86, runs the
+compiled epoch on the emulated chip and decodes the two output counts into wheel
+speeds (SDDPG.md 3). Everything is prepared here; act() allocates nothing on the
+C++ side.
+
+program: a Program with two outputs (left, right), e.g. compile("w.p", "b.p").
+seed: Poisson encoder seed; the same seed gives the same spikes (loihi-emu --seed).
+timing: "cycle" (chip time modelled per call) or "functional" (chip time 0).
+energy_profile: "sanafe" or "davies2018", the per-event chip energies.
+reset: "staggered", "epoch" or "none" (see Emulator).
+action_noise: e in a = (1 - e) a + e N(0, 1) on the decoded actions (0: none).
+full_precision_rates: spike with probability p itself instead of the host's 1/100 rates.
+)doc")
+      .def(py::init<const ProgramHandle&, std::uint64_t, const std::string&, const std::string&,
+                    const std::string&, double, bool>(),
+           py::arg("program"), py::arg("seed") = 1, py::arg("timing") = "cycle",
+           py::arg("energy_profile") = "sanafe", py::arg("reset") = "staggered",
+           py::arg("action_noise") = 0.0, py::arg("full_precision_rates") = false)
+      .def("act", &Controller::Act, py::arg("state"), R"doc(
+One inference: state is a numpy float32 or float64 array (num_inputs,), the
+input probabilities in [0, 1] (24 for the SDDPG actor). Values that are NaN,
+infinite or outside [0, 1] are clamped and counted in last()["inputs_clamped"].
+Returns (left_mps, right_mps). float32 C-contiguous states are read in place.
+)doc")
+      .def("act_on_spikes", &Controller::ActOnSpikes, py::arg("spikes"), R"doc(
+One inference on explicit input spikes: integer numpy array (T, num_inputs) of
+0 or 1. Returns (left_mps, right_mps).
+)doc")
+      .def("last", &Controller::Last, R"doc(
+The last inference as a dict: left_mps, right_mps, counts (left, right),
+inputs_clamped, chip_energy_uj and chip_time_us (modelled), host_energy_uj and
+host_time_us (calibrated), synaptic_ops, spikes.
+)doc")
+      .def("report", &Controller::Report, R"doc(
+The run report over every act since construction, as a dict with the figures of
+`loihi-emu run --report` (see RunResult.report).
+)doc")
+      .def_property_readonly(
+          "num_inputs", [](const Controller& c) { return c.controller().num_inputs(); },
+          "Inputs per state.")
+      .def_property_readonly(
+          "timesteps", [](const Controller& c) { return c.controller().timesteps(); },
+          "T, input timesteps per inference.")
+      .def_property_readonly(
+          "program", [](const Controller& c) { return c.program(); }, "The Program it runs.");
+}
+
+}  // namespace sddpg::python

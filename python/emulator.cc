@@ -1,0 +1,300 @@
+// sddpg_loihi.Emulator: a Program on the emulated chip, driven as
+// `loihi-emu run --spikes` drives it (the host's EpochPlan on the Engine,
+// the cycle-level TimingModel observing every step, the calibrated host
+// model), for any program: explicit input spikes per step in, output spike
+// counts and the spikes of every step of the output window out, and the run
+// report loihi-emu writes as REPORT.json (runtime::SummarizeRun,
+// RunSummaryJson).
+#include <cstdint>
+#include <cstring>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include <pybind11/numpy.h>
+#include <pybind11/stl.h>
+
+#include "arrays.h"
+#include "bindings.h"
+#include "errors.h"
+#include "sddpg/loihi_model/energy_profile.h"
+#include "sddpg/runtime/controller.h"
+#include "sddpg/runtime/engine.h"
+#include "sddpg/runtime/report.h"
+#include "sddpg/runtime/timing_model.h"
+#include "sddpg/x86_host/epoch.h"
+#include "sddpg/x86_host/host_model.h"
+
+namespace py = pybind11;
+
+namespace sddpg::python {
+namespace {
+
+// The chip as the host's epoch loop (x86_host::EpochPlan::Run) sees it: the
+// engine, the timing model observing every step, and the output spikes of
+// each step of the output window copied into the trace (Run reads them
+// exactly once per output-window step, in order).
+struct TracedChip {
+  runtime::Engine& engine;
+  runtime::TimingModel* timing;
+  std::uint8_t* trace;  // (output window steps) x outputs for this sample
+  Status timing_status;
+
+  Status SendInput(std::uint32_t input) { return engine.SendInput(input); }
+  Status SendToAxon(std::uint32_t chip, std::uint32_t core, std::uint32_t axon) {
+    return engine.SendToAxon(chip, core, axon);
+  }
+  void Step() {
+    engine.Step();
+    if (timing != nullptr && timing_status.ok()) timing_status = timing->Observe(engine);
+  }
+  std::span<const std::uint8_t> last_step_output_spikes() {
+    const auto spikes = engine.last_step_output_spikes();
+    std::memcpy(trace, spikes.data(), spikes.size());
+    trace += spikes.size();
+    return spikes;
+  }
+  Status ResetCompartments(std::uint32_t core, std::uint32_t first, std::uint32_t count) {
+    return engine.ResetCompartments(core, first, count);
+  }
+};
+
+struct RunResult {
+  py::array_t<std::int32_t> counts;
+  py::array_t<std::uint8_t> trace;
+  py::object report;
+};
+
+class Emulator {
+ public:
+  Emulator(const ProgramHandle& program, const std::string& timing,
+           const std::string& energy_profile, int threads, const std::string& reset,
+           const std::string& board)
+      : program_(program) {
+    if (threads != 1) {
+      ThrowValueError("threads = " + std::to_string(threads) +
+                      ": this engine runs one thread per Emulator; pass threads=1");
+    }
+    const formats::Program& p = *program_.program;
+    if (!p.schedule || !p.schedule->output_window) {
+      ThrowValueError(program_.name + ": the program has no epoch schedule to run");
+    }
+    timing_mode_ = ValueOrThrow(runtime::ParseTimingMode(timing));
+    reset_ = ValueOrThrow(x86_host::ParseResetPolicy(reset));
+    profile_ = ValueOrThrow(loihi::FindEnergyProfile(energy_profile));
+    board_ = ValueOrThrow(loihi::FindBoardProfile(board));
+    host_ = &x86_host::CalibratedKapohoBayHost(profile_->name);
+    engine_.emplace(ValueOrThrow(runtime::Engine::Create(p, runtime::EngineOptions{})));
+    plan_.emplace(ValueOrThrow(x86_host::EpochPlan::FromProgram(p, reset_)));
+    if (timing_mode_ == runtime::TimingMode::kCycle) {
+      runtime::TimingOptions options;
+      options.profile = *profile_;
+      options.board = *board_;
+      timing_.emplace(ValueOrThrow(runtime::TimingModel::Create(p, options)));
+    }
+    output_steps_ = p.schedule->output_window->last() - p.schedule->output_window->first() + 1;
+    counts_.resize(p.num_outputs);
+  }
+
+  RunResult Run(py::handle events) {
+    const int inputs = static_cast<int>(program_.program->num_inputs);
+    const int outputs = static_cast<int>(program_.program->num_outputs);
+    const int timesteps = static_cast<int>(plan_->timesteps());
+    const std::string expected =
+        "(samples, T = " + std::to_string(timesteps) + ", inputs = " + std::to_string(inputs) + ")";
+    const BufferView view(events, "events");
+    view.RequireKind(true, false, "integer (or bool) spikes, 0 or 1");
+    view.RequireShape(3, expected);
+    if (view.shape(1) != timesteps || view.shape(2) != inputs) {
+      ThrowValueError("events: expected shape " + expected + ", got " + view.ShapeString() +
+                      (view.shape(1) != timesteps
+                           ? " (the program was compiled for T = " + std::to_string(timesteps) +
+                                 "; sddpg_loihi.compile(..., timesteps=...))"
+                           : ""));
+    }
+    const Py_ssize_t samples = view.shape(0);
+    const std::size_t per_sample = static_cast<std::size_t>(timesteps) * inputs;
+
+    // uint8 / bool spikes in C order are read in place; anything else is
+    // converted once. Either way every value is checked to be 0 or 1, the
+    // values `loihi-emu run --spikes` accepts.
+    std::vector<std::uint8_t> converted;
+    const std::uint8_t* spikes = nullptr;
+    if (view.itemsize() == 1 && view.kind() != ElementKind::kSigned && view.is_c_contiguous()) {
+      spikes = reinterpret_cast<const std::uint8_t*>(view.data());
+      for (std::size_t k = 0; k < per_sample * samples; ++k) {
+        if (spikes[k] > 1) ThrowBadSpike(k, spikes[k], timesteps, inputs);
+      }
+    } else {
+      converted.resize(per_sample * samples);
+      std::size_t k = 0;
+      for (Py_ssize_t n = 0; n < samples; ++n) {
+        for (int t = 0; t < timesteps; ++t) {
+          for (int i = 0; i < inputs; ++i, ++k) {
+            const std::int64_t v = view.ReadInteger(view.At(n, t, i));
+            if (v != 0 && v != 1) ThrowBadSpike(k, v, timesteps, inputs);
+            converted[k] = static_cast<std::uint8_t>(v);
+          }
+        }
+      }
+      spikes = converted.data();
+    }
+
+    RunResult result;
+    result.counts = py::array_t<std::int32_t>(
+        {static_cast<Py_ssize_t>(samples), static_cast<Py_ssize_t>(outputs)});
+    result.trace = py::array_t<std::uint8_t>({static_cast<Py_ssize_t>(samples),
+                                              static_cast<Py_ssize_t>(output_steps_),
+                                              static_cast<Py_ssize_t>(outputs)});
+    std::int32_t* counts_out = result.counts.mutable_data();
+    std::uint8_t* trace_out = result.trace.mutable_data();
+
+    // Every run starts from the chip as loaded, as a new loihi-emu process does.
+    engine_->ResetState();
+    if (timing_) {
+      timing_->ResetTotals();
+      ThrowIfError(timing_->Rebase(*engine_));
+    }
+    x86_host::HostWork work;
+    double chip_ns = 0;
+    for (Py_ssize_t n = 0; n < samples; ++n) {
+      Status status;
+      {
+        py::gil_scoped_release release;
+        TracedChip chip{*engine_,
+                        timing_ ? &*timing_ : nullptr,
+                        trace_out + static_cast<std::size_t>(n) * output_steps_ * outputs,
+                        {}};
+        const double before = timing_ ? timing_->totals().latency_ns.value : 0.0;
+        status = plan_->Run(chip, std::span(spikes + n * per_sample, per_sample), counts_, &work);
+        if (status.ok()) status = chip.timing_status;
+        if (timing_) chip_ns += timing_->totals().latency_ns.value - before;
+        for (int j = 0; j < outputs; ++j) counts_out[n * outputs + j] = counts_[j];
+      }
+      if (!status.ok()) ThrowStatus(status.WithContext("events sample " + std::to_string(n)));
+      // Ctrl-C (or any pending signal handler that raises) stops between samples.
+      if (PyErr_CheckSignals() != 0) throw py::error_already_set();
+    }
+
+    runtime::RunTotals totals;
+    totals.inferences = static_cast<int>(samples);
+    totals.timesteps = timesteps;
+    totals.epoch_steps = static_cast<int>(plan_->epoch_length());
+    totals.timing = timing_mode_;
+    totals.reset = reset_;
+    totals.chip_us = chip_ns * 1e-3;
+    totals.counters = engine_->counters();
+    totals.energy_profile = profile_;
+    totals.board = board_;
+    totals.host_model = host_;
+    totals.host_work = work;
+    result.report =
+        JsonToPython(runtime::RunSummaryJson(runtime::SummarizeRun(totals, program_.name)));
+    return result;
+  }
+
+  const ProgramHandle& program() const { return program_; }
+  std::string Repr() const {
+    return "<sddpg_loihi.Emulator of " + program_.name + ", timing " +
+           std::string(runtime::TimingModeName(timing_mode_)) + ", energy profile " +
+           std::string(profile_->name) + ", reset " +
+           std::string(x86_host::ResetPolicyName(reset_)) + ">";
+  }
+
+ private:
+  [[noreturn]] static void ThrowBadSpike(std::size_t k, std::int64_t value, int timesteps,
+                                         int inputs) {
+    const std::size_t per_sample = static_cast<std::size_t>(timesteps) * inputs;
+    const std::size_t n = k / per_sample, t = (k % per_sample) / inputs, i = k % inputs;
+    ThrowValueError("events[" + std::to_string(n) + ", " + std::to_string(t) + ", " +
+                    std::to_string(i) + "] = " + std::to_string(value) +
+                    ": explicit spikes are 0 or 1 per input and step");
+  }
+
+  ProgramHandle program_;
+  runtime::TimingMode timing_mode_ = runtime::TimingMode::kCycle;
+  x86_host::ResetPolicy reset_ = x86_host::ResetPolicy::kStaggered;
+  const loihi::EnergyProfile* profile_ = nullptr;
+  const loihi::BoardProfile* board_ = nullptr;
+  const x86_host::HostModel* host_ = nullptr;
+  std::optional<runtime::Engine> engine_;
+  std::optional<x86_host::EpochPlan> plan_;
+  std::optional<runtime::TimingModel> timing_;
+  std::uint32_t output_steps_ = 0;
+  std::vector<int> counts_;
+};
+
+}  // namespace
+
+void RegisterEmulator(py::module_& m) {
+  py::class_<RunResult>(m, "RunResult", R"doc(
+What Emulator.run returns.
+
+counts: numpy int32 (samples, outputs), output spike counts over each sample's
+  output window (for the SDDPG actor: left, right).
+trace: numpy uint8 (samples, window, outputs), 1 where output j spiked at the k-th
+  step of the output window (window = T steps for compiled programs).
+report: dict with the figures of `loihi-emu run --report REPORT.json`: inferences,
+  timesteps_per_inference, energy_profile, energy_uj_per_inference {total,
+  synaptic_ops, compartment_updates, spike_routing, barrier, x86_host, chip,
+  static, basis}, time_us_per_inference {chip, host, total, basis},
+  inferences_per_second, counters_per_inference, paper_measured (T = 5, 10, 25,
+  50) and per_core (per core: its chip energy per inference and its counters).
+  Chip energy and time are modelled (the profile named in "basis"); host figures
+  are calibrated to the SDDPG paper's measured Table II.
+)doc")
+      .def_readonly("counts", &RunResult::counts)
+      .def_readonly("trace", &RunResult::trace)
+      .def_readonly("report", &RunResult::report)
+      .def("__repr__", [](const RunResult& r) {
+        return "<sddpg_loihi.RunResult counts " +
+               std::string(py::str(py::tuple(r.counts.attr("shape")))) + ">";
+      });
+
+  py::class_<Emulator>(m, "Emulator", R"doc(
+Emulator(program, timing="cycle", energy_profile="sanafe", threads=1, reset="staggered",
+         board="kapoho_bay")
+
+Runs a Program on the emulated Loihi chip bit-exactly, as `loihi-emu run --spikes`
+does, with event counters, the cycle-level timing model and the energy model.
+
+program: the Program to run (sddpg_loihi.compile or Program.load).
+timing: "cycle" (chip time from the cycle-level timing model) or "functional"
+  (counters and energy only; identical spikes, chip time reported as 0).
+energy_profile: "sanafe" (SANA-FE's Loihi figures) or "davies2018" (Davies et al.
+  2018), the per-event energies the chip energy is modelled with.
+threads: emulator threads; 1 (this engine runs one thread per Emulator).
+reset: host reset policy: "staggered" (the compiled per-layer resets, each
+  inference starts from zero like the float model), "epoch" (clear all at the end
+  of each epoch) or "none" (as the reference deployment ran).
+board: the board profile for inter-chip links and static power ("kapoho_bay").
+
+Raises ValueError for an unknown option or a program without a schedule.
+)doc")
+      .def(py::init<const ProgramHandle&, const std::string&, const std::string&, int,
+                    const std::string&, const std::string&>(),
+           py::arg("program"), py::arg("timing") = "cycle", py::arg("energy_profile") = "sanafe",
+           py::arg("threads") = 1, py::arg("reset") = "staggered", py::arg("board") = "kapoho_bay")
+      .def("run", &Emulator::Run, py::arg("events"), R"doc(
+Runs one inference per sample and returns a RunResult (counts, trace, report).
+
+events: integer (or bool) numpy array (samples, T, inputs) of explicit input
+  spikes, 0 or 1, T = the program's timesteps: events[n, t, i] = 1 sends a spike
+  to input i at the t-th step of sample n's input window (`loihi-emu run --spikes`,
+  whose SPIKES.csv row (inference n, t + 1) holds the same values). For the SDDPG
+  actor: (inferences, T, 24). uint8 or bool arrays in C order are read in place;
+  other integer dtypes or layouts are converted once.
+
+Each call starts from the chip as loaded (compartments, counters, timing), so
+two calls on the same events give the same result. The GIL is released while a
+sample runs; Ctrl-C interrupts between samples (KeyboardInterrupt).
+Raises TypeError for a non-integer dtype, ValueError for a wrong shape or a value
+other than 0 or 1.
+)doc")
+      .def_property_readonly(
+          "program", [](const Emulator& e) { return e.program(); }, "The Program it runs.")
+      .def("__repr__", &Emulator::Repr);
+}
+
+}  // namespace sddpg::python

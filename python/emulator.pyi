@@ -1,0 +1,21 @@
+class RunResult:
+    @property
+    def counts(self) -> npt.NDArray[np.int32]: ...
+    @property
+    def trace(self) -> npt.NDArray[np.uint8]: ...
+    @property
+    def report(self) -> dict[str, Any]: ...
+
+class Emulator:
+    def __init__(
+        self,
+        program: Program,
+        timing: str = "cycle",
+        energy_profile: str = "sanafe",
+        threads: int = 1,
+        reset: str = "staggered",
+        board: str = "kapoho_bay",
+    ) -> None: ...
+    def run(self, events: npt.ArrayLike) -> RunResult: ...
+    @property
+    def program(self) -> Program: ...

@@ -1,0 +1,107 @@
+// sddpg_loihi.verify: `sddpgc verify` (runtime::Verify) on numpy states.
+#include <string>
+
+#include <pybind11/stl.h>
+
+#include "arrays.h"
+#include "bindings.h"
+#include "errors.h"
+#include "sddpg/formats/nir.h"
+#include "sddpg/formats/traces.h"
+#include "sddpg/runtime/verify.h"
+
+namespace py = pybind11;
+
+namespace sddpg::python {
+namespace {
+
+formats::StatesTrace StatesFromArray(py::handle states, int inputs) {
+  const BufferView view(states, "states");
+  view.RequireKind(false, true, "float32 or float64 input probabilities");
+  const std::string expected = "(inferences, inputs = " + std::to_string(inputs) + ")";
+  view.RequireShape(2, expected);
+  if (view.shape(1) != inputs) {
+    ThrowValueError("states: expected shape " + expected + ", got " + view.ShapeString());
+  }
+  formats::StatesTrace trace;
+  trace.num_inputs = inputs;
+  trace.probabilities.resize(static_cast<std::size_t>(view.shape(0)) * inputs);
+  std::size_t k = 0;
+  for (Py_ssize_t n = 0; n < view.shape(0); ++n) {
+    for (int i = 0; i < inputs; ++i) {
+      trace.probabilities[k++] = static_cast<float>(view.ReadDouble(view.At(n, i)));
+    }
+  }
+  // The checks ReadStatesCsv applies (each value in [0, 1], finite).
+  ThrowIfError(formats::ValidateStatesTrace(trace).WithContext("states"));
+  return trace;
+}
+
+py::object Verify(const ProgramHandle& program, py::handle checkpoint, py::handle states,
+                  std::uint64_t seed, bool full_precision_rates, const std::string& reset,
+                  int limit, int worst, double max_action_error, double min_identical,
+                  double min_emulator_agreement, const std::optional<std::string>& format,
+                  double nir_dt) {
+  if (limit < 0) ThrowValueError("limit: must be >= 0 (0: every state)");
+  if (worst < 0) ThrowValueError("worst: must be >= 0");
+  if (!(min_identical >= 0 && min_identical <= 1)) ThrowValueError("min_identical: not in [0, 1]");
+  if (!(min_emulator_agreement >= 0 && min_emulator_agreement <= 1)) {
+    ThrowValueError("min_emulator_agreement: not in [0, 1]");
+  }
+  if (!(max_action_error >= 0)) ThrowValueError("max_action_error: must be >= 0");
+  const formats::Program& p = *program.program;
+  const int timesteps = p.schedule ? static_cast<int>(p.schedule->timesteps) : 5;
+  std::string name;
+  py::handle no_bias = py::none();
+  const formats::SanModel model =
+      LoadModelArgument(checkpoint, no_bias, timesteps, format.value_or(""), nir_dt, &name);
+  const formats::StatesTrace trace = StatesFromArray(states, static_cast<int>(p.num_inputs));
+  runtime::VerifyOptions options;
+  options.seed = seed;
+  options.rates = full_precision_rates ? x86_host::RateQuantization::kFullPrecision
+                                       : x86_host::RateQuantization::kHundredths;
+  options.reset = ValueOrThrow(x86_host::ParseResetPolicy(reset));
+  options.max_inferences = limit;
+  options.worst = worst;
+  options.max_mean_action_error = max_action_error;
+  options.min_identical_outputs = min_identical;
+  options.min_emulator_agreement = min_emulator_agreement;
+  auto report = [&] {
+    py::gil_scoped_release release;
+    return runtime::Verify(p, model, trace, options);
+  }();
+  if (!report.ok()) ThrowStatus(report.status().WithContext(program.name + " against " + name));
+  return JsonToPython(runtime::VerifyReportJson(*report));
+}
+
+}  // namespace
+
+void RegisterVerify(py::module_& m) {
+  m.def("verify", &Verify, py::arg("program"), py::kw_only(), py::arg("checkpoint"),
+        py::arg("states"), py::arg("seed") = 1, py::arg("full_precision_rates") = false,
+        py::arg("reset") = "staggered", py::arg("limit") = 0, py::arg("worst") = 5,
+        py::arg("max_action_error") = 0.03, py::arg("min_identical") = 0.75,
+        py::arg("min_emulator_agreement") = 0.995, py::arg("format") = py::none(),
+        py::arg("nir_dt") = formats::kDefaultNirDtSeconds, R"doc(
+The fidelity report of `sddpgc verify`: the program on the emulator, its own
+integers dequantized, and the float checkpoint, on identical Poisson input spikes
+drawn from `states`; returned as the dict `sddpgc verify --json` prints (per-layer
+agreement, identical-output fraction, action error, the worst inferences,
+"passed" and "failures").
+
+program: the compiled Program.
+checkpoint: the float checkpoint it came from, as compile() takes it: a path, a
+  ("w.p", "b.p") pair, or numpy (W, b) arrays.
+states: numpy float (inferences, inputs) input probabilities in [0, 1], one
+  inference per row (e.g. recorded robot states).
+seed: Poisson encoder seed.  full_precision_rates: no 1/100 rate quantization.
+reset: the emulator's host reset policy ("staggered", "epoch", "none").
+limit: at most this many states (0: all).  worst: worst inferences to list.
+max_action_error, min_identical, min_emulator_agreement: the pass criteria
+  (--max-action-error, --min-identical, --min-emulator-agreement).
+format, nir_dt: as for compile().
+The GIL is released while it runs (one call; not interruptible midway).
+)doc");
+}
+
+}  // namespace sddpg::python

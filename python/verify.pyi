@@ -1,0 +1,16 @@
+def verify(
+    program: Program,
+    *,
+    checkpoint: Checkpoint,
+    states: npt.ArrayLike,
+    seed: int = 1,
+    full_precision_rates: bool = False,
+    reset: str = "staggered",
+    limit: int = 0,
+    worst: int = 5,
+    max_action_error: float = 0.03,
+    min_identical: float = 0.75,
+    min_emulator_agreement: float = 0.995,
+    format: str | None = None,
+    nir_dt: float = 1e-4,
+) -> dict[str, Any]: ...
