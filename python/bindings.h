@@ -11,6 +11,7 @@
 
 #include "sddpg/formats/lnet.h"
 #include "sddpg/formats/san_model.h"
+#include "sddpg/loihi_model/energy_profile.h"
 
 namespace sddpg::python {
 
@@ -32,6 +33,10 @@ struct ProgramHandle {
 // Read as `sddpgc compile` reads files; `*name` gets what reports call it.
 formats::SanModel LoadModelArgument(pybind11::handle source, pybind11::handle bias, int timesteps,
                                     const std::string& format, double nir_dt_s, std::string* name);
+
+// The energy profile named `name` ("sanafe", "davies2018"); ValueError
+// naming the known ones otherwise.
+const loihi::EnergyProfile* EnergyProfileOption(const std::string& name);
 
 // json.loads(text): reports are built once in C++ and handed over as dicts,
 // so they hold exactly what the CLIs write.

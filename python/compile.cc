@@ -169,6 +169,8 @@ py::object Compile(py::handle source, py::handle bias, int timesteps,
     return compiler::Compile(model, options);
   }();
   if (!compiled.ok()) ThrowStatus(compiled.status().WithContext(name));
+  // The version the writer stamps, so summary() says what save() writes.
+  compiled->program.schema_version = formats::kLnetSchemaVersion;
   ProgramHandle handle;
   handle.compile_report_json = compiler::CompileReportJson(compiled->report);
   handle.program = std::make_shared<const formats::Program>(std::move(compiled->program));

@@ -36,7 +36,7 @@ class Controller {
     config.rates = full_precision_rates ? x86_host::RateQuantization::kFullPrecision
                                         : x86_host::RateQuantization::kHundredths;
     config.reset = ValueOrThrow(x86_host::ParseResetPolicy(reset));
-    config.energy_profile = energy_profile;
+    config.energy_profile = std::string(EnergyProfileOption(energy_profile)->name);
     config.decoder.action_noise = action_noise;
     config.timing = ValueOrThrow(runtime::ParseTimingMode(timing));
     controller_.emplace(ValueOrThrow(runtime::Controller::Create(*program_.program, config)));
@@ -62,12 +62,7 @@ class Controller {
       }
       probabilities = converted_;
     }
-    runtime::ControllerStatus status;
-    {
-      py::gil_scoped_release release;
-      status = controller_->Act(probabilities, &last_);
-    }
-    return Finish(status);
+    return Run([&] { return controller_->Act(probabilities, &last_); });
   }
 
   py::tuple ActOnSpikes(py::handle spikes) {
@@ -92,12 +87,7 @@ class Controller {
         spikes_[k] = static_cast<std::uint8_t>(v);
       }
     }
-    runtime::ControllerStatus status;
-    {
-      py::gil_scoped_release release;
-      status = controller_->ActOnSpikes(spikes_, &last_);
-    }
-    return Finish(status);
+    return Run([&] { return controller_->ActOnSpikes(spikes_, &last_); });
   }
 
   py::dict Last() const {
@@ -127,6 +117,21 @@ class Controller {
   Controller& operator=(const Controller&) = delete;
 
  private:
+  // One inference with the GIL released. The busy flag (read and set under
+  // the GIL) refuses a second thread entering this Controller meanwhile.
+  template <typename Inference>
+  py::tuple Run(Inference inference) {
+    if (busy_) ThrowRuntimeError("Controller is already running an inference in another thread");
+    busy_ = true;
+    runtime::ControllerStatus status;
+    {
+      py::gil_scoped_release release;
+      status = inference();
+    }
+    busy_ = false;
+    return Finish(status);
+  }
+
   py::tuple Finish(runtime::ControllerStatus status) {
     if (status == runtime::ControllerStatus::kInvalidInput) {
       ThrowValueError("the controller refused the input (wrong size)");
@@ -144,12 +149,40 @@ class Controller {
   runtime::ActResult last_;
   std::vector<float> converted_;
   std::vector<std::uint8_t> spikes_;
+  bool busy_ = false;
 };
+
+// act() is a plain METH_O method rather than a pybind11 function: the
+// pybind11 dispatcher allocates its argument vectors on every call, and a
+// robot loop calls act() at every control step.
+PyObject* ActMethod(PyObject* self, PyObject* state) noexcept {
+  try {
+    return py::cast<Controller&>(py::handle(self)).Act(state).release().ptr();
+  } catch (py::error_already_set& e) {
+    e.restore();
+  } catch (py::builtin_exception& e) {
+    e.set_error();
+  } catch (const std::exception& e) {
+    PyErr_SetString(PyExc_RuntimeError, e.what());
+  }
+  return nullptr;
+}
+
+PyMethodDef act_method = {"act", ActMethod, METH_O, R"doc(act($self, state, /)
+--
+
+One inference: state is a numpy float32 or float64 array (num_inputs,), the
+input probabilities in [0, 1] (24 for the SDDPG actor). Values that are NaN,
+infinite or outside [0, 1] are clamped and counted in last()["inputs_clamped"].
+Returns (left_mps, right_mps). float32 C-contiguous states are read in place;
+no allocation but the result tuple.
+)doc"};
 
 }  // namespace
 
 void RegisterController(py::module_& m) {
-  py::class_<Controller>(m, "Controller", R"doc(
+  auto cls =
+      py::class_<Controller>(m, "Controller", R"doc(
 Controller(program, seed=1, timing="cycle", energy_profile="sanafe", reset="staggered",
            action_noise=0.0, full_precision_rates=False)
 
@@ -167,38 +200,35 @@ reset: "staggered", "epoch" or "none" (see Emulator).
 action_noise: e in a = (1 - e) a + e N(0, 1) on the decoded actions (0: none).
 full_precision_rates: spike with probability p itself instead of the host's 1/100 rates.
 )doc")
-      .def(py::init<const ProgramHandle&, std::uint64_t, const std::string&, const std::string&,
-                    const std::string&, double, bool>(),
-           py::arg("program"), py::arg("seed") = 1, py::arg("timing") = "cycle",
-           py::arg("energy_profile") = "sanafe", py::arg("reset") = "staggered",
-           py::arg("action_noise") = 0.0, py::arg("full_precision_rates") = false)
-      .def("act", &Controller::Act, py::arg("state"), R"doc(
-One inference: state is a numpy float32 or float64 array (num_inputs,), the
-input probabilities in [0, 1] (24 for the SDDPG actor). Values that are NaN,
-infinite or outside [0, 1] are clamped and counted in last()["inputs_clamped"].
-Returns (left_mps, right_mps). float32 C-contiguous states are read in place.
-)doc")
-      .def("act_on_spikes", &Controller::ActOnSpikes, py::arg("spikes"), R"doc(
+          .def(py::init<const ProgramHandle&, std::uint64_t, const std::string&, const std::string&,
+                        const std::string&, double, bool>(),
+               py::arg("program"), py::arg("seed") = 1, py::arg("timing") = "cycle",
+               py::arg("energy_profile") = "sanafe", py::arg("reset") = "staggered",
+               py::arg("action_noise") = 0.0, py::arg("full_precision_rates") = false)
+          .def("act_on_spikes", &Controller::ActOnSpikes, py::arg("spikes"), R"doc(
 One inference on explicit input spikes: integer numpy array (T, num_inputs) of
 0 or 1. Returns (left_mps, right_mps).
 )doc")
-      .def("last", &Controller::Last, R"doc(
+          .def("last", &Controller::Last, R"doc(
 The last inference as a dict: left_mps, right_mps, counts (left, right),
 inputs_clamped, chip_energy_uj and chip_time_us (modelled), host_energy_uj and
 host_time_us (calibrated), synaptic_ops, spikes.
 )doc")
-      .def("report", &Controller::Report, R"doc(
+          .def("report", &Controller::Report, R"doc(
 The run report over every act since construction, as a dict with the figures of
 `loihi-emu run --report` (see RunResult.report).
 )doc")
-      .def_property_readonly(
-          "num_inputs", [](const Controller& c) { return c.controller().num_inputs(); },
-          "Inputs per state.")
-      .def_property_readonly(
-          "timesteps", [](const Controller& c) { return c.controller().timesteps(); },
-          "T, input timesteps per inference.")
-      .def_property_readonly(
-          "program", [](const Controller& c) { return c.program(); }, "The Program it runs.");
+          .def_property_readonly(
+              "num_inputs", [](const Controller& c) { return c.controller().num_inputs(); },
+              "Inputs per state.")
+          .def_property_readonly(
+              "timesteps", [](const Controller& c) { return c.controller().timesteps(); },
+              "T, input timesteps per inference.")
+          .def_property_readonly(
+              "program", [](const Controller& c) { return c.program(); }, "The Program it runs.");
+  PyObject* act = PyDescr_NewMethod(reinterpret_cast<PyTypeObject*>(cls.ptr()), &act_method);
+  if (act == nullptr) throw py::error_already_set();
+  cls.attr("act") = py::reinterpret_steal<py::object>(act);
 }
 
 }  // namespace sddpg::python

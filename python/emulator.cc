@@ -82,8 +82,8 @@ class Emulator {
     }
     timing_mode_ = ValueOrThrow(runtime::ParseTimingMode(timing));
     reset_ = ValueOrThrow(x86_host::ParseResetPolicy(reset));
-    profile_ = ValueOrThrow(loihi::FindEnergyProfile(energy_profile));
-    board_ = ValueOrThrow(loihi::FindBoardProfile(board));
+    profile_ = EnergyProfileOption(energy_profile);
+    board_ = OptionOrThrow(loihi::FindBoardProfile(board));
     host_ = &x86_host::CalibratedKapohoBayHost(profile_->name);
     engine_.emplace(ValueOrThrow(runtime::Engine::Create(p, runtime::EngineOptions{})));
     plan_.emplace(ValueOrThrow(x86_host::EpochPlan::FromProgram(p, reset_)));
@@ -150,6 +150,17 @@ class Emulator {
     std::int32_t* counts_out = result.counts.mutable_data();
     std::uint8_t* trace_out = result.trace.mutable_data();
 
+    // The GIL is released while a sample runs, so another thread could enter
+    // run() on this Emulator meanwhile; the flag (set and read under the GIL)
+    // refuses that instead of racing on the engine.
+    if (running_)
+      ThrowRuntimeError("Emulator.run is already running (one run per Emulator at a time)");
+    running_ = true;
+    struct Done {
+      bool& flag;
+      ~Done() { flag = false; }
+    } done{running_};
+
     // Every run starts from the chip as loaded, as a new loihi-emu process does.
     engine_->ResetState();
     if (timing_) {
@@ -157,7 +168,7 @@ class Emulator {
       ThrowIfError(timing_->Rebase(*engine_));
     }
     x86_host::HostWork work;
-    double chip_ns = 0;
+    double chip_us = 0;
     for (Py_ssize_t n = 0; n < samples; ++n) {
       Status status;
       {
@@ -169,7 +180,10 @@ class Emulator {
         const double before = timing_ ? timing_->totals().latency_ns.value : 0.0;
         status = plan_->Run(chip, std::span(spikes + n * per_sample, per_sample), counts_, &work);
         if (status.ok()) status = chip.timing_status;
-        if (timing_) chip_ns += timing_->totals().latency_ns.value - before;
+        // Summed per inference in microseconds, as RunRecorder sums
+        // ActResult::chip_time_us, so the report's figures are the CLI's to
+        // the last bit.
+        if (timing_) chip_us += (timing_->totals().latency_ns.value - before) * 1e-3;
         for (int j = 0; j < outputs; ++j) counts_out[n * outputs + j] = counts_[j];
       }
       if (!status.ok()) ThrowStatus(status.WithContext("events sample " + std::to_string(n)));
@@ -183,7 +197,7 @@ class Emulator {
     totals.epoch_steps = static_cast<int>(plan_->epoch_length());
     totals.timing = timing_mode_;
     totals.reset = reset_;
-    totals.chip_us = chip_ns * 1e-3;
+    totals.chip_us = chip_us;
     totals.counters = engine_->counters();
     totals.energy_profile = profile_;
     totals.board = board_;
@@ -223,6 +237,7 @@ class Emulator {
   std::optional<runtime::TimingModel> timing_;
   std::uint32_t output_steps_ = 0;
   std::vector<int> counts_;
+  bool running_ = false;
 };
 
 }  // namespace

@@ -37,5 +37,9 @@ void ThrowStatus(const Status& status) {
 
 void ThrowValueError(const std::string& message) { throw pybind11::value_error(message); }
 void ThrowTypeError(const std::string& message) { throw pybind11::type_error(message); }
+void ThrowRuntimeError(const std::string& message) {
+  PyErr_SetString(PyExc_RuntimeError, message.c_str());
+  throw pybind11::error_already_set();
+}
 
 }  // namespace sddpg::python

@@ -11,6 +11,7 @@
 #ifndef SDDPG_PYTHON_ERRORS_H_
 #define SDDPG_PYTHON_ERRORS_H_
 
+#include <string>
 #include <utility>
 
 #include <pybind11/pybind11.h>
@@ -18,6 +19,11 @@
 #include "sddpg/base/status.h"
 
 namespace sddpg::python {
+
+// Argument errors found by the binding itself (dtype, shape, option names).
+[[noreturn]] void ThrowValueError(const std::string& message);
+[[noreturn]] void ThrowTypeError(const std::string& message);
+[[noreturn]] void ThrowRuntimeError(const std::string& message);
 
 // The Python exception type for `code` (a borrowed reference).
 PyObject* ExceptionTypeFor(StatusCode code);
@@ -36,9 +42,13 @@ T ValueOrThrow(StatusOr<T>&& result) {
   return std::move(result).value();
 }
 
-// Argument errors found by the binding itself (dtype, shape, option names).
-[[noreturn]] void ThrowValueError(const std::string& message);
-[[noreturn]] void ThrowTypeError(const std::string& message);
+// An option's value looked up by name (an energy profile, a board): an
+// unknown name is the caller's ValueError, not a missing file.
+template <typename T>
+T OptionOrThrow(StatusOr<T>&& result) {
+  if (!result.ok()) ThrowValueError(result.status().message());
+  return std::move(result).value();
+}
 
 }  // namespace sddpg::python
 

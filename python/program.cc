@@ -5,6 +5,7 @@
 #include <vector>
 
 #include <pybind11/stl.h>
+#include <pybind11/stl/filesystem.h>
 
 #include "bindings.h"
 #include "errors.h"
@@ -22,7 +23,8 @@ ProgramHandle FromBytes(std::span<const std::uint8_t> bytes, const std::string& 
                        std::nullopt};
 }
 
-ProgramHandle Load(const std::string& path) {
+ProgramHandle Load(const std::filesystem::path& file) {
+  const std::string path = file.string();
   auto read = [&] {
     py::gil_scoped_release release;
     return formats::ReadProgramFile(path);
@@ -48,6 +50,10 @@ std::string Repr(const ProgramHandle& p) {
 }
 
 }  // namespace
+
+const loihi::EnergyProfile* EnergyProfileOption(const std::string& name) {
+  return OptionOrThrow(loihi::FindEnergyProfile(name));
+}
 
 py::object JsonToPython(const std::string& text) {
   return py::module_::import("json").attr("loads")(text);
@@ -80,8 +86,8 @@ the CLI's message.
           "Parses the bytes of an .lnet file; `name` prefixes error messages.")
       .def(
           "save",
-          [](const ProgramHandle& p, const std::string& path) {
-            ThrowIfError(formats::WriteProgramFile(path, *p.program));
+          [](const ProgramHandle& p, const std::filesystem::path& path) {
+            ThrowIfError(formats::WriteProgramFile(path.string(), *p.program));
           },
           py::arg("path"), R"doc(
 Writes the program to `path` (.lnet): the same bytes `sddpgc compile -o` writes.

@@ -94,12 +94,19 @@ checkpoint: the float checkpoint it came from, as compile() takes it: a path, a
   ("w.p", "b.p") pair, or numpy (W, b) arrays.
 states: numpy float (inferences, inputs) input probabilities in [0, 1], one
   inference per row (e.g. recorded robot states).
-seed: Poisson encoder seed.  full_precision_rates: no 1/100 rate quantization.
+seed: Poisson encoder seed (--seed).
+full_precision_rates: spike with probability p itself, not the host's 1/100 rates.
 reset: the emulator's host reset policy ("staggered", "epoch", "none").
-limit: at most this many states (0: all).  worst: worst inferences to list.
-max_action_error, min_identical, min_emulator_agreement: the pass criteria
-  (--max-action-error, --min-identical, --min-emulator-agreement).
-format, nir_dt: as for compile().
+limit: use at most this many states (0: all).
+worst: how many of the worst inferences to list.
+max_action_error: fail when the mean |action difference| (emulator vs float,
+  [0, 1] action scale) exceeds this (--max-action-error).
+min_identical: fail when fewer inferences than this fraction have output counts
+  identical to the float checkpoint's (--min-identical).
+min_emulator_agreement: fail when the emulator equals its dequantized integers on
+  fewer inferences than this fraction (--min-emulator-agreement).
+format: override checkpoint content detection ("sddpg", "torch" or "nir").
+nir_dt: seconds per step for a NIR checkpoint (--nir-dt).
 The GIL is released while it runs (one call; not interruptible midway).
 )doc");
 }
