@@ -57,9 +57,9 @@ install(FILES ${SDDPG_PYTHON_PACKAGE_DIR}/__init__.py ${SDDPG_PYTHON_PACKAGE_DIR
 
 # pytest, one CTest test per file so that ctest -j runs them in parallel.
 # They find the CLIs and the reference data through the environment; with
-# CI=true a missing prerequisite fails instead of skipping (tests/conftest.py).
+# CI=true a missing prerequisite fails instead of skipping (tests/python/conftest.py).
 if(SDDPG_BUILD_TESTS)
-  file(GLOB python_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_*.py)
+  file(GLOB python_tests CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/python/test_*.py)
   foreach(test_file IN LISTS python_tests)
     get_filename_component(test_name ${test_file} NAME_WE)
     add_test(NAME python.${test_name}
