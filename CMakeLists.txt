@@ -15,6 +15,7 @@ option(SDDPG_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SDDPG_BUILD_BENCH "Build the Google Benchmark programs" ON)
 set(SDDPG_SHARED_REFERENCE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared/reference"
     CACHE PATH "Third-party reference data: sddpg/, nir/, golden/ (read at test time, never copied)")
+option(SDDPG_BUILD_PYTHON "Build the sddpg_loihi Python module (pybind11, system Python 3.11)" ON)
 set(SDDPG_REFERENCE_DIR "${SDDPG_SHARED_REFERENCE_DIR}/sddpg"
     CACHE PATH "Third-party SDDPG reference data (read at test time, never copied)")
 
@@ -105,6 +106,10 @@ if(SDDPG_BUILD_TESTS)
 endif()
 if(SDDPG_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+# A sanitized extension cannot load into the unsanitized system python.
+if(SDDPG_BUILD_PYTHON AND NOT FUZZ AND NOT SANITIZE)
+  add_subdirectory(python)
 endif()
 
 install(EXPORT sddpg_loihiTargets NAMESPACE sddpg_loihi::
