@@ -7,7 +7,7 @@
 
 #include <string>
 
-#include "sddpg/formats/lnet.h"
+#include "sddpg/ir/program.h"
 
 namespace sddpg::compiler {
 
