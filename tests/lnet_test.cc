@@ -992,7 +992,7 @@ TEST(LnetTest, LimitsThemselvesAreAccepted) {
 
 TEST(LnetTest, ConversionsToLoihiModelKeepEveryField) {
   const lnet::CompartmentProfile wire(2048, 1024, 302, -4096, 7, 63, 31, 5);
-  const loihi::CompartmentProfile model = ToModelProfile(wire);
+  const loihi::CompartmentProfile model = ir::ToModelProfile(wire);
   EXPECT_EQ(model.decay_u, 2048);
   EXPECT_EQ(model.decay_v, 1024);
   EXPECT_EQ(model.vth_mant, 302);
@@ -1003,10 +1003,10 @@ TEST(LnetTest, ConversionsToLoihiModelKeepEveryField) {
   EXPECT_EQ(model.pos_vm_limit, 5);
   // The wire enum and loihi::WeightRounding name the same three roundings.
   using R = loihi::WeightRounding;
-  EXPECT_EQ(ToLnet(R::kNearestEven), lnet::WeightRounding::Round);
-  EXPECT_EQ(ToLnet(R::kTowardZero), lnet::WeightRounding::Truncate);
-  EXPECT_EQ(ToLnet(R::kFloor), lnet::WeightRounding::Floor);
-  for (const R r : {R::kNearestEven, R::kTowardZero, R::kFloor}) EXPECT_EQ(FromLnet(ToLnet(r)), r);
+  EXPECT_EQ(ir::ToLnet(R::kNearestEven), lnet::WeightRounding::Round);
+  EXPECT_EQ(ir::ToLnet(R::kTowardZero), lnet::WeightRounding::Truncate);
+  EXPECT_EQ(ir::ToLnet(R::kFloor), lnet::WeightRounding::Floor);
+  for (const R r : {R::kNearestEven, R::kTowardZero, R::kFloor}) EXPECT_EQ(ir::FromLnet(ir::ToLnet(r)), r);
 }
 
 }  // namespace

@@ -204,6 +204,8 @@ TEST(LoihiEmuTest, TableTwoRowOnlyForTheSddpgActorAtAMeasuredT) {
       EXPECT_FALSE(report.contains("paper_measured"));
     }
   }
+}
+
 // What a user reads off the energy report, worked out independently: the
 // counters of a one-inference run by hand, and each energy term as those
 // counters times Davies et al. 2018 Table 2's per-event costs (LOIHI.md:

@@ -29,7 +29,7 @@
 #include <string>
 
 #include "sddpg/base/status.h"
-#include "sddpg/formats/lnet.h"
+#include "sddpg/ir/program.h"
 #include "sddpg/loihi_model/energy_profile.h"
 #include "sddpg/runtime/report.h"
 #include "sddpg/runtime/run_trace.h"

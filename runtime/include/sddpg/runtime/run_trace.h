@@ -21,7 +21,7 @@
 #include <vector>
 
 #include "sddpg/base/status.h"
-#include "sddpg/formats/lnet.h"
+#include "sddpg/ir/program.h"
 #include "sddpg/runtime/controller.h"
 #include "sddpg/runtime/counters.h"
 #include "sddpg/runtime/run_observer.h"
