@@ -7,6 +7,7 @@
 #include "sddpg/x86_host/host_model.h"
 
 #include <algorithm>
+#include <string>
 
 #include <gtest/gtest.h>
 
@@ -26,7 +27,7 @@ struct ChipFigures {
 };
 // docs/FIDELITY.md, "Host calibration" table (rounded to 0.1 us, 0.01 uJ).
 constexpr ChipFigures kChip[] = {
-    {"sanafe", {929.8, 6689.2}, {23.00, 187.46}},
+    {"sanafe", {1025.3, 7398.0}, {22.49, 183.16}},
     {"davies2018", {792.6, 5738.7}, {14.68, 119.64}},
 };
 
@@ -72,15 +73,24 @@ TEST(HostModelTest, ConstantsAreTheTwoPointFitToTableTwo) {
     EXPECT_NEAR(host.inference_time_us, time.inference, 0.15);
     EXPECT_NEAR(host.step_energy_uj, energy.step, 0.0005);
     EXPECT_NEAR(host.inference_energy_uj, energy.inference, 0.01);
-    // At the two calibration points the model gives back the paper's rate.
-    for (int i = 0; i < 2; ++i) {
+    // Where the fit is the exact two-point solution (davies2018), the model
+    // gives back the paper's rate at both points; sanafe's chip time grows
+    // faster per step than the measured time, so its fit is one
+    // per-inference constant and the documented residuals (+15.1 % at T = 5,
+    // -3.5 % at T = 50) remain.
+    const bool exact = std::string(chip.profile) == "davies2018";
+    for (int i = 0; exact && i < 2; ++i) {
       const double total_us =
           chip.chip_us[i] + host.step_time_us * kSteps[i] + host.inference_time_us;
       EXPECT_NEAR(1e6 / total_us, kPaperInferencesPerS[i], 0.05) << "T point " << i;
     }
   }
   // With sanafe the modelled chip energy alone exceeds the measurement at
-  // both points, so the host's energy is 0 (not negative).
+  // both points, so the host's energy is 0 (not negative), and the host time
+  // is the mean of the two residual times: ((1e6/453 - 1025.3) + (1e6/125 -
+  // 7398.0)) / 2 = 892.1 us, no per-step part.
+  EXPECT_EQ(CalibratedKapohoBayHost("sanafe").step_time_us, 0.0);
+  EXPECT_NEAR(CalibratedKapohoBayHost("sanafe").inference_time_us, 892.1, 0.15);
   EXPECT_EQ(CalibratedKapohoBayHost("sanafe").step_energy_uj, 0.0);
   EXPECT_EQ(CalibratedKapohoBayHost("sanafe").inference_energy_uj, 0.0);
 }

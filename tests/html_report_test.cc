@@ -311,11 +311,12 @@ TEST(HtmlReportTest, RefusesMissingInputs) {
 TEST(LayerEnergyTest, SplitsASharedCoreByCompartments) {
   const Rendered r = RenderIdentityRun("tiny.lnet");
   // One core holds the 2 relays, the 2 neurons of "out" and the layer's
-  // bias neuron: 2/5, 2/5 and 1/5 of every category.
+  // bias neuron: 2/5, 2/5 and 1/5 of every category (under the profile the
+  // run used, the default davies2018).
   ASSERT_EQ(r.program.cores.size(), 1u);
   ASSERT_EQ(r.program.cores[0]->num_compartments, 5u);
   const auto groups =
-      ComputeLayerEnergy(r.program, r.summary, loihi::kSanafeProfile, loihi::kKapohoBayBoard);
+      ComputeLayerEnergy(r.program, r.summary, loihi::kDavies2018Profile, loihi::kKapohoBayBoard);
   ASSERT_EQ(groups.size(), 3u);
   const std::vector<std::pair<std::string, double>> shares = {
       {"out", 0.4}, {"input relay", 0.4}, {"bias neurons", 0.2}};

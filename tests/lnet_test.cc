@@ -1006,7 +1006,8 @@ TEST(LnetTest, ConversionsToLoihiModelKeepEveryField) {
   EXPECT_EQ(ir::ToLnet(R::kNearestEven), lnet::WeightRounding::Round);
   EXPECT_EQ(ir::ToLnet(R::kTowardZero), lnet::WeightRounding::Truncate);
   EXPECT_EQ(ir::ToLnet(R::kFloor), lnet::WeightRounding::Floor);
-  for (const R r : {R::kNearestEven, R::kTowardZero, R::kFloor}) EXPECT_EQ(ir::FromLnet(ir::ToLnet(r)), r);
+  for (const R r : {R::kNearestEven, R::kTowardZero, R::kFloor})
+    EXPECT_EQ(ir::FromLnet(ir::ToLnet(r)), r);
 }
 
 }  // namespace
