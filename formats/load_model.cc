@@ -8,8 +8,7 @@
 namespace sddpg::formats {
 
 StatusOr<ir::SanModel> LoadSpikingModel(const std::vector<std::string>& paths,
-                                             const std::string& format, int timesteps,
-                                             double nir_dt_s) {
+                                        const std::string& format, int timesteps, double nir_dt_s) {
   if (paths.empty()) return InvalidArgumentError("no checkpoint file given");
   formats::CheckpointOptions load;
   load.timesteps = timesteps;

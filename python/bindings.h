@@ -32,7 +32,7 @@ struct ProgramHandle {
 // (W, b) pairs or the flat list [W0, b0, W1, b1, ...], W shaped (out, in).
 // Read as `sddpgc compile` reads files; `*name` gets what reports call it.
 ir::SanModel LoadModelArgument(pybind11::handle source, pybind11::handle bias, int timesteps,
-                                    const std::string& format, double nir_dt_s, std::string* name);
+                               const std::string& format, double nir_dt_s, std::string* name);
 
 // The energy profile named `name` ("sanafe", "davies2018"); ValueError
 // naming the known ones otherwise.

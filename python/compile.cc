@@ -123,21 +123,27 @@ py::object Compile(py::handle source, py::handle bias, int timesteps,
                    int spread_cores, int chips, bool source_provenance,
                    const std::optional<std::string>& format, double nir_dt) {
   using compiler::Placement, compiler::Scaling, compiler::SignHandling,
-      compiler::SynapseEncodingChoice, compiler::WeightRounding;
+      compiler::SynapseEncodingChoice;
   compiler::CompileOptions options;
   if (timesteps < 1 || timesteps > 100000) {
     ThrowValueError("timesteps: " + std::to_string(timesteps) + " is not in [1, 100000]");
   }
   options.timesteps = timesteps;
-  options.weight_rounding = ParseChoice(
-      "weight_rounding", weight_rounding,
-      std::array{WeightRounding::kRound, WeightRounding::kTruncate}, compiler::WeightRoundingName);
+  // The names of `sddpgc compile --weight-rounding`.
+  if (weight_rounding == "round") {
+    options.weight_rounding = loihi::WeightRounding::kNearestEven;
+  } else if (weight_rounding == "truncate") {
+    options.weight_rounding = loihi::WeightRounding::kTowardZero;
+  } else {
+    ThrowValueError("weight_rounding: expected one of round, truncate; got '" + weight_rounding +
+                    "'");
+  }
   options.scaling =
       ParseChoice("scaling", scaling, std::array{Scaling::kPerLayer, Scaling::kPerNeuron},
                   compiler::ScalingName);
-  if (threshold_profiles < 1 || threshold_profiles > 31) {
+  if (threshold_profiles < 1 || threshold_profiles > 8) {
     ThrowValueError("threshold_profiles: " + std::to_string(threshold_profiles) +
-                    " is not in [1, 31]");
+                    " is not in [1, 8]");
   }
   options.threshold_profiles = threshold_profiles;
   options.sign_handling =
@@ -181,7 +187,7 @@ py::object Compile(py::handle source, py::handle bias, int timesteps,
 }  // namespace
 
 ir::SanModel LoadModelArgument(py::handle source, py::handle bias, int timesteps,
-                                    const std::string& format, double nir_dt_s, std::string* name) {
+                               const std::string& format, double nir_dt_s, std::string* name) {
   if (!(nir_dt_s > 0)) ThrowValueError("nir_dt: must be > 0 seconds");
   std::vector<std::string> paths;
   if (IsPath(source)) {

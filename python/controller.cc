@@ -183,7 +183,7 @@ no allocation but the result tuple.
 void RegisterController(py::module_& m) {
   auto cls =
       py::class_<Controller>(m, "Controller", R"doc(
-Controller(program, seed=1, timing="cycle", energy_profile="sanafe", reset="staggered",
+Controller(program, seed=1, timing="cycle", energy_profile="davies2018", reset="staggered",
            action_noise=0.0, full_precision_rates=False)
 
 The robot embedding API (C++ runtime::Controller): one inference per control step.
@@ -195,7 +195,7 @@ C++ side.
 program: a Program with two outputs (left, right), e.g. compile("w.p", "b.p").
 seed: Poisson encoder seed; the same seed gives the same spikes (loihi-emu --seed).
 timing: "cycle" (chip time modelled per call) or "functional" (chip time 0).
-energy_profile: "sanafe" or "davies2018", the per-event chip energies.
+energy_profile: "davies2018" (default, as loihi-emu) or "sanafe", the per-event chip energies.
 reset: "staggered", "epoch" or "none" (see Emulator).
 action_noise: e in a = (1 - e) a + e N(0, 1) on the decoded actions (0: none).
 full_precision_rates: spike with probability p itself instead of the host's 1/100 rates.
@@ -203,7 +203,7 @@ full_precision_rates: spike with probability p itself instead of the host's 1/10
           .def(py::init<const ProgramHandle&, std::uint64_t, const std::string&, const std::string&,
                         const std::string&, double, bool>(),
                py::arg("program"), py::arg("seed") = 1, py::arg("timing") = "cycle",
-               py::arg("energy_profile") = "sanafe", py::arg("reset") = "staggered",
+               py::arg("energy_profile") = "davies2018", py::arg("reset") = "staggered",
                py::arg("action_noise") = 0.0, py::arg("full_precision_rates") = false)
           .def("act_on_spikes", &Controller::ActOnSpikes, py::arg("spikes"), R"doc(
 One inference on explicit input spikes: integer numpy array (T, num_inputs) of

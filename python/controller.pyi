@@ -4,7 +4,7 @@ class Controller:
         program: Program,
         seed: int = 1,
         timing: str = "cycle",
-        energy_profile: str = "sanafe",
+        energy_profile: str = "davies2018",
         reset: str = "staggered",
         action_noise: float = 0.0,
         full_precision_rates: bool = False,

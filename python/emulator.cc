@@ -269,7 +269,7 @@ report: dict with the figures of `loihi-emu run --report REPORT.json`: inference
       });
 
   py::class_<Emulator>(m, "Emulator", R"doc(
-Emulator(program, timing="cycle", energy_profile="sanafe", threads=1, reset="staggered",
+Emulator(program, timing="cycle", energy_profile="davies2018", threads=1, reset="staggered",
          board="kapoho_bay")
 
 Runs a Program on the emulated Loihi chip bit-exactly, as `loihi-emu run --spikes`
@@ -277,9 +277,9 @@ does, with event counters, the cycle-level timing model and the energy model.
 
 program: the Program to run (sddpg_loihi.compile or Program.load).
 timing: "cycle" (chip time from the cycle-level timing model) or "functional"
-  (counters and energy only; identical spikes, chip time reported as 0).
-energy_profile: "sanafe" (SANA-FE's Loihi figures) or "davies2018" (Davies et al.
-  2018), the per-event energies the chip energy is modelled with.
+  (counters and energy only; identical spikes, no chip time modelled).
+energy_profile: "davies2018" (Davies et al. 2018; the default, as for loihi-emu) or
+  "sanafe" (SANA-FE's Loihi figures), the per-event energies the chip energy is modelled with.
 threads: emulator threads; 1 (this engine runs one thread per Emulator).
 reset: host reset policy: "staggered" (the compiled per-layer resets, each
   inference starts from zero like the float model), "epoch" (clear all at the end
@@ -290,8 +290,9 @@ Raises ValueError for an unknown option or a program without a schedule.
 )doc")
       .def(py::init<const ProgramHandle&, const std::string&, const std::string&, int,
                     const std::string&, const std::string&>(),
-           py::arg("program"), py::arg("timing") = "cycle", py::arg("energy_profile") = "sanafe",
-           py::arg("threads") = 1, py::arg("reset") = "staggered", py::arg("board") = "kapoho_bay")
+           py::arg("program"), py::arg("timing") = "cycle",
+           py::arg("energy_profile") = "davies2018", py::arg("threads") = 1,
+           py::arg("reset") = "staggered", py::arg("board") = "kapoho_bay")
       .def("run", &Emulator::Run, py::arg("events"), R"doc(
 Runs one inference per sample and returns a RunResult (counts, trace, report).
 

@@ -11,7 +11,7 @@ class Emulator:
         self,
         program: Program,
         timing: str = "cycle",
-        energy_profile: str = "sanafe",
+        energy_profile: str = "davies2018",
         threads: int = 1,
         reset: str = "staggered",
         board: str = "kapoho_bay",

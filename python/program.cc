@@ -19,8 +19,7 @@ namespace {
 
 ProgramHandle FromBytes(std::span<const std::uint8_t> bytes, const std::string& name) {
   ir::Program program = ValueOrThrow(formats::ParseProgram(bytes, name));
-  return ProgramHandle{std::make_shared<const ir::Program>(std::move(program)), name,
-                       std::nullopt};
+  return ProgramHandle{std::make_shared<const ir::Program>(std::move(program)), name, std::nullopt};
 }
 
 ProgramHandle Load(const std::filesystem::path& file) {
@@ -29,8 +28,8 @@ ProgramHandle Load(const std::filesystem::path& file) {
     py::gil_scoped_release release;
     return formats::ReadProgramFile(path);
   }();
-  return ProgramHandle{std::make_shared<const ir::Program>(ValueOrThrow(std::move(read))),
-                       path, std::nullopt};
+  return ProgramHandle{std::make_shared<const ir::Program>(ValueOrThrow(std::move(read))), path,
+                       std::nullopt};
 }
 
 py::bytes ToBytes(const ProgramHandle& p) {

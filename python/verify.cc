@@ -6,9 +6,9 @@
 #include "arrays.h"
 #include "bindings.h"
 #include "errors.h"
+#include "sddpg/fidelity/verify.h"
 #include "sddpg/formats/nir.h"
 #include "sddpg/formats/traces.h"
-#include "sddpg/fidelity/verify.h"
 
 namespace py = pybind11;
 

@@ -46,6 +46,7 @@ RunRecorder::RunRecorder(const ir::Program& program, const Controller& controlle
     : controller_(controller), timing_(timing), sddpg_actor_(IsSddpgActor(program)) {
   timesteps_ = static_cast<int>(program.schedule->timesteps);
   epoch_steps_ = static_cast<int>(program.schedule->epoch_length);
+  reset_policy_ = std::string(x86_host::ResetPolicyName(controller.config().reset));
 }
 
 void RunRecorder::EndInference(const ActResult& result) {

@@ -29,7 +29,7 @@ def main():
     parser.add_argument("--bias", default=MODELS / "sddpg_t5_bias.p", type=Path)
     parser.add_argument("--states", type=Path, help="STATES.csv (p0..p23); default: random")
     parser.add_argument("--count", type=int, default=50, help="random states to make")
-    parser.add_argument("--energy-profile", default="sanafe", choices=["sanafe", "davies2018"])
+    parser.add_argument("--energy-profile", default="davies2018", choices=["sanafe", "davies2018"])
     args = parser.parse_args()
 
     program = sl.compile(args.weights, args.bias)

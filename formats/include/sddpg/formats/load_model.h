@@ -16,8 +16,7 @@ namespace sddpg::formats {
 // actor, its format detected from content unless `format` ("sddpg", "torch"
 // or "nir") is given; a NIR file is read with `nir_dt_s` seconds per step.
 StatusOr<ir::SanModel> LoadSpikingModel(const std::vector<std::string>& paths,
-                                             const std::string& format, int timesteps,
-                                             double nir_dt_s);
+                                        const std::string& format, int timesteps, double nir_dt_s);
 
 }  // namespace sddpg::formats
 

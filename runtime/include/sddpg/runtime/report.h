@@ -109,6 +109,7 @@ class RunRecorder {
   TimingMode timing_;
   bool sddpg_actor_ = false;
   int timesteps_ = 0, epoch_steps_ = 0, inferences_ = 0;
+  std::string reset_policy_;
   double chip_us_ = 0;
 };
 
