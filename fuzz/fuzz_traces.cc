@@ -13,6 +13,7 @@
 namespace {
 
 using namespace sddpg::formats;  // NOLINT: a fuzz driver, not library code
+using sddpg::ir::ActionRow;
 
 [[noreturn]] void Fail(const char* what, const sddpg::Status& status) {
   std::fprintf(stderr, "fuzz_traces: %s: %s\n", what, status.ToString().c_str());
