@@ -194,7 +194,6 @@ std::uint64_t PackedSizeBound(const Program& p) {
 
 }  // namespace
 
-
 StatusOr<std::vector<std::uint8_t>> SerializeProgram(const Program& program) {
   RETURN_IF_ERROR(ir::ValidateProgram(program));
   const std::uint64_t bound = PackedSizeBound(program);

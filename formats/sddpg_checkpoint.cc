@@ -69,9 +69,9 @@ StatusOr<ir::SanModel> ParseSddpgCheckpoint(std::span<const std::uint8_t> weight
 }
 
 StatusOr<ir::SanModel> SddpgModelFromArrays(std::span<const NdArray* const> weights,
-                                        const std::string& weights_name,
-                                        std::span<const NdArray* const> biases,
-                                        const std::string& bias_name, int timesteps) {
+                                            const std::string& weights_name,
+                                            std::span<const NdArray* const> biases,
+                                            const std::string& bias_name, int timesteps) {
   RETURN_IF_ERROR(CheckRanks(weights, weights_name, 2));
   RETURN_IF_ERROR(CheckRanks(biases, bias_name, 1));
   if (weights.size() != biases.size()) {

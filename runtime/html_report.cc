@@ -245,8 +245,7 @@ ordered_json TraceJson(const RunTrace& t) {
 
 }  // namespace
 
-std::vector<LayerEnergy> ComputeLayerEnergy(const ir::Program& program,
-                                            const RunSummary& summary,
+std::vector<LayerEnergy> ComputeLayerEnergy(const ir::Program& program, const RunSummary& summary,
                                             const loihi::EnergyProfile& profile,
                                             const loihi::BoardProfile& board) {
   std::vector<LayerEnergy> groups;

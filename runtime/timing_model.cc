@@ -198,8 +198,7 @@ struct TimingModel::Impl {
           "TimingModel: the engine has " + std::to_string(engine.num_cores()) + " cores and " +
           std::to_string(engine.num_compartments()) +
           " compartments; the timing model's program has " + std::to_string(core_id.size()) +
-          " and " + std::to_string(total_compartments) +
-          ". Create both from the same Program.");
+          " and " + std::to_string(total_compartments) + ". Create both from the same Program.");
     }
     const std::span<const CoreCounters> c = engine.counters();
     for (std::size_t k = 0; k < core_id.size(); ++k) {

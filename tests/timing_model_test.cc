@@ -778,8 +778,7 @@ TEST(TimingModelTest, RejectsBadInputs) {
   const ir::Program other = IdleTiles(3);
   Engine e3 = MakeEngine(other);
   e3.Step();
-  EXPECT_STATUS(t.Observe(e3), StatusCode::kInvalidArgument,
-                "Create both from the same Program");
+  EXPECT_STATUS(t.Observe(e3), StatusCode::kInvalidArgument, "Create both from the same Program");
 
   EXPECT_STATUS(PerInference(t.totals(), 0).status(), StatusCode::kInvalidArgument,
                 "inferences is 0");

@@ -331,8 +331,7 @@ void Trainer::Update() {
 }
 
 namespace {
-std::vector<ir::DenseLayer> LayersOf(const ParameterLayout& layout,
-                                          std::span<const float> params) {
+std::vector<ir::DenseLayer> LayersOf(const ParameterLayout& layout, std::span<const float> params) {
   std::vector<ir::DenseLayer> out;
   for (std::size_t k = 0; k < layout.layers().size(); ++k) {
     const LayerSlot& s = layout.layers()[k];

@@ -19,11 +19,11 @@
 #include "sddpg/formats/traces.h"
 #include "sddpg/nav/evaluation.h"
 #include "sddpg/nav/nav_controller.h"
-#include "sddpg/sim/episodes.h"
-#include "sddpg/sim/world.h"
 #include "sddpg/runtime/html_report.h"
 #include "sddpg/runtime/report.h"
 #include "sddpg/runtime/run_trace.h"
+#include "sddpg/sim/episodes.h"
+#include "sddpg/sim/world.h"
 #include "sddpg/x86_host/host_model.h"
 
 namespace {

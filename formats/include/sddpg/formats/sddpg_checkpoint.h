@@ -28,12 +28,12 @@ StatusOr<ir::SanModel> ParseSddpgCheckpoint(std::span<const std::uint8_t> weight
 // float32. Every check and message of ParseSddpgCheckpoint applies; the
 // provenance format is "sddpg-arrays".
 StatusOr<ir::SanModel> SddpgModelFromArrays(std::span<const NdArray* const> weights,
-                                        const std::string& weights_name,
-                                        std::span<const NdArray* const> biases,
-                                        const std::string& bias_name, int timesteps = 5);
+                                            const std::string& weights_name,
+                                            std::span<const NdArray* const> biases,
+                                            const std::string& bias_name, int timesteps = 5);
 
 StatusOr<ir::SanModel> ReadSddpgCheckpoint(const std::string& weights_path,
-                                       const std::string& bias_path, int timesteps = 5);
+                                           const std::string& bias_path, int timesteps = 5);
 
 }  // namespace sddpg::formats
 

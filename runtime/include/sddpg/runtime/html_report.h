@@ -65,8 +65,7 @@ struct LayerEnergy {
   bool exact = true;
 };
 // Per inference (the summary's counters divided by its inferences).
-std::vector<LayerEnergy> ComputeLayerEnergy(const ir::Program& program,
-                                            const RunSummary& summary,
+std::vector<LayerEnergy> ComputeLayerEnergy(const ir::Program& program, const RunSummary& summary,
                                             const loihi::EnergyProfile& profile,
                                             const loihi::BoardProfile& board);
 
