@@ -1,0 +1,120 @@
+#include "sddpg/formats/nir.h"
+
+#include <cctype>
+#include <cmath>
+#include <set>
+
+#include "nir_hdf5.h"
+#include "sddpg/base/file_util.h"
+
+namespace sddpg::formats {
+namespace {
+
+using namespace nir_detail;  // NOLINT: the exporter's own internals
+
+bool SafeNodeName(const std::string& s) {
+  if (s.empty() || s.size() > 64) return false;
+  for (char c : s) {
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-')) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+StatusOr<std::vector<std::uint8_t>> SerializeNirModel(const SanModel& model,
+                                                      const NirExportOptions& options) {
+  RETURN_IF_ERROR(model.Validate());
+  if (!(options.dt_s > 0 && std::isfinite(options.dt_s))) {
+    return InvalidArgumentError("--nir-dt " + Num(options.dt_s) + " must be a time step > 0 s");
+  }
+  for (std::size_t k = 0; k < model.layers.size(); ++k) {
+    const LifParams& n = model.layers[k].neuron;
+    if (n.current_decay >= 1.0f || n.voltage_decay >= 1.0f) {
+      return InvalidArgumentError(
+          "layer " + std::to_string(k) + ": decay d_c = " + Num(n.current_decay) +
+          ", d_v = " + Num(n.voltage_decay) + "; a decay of 1 needs an infinite NIR time constant");
+    }
+  }
+  SilenceHdf5();
+  Hid access(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
+  if (!access.ok() || H5Pset_fapl_core(access.get(), 1 << 20, 0) < 0) {
+    return InternalError("writing NIR: cannot set up an in-memory HDF5 file (" + Hdf5Error() + ")");
+  }
+  Hid file(H5Fcreate("nir-export", H5F_ACC_TRUNC, H5P_DEFAULT, access.get()), H5Fclose);
+  if (!file.ok()) return InternalError("writing NIR: cannot create the file (" + Hdf5Error() + ")");
+  Writer w;
+  RETURN_IF_ERROR(w.String(file.get(), "version", kWrittenVersion));
+  ASSIGN_OR_RETURN(Hid root, w.Group(file.get(), "node"));
+  RETURN_IF_ERROR(w.String(root.get(), "type", "NIRGraph"));
+  ASSIGN_OR_RETURN(Hid nodes, w.Group(root.get(), "nodes"));
+
+  // Node names: each Affine after its layer (SDDPG "layer0" ...), each
+  // neuron node "lif<k>", made unique.
+  std::set<std::string> used = {"input", "output"};
+  auto unique = [&used](std::string base) {
+    while (used.count(base) != 0) base += "_";
+    used.insert(base);
+    return base;
+  };
+  std::vector<std::pair<std::string, std::string>> edges;
+  std::string previous = "input";
+  RETURN_IF_ERROR(w.InputNode(nodes.get(), "input", model.num_inputs));
+  for (std::size_t k = 0; k < model.layers.size(); ++k) {
+    const SanLayer& layer = model.layers[k];
+    const std::string affine =
+        unique(SafeNodeName(layer.dense.name) ? layer.dense.name : "fc" + std::to_string(k));
+    const std::string lif = unique("lif" + std::to_string(k));
+    RETURN_IF_ERROR(w.Matrix(nodes.get(), affine, layer.dense, true));
+    const std::int64_t n = layer.dense.outputs;
+    if (!layer.recurrent.has_value()) {
+      RETURN_IF_ERROR(w.CubaLif(nodes.get(), lif, layer, options.dt_s));
+    } else {
+      // snnTorch's RSynaptic subgraph.
+      ASSIGN_OR_RETURN(Hid sub, w.Group(nodes.get(), lif));
+      RETURN_IF_ERROR(w.String(sub.get(), "type", "NIRGraph"));
+      ASSIGN_OR_RETURN(Hid inner, w.Group(sub.get(), "nodes"));
+      RETURN_IF_ERROR(w.InputNode(inner.get(), "input", n));
+      RETURN_IF_ERROR(w.CubaLif(inner.get(), "lif", layer, options.dt_s));
+      RETURN_IF_ERROR(w.Matrix(inner.get(), "w_rec", *layer.recurrent, false));
+      RETURN_IF_ERROR(w.OutputNode(inner.get(), "output", n));
+      RETURN_IF_ERROR(w.Edges(
+          sub.get(), {{"input", "lif"}, {"lif", "w_rec"}, {"w_rec", "lif"}, {"lif", "output"}}));
+      RETURN_IF_ERROR(w.Types(sub.get(), n, n, "input", "output"));
+    }
+    edges.emplace_back(previous, affine);
+    edges.emplace_back(affine, lif);
+    previous = lif;
+  }
+  edges.emplace_back(previous, "output");
+  RETURN_IF_ERROR(w.OutputNode(nodes.get(), "output", model.num_outputs()));
+  RETURN_IF_ERROR(w.Edges(root.get(), edges));
+  RETURN_IF_ERROR(w.Types(root.get(), model.num_inputs, model.num_outputs()));
+  {
+    ASSIGN_OR_RETURN(Hid meta, w.Group(root.get(), "metadata"));
+    RETURN_IF_ERROR(w.String(meta.get(), "exporter", kExporter));
+    RETURN_IF_ERROR(w.Doubles(meta.get(), "dt", {options.dt_s}, {}));
+    RETURN_IF_ERROR(w.Numbers(meta.get(), "timesteps", std::vector<std::int64_t>{model.timesteps},
+                              {}, H5T_STD_I64LE, H5T_NATIVE_INT64));
+  }
+  nodes = Hid();
+  root = Hid();
+  if (H5Fflush(file.get(), H5F_SCOPE_GLOBAL) < 0) {
+    return InternalError("writing NIR: cannot flush (" + Hdf5Error() + ")");
+  }
+  const ssize_t size = H5Fget_file_image(file.get(), nullptr, 0);
+  if (size <= 0) return InternalError("writing NIR: cannot size the image (" + Hdf5Error() + ")");
+  std::vector<std::uint8_t> bytes(static_cast<std::size_t>(size));
+  if (H5Fget_file_image(file.get(), bytes.data(), bytes.size()) != size) {
+    return InternalError("writing NIR: cannot copy the image (" + Hdf5Error() + ")");
+  }
+  return bytes;
+}
+
+Status WriteNirModel(const SanModel& model, const std::string& path,
+                     const NirExportOptions& options) {
+  ASSIGN_OR_RETURN(const std::vector<std::uint8_t> bytes, SerializeNirModel(model, options));
+  return WriteFileAtomically(path, bytes);
+}
+
+}  // namespace sddpg::formats
