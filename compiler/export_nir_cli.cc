@@ -8,18 +8,38 @@
 
 namespace sddpg::compiler {
 
-CLI::Option* AddNirDtOption(CLI::App* command, double* dt_s) {
-  return command
-      ->add_option("--nir-dt", *dt_s,
-                   "Time step in seconds that maps NIR's continuous time constants to per-step "
-                   "decays (d = 1 - dt/tau); NIR stores none. snnTorch exports with 1e-4.")
-      ->check(CLI::PositiveNumber)
+void AddNirOptions(CLI::App* command, NirCliArgs* args) {
+  args->dt_option =
+      command
+          ->add_option("--nir-dt", args->dt_s,
+                       "Time step in seconds that maps NIR's continuous time constants to "
+                       "per-step decays (d = 1 - dt/tau). A graph's /node/metadata/dt is used "
+                       "when present and this option is not given; else this default (snnTorch "
+                       "and the NIR paper's graphs use 1e-4).")
+          ->check(CLI::PositiveNumber)
+          ->capture_default_str();
+  command
+      ->add_option("--nir-reset", args->reset,
+                   "How the NIR graph's neurons reset after a spike, which NIR files do not "
+                   "record: zero (NIR's v = v_reset = 0, the chip's reset) or subtract "
+                   "(snnTorch's default v -= v_threshold, refused: no exact lowering). "
+                   "Recorded in the program's provenance.")
+      ->check(CLI::IsMember({"zero", "subtract"}))
       ->capture_default_str();
+}
+
+StatusOr<formats::NirImportOptions> NirCliArgs::ImportOptions(int timesteps) const {
+  formats::NirImportOptions nir;
+  nir.dt_s = dt_s;
+  nir.dt_explicit = dt_option != nullptr && dt_option->count() > 0;
+  nir.timesteps = timesteps;
+  ASSIGN_OR_RETURN(nir.reset, formats::ParseNirReset(reset));
+  return nir;
 }
 
 StatusOr<formats::SanModel> LoadSpikingModel(const std::vector<std::string>& paths,
                                              const std::string& format, int timesteps,
-                                             double nir_dt_s) {
+                                             const NirCliArgs& nir_args) {
   if (paths.empty()) return InvalidArgumentError("no checkpoint file given");
   formats::CheckpointOptions load;
   load.timesteps = timesteps;
@@ -36,9 +56,7 @@ StatusOr<formats::SanModel> LoadSpikingModel(const std::vector<std::string>& pat
       return InvalidArgumentError(paths[1] + ": a NIR model is one file; got " +
                                   std::to_string(paths.size()) + " files");
     }
-    formats::NirImportOptions nir;
-    nir.dt_s = nir_dt_s;
-    nir.timesteps = timesteps;
+    ASSIGN_OR_RETURN(const formats::NirImportOptions nir, nir_args.ImportOptions(timesteps));
     return formats::ReadNirModel(paths[0], nir);
   }
   ASSIGN_OR_RETURN(formats::ActorModel actor, formats::LoadActorCheckpoint(paths, load));
@@ -68,23 +86,23 @@ CLI::App* AddExportNirCommand(CLI::App& app, ExportNirArgs* args) {
                    "T, recorded in the file's metadata (NIR itself has no T)")
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();
-  AddNirDtOption(command, &args->nir_dt_s);
+  AddNirOptions(command, &args->nir);
   command->add_flag("-q,--quiet", args->quiet, "Print nothing on success");
   return command;
 }
 
 Status RunExportNir(const ExportNirArgs& args, std::ostream& out) {
   ASSIGN_OR_RETURN(const formats::SanModel model,
-                   LoadSpikingModel(args.inputs, args.format, args.timesteps, args.nir_dt_s));
+                   LoadSpikingModel(args.inputs, args.format, args.timesteps, args.nir));
   formats::NirExportOptions options;
-  options.dt_s = args.nir_dt_s;
+  options.dt_s = args.nir.dt_s;
   Status written = formats::WriteNirModel(model, args.output, options);
   if (!written.ok()) return written.WithContext(args.output);
   if (!args.quiet) {
     int recurrent = 0;
     for (const auto& layer : model.layers) recurrent += layer.recurrent.has_value() ? 1 : 0;
     char dt[32];
-    std::snprintf(dt, sizeof(dt), "%g", args.nir_dt_s);
+    std::snprintf(dt, sizeof(dt), "%g", args.nir.dt_s);
     out << "wrote " << args.output << ": NIR graph " << model.ShapeString() << ", "
         << model.layers.size() << " CubaLIF layer(s)"
         << (recurrent > 0 ? " (" + std::to_string(recurrent) + " recurrent)" : std::string())

@@ -14,33 +14,41 @@
 
 namespace sddpg::compiler {
 
+// --nir-dt and --nir-reset, shared by every command that reads NIR.
+struct NirCliArgs {
+  double dt_s = formats::kDefaultNirDtSeconds;
+  std::string reset = "zero";
+  CLI::Option* dt_option = nullptr;  // set by AddNirOptions; counts an explicit --nir-dt
+  // The import options for T = `timesteps`; InvalidArgument for a bad --nir-reset.
+  StatusOr<formats::NirImportOptions> ImportOptions(int timesteps) const;
+};
+void AddNirOptions(CLI::App* command, NirCliArgs* args);
+
 struct ExportNirArgs {
   std::vector<std::string> inputs;  // WEIGHTS.p BIAS.p, MODEL.pt or MODEL.nir
   std::string output;
   std::string format;  // "" detects from content
   int timesteps = 5;
-  double nir_dt_s = formats::kDefaultNirDtSeconds;
+  NirCliArgs nir;
   bool quiet = false;
 };
 
 // Adds --nir-dt (seconds, > 0) bound to `dt_s` to `command`.
-CLI::Option* AddNirDtOption(CLI::App* command, double* dt_s);
-
 // Registers `export-nir` on `app`; the returned subcommand's parsed() says
 // whether to run RunExportNirCommand.
 CLI::App* AddExportNirCommand(CLI::App& app, ExportNirArgs* args);
 
-// Loads the checkpoint as a spiking actor (a NIR file with `args.nir_dt_s`),
+// Loads the checkpoint as a spiking actor (a NIR file with `args.nir`),
 // writes it as NIR, prints one line to `out`. On error nothing is written.
 Status RunExportNir(const ExportNirArgs& args, std::ostream& out);
 // RunExportNir with the error printed to stderr; the process exit code.
 int RunExportNirCommand(const ExportNirArgs& args);
 
 // The checkpoint as a spiking actor, as `sddpgc compile` reads it, except
-// that a NIR file (detected, or `format` "nir") is read with `nir_dt_s`.
+// that a NIR file (detected, or `format` "nir") is read with `nir`'s dt and reset.
 StatusOr<formats::SanModel> LoadSpikingModel(const std::vector<std::string>& paths,
                                              const std::string& format, int timesteps,
-                                             double nir_dt_s);
+                                             const NirCliArgs& nir);
 
 }  // namespace sddpg::compiler
 

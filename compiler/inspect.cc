@@ -175,6 +175,7 @@ Status RunInspect(const std::vector<std::string>& paths, const InspectOptions& o
     formats::CheckpointOptions checkpoint_options;
     checkpoint_options.timesteps = options.timesteps;
     checkpoint_options.format = format;
+    checkpoint_options.nir = options.nir;
     ASSIGN_OR_RETURN(const formats::ActorModel model,
                      formats::LoadActorCheckpoint(group, checkpoint_options));
     // Neither the SDDPG pickles nor a state_dict stores T.

@@ -7,13 +7,15 @@
 #include <vector>
 
 #include "sddpg/base/status.h"
+#include "sddpg/formats/nir.h"
 
 namespace sddpg::compiler {
 
 struct InspectOptions {
   bool json = false;
   int timesteps = 5;
-  std::string format;  // "" = detect from content
+  std::string format;             // "" = detect from content
+  formats::NirImportOptions nir;  // for .nir files (timesteps from above)
 };
 
 // Groups the paths (a pickle pair counts as one checkpoint), then prints one

@@ -33,13 +33,13 @@ struct CompileArgs {
   bool quiet = false;
   std::string verify_states;  // --verify STATES.csv
   int verify_limit = 1000;
-  double nir_dt_s = sddpg::formats::kDefaultNirDtSeconds;  // --nir-dt for a .nir input
+  compiler::NirCliArgs nir;  // --nir-dt, --nir-reset for a .nir input
 };
 
 Status RunCompile(const CompileArgs& args, bool* verify_failed) {
   ASSIGN_OR_RETURN(
       const formats::SanModel model,
-      compiler::LoadSpikingModel(args.inputs, args.format, args.options.timesteps, args.nir_dt_s));
+      compiler::LoadSpikingModel(args.inputs, args.format, args.options.timesteps, args.nir));
   auto compiled = compiler::Compile(model, args.options);
   if (!compiled.ok()) {
     return compiled.status().WithContext(
@@ -158,7 +158,7 @@ int main(int argc, char** argv) {
                     "Leave the source files, their format and the import conversions out of the "
                     "program, so that one network compiles to the same bytes from any file "
                     "format (e.g. the SDDPG pickles and their NIR export)");
-  compiler::AddNirDtOption(compile, &compile_args.nir_dt_s);
+  compiler::AddNirOptions(compile, &compile_args.nir);
   compiler::ExportNirArgs export_nir_args;
   CLI::App* export_nir = compiler::AddExportNirCommand(app, &export_nir_args);
   compiler::ConvertArgs convert_args;
@@ -236,7 +236,7 @@ int main(int argc, char** argv) {
                    "inferences than this fraction")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
-  compiler::AddNirDtOption(verify, &verify_args.nir_dt_s);
+  compiler::AddNirOptions(verify, &verify_args.nir);
   verify->add_flag("--json", verify_args.json, "Print the report as JSON instead of tables");
   verify->add_option("--report", verify_args.report_path, "Also write the JSON report here");
 
@@ -262,6 +262,8 @@ int main(int argc, char** argv) {
       ->add_option("--format", inspect_options.format,
                    "Override content detection: sddpg, torch, nir or lnet")
       ->check(CLI::IsMember({"sddpg", "torch", "nir", "lnet"}));
+  compiler::NirCliArgs inspect_nir;
+  compiler::AddNirOptions(inspect, &inspect_nir);
 
   try {
     app.parse(argc, argv);
@@ -290,6 +292,12 @@ int main(int argc, char** argv) {
     if (!passed) return compiler::kVerifyFailedExitCode;
   }
   if (inspect->parsed()) {
+    auto nir = inspect_nir.ImportOptions(inspect_options.timesteps);
+    if (!nir.ok()) {
+      std::cerr << "sddpgc inspect: error: " << nir.status().message() << "\n";
+      return 1;
+    }
+    inspect_options.nir = *nir;
     const Status status = sddpg::compiler::RunInspect(inspect_paths, inspect_options, std::cout);
     if (!status.ok()) {
       std::cerr << "sddpgc inspect: error: " << status.message() << "\n";

@@ -12,7 +12,7 @@ namespace sddpg::compiler {
 Status RunVerify(const VerifyArgs& args, std::ostream& out, bool* passed) {
   ASSIGN_OR_RETURN(const formats::Program program, formats::ReadProgramFile(args.program_path));
   const int timesteps = static_cast<int>(program.schedule->timesteps);
-  auto model = LoadSpikingModel(args.checkpoint, args.format, timesteps, args.nir_dt_s);
+  auto model = LoadSpikingModel(args.checkpoint, args.format, timesteps, args.nir);
   if (!model.ok()) return model.status();
   ASSIGN_OR_RETURN(const formats::StatesTrace states,
                    formats::ReadStatesCsv(args.states_path, static_cast<int>(program.num_inputs)));

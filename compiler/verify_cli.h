@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "export_nir_cli.h"
 #include "sddpg/base/status.h"
 #include "sddpg/formats/lnet.h"
 #include "sddpg/formats/nir.h"
@@ -23,7 +24,7 @@ struct VerifyArgs {
   std::string program_path;
   std::vector<std::string> checkpoint;
   std::string format;
-  double nir_dt_s = formats::kDefaultNirDtSeconds;  // for a .nir checkpoint
+  NirCliArgs nir;  // for a .nir checkpoint
   std::string states_path;
   std::string report_path;  // JSON copy of the report
   bool json = false;        // print JSON instead of tables

@@ -99,7 +99,7 @@ StatusOr<ActorModel> LoadActorCheckpoint(const std::vector<std::string>& paths,
         return InvalidArgumentError(paths[1] + ": a NIR model is one file; got " +
                                     std::to_string(paths.size()) + " files");
       }
-      NirImportOptions nir;
+      NirImportOptions nir = options.nir;
       nir.timesteps = options.timesteps;
       ASSIGN_OR_RETURN(SanModel model, ReadNirModel(paths[0], nir));
       return ActorModel(std::move(model));

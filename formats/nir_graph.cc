@@ -6,7 +6,10 @@
 
 namespace sddpg::formats::nir_detail {
 
-bool IsNeuronType(const std::string& t) { return t == "CubaLIF" || t == "LIF" || t == "IF"; }
+bool IsNeuronType(const std::string& t) {
+  return t == "CubaLIF" || t == "LIF" || t == "IF" || t == "Threshold" || t == "LI" ||
+         t == "CubaLI";
+}
 
 namespace {
 
@@ -66,6 +69,33 @@ class GraphReader {
     }
     if (type == "Linear") return numeric("weight");
     if (type == "Scale") return numeric("scale");
+    if (type == "Conv1d" || type == "Conv2d") {
+      RETURN_IF_ERROR(numeric("weight"));
+      for (const char* p : {"bias", "stride", "padding", "dilation", "groups", "input_shape"}) {
+        RETURN_IF_ERROR(optional(p));
+      }
+      return OkStatus();
+    }
+    if (type == "SumPool2d" || type == "AvgPool2d") {
+      RETURN_IF_ERROR(numeric("kernel_size"));
+      for (const char* p : {"stride", "padding"}) RETURN_IF_ERROR(optional(p));
+      return OkStatus();
+    }
+    if (type == "Flatten") {
+      for (const char* p : {"start_dim", "end_dim"}) RETURN_IF_ERROR(optional(p));
+      return OkStatus();
+    }
+    if (type == "Delay") {
+      RETURN_IF_ERROR(optional("delay"));
+      const auto d = node->params.find("delay");
+      const std::string value =
+          d == node->params.end() || d->second.size() == 0 ? "?" : Num(d->second.values[0]);
+      return UnimplementedError(
+          r_.file() + ": node '" + node->name + "' (Delay, delay = " + value +
+          " s at element 0): synaptic delays beyond the chip's one step per hop are not "
+          "lowered by sddpgc (the emulator has no delay ring); remove the Delay or fold it "
+          "into the input timing");
+    }
     if (IsNeuronType(type)) {
       if (type == "CubaLIF") {
         for (const char* p : {"tau_syn", "tau_mem", "r", "v_leak", "v_threshold"}) {
@@ -74,8 +104,16 @@ class GraphReader {
         RETURN_IF_ERROR(optional("w_in"));
       } else if (type == "LIF") {
         for (const char* p : {"tau", "r", "v_leak", "v_threshold"}) RETURN_IF_ERROR(numeric(p));
-      } else {
+      } else if (type == "IF") {
         for (const char* p : {"r", "v_threshold"}) RETURN_IF_ERROR(numeric(p));
+      } else if (type == "Threshold") {
+        return numeric("threshold");
+      } else if (type == "LI") {
+        for (const char* p : {"tau", "r", "v_leak"}) RETURN_IF_ERROR(numeric(p));
+        return OkStatus();
+      } else {  // CubaLI
+        for (const char* p : {"tau_syn", "tau_mem", "r", "v_leak"}) RETURN_IF_ERROR(numeric(p));
+        return optional("w_in");
       }
       RETURN_IF_ERROR(optional("v_reset"));
       return CheckResetMechanism(group, *node);

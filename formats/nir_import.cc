@@ -12,6 +12,7 @@
 #include "nir_discretise.h"
 #include "nir_graph.h"
 #include "nir_hdf5.h"
+#include "nir_linear.h"
 #include "sddpg/base/file_util.h"
 #include "sddpg/formats/nir.h"
 
@@ -26,9 +27,11 @@ struct Connection {
   int source = -1;
   std::vector<int> chain;  // synapse nodes, source side first
   int rows = 0, cols = 0;
-  std::vector<double> matrix;  // rows x cols
-  std::vector<double> bias;    // rows
-  bool float32 = true;         // every value came from float32 data unchanged
+  std::vector<double> matrix;      // rows x cols
+  std::vector<double> bias;        // rows
+  bool float32 = true;             // every value came from float32 data unchanged
+  std::int64_t nonzero = 0;        // entries of the composed map (a convolution's synapses)
+  std::vector<std::string> notes;  // convolutions and poolings folded in
   std::string Describe(const std::vector<FlatNode>& nodes) const {
     std::string out = "'" + nodes[source].name + "'";
     for (int c : chain) out += " -> '" + nodes[c].name + "'";
@@ -48,8 +51,13 @@ std::int64_t ShapeProduct(const Array& shape) {
 
 class ChainBuilder {
  public:
-  ChainBuilder(const std::string& file, const NirImportOptions& options, Flattener& flat)
-      : file_(file), options_(options), nodes_(flat.nodes), edges_(flat.edges) {}
+  ChainBuilder(const std::string& file, const NirImportOptions& options, bool dt_from_metadata,
+               Flattener& flat)
+      : file_(file),
+        options_(options),
+        dt_from_metadata_(dt_from_metadata),
+        nodes_(flat.nodes),
+        edges_(flat.edges) {}
 
   StatusOr<SanModel> Build(const std::string& version) {
     RETURN_IF_ERROR(EliminatePassNodes());
@@ -115,17 +123,42 @@ class ChainBuilder {
                      "positive integers within the limit");
     }
     sizes_.assign(n, 0);
+    shapes_.assign(n, {});
     sizes_[input] = num_inputs;
+    for (double d : input_shape.values) shapes_[input].push_back(static_cast<std::int64_t>(d));
     for (int i : neurons) {
       ASSIGN_OR_RETURN(sizes_[i], NeuronSize(i));
     }
 
-    // Every connection into every neuron node.
+    // Every connection into every neuron node. A neuron node whose
+    // parameters are all scalars takes its size from its first connection
+    // whose source size is known, so this settles in as many passes as the
+    // chain is long.
     std::map<int, std::vector<Connection>> into;
+    std::set<std::pair<int, int>> traced;
+    for (bool progress = true; progress;) {
+      progress = false;
+      for (int neuron : neurons) {
+        for (int p : preds_[neuron]) {
+          if (traced.count({p, neuron}) != 0) continue;
+          ASSIGN_OR_RETURN(const int source, SourceOf(p, neuron));
+          if (sizes_[source] < 1) continue;
+          StatusOr<Connection> c = Trace(p, neuron);
+          if (!c.ok()) return c.status();
+          if (sizes_[neuron] == 0) sizes_[neuron] = c->rows;
+          into[neuron].push_back(*std::move(c));
+          traced.insert({p, neuron});
+          progress = true;
+        }
+      }
+    }
     for (int neuron : neurons) {
       for (int p : preds_[neuron]) {
-        ASSIGN_OR_RETURN(Connection c, Trace(p, neuron));
-        into[neuron].push_back(std::move(c));
+        if (traced.count({p, neuron}) == 0) {
+          return Unsupported("node '" + nodes_[neuron].name +
+                             "': the size of its input cannot be determined (its source and all "
+                             "of the source's parameters are scalars)");
+        }
       }
     }
 
@@ -204,7 +237,12 @@ class ChainBuilder {
     model.provenance.source_files = {file_};
     model.provenance.conversions.push_back(
         "NIR " + version.substr(0, 32) + " graph discretised with dt = " + Num(options_.dt_s) +
-        " s (--nir-dt; NIR stores no time step), forward Euler, current before voltage");
+        (dt_from_metadata_ ? " s (from /node/metadata/dt)"
+                           : " s (--nir-dt; NIR stores no time step)") +
+        ", forward Euler, current before voltage");
+    model.provenance.conversions.push_back(
+        "reset after a spike: " + std::string(NirResetName(options_.reset)) +
+        " (--nir-reset; NIR files do not record it)");
     if (deduplicated_ > 0) {
       model.provenance.conversions.push_back("dropped " + std::to_string(deduplicated_) +
                                              " duplicate edge(s)");
@@ -286,29 +324,62 @@ class ChainBuilder {
     return nodes_[node].raw->params.at(name);
   }
 
-  // The neuron count: the length of v_threshold, which every parameter of
-  // the node must share.
-  StatusOr<std::int64_t> NeuronSize(int node) const {
+  // The neuron count and shape: the shape of the node's largest parameter
+  // ((16, 16, 16) for a Sinabs IF after a convolution is 4096 neurons in
+  // row-major order). Parameters with one value are broadcast (a scalar
+  // beta in snnTorch, Norse's defaults); every other parameter must have the
+  // same count. 0 when every parameter is a scalar: the size then comes from
+  // the input.
+  StatusOr<std::int64_t> NeuronSize(int node) {
     const RawNode& raw = *nodes_[node].raw;
-    const Array& vth = raw.params.at("v_threshold");
-    if (vth.shape.size() > 1) {
-      return Invalid("node '" + nodes_[node].name + "': v_threshold has shape " +
-                     ShapeText(vth.shape) + ", expected one value per neuron (N,)");
-    }
-    const std::int64_t size = vth.size();
-    if (size < 1) return Invalid("node '" + nodes_[node].name + "': v_threshold is empty");
+    const Array* largest = nullptr;
+    std::string largest_name;
     for (const auto& [name, a] : raw.params) {
-      if (a.shape.size() > 1 || a.size() != size) {
+      if (a.size() < 1) {
         return Invalid("node '" + nodes_[node].name + "' (" + raw.type + "): " + name +
-                       " has shape " + ShapeText(a.shape) + " but v_threshold has " +
-                       ShapeText(vth.shape) + "; every parameter must have one value per neuron");
+                       " is empty");
+      }
+      if (largest == nullptr || a.size() > largest->size()) {
+        largest = &a;
+        largest_name = name;
       }
     }
-    return size;
+    if (largest == nullptr || largest->size() == 1) return 0;
+    for (const auto& [name, a] : raw.params) {
+      if (a.size() != 1 && a.size() != largest->size()) {
+        return Invalid("node '" + nodes_[node].name + "' (" + raw.type + "): " + name +
+                       " has shape " + ShapeText(a.shape) + " but " + largest_name + " has " +
+                       ShapeText(largest->shape) +
+                       "; every parameter must have one value per neuron (or one for all)");
+      }
+    }
+    shapes_[node] = largest->shape;
+    return largest->size();
+  }
+
+  // Parameter `name` of neuron n, broadcasting a scalar.
+  double At(int node, const std::string& name, std::int64_t n) const {
+    const Array& a = Param(node, name);
+    return a.values[a.size() == 1 ? 0 : static_cast<std::size_t>(n)];
+  }
+
+  // The neuron node or Input that `first` (a predecessor of `neuron`) reads
+  // through synapse nodes.
+  StatusOr<int> SourceOf(int first, int neuron) const {
+    int cur = first;
+    for (std::size_t steps = 0; nodes_[cur].kind == Kind::kSynapse; ++steps) {
+      if (steps > nodes_.size()) {
+        return Unsupported("the synapse nodes before '" + nodes_[neuron].name +
+                           "' form a cycle without a neuron");
+      }
+      cur = preds_[cur][0];
+    }
+    return cur;
   }
 
   // Walks back from `first` (a predecessor of `neuron`) through synapse
-  // nodes to a neuron node or the Input, composing the synapses.
+  // nodes to a neuron node or the Input, composing the synapses (every one
+  // is linear, nir_linear.h) into one weight matrix and bias.
   StatusOr<Connection> Trace(int first, int neuron) const {
     Connection c;
     int cur = first;
@@ -325,100 +396,45 @@ class ChainBuilder {
     }
     std::reverse(c.chain.begin(), c.chain.end());
     c.source = cur;
-    // Compose: an optional column scale (Scale nodes before the matrix), one
-    // Affine or Linear, then row scales (Scale nodes after it).
-    std::int64_t dim = sizes_[cur];
+    if (sizes_[cur] < 1) return InternalError("'" + nodes_[cur].name + "' has no size yet");
+    std::vector<std::int64_t> shape = shapes_[cur];
+    if (shape.empty()) shape = {sizes_[cur]};
+    LinearMap map = IdentityMap(shape);
     std::string feeding = nodes_[cur].name;
-    std::vector<double> col_scale(static_cast<std::size_t>(dim), 1.0);
-    bool have_matrix = false;
-    std::string matrix_node;
     for (int s : c.chain) {
       const RawNode& raw = *nodes_[s].raw;
-      const std::string who = "node '" + nodes_[s].name + "' (" + raw.type + ")";
-      if (raw.type == "Scale") {
-        const Array& scale = raw.params.at("scale");
-        if (scale.shape.size() > 1 || scale.size() != dim) {
-          return Invalid(who + ": scale has shape " + ShapeText(scale.shape) +
-                         " but its input has " + std::to_string(dim) + " values");
-        }
-        c.float32 = c.float32 && scale.float32;
-        for (std::int64_t i = 0; i < dim; ++i) {
-          const double s_i = scale.values[static_cast<std::size_t>(i)];
-          if (!have_matrix) {
-            col_scale[static_cast<std::size_t>(i)] *= s_i;
-          } else {
-            for (int j = 0; j < c.cols; ++j)
-              c.matrix[static_cast<std::size_t>(i) * c.cols + j] *= s_i;
-            c.bias[static_cast<std::size_t>(i)] *= s_i;
-          }
-          if (s_i != 1.0) c.float32 = false;
-        }
-        feeding = nodes_[s].name;
-        continue;
-      }
-      if (have_matrix) {
-        return Unsupported(who + " follows '" + matrix_node + "' on the path into '" +
-                           nodes_[neuron].name +
-                           "'; sddpgc maps one Affine or Linear per connection");
-      }
-      const Array& weight = raw.params.at("weight");
-      if (weight.shape.size() != 2) {
-        return Invalid(who + ": weight has shape " + ShapeText(weight.shape) +
-                       ", expected (out, in)");
-      }
-      if (weight.shape[1] != dim) {
-        return Invalid(who + ": weight has shape " + ShapeText(weight.shape) + ", so it takes " +
-                       std::to_string(weight.shape[1]) + " inputs, but '" + feeding + "' gives " +
-                       std::to_string(dim));
-      }
-      c.rows = static_cast<int>(weight.shape[0]);
-      c.cols = static_cast<int>(dim);
-      c.matrix = weight.values;
-      c.float32 = c.float32 && weight.float32;
-      for (int i = 0; i < c.rows; ++i) {
-        for (int j = 0; j < c.cols; ++j) {
-          if (col_scale[static_cast<std::size_t>(j)] != 1.0) {
-            c.matrix[static_cast<std::size_t>(i) * c.cols + j] *=
-                col_scale[static_cast<std::size_t>(j)];
-          }
-        }
-      }
-      c.bias.assign(static_cast<std::size_t>(c.rows), 0.0);
-      if (raw.type == "Affine") {
-        const Array& bias = raw.params.at("bias");
-        if (bias.shape.size() != 1 || bias.size() != c.rows) {
-          return Invalid(who + ": bias has shape " + ShapeText(bias.shape) + ", expected (" +
-                         std::to_string(c.rows) + ",) to match weight " + ShapeText(weight.shape));
-        }
-        c.bias = bias.values;
-        c.float32 = c.float32 && bias.float32;
-      }
-      have_matrix = true;
-      matrix_node = nodes_[s].name;
-      dim = c.rows;
+      RETURN_IF_ERROR(
+          ApplyNode(raw, file_, "node '" + nodes_[s].name + "' (" + raw.type + ")", &map));
       feeding = nodes_[s].name;
     }
-    if (!have_matrix) {
-      // Spikes straight into the neurons: the identity, times any scales.
-      if (dim * dim > kMaxElementsPerDataset) {
-        return Unsupported("'" + feeding + "' feeds '" + nodes_[neuron].name +
-                           "' without a weight matrix, and its identity matrix of " +
-                           std::to_string(dim) + " x " + std::to_string(dim) +
-                           " is over the limit of " + std::to_string(kMaxElementsPerDataset) +
-                           " weights");
-      }
-      c.rows = c.cols = static_cast<int>(dim);
-      c.matrix.assign(static_cast<std::size_t>(dim * dim), 0.0);
-      for (std::int64_t i = 0; i < dim; ++i) {
-        c.matrix[static_cast<std::size_t>(i * dim + i)] = col_scale[static_cast<std::size_t>(i)];
-      }
-      c.bias.assign(static_cast<std::size_t>(dim), 0.0);
+    if (!map.has_matrix && map.size() * map.cols > kMaxElementsPerDataset) {
+      return Unsupported("'" + feeding + "' feeds '" + nodes_[neuron].name +
+                         "' without a weight matrix, and its identity matrix of " +
+                         std::to_string(map.size()) + " x " + std::to_string(map.cols) +
+                         " is over the limit of " + std::to_string(kMaxElementsPerDataset) +
+                         " weights");
     }
-    if (c.rows != sizes_[neuron]) {
-      return Invalid("'" + (c.chain.empty() ? nodes_[cur].name : nodes_[c.chain.back()].name) +
-                     "' gives " + std::to_string(c.rows) + " values but '" + nodes_[neuron].name +
-                     "' has " + std::to_string(sizes_[neuron]) + " neurons");
+    if (map.size() * map.cols > kMaxElementsPerDataset) {
+      return Unsupported("the synapses from '" + nodes_[cur].name + "' into '" +
+                         nodes_[neuron].name + "' make a " + std::to_string(map.size()) + " x " +
+                         std::to_string(map.cols) + " weight matrix, over the limit of " +
+                         std::to_string(kMaxElementsPerDataset) + " weights");
     }
+    if (sizes_[neuron] > 0 && map.size() != sizes_[neuron]) {
+      return Invalid("'" + feeding + "' gives " + std::to_string(map.size()) + " values but '" +
+                     nodes_[neuron].name + "' has " + std::to_string(sizes_[neuron]) + " neurons");
+    }
+    c.rows = static_cast<int>(map.size());
+    c.cols = static_cast<int>(map.cols);
+    c.nonzero = map.entries();
+    c.matrix = DenseMatrix(map);
+    c.bias = map.bias;
+    c.notes = map.notes;
+    c.float32 = map.float32_sources;
+    for (double v : c.matrix)
+      c.float32 = c.float32 && static_cast<double>(static_cast<float>(v)) == v;
+    for (double v : c.bias)
+      c.float32 = c.float32 && static_cast<double>(static_cast<float>(v)) == v;
     return c;
   }
 
@@ -468,6 +484,34 @@ class ChainBuilder {
     return d;
   }
 
+  // The compiler's 8-bit weights reach at most 255 integer units and the
+  // threshold mantissa 2^17 - 1, so a threshold more than (2^17 - 1) / 255
+  // times the largest weight cannot be quantized. With NIR that nearly always
+  // means the wrong time step (the gain scales with dt or dt squared), so the
+  // message names dt and the gain rather than a mantissa.
+  Status CheckThresholdReachable(int neuron, const SanLayer& layer, double threshold,
+                                 const std::string& gain_formula, double gain_min,
+                                 double gain_max) const {
+    double largest = std::max(layer.dense.MaxAbsWeight(), layer.dense.MaxAbsBias());
+    if (layer.recurrent.has_value())
+      largest = std::max(largest, double{layer.recurrent->MaxAbsWeight()});
+    if (!(largest > 0)) return OkStatus();  // a silent layer: the compiler reports it
+    const double ratio = threshold / largest;
+    if (ratio <= kMaxThresholdToWeightRatio) return OkStatus();
+    return Unsupported(
+        "node '" + nodes_[neuron].name + "' (" + nodes_[neuron].raw->type +
+        "): v_threshold = " + Num(threshold) + " is " + Num(ratio) +
+        " times the largest weight or bias after the input "
+        "gain " +
+        gain_formula + " = " +
+        (gain_min == gain_max ? Num(gain_min) : Num(gain_min) + ".." + Num(gain_max)) +
+        " at dt = " + Num(options_.dt_s) + " s; 8-bit weights cannot reach a threshold more than " +
+        Num(kMaxThresholdToWeightRatio) +
+        " times the largest weight. The gain depends on dt: "
+        "pass the exporter's time step with --nir-dt (1e-4 for snnTorch and the NIR paper's "
+        "graphs, 1 for graphs whose time constants are in steps)");
+  }
+
   StatusOr<SanLayer> MakeLayer(std::size_t k, int neuron, const Connection& forward,
                                const Connection* recurrent, Provenance* provenance) const {
     const std::string& type = nodes_[neuron].raw->type;
@@ -476,36 +520,54 @@ class ChainBuilder {
     double d_c = 0, d_v = 1;
     std::vector<double> gain(static_cast<std::size_t>(size), 1.0);
     const double dt = options_.dt_s;
+    if (type == "LI" || type == "CubaLI") {
+      return Unsupported("node '" + nodes_[neuron].name + "' (" + type +
+                         "): a non-spiking read-out (its output is the voltage); sddpgc does not "
+                         "lower voltage read-outs yet, a program's outputs are spike counts");
+    }
+    const bool spiking_reset = type != "Threshold";
+    if (spiking_reset && options_.reset == NirReset::kSubtract) {
+      return Unsupported(
+          "node '" + nodes_[neuron].name + "' (" + type +
+          "): --nir-reset subtract: the Loihi 1 compartment sets v to 0 after a spike and "
+          "sddpgc has no exact lowering of v -= v_threshold (a self-connection of weight "
+          "-v_threshold acts on the next step's current, not on v); compile with "
+          "--nir-reset zero to accept reset-to-zero dynamics knowingly");
+    }
     RETURN_IF_ERROR(RequireZero(neuron, "v_reset", "the SDDPG neuron resets v to 0 after a spike"));
-    if (type != "IF") {
+    if (type != "IF" && type != "Threshold") {
       RETURN_IF_ERROR(RequireZero(neuron, "v_leak", "the SDDPG neuron decays towards 0"));
     }
-    const Array& r = Param(neuron, "r");
     std::string gain_formula;
     if (type == "CubaLIF") {
       ASSIGN_OR_RETURN(d_c, Decay(neuron, "tau_syn"));
       ASSIGN_OR_RETURN(d_v, Decay(neuron, "tau_mem"));
       const double tau_syn = Param(neuron, "tau_syn").values[0];
       const double tau_mem = Param(neuron, "tau_mem").values[0];
-      const auto w_in = nodes_[neuron].raw->params.find("w_in");
+      const bool has_w_in = nodes_[neuron].raw->params.count("w_in") != 0;
       for (int n = 0; n < size; ++n) {
-        const double w = w_in == nodes_[neuron].raw->params.end() ? 1.0 : w_in->second.values[n];
-        gain[n] = CubaLifGain(r.values[n], tau_mem, w, tau_syn, dt);
+        const double w = has_w_in ? At(neuron, "w_in", n) : 1.0;
+        gain[n] = CubaLifGain(At(neuron, "r", n), tau_mem, w, tau_syn, dt);
       }
       gain_formula = kCubaLifGainFormula;
     } else if (type == "LIF") {
       d_c = 0;
       ASSIGN_OR_RETURN(d_v, Decay(neuron, "tau"));
       const double tau = Param(neuron, "tau").values[0];
-      for (int n = 0; n < size; ++n) gain[n] = LifGain(r.values[n], tau, dt);
+      for (int n = 0; n < size; ++n) gain[n] = LifGain(At(neuron, "r", n), tau, dt);
       gain_formula = kLifGainFormula;
-    } else {  // IF
+    } else if (type == "IF") {
       d_c = 0;
       d_v = 1;
-      for (int n = 0; n < size; ++n) gain[n] = IfGain(r.values[n]);
+      for (int n = 0; n < size; ++n) gain[n] = IfGain(At(neuron, "r", n));
       gain_formula = kIfGainFormula;
+    } else {  // Threshold: a stateless comparison, v = input each step
+      d_c = 0;
+      d_v = 0;
+      gain_formula = "1";
     }
-    ASSIGN_OR_RETURN(const double threshold, Uniform(neuron, "v_threshold"));
+    ASSIGN_OR_RETURN(const double threshold,
+                     Uniform(neuron, type == "Threshold" ? "threshold" : "v_threshold"));
     if (!(threshold > 0 && std::isfinite(threshold))) {
       return Unsupported("node '" + nodes_[neuron].name + "': v_threshold = " + Num(threshold) +
                          ", expected a finite value > 0");
@@ -552,6 +614,8 @@ class ChainBuilder {
       }
       layer.recurrent = std::move(rec);
     }
+    RETURN_IF_ERROR(
+        CheckThresholdReachable(neuron, layer, threshold, gain_formula, gain_min, gain_max));
     layer.neuron.threshold = ToFloat(threshold);
     layer.neuron.current_decay = ToFloat(d_c);
     layer.neuron.voltage_decay = ToFloat(d_v);
@@ -575,31 +639,43 @@ class ChainBuilder {
     if (!forward.float32 || (recurrent != nullptr && !recurrent->float32)) {
       note += "; weights rounded to float32";
     }
+    for (const std::string& folded : forward.notes) note += "; " + folded;
+    if (!forward.notes.empty()) {
+      note += "; " + std::to_string(forward.nonzero) + " non-zero synapses of " +
+              std::to_string(static_cast<std::int64_t>(forward.rows) * forward.cols) + " dense";
+    }
     provenance->conversions.push_back(std::move(note));
     return layer;
   }
 
   std::string file_;
   const NirImportOptions& options_;
+  bool dt_from_metadata_ = false;
   std::vector<FlatNode>& nodes_;
   std::vector<std::pair<int, int>>& edges_;
   std::vector<bool> alive_;
   std::vector<std::vector<int>> preds_, succs_;
   std::vector<std::int64_t> sizes_;
+  std::vector<std::vector<std::int64_t>> shapes_;  // multi-dimensional neuron shapes, if known
   int deduplicated_ = 0;
 };
-
-// "0.2.0" -> true; NIR before 0.2 used another layout.
-bool VersionAtLeast02(const std::string& version) {
-  int major = -1, minor = -1;
-  if (std::sscanf(version.c_str(), "%d.%d", &major, &minor) != 2) return false;
-  return major > 0 || (major == 0 && minor >= 2);
-}
 
 }  // namespace
 
 std::string_view NirSupportedNodeTypes() {
-  return "Input, Output, Affine, Linear, Scale, CubaLIF, LIF, IF, NIRGraph (subgraphs)";
+  return "Input, Output, Affine, Linear, Scale, Conv1d, Conv2d, SumPool2d, AvgPool2d, Flatten, "
+         "CubaLIF, LIF, IF, Threshold, NIRGraph (subgraphs)";
+}
+
+std::string_view NirResetName(NirReset reset) {
+  return reset == NirReset::kSubtract ? "subtract" : "zero";
+}
+
+StatusOr<NirReset> ParseNirReset(std::string_view text) {
+  if (text == "zero") return NirReset::kZero;
+  if (text == "subtract") return NirReset::kSubtract;
+  return InvalidArgumentError("--nir-reset '" + std::string(text.substr(0, 32)) +
+                              "', expected zero or subtract");
 }
 
 StatusOr<SanModel> ParseNirModel(std::span<const std::uint8_t> file_bytes, const std::string& name,
@@ -635,11 +711,33 @@ StatusOr<SanModel> ParseNirModel(std::span<const std::uint8_t> file_bytes, const
                                 ": HDF5 file without a root 'version' dataset; not a NIR file");
   }
   ASSIGN_OR_RETURN(const std::string version, reader.ScalarString(file.get(), "version", "/"));
-  if (!VersionAtLeast02(version)) {
+  // The gate is the layout, not the version string: Norse writes "0.1.1"
+  // on files that have the 0.2 layout (/node with nodes and edges).
+  ASSIGN_OR_RETURN(Hid root, reader.Open(file.get(), "node", "/", H5I_GROUP));
+  if (!root.ok()) {
     return UnimplementedError(name + ": NIR version '" + version.substr(0, 32) +
-                              "'; sddpgc reads the NIR 0.2+ layout (/node with nodes and edges)");
+                              "' without a /node group; sddpgc reads the NIR 0.2+ layout (/node "
+                              "with nodes and edges)");
   }
-  ASSIGN_OR_RETURN(Hid root, reader.Require(file.get(), "node", "/", H5I_GROUP));
+  NirImportOptions resolved = options;
+  bool dt_from_metadata = false;
+  {
+    ASSIGN_OR_RETURN(Hid meta, reader.Open(root.get(), "metadata", "/node", H5I_GROUP));
+    if (meta.ok()) {
+      ASSIGN_OR_RETURN(std::optional<Array> dt,
+                       reader.OptionalNumeric(meta.get(), "dt", "/node/metadata"));
+      if (dt.has_value() && !options.dt_explicit) {
+        if (dt->size() != 1 || !(dt->values[0] > 0 && std::isfinite(dt->values[0]))) {
+          return InvalidArgumentError(
+              name + ": /node/metadata/dt holds " +
+              (dt->size() == 1 ? Num(dt->values[0]) : ShapeText(dt->shape)) +
+              ", expected one time step > 0 s");
+        }
+        resolved.dt_s = dt->values[0];
+        dt_from_metadata = true;
+      }
+    }
+  }
   RawNode top;
   top.name = "node";
   top.path = "/node";
@@ -650,7 +748,7 @@ StatusOr<SanModel> ParseNirModel(std::span<const std::uint8_t> file_bytes, const
   }
   Flattener flat(name);
   RETURN_IF_ERROR(flat.Add(*top.graph, "", true));
-  ChainBuilder chain(name, options, flat);
+  ChainBuilder chain(name, resolved, dt_from_metadata, flat);
   return chain.Build(version);
 }
 

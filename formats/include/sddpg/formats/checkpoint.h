@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "sddpg/base/status.h"
+#include "sddpg/formats/nir.h"
 #include "sddpg/formats/san_model.h"
 
 namespace sddpg::formats {
@@ -41,6 +42,9 @@ struct CheckpointOptions {
   // A PyTorch fcN state_dict does not say whether it is spiking; the DDPG
   // actors (ReLU/sigmoid) are the reference's .pt files, so that is the default.
   bool torch_is_spiking = false;
+  // For a .nir file: dt, reset and the isolation limits (timesteps is
+  // taken from `timesteps` above).
+  NirImportOptions nir;
 };
 
 // Loads `WEIGHTS.p BIAS.p` (SDDPG pickle pair) or one `.pt` file.

@@ -40,8 +40,23 @@ inline constexpr double kDefaultNirDtSeconds = 1e-4;  // snnTorch's export_to_ni
 // stores float32 tau, r and w_in), and the weights are kept bit for bit.
 inline constexpr double kNirUnitGainTolerance = 1e-6;
 
+// How the neurons of the graph reset after a spike. NIR files do not record
+// it (NIR's neurons set v = v_reset; snnTorch's default subtracts the
+// threshold), so the user states it; it goes into the provenance.
+enum class NirReset { kZero, kSubtract };
+std::string_view NirResetName(NirReset reset);
+StatusOr<NirReset> ParseNirReset(std::string_view text);
+
+// (2^17 - 1) / 255: the largest threshold-to-weight ratio 8-bit weights and
+// the 17-bit threshold mantissa can express.
+inline constexpr double kMaxThresholdToWeightRatio = 131071.0 / 255.0;
+
 struct NirImportOptions {
+  // The time step. A graph whose metadata holds `dt` (sddpgc's export does)
+  // uses that unless dt_explicit (the user passed --nir-dt).
   double dt_s = kDefaultNirDtSeconds;
+  bool dt_explicit = false;
+  NirReset reset = NirReset::kZero;
   int timesteps = 5;  // T: NIR does not store it either
   // ReadNirModel parses in a child process with these limits, because
   // Debian's libhdf5 1.10 can allocate without bound or loop forever on a
