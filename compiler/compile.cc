@@ -258,7 +258,8 @@ Status CheckRecurrentLayersSettle(const Network& net) {
             "; the layer's spikes of step T, which arrive after its reset, could make it fire "
             "again, and the next inference would not start from rest (the chip cannot drop a "
             "spike in flight). A recurrent layer needs its positive recurrent weights per neuron "
-            "to sum to at most V_th.");
+            "to sum to at most V_th, or --inference-reset host (the host resets the chip state "
+            "between inferences, as loihi-emu run --events does).");
       }
     }
   }
@@ -313,7 +314,7 @@ StatusOr<CompileResult> Compile(const formats::SanModel& model, const CompileOpt
   net.relay_weight = options.relay_weight;
   net.relay_vth_mant = options.relay_vth_mant;
   ASSIGN_OR_RETURN(net.layers, Quantize(timed, options));
-  RETURN_IF_ERROR(CheckRecurrentLayersSettle(net));
+  if (!options.host_resets_between_inferences) RETURN_IF_ERROR(CheckRecurrentLayersSettle(net));
 
   // Partition and Place.
   ASSIGN_OR_RETURN(const std::vector<CoreBuild> builds, Partition(net, options));
@@ -439,6 +440,9 @@ StatusOr<CompileResult> Compile(const formats::SanModel& model, const CompileOpt
       std::string(SignHandlingName(options.sign_handling)) + " sign groups)");
   program.provenance->compiler = kCompilerName;
   program.provenance->compiler_options = OptionStrings(options);
+  if (options.host_resets_between_inferences) {
+    program.provenance->compiler_options.push_back(kHostResetOption);
+  }
 
   report.source.clear();
   for (std::size_t i = 0; i < model.provenance.source_files.size(); ++i) {

@@ -34,13 +34,20 @@ struct CompileArgs {
   std::string verify_states;  // --verify STATES.csv
   int verify_limit = 1000;
   compiler::NirCliArgs nir;  // --nir-dt, --nir-reset for a .nir input
+  std::string inference_reset = "auto";
 };
 
 Status RunCompile(const CompileArgs& args, bool* verify_failed) {
   ASSIGN_OR_RETURN(
       const formats::SanModel model,
       compiler::LoadSpikingModel(args.inputs, args.format, args.options.timesteps, args.nir));
-  auto compiled = compiler::Compile(model, args.options);
+  compiler::CompileOptions options = args.options;
+  bool recurrent = false;
+  for (const auto& layer : model.layers) recurrent = recurrent || layer.recurrent.has_value();
+  options.host_resets_between_inferences =
+      args.inference_reset == "host" ||
+      (args.inference_reset == "auto" && recurrent && model.provenance.format == "nir-hdf5");
+  auto compiled = compiler::Compile(model, options);
   if (!compiled.ok()) {
     return compiled.status().WithContext(
         args.inputs.size() == 2 ? args.inputs[0] + " + " + args.inputs[1] : args.inputs[0]);
@@ -159,6 +166,15 @@ int main(int argc, char** argv) {
                     "program, so that one network compiles to the same bytes from any file "
                     "format (e.g. the SDDPG pickles and their NIR export)");
   compiler::AddNirOptions(compile, &compile_args.nir);
+  compile
+      ->add_option("--inference-reset", compile_args.inference_reset,
+                   "How a recurrent layer starts each inference from rest: schedule (the "
+                   "epoch's resets; needs its positive recurrent weights per neuron to sum to at "
+                   "most V_th), host (the host resets the chip state between inferences, as "
+                   "loihi-emu run --events does; recorded as inference_reset=host), auto (host "
+                   "for a recurrent NIR graph, else schedule)")
+      ->check(CLI::IsMember({"auto", "schedule", "host"}))
+      ->capture_default_str();
   compiler::ExportNirArgs export_nir_args;
   CLI::App* export_nir = compiler::AddExportNirCommand(app, &export_nir_args);
   compiler::ConvertArgs convert_args;

@@ -13,7 +13,7 @@ add_custom_command(
 add_custom_target(sddpg_lnet_schema DEPENDS ${LNET_GENERATED})
 
 sddpg_add_library(formats
-  SOURCES ndarray.cc pickle.cc pickle_writer.cc san_model.cc sddpg_checkpoint.cc torch_pt.cc lnet.cc traces.cc
+  SOURCES events.cc ndarray.cc pickle.cc pickle_writer.cc san_model.cc sddpg_checkpoint.cc torch_pt.cc lnet.cc traces.cc
           checkpoint.cc nir_hdf5.cc nir_graph.cc nir_import.cc nir_linear.cc nir_export.cc nir_isolated.cc ${LNET_GENERATED}
   PUBLIC_DEPS sddpg_loihi::base sddpg_loihi::loihi_model flatbuffers::flatbuffers
   PRIVATE_DEPS PkgConfig::LIBZIP hdf5::hdf5)

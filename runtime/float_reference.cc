@@ -75,6 +75,8 @@ Status FloatReferenceExecutor::Run(std::span<const std::uint8_t> input_spikes, i
     layer.spikes.setZero();
     out->neuron_spike_counts[k].assign(layer.bias.size(), 0);
   }
+  out->output_trace.resize(static_cast<std::size_t>(timesteps) *
+                           static_cast<std::size_t>(s.layers.back().bias.size()));
   for (int t = 0; t < timesteps; ++t) {
     for (int i = 0; i < s.num_inputs; ++i) {
       const std::uint8_t spike = input_spikes[static_cast<std::size_t>(t) * s.num_inputs + i];
@@ -103,6 +105,12 @@ Status FloatReferenceExecutor::Run(std::span<const std::uint8_t> input_spikes, i
         const bool fire = layer.voltage[n] > layer.neuron.threshold;
         layer.spikes[n] = fire ? 1.0f : 0.0f;
         counts[static_cast<std::size_t>(n)] += fire ? 1 : 0;
+      }
+      if (k + 1 == s.layers.size()) {
+        for (Eigen::Index n = 0; n < layer.spikes.size(); ++n) {
+          out->output_trace[static_cast<std::size_t>(t * layer.spikes.size() + n)] =
+              layer.spikes[n] != 0.0f ? 1 : 0;
+        }
       }
       previous = &layer.spikes;
     }

@@ -16,10 +16,13 @@
 
 #include "sddpg/base/file_util.h"
 #include "sddpg/formats/checkpoint.h"
+#include "sddpg/formats/events.h"
 #include "sddpg/formats/lnet.h"
+#include "sddpg/formats/nir.h"
 #include "sddpg/formats/traces.h"
 #include "sddpg/runtime/controller.h"
 #include "sddpg/runtime/energy_report.h"
+#include "sddpg/runtime/event_runner.h"
 #include "sddpg/runtime/float_reference.h"
 #include "sddpg/runtime/report.h"
 
@@ -35,6 +38,8 @@ struct RunArgs {
   std::string program;
   std::string states;
   std::string spikes;
+  std::string events;     // --events EVENTS.csv|.npy: the generic per-step input
+  std::string out_trace;  // --out-trace TRACE.csv|.npy (with --events)
   std::uint64_t seed = 1;
   std::string timing = "cycle";
   std::string energy_profile = "sanafe";
@@ -57,8 +62,38 @@ void PrintWallTime(const std::string& what, int inferences, double wall_s) {
       what.c_str(), wall_s, inferences, wall_s > 0 ? inferences / wall_s : 0.0);
 }
 
+// `run --events`: any program, any number of inputs and outputs, one sample
+// per epoch with the chip state reset between samples; OUT.csv holds the
+// output spike counts, TRACE.csv the per-step output spikes.
+Status RunEmuEvents(const RunArgs& args, const formats::Program& program) {
+  ASSIGN_OR_RETURN(const formats::EventStreams events,
+                   formats::ReadEvents(args.events, static_cast<int>(program.num_inputs)));
+  runtime::EventRunOptions options;
+  options.energy_profile = args.energy_profile;
+  options.cycle_timing = args.timing == "cycle";
+  options.keep_trace = !args.out_trace.empty();
+  const auto started = std::chrono::steady_clock::now();
+  ASSIGN_OR_RETURN(const runtime::EventRunResult result,
+                   runtime::RunEvents(program, events, options));
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  if (!args.out.empty()) RETURN_IF_ERROR(formats::WriteOutputCounts(args.out, result.counts));
+  if (!args.out_trace.empty()) {
+    RETURN_IF_ERROR(formats::WriteOutputTrace(args.out_trace, result.trace));
+  }
+  if (!args.quiet) {
+    std::cout << runtime::FormatEventRunSummary(result, program);
+    PrintWallTime("emulator (" + args.timing + " timing)", events.num_samples, wall_s);
+  }
+  return sddpg::OkStatus();
+}
+
 Status RunEmu(const RunArgs& args) {
   ASSIGN_OR_RETURN(const formats::Program program, formats::ReadProgramFile(args.program));
+  if (!args.events.empty()) return RunEmuEvents(args, program);
+  if (!args.out_trace.empty()) {
+    return sddpg::InvalidArgumentError("--out-trace needs --events (the generic input)");
+  }
   runtime::ControllerConfig config;
   config.seed = args.seed;
   config.noise_seed = args.seed ^ 0x5eed5eed5eedull;
@@ -139,6 +174,11 @@ struct ReferenceArgs {
   std::vector<std::string> checkpoint;
   std::string states;
   std::string spikes;
+  std::string events;
+  std::string out_trace;
+  double nir_dt_s = formats::kDefaultNirDtSeconds;
+  CLI::Option* nir_dt_option = nullptr;
+  std::string nir_reset = "zero";
   int timesteps = 5;
   std::uint64_t seed = 1;
   bool full_precision_rates = false;
@@ -147,18 +187,54 @@ struct ReferenceArgs {
   bool quiet = false;
 };
 
+// `reference --events`: the float model on event streams, T from the
+// streams; OUT.csv / TRACE.csv as `run --events` writes them.
+Status RunReferenceEvents(const ReferenceArgs& args, const formats::SanModel& model,
+                          runtime::FloatReferenceExecutor& executor) {
+  ASSIGN_OR_RETURN(const formats::EventStreams events,
+                   formats::ReadEvents(args.events, model.num_inputs));
+  const int m = model.num_outputs();
+  formats::OutputCounts counts{m, events.num_samples, {}};
+  formats::OutputTrace trace{m, events.num_samples, events.timesteps, {}};
+  runtime::FloatInference out;
+  const auto started = std::chrono::steady_clock::now();
+  for (int s = 0; s < events.num_samples; ++s) {
+    RETURN_IF_ERROR(executor.Run(events.Sample(s), events.timesteps, &out));
+    counts.counts.insert(counts.counts.end(), out.output_counts().begin(),
+                         out.output_counts().end());
+    trace.values.insert(trace.values.end(), out.output_trace.begin(), out.output_trace.end());
+  }
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  if (!args.out.empty()) RETURN_IF_ERROR(formats::WriteOutputCounts(args.out, counts));
+  if (!args.out_trace.empty()) RETURN_IF_ERROR(formats::WriteOutputTrace(args.out_trace, trace));
+  if (!args.quiet) {
+    std::cout << "float reference: " << model.ShapeString() << ", T = " << events.timesteps
+              << " (from the events), " << events.num_samples << " samples\n";
+    PrintWallTime("float reference", events.num_samples, wall_s);
+  }
+  return sddpg::OkStatus();
+}
+
 // The float SAN (runtime::FloatReferenceExecutor, SDDPG.md 1) on the same
 // inputs as `run`: the yardstick, and the peer simulators' reference.
 Status RunReference(const ReferenceArgs& args) {
   formats::CheckpointOptions load;
   load.timesteps = args.timesteps;
   load.torch_is_spiking = true;
+  load.nir.dt_s = args.nir_dt_s;
+  load.nir.dt_explicit = args.nir_dt_option != nullptr && args.nir_dt_option->count() > 0;
+  ASSIGN_OR_RETURN(load.nir.reset, formats::ParseNirReset(args.nir_reset));
   ASSIGN_OR_RETURN(const formats::ActorModel actor,
                    formats::LoadActorCheckpoint(args.checkpoint, load));
   const auto* model = std::get_if<formats::SanModel>(&actor);
   if (model == nullptr) return sddpg::InvalidArgumentError("checkpoint is not a spiking actor");
   ASSIGN_OR_RETURN(runtime::FloatReferenceExecutor executor,
                    runtime::FloatReferenceExecutor::Create(*model));
+  if (!args.events.empty()) return RunReferenceEvents(args, *model, executor);
+  if (!args.out_trace.empty()) {
+    return sddpg::InvalidArgumentError("--out-trace needs --events (the generic input)");
+  }
   const int inputs = model->num_inputs;
   const int timesteps = args.timesteps;
   std::optional<formats::StatesTrace> states;
@@ -233,7 +309,8 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.set_version_flag("--version", "loihi-emu 0.1.0 (lnet schema 1)");
   RunArgs args;
-  CLI::App* run = app.add_subcommand("run", "Run NET.lnet on --states or --spikes");
+  CLI::App* run = app.add_subcommand(
+      "run", "Run NET.lnet on --states or --spikes (SDDPG actors) or --events (any program)");
   run->add_option("program", args.program, "Compiled program (.lnet)")
       ->required()
       ->check(CLI::ExistingFile);
@@ -245,8 +322,19 @@ int main(int argc, char** argv) {
                                  "SPIKES.csv: header inference,t,i0..i{N-1}, explicit 0/1 spikes, "
                                  "t = 1..T")
                      ->check(CLI::ExistingFile);
+  auto* events = run->add_option("--events", args.events,
+                                 "EVENTS.csv (header sample,t,i0..i{N-1}, 0/1 spikes, t = 1..T, "
+                                 "T = the program's) or EVENTS.npy ((samples, T, inputs)): the "
+                                 "generic input for any program; the chip state is reset between "
+                                 "samples; --out writes OUT.csv (sample,o0..: output spike counts)")
+                     ->check(CLI::ExistingFile);
+  run->add_option("--out-trace", args.out_trace,
+                  "With --events: TRACE.csv (sample,t,o0..: output spikes per step t, aligned "
+                  "to the input steps) or TRACE.npy");
   states->excludes(spikes);
   spikes->excludes(states);
+  events->excludes(states);
+  events->excludes(spikes);
   run->add_option("--seed", args.seed, "Poisson encoder seed (same seed, same output)")
       ->capture_default_str();
   run->add_option("--timing", args.timing,
@@ -288,8 +376,30 @@ int main(int argc, char** argv) {
                          ->check(CLI::ExistingFile);
   auto* ref_spikes = reference->add_option("--spikes", ref.spikes, "SPIKES.csv (explicit spikes)")
                          ->check(CLI::ExistingFile);
+  auto* ref_events =
+      reference
+          ->add_option("--events", ref.events,
+                       "EVENTS.csv or .npy as for run --events (T from the file); --out writes "
+                       "OUT.csv (output spike counts per sample)")
+          ->check(CLI::ExistingFile);
+  reference->add_option("--out-trace", ref.out_trace,
+                        "With --events: TRACE.csv or .npy, output spikes per step");
+  ref.nir_dt_option =
+      reference
+          ->add_option("--nir-dt", ref.nir_dt_s,
+                       "For a .nir checkpoint: the time step in seconds (a graph's "
+                       "/node/metadata/dt is used when present and this is not given)")
+          ->check(CLI::PositiveNumber)
+          ->capture_default_str();
+  reference
+      ->add_option("--nir-reset", ref.nir_reset,
+                   "For a .nir checkpoint: zero or subtract (refused), as for sddpgc compile")
+      ->check(CLI::IsMember({"zero", "subtract"}))
+      ->capture_default_str();
   ref_states->excludes(ref_spikes);
   ref_spikes->excludes(ref_states);
+  ref_events->excludes(ref_states);
+  ref_events->excludes(ref_spikes);
   reference->add_option("--timesteps", ref.timesteps, "T, timesteps per inference")
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();
@@ -303,11 +413,11 @@ int main(int argc, char** argv) {
   reference->add_flag("-q,--quiet", ref.quiet, "Print nothing on success");
   try {
     app.parse(argc, argv);
-    if (run->parsed() && args.states.empty() && args.spikes.empty()) {
-      throw CLI::RequiredError("one of --states or --spikes");
+    if (run->parsed() && args.states.empty() && args.spikes.empty() && args.events.empty()) {
+      throw CLI::RequiredError("one of --states, --spikes or --events");
     }
-    if (reference->parsed() && ref.states.empty() && ref.spikes.empty()) {
-      throw CLI::RequiredError("one of --states or --spikes");
+    if (reference->parsed() && ref.states.empty() && ref.spikes.empty() && ref.events.empty()) {
+      throw CLI::RequiredError("one of --states, --spikes or --events");
     }
   } catch (const CLI::ParseError& e) {
     return app.exit(e);

@@ -74,7 +74,18 @@ struct CompileOptions {
   // mantissa; any weight above the threshold gives exactly one relay spike.
   int relay_weight = 120;
   int relay_vth_mant = 60;
+  // The host resets the whole chip state between inferences (`loihi-emu run
+  // --events` does, as the NIR streams need), so nothing a recurrent layer
+  // still has in flight after step T can leak into the next inference and
+  // recurrent weights need no bound. false: inferences run back to back and
+  // the schedule's resets must clear every layer, which holds for a
+  // recurrent layer only if its positive recurrent weights per neuron sum to
+  // at most V_th. Recorded as compiler option "inference_reset=host".
+  bool host_resets_between_inferences = false;
 };
+
+// The compiler option string a host-reset program carries.
+inline constexpr char kHostResetOption[] = "inference_reset=host";
 
 // What happened to one weighted layer.
 struct LayerReport {

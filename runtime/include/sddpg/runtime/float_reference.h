@@ -23,6 +23,8 @@ namespace sddpg::runtime {
 struct FloatInference {
   // Spike counts over the T steps: per layer, per neuron.
   std::vector<std::vector<int>> neuron_spike_counts;
+  // The last layer's spikes per step: T x outputs, row t-1 for step t.
+  std::vector<std::uint8_t> output_trace;
   std::span<const int> output_counts() const { return neuron_spike_counts.back(); }
 };
 

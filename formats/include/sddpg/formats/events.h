@@ -1,0 +1,78 @@
+// Generic per-step input and output of any spiking program (the NIR graphs'
+// event streams), beside the SDDPG robot's STATES.csv:
+//
+//   EVENTS.csv  header "sample,t,i0,...,i{N-1}", one row per sample and step
+//               t = 1..T, values 0 or 1 (the chip takes one spike per input
+//               per step); samples 0, 1, 2, ... in order, T the same for all.
+//   EVENTS.npy  the same as a numpy array of shape (S, T, N) (or (T, N) for
+//               one sample), dtype bool, uint8, int8/16/32/64 or float32/64,
+//               values 0 or 1: np.save("events.npy", x) writes it.
+//   OUT.csv     header "sample,o0,...,o{M-1}": output spike counts per sample.
+//   TRACE.csv   header "sample,t,o0,...,o{M-1}": per-step output spikes.
+//   OUT.npy / TRACE.npy: int64 arrays (S, M) and (S, T, M).
+//
+// The .npy reader takes untrusted files: the header is parsed strictly
+// (magic, version 1-3, a dict with descr, fortran_order, shape), sizes are
+// bounded and checked against the file length; nothing is evaluated.
+#ifndef SDDPG_FORMATS_EVENTS_H_
+#define SDDPG_FORMATS_EVENTS_H_
+
+#include <cstdint>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "sddpg/base/status.h"
+
+namespace sddpg::formats {
+
+struct EventStreams {
+  int num_inputs = 0;
+  int timesteps = 0;  // T, the same for every sample
+  int num_samples = 0;
+  std::vector<std::uint8_t> spikes;  // [sample][t-1][input], each 0 or 1
+
+  std::span<const std::uint8_t> Sample(int sample) const {
+    const std::size_t n = static_cast<std::size_t>(timesteps) * num_inputs;
+    return std::span<const std::uint8_t>(spikes).subspan(static_cast<std::size_t>(sample) * n, n);
+  }
+};
+
+// `expected_inputs` < 0 accepts any count; otherwise a mismatch is an error
+// naming both. A path ending in ".npy" (or a file starting with numpy's
+// magic) is read as .npy, anything else as CSV.
+StatusOr<EventStreams> ReadEvents(const std::string& path, int expected_inputs = -1);
+StatusOr<EventStreams> ParseEventsCsv(std::string_view text, const std::string& source_name,
+                                      int expected_inputs = -1);
+StatusOr<EventStreams> ParseEventsNpy(std::span<const std::uint8_t> bytes,
+                                      const std::string& source_name, int expected_inputs = -1);
+Status WriteEvents(const std::string& path, const EventStreams& events);  // CSV or .npy by name
+
+// Output spike counts (S x M) and per-step output spikes (S x T x M).
+struct OutputCounts {
+  int num_outputs = 0;
+  int num_samples = 0;
+  std::vector<std::int64_t> counts;  // [sample][output]
+};
+struct OutputTrace {
+  int num_outputs = 0;
+  int num_samples = 0;
+  int timesteps = 0;
+  std::vector<std::int64_t> values;  // [sample][t-1][output]
+};
+Status WriteOutputCounts(const std::string& path, const OutputCounts& out);  // CSV or .npy
+Status WriteOutputTrace(const std::string& path, const OutputTrace& trace);  // CSV or .npy
+
+// A parsed .npy header and its data converted to double (for tests and the
+// readers above).
+struct NpyArray {
+  std::vector<std::int64_t> shape;
+  std::vector<double> values;  // row-major
+};
+StatusOr<NpyArray> ParseNpy(std::span<const std::uint8_t> bytes, const std::string& source_name,
+                            std::int64_t max_elements);
+
+}  // namespace sddpg::formats
+
+#endif  // SDDPG_FORMATS_EVENTS_H_

@@ -1,0 +1,252 @@
+#include "sddpg/runtime/event_runner.h"
+
+#include <cstdio>
+#include <optional>
+#include <span>
+
+#include "sddpg/loihi_model/energy_profile.h"
+#include "sddpg/runtime/dequantize.h"
+#include "sddpg/runtime/engine.h"
+#include "sddpg/runtime/float_reference.h"
+#include "sddpg/runtime/program_layers.h"
+#include "sddpg/x86_host/epoch.h"
+
+namespace sddpg::runtime {
+namespace {
+
+// The chip as x86_host::EpochPlan drives it, recording each step's output
+// spikes and feeding the timing model; the buffers are sized before the run,
+// so a step does not allocate.
+class RecordingChip {
+ public:
+  RecordingChip(Engine& engine, TimingModel* timing, std::uint32_t outputs, std::uint32_t steps)
+      : engine_(engine), timing_(timing), outputs_(outputs) {
+    per_step_.resize(static_cast<std::size_t>(outputs) * steps);
+  }
+  Status SendInput(std::uint32_t i) { return engine_.SendInput(i); }
+  Status SendToAxon(std::uint32_t chip, std::uint32_t core, std::uint32_t axon) {
+    return engine_.SendToAxon(chip, core, axon);
+  }
+  void Step() {
+    engine_.Step();
+    if (timing_ != nullptr) timing_status_ = timing_->Observe(engine_);
+    const auto spikes = engine_.last_step_output_spikes();
+    const std::size_t at = static_cast<std::size_t>(engine_.current_step() - 1) * outputs_;
+    if (at + outputs_ <= per_step_.size()) {
+      std::copy(spikes.begin(), spikes.end(), per_step_.begin() + static_cast<std::ptrdiff_t>(at));
+    }
+  }
+  std::span<const std::uint8_t> last_step_output_spikes() const {
+    return engine_.last_step_output_spikes();
+  }
+  Status ResetCompartments(std::uint32_t core, std::uint32_t first, std::uint32_t count) {
+    return engine_.ResetCompartments(core, first, count);
+  }
+  // Output spikes of chip step `step` (1-based).
+  std::span<const std::uint8_t> Outputs(std::uint32_t step) const {
+    return std::span<const std::uint8_t>(per_step_).subspan(
+        static_cast<std::size_t>(step - 1) * outputs_, outputs_);
+  }
+  const Status& timing_status() const { return timing_status_; }
+
+ private:
+  Engine& engine_;
+  TimingModel* timing_;
+  std::uint32_t outputs_;
+  std::vector<std::uint8_t> per_step_;
+  Status timing_status_;
+};
+
+std::string Fixed(double v, int digits) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), "%.*f", digits, v);
+  return buf;
+}
+
+}  // namespace
+
+StatusOr<EventRunResult> RunEvents(const formats::Program& program,
+                                   const formats::EventStreams& events,
+                                   const EventRunOptions& options) {
+  if (events.num_inputs != static_cast<int>(program.num_inputs)) {
+    return InvalidArgumentError("the events have " + std::to_string(events.num_inputs) +
+                                " inputs, the program " + std::to_string(program.num_inputs));
+  }
+  ASSIGN_OR_RETURN(x86_host::EpochPlan plan,
+                   x86_host::EpochPlan::FromProgram(program, x86_host::ResetPolicy::kStaggered));
+  if (events.num_samples > 0 && events.timesteps != static_cast<int>(plan.timesteps())) {
+    return InvalidArgumentError(
+        "the events have T = " + std::to_string(events.timesteps) +
+        " steps per sample, the program was compiled for T = " + std::to_string(plan.timesteps()) +
+        "; compile with --timesteps " + std::to_string(events.timesteps));
+  }
+  ASSIGN_OR_RETURN(const loihi::EnergyProfile* profile,
+                   loihi::FindEnergyProfile(options.energy_profile));
+  ASSIGN_OR_RETURN(const loihi::BoardProfile* board, loihi::FindBoardProfile(options.board));
+  ASSIGN_OR_RETURN(Engine engine, Engine::Create(program));
+  std::optional<TimingModel> timing;
+  if (options.cycle_timing) {
+    TimingOptions timing_options;
+    timing_options.profile = *profile;
+    timing_options.board = *board;
+    ASSIGN_OR_RETURN(TimingModel model, TimingModel::Create(program, timing_options));
+    timing.emplace(std::move(model));
+  }
+
+  const std::uint32_t outputs = program.num_outputs;
+  const std::uint32_t depth = program.schedule->pipeline_depth;
+  const std::uint32_t first_output = program.schedule->output_window->first();
+  EventRunResult result;
+  result.pipeline_depth = depth;
+  result.epoch_length = plan.epoch_length();
+  result.counts.num_outputs = static_cast<int>(outputs);
+  result.counts.num_samples = events.num_samples;
+  result.counts.counts.assign(static_cast<std::size_t>(events.num_samples) * outputs, 0);
+  if (options.keep_trace) {
+    result.trace.num_outputs = static_cast<int>(outputs);
+    result.trace.num_samples = events.num_samples;
+    result.trace.timesteps = events.timesteps;
+    result.trace.values.assign(
+        static_cast<std::size_t>(events.num_samples) * events.timesteps * outputs, 0);
+  }
+  result.counters.assign(engine.num_cores(), CoreCounters{});
+  result.layer_spikes.assign(engine.num_layers(), 0);
+  RecordingChip chip(engine, timing ? &*timing : nullptr, outputs, plan.epoch_length());
+  std::vector<int> counts(outputs, 0);
+  x86_host::HostWork work;
+  for (int s = 0; s < events.num_samples; ++s) {
+    // The host resets the whole chip between samples: nothing in flight
+    // from the last one reaches this one (as the float model starts at 0).
+    engine.ResetState();
+    RETURN_IF_ERROR(plan.Run(chip, events.Sample(s), counts, &work));
+    RETURN_IF_ERROR(chip.timing_status());
+    for (std::uint32_t j = 0; j < outputs; ++j) {
+      result.counts.counts[static_cast<std::size_t>(s) * outputs + j] = counts[j];
+    }
+    if (options.keep_trace) {
+      for (int t = 1; t <= events.timesteps; ++t) {
+        const auto row = chip.Outputs(first_output + static_cast<std::uint32_t>(t) - 1);
+        for (std::uint32_t j = 0; j < outputs; ++j) {
+          result.trace
+              .values[(static_cast<std::size_t>(s) * events.timesteps + (t - 1)) * outputs + j] =
+              row[j];
+        }
+      }
+    }
+    const auto c = engine.counters();
+    for (std::size_t k = 0; k < c.size(); ++k) result.counters[k] += c[k];
+    const auto layers = engine.layer_spike_counts();
+    for (std::size_t k = 0; k < layers.size(); ++k) result.layer_spikes[k] += layers[k];
+  }
+  result.energy = ComputeEnergyReport(result.counters, *profile, *board);
+  if (timing) {
+    result.timed = true;
+    result.timing = timing->totals();
+  }
+  return result;
+}
+
+int PredictedClass(std::span<const std::int64_t> counts) {
+  int best = 0;
+  for (std::size_t j = 1; j < counts.size(); ++j) {
+    if (counts[j] > counts[static_cast<std::size_t>(best)]) best = static_cast<int>(j);
+  }
+  return best;
+}
+
+StatusOr<EventVerifyReport> VerifyEvents(const formats::Program& program,
+                                         const formats::SanModel& model,
+                                         const formats::EventStreams& events,
+                                         const EventRunOptions& options) {
+  if (model.num_inputs != static_cast<int>(program.num_inputs) ||
+      model.num_outputs() != static_cast<int>(program.num_outputs)) {
+    return InvalidArgumentError("the model has " + std::to_string(model.num_inputs) +
+                                " inputs and " + std::to_string(model.num_outputs()) +
+                                " outputs, the program " + std::to_string(program.num_inputs) +
+                                " and " + std::to_string(program.num_outputs));
+  }
+  EventVerifyReport report;
+  report.samples = events.num_samples;
+  ASSIGN_OR_RETURN(report.emulator, RunEvents(program, events, options));
+  ASSIGN_OR_RETURN(FloatReferenceExecutor floats, FloatReferenceExecutor::Create(model));
+  ASSIGN_OR_RETURN(const std::vector<compiler::QuantizedLayer> layers,
+                   ExtractQuantizedLayers(program));
+  ASSIGN_OR_RETURN(QuantizedReferenceExecutor integers,
+                   QuantizedReferenceExecutor::Create(model, layers, DecayArithmetic::kTruncating));
+  const int m = static_cast<int>(program.num_outputs);
+  for (formats::OutputCounts* c : {&report.float_counts, &report.integer_counts}) {
+    c->num_outputs = m;
+    c->num_samples = events.num_samples;
+    c->counts.assign(static_cast<std::size_t>(events.num_samples) * m, 0);
+  }
+  FloatInference f;
+  QuantizedInference q;
+  for (int s = 0; s < events.num_samples; ++s) {
+    RETURN_IF_ERROR(floats.Run(events.Sample(s), events.timesteps, &f));
+    RETURN_IF_ERROR(integers.Run(events.Sample(s), events.timesteps, &q));
+    const auto at = static_cast<std::size_t>(s) * m;
+    bool float_equal = true, integer_equal = true, silent = true;
+    for (int j = 0; j < m; ++j) {
+      const std::int64_t e = report.emulator.counts.counts[at + j];
+      report.float_counts.counts[at + j] = f.output_counts()[static_cast<std::size_t>(j)];
+      report.integer_counts.counts[at + j] = q.output_counts()[static_cast<std::size_t>(j)];
+      float_equal = float_equal && report.float_counts.counts[at + j] == e;
+      integer_equal = integer_equal && report.integer_counts.counts[at + j] == e;
+      silent = silent && e == 0;
+    }
+    const auto row = [&](const formats::OutputCounts& c) {
+      return std::span<const std::int64_t>(c.counts).subspan(at, static_cast<std::size_t>(m));
+    };
+    const int emulated = PredictedClass(row(report.emulator.counts));
+    report.float_class_agree += PredictedClass(row(report.float_counts)) == emulated;
+    report.integer_class_agree += PredictedClass(row(report.integer_counts)) == emulated;
+    report.float_counts_equal += float_equal;
+    report.integer_counts_equal += integer_equal;
+    report.silent_emulator_samples += silent;
+  }
+  return report;
+}
+
+std::string FormatEventVerifyReport(const EventVerifyReport& r) {
+  const auto pct = [&](int n) {
+    return Fixed(r.samples ? 100.0 * n / r.samples : 0.0, 1) + " % (" + std::to_string(n) + "/" +
+           std::to_string(r.samples) + ")";
+  };
+  return "predicted class (arg-max of output spike counts), emulator vs float reference: " +
+         pct(r.float_class_agree) + "\n" +
+         "predicted class, emulator vs its integer (dequantized) reference: " +
+         pct(r.integer_class_agree) + "\n" +
+         "all output counts equal, emulator vs integer: " + pct(r.integer_counts_equal) +
+         "; vs float: " + pct(r.float_counts_equal) + "\n" +
+         "samples with no output spike on the emulator: " + pct(r.silent_emulator_samples) + "\n";
+}
+
+std::string FormatEventRunSummary(const EventRunResult& r, const formats::Program& program) {
+  const int samples = r.counts.num_samples;
+  const double per = samples > 0 ? 1.0 / samples : 0.0;
+  std::string out = std::to_string(samples) +
+                    " samples of T = " + std::to_string(program.schedule->timesteps) + " steps, " +
+                    std::to_string(r.epoch_length) + " chip steps each (pipeline depth " +
+                    std::to_string(r.pipeline_depth) +
+                    ": output step t is chip step depth + t; traces are aligned to t), " +
+                    std::to_string(program.cores.size()) + " cores; chip state reset between " +
+                    "samples by the host\n";
+  out += "dynamic energy per sample: " + Fixed(ToMicrojoules(r.energy.total.total_pj()) * per, 3) +
+         " uJ (synaptic ops " + Fixed(ToMicrojoules(r.energy.total.synaptic_ops_pj) * per, 3) +
+         ", compartment updates " +
+         Fixed(ToMicrojoules(r.energy.total.compartment_updates_pj) * per, 3) + ", spike routing " +
+         Fixed(ToMicrojoules(r.energy.total.spike_routing_pj) * per, 3) + ", barrier " +
+         Fixed(ToMicrojoules(r.energy.total.barrier_pj) * per, 3) + "), " + r.energy.basis + "\n";
+  if (r.timed && samples > 0) {
+    const double us = r.timing.latency_ns.value * 1e-3 * per;
+    const double steps = static_cast<double>(r.timing.steps) * per;
+    out += "chip time per sample: " + Fixed(us, 2) + " us over " + Fixed(steps, 0) + " steps (" +
+           Fixed(steps > 0 && us > 0 ? steps / (us * 1e-6) : 0.0, 0) +
+           " chip steps/s), modelled (cycle-level timing, profile " + r.energy.profile_name + ")\n";
+  } else {
+    out += "chip time: not modelled (--timing functional)\n";
+  }
+  return out;
+}
+
+}  // namespace sddpg::runtime

@@ -1,0 +1,92 @@
+// Runs any compiled program on explicit event streams (formats/events.h),
+// one sample per epoch, with the chip state reset by the host between
+// samples: the generic counterpart of the SDDPG Controller, for programs
+// with any number of inputs and outputs (the NIR graphs). No wheel decoding.
+//
+// Time alignment: the program's schedule sends input step t (1-based) at
+// chip step t; output step t is chip step pipeline_depth + t (one hop per
+// layer plus the input relay), so OutputTrace row t is the output the
+// float model gives at its step t. The pipeline offset is therefore removed
+// here, and stated in the summary.
+#ifndef SDDPG_RUNTIME_EVENT_RUNNER_H_
+#define SDDPG_RUNTIME_EVENT_RUNNER_H_
+
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "sddpg/base/status.h"
+#include "sddpg/formats/events.h"
+#include "sddpg/formats/lnet.h"
+#include "sddpg/formats/san_model.h"
+#include "sddpg/runtime/counters.h"
+#include "sddpg/runtime/energy_report.h"
+#include "sddpg/runtime/timing_model.h"
+
+namespace sddpg::runtime {
+
+struct EventRunOptions {
+  std::string energy_profile = "sanafe";
+  std::string board = "kapoho_bay";
+  bool cycle_timing = true;  // run the cycle-level timing model (chip time)
+  bool keep_trace = true;    // fill EventRunResult::trace
+};
+
+struct EventRunResult {
+  formats::OutputCounts counts;
+  formats::OutputTrace trace;               // empty unless keep_trace
+  std::uint32_t pipeline_depth = 0;         // chip steps between input step t and output step t
+  std::uint32_t epoch_length = 0;           // chip steps per sample
+  std::vector<CoreCounters> counters;       // summed over all samples, per core
+  std::vector<std::uint64_t> layer_spikes;  // summed, per Program.layers
+  EnergyReport energy;  // dynamic energy of all samples (divide by samples for per sample)
+  bool timed = false;
+  TimingTotals timing;  // all samples
+};
+
+// InvalidArgument when the streams' input count or T does not match the
+// program (T must equal the program's --timesteps).
+StatusOr<EventRunResult> RunEvents(const formats::Program& program,
+                                   const formats::EventStreams& events,
+                                   const EventRunOptions& options = {});
+
+// The emulator against the float model (FloatReferenceExecutor on the
+// imported SanModel) and against the program's own integers
+// (QuantizedReferenceExecutor, the chip's truncating arithmetic, on the
+// layers read back from the program) on the same streams. The class of a
+// sample is the arg-max of its output spike counts (the first maximum).
+struct EventVerifyReport {
+  int samples = 0;
+  int float_class_agree = 0;
+  int integer_class_agree = 0;
+  int integer_counts_equal = 0;  // every output count identical
+  int float_counts_equal = 0;
+  int silent_emulator_samples = 0;  // no output spike at all
+  double float_class_agreement() const { return samples ? 1.0 * float_class_agree / samples : 0; }
+  double integer_class_agreement() const {
+    return samples ? 1.0 * integer_class_agree / samples : 0;
+  }
+  double integer_counts_agreement() const {
+    return samples ? 1.0 * integer_counts_equal / samples : 0;
+  }
+  EventRunResult emulator;
+  formats::OutputCounts float_counts;
+  formats::OutputCounts integer_counts;
+};
+StatusOr<EventVerifyReport> VerifyEvents(const formats::Program& program,
+                                         const formats::SanModel& model,
+                                         const formats::EventStreams& events,
+                                         const EventRunOptions& options = {});
+std::string FormatEventVerifyReport(const EventVerifyReport& report);
+
+// Arg-max of one sample's counts (the first maximum).
+int PredictedClass(std::span<const std::int64_t> counts);
+
+// Human-readable summary: samples, steps, energy and time per sample, each
+// figure with its unit and basis.
+std::string FormatEventRunSummary(const EventRunResult& result, const formats::Program& program);
+
+}  // namespace sddpg::runtime
+
+#endif  // SDDPG_RUNTIME_EVENT_RUNNER_H_
