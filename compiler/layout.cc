@@ -230,26 +230,94 @@ StatusOr<int> LargestFit(const CoreBuild& core, const Network& net, int populati
   return count;
 }
 
-// Fewest cores: fill each core with as much of the network, in order, as fits.
-StatusOr<std::vector<CoreBuild>> PartitionPack(const Network& net) {
+// Fewest cores: fill each core with as much of the network, in order, as
+// fits, at most caps[pop] neurons of population pop per core.
+StatusOr<std::vector<CoreBuild>> PartitionPack(const Network& net, const std::vector<int>& caps) {
   std::vector<CoreBuild> cores(1);
   for (int pop = 0; pop < net.NumPopulations(); ++pop) {
     const int size = net.PopulationSize(pop);
     int first = 0;
+    int on_this_core = 0;
     while (first < size) {
-      const int room = static_cast<int>(Limits().compartments - cores.back().cost.compartments);
+      if (on_this_core >= caps[static_cast<std::size_t>(pop)]) {
+        cores.emplace_back();
+        on_this_core = 0;
+      }
+      const int room =
+          std::min(static_cast<int>(Limits().compartments - cores.back().cost.compartments),
+                   caps[static_cast<std::size_t>(pop)] - on_this_core);
       ASSIGN_OR_RETURN(const int count, LargestFit(cores.back(), net, pop, first,
                                                    std::max(1, std::min(size - first, room))));
       if (count == 0) {
         if (cores.back().slices.empty()) return NoFit(net, pop, first);
         cores.emplace_back();
+        on_this_core = 0;
         continue;
       }
       AddSlice(cores.back(), net, pop, first, count);
       first += count;
+      on_this_core += count;
     }
+    on_this_core = 0;
   }
   return cores;
+}
+
+// Output axons core `id` needs once every population is placed: one per
+// synapse list its compartments send to (a list per target slice and sign
+// group), as the router makes them.
+std::int64_t OutputAxonsOf(const Network& net, const std::vector<CoreBuild>& cores, int id) {
+  std::int64_t axons = 0;
+  std::vector<TargetList> lists;
+  const int layers = static_cast<int>(net.layers.size());
+  auto add = [&](int layer, int source) {
+    for (const CoreBuild& target : cores) {
+      for (const SliceOnCore& s : target.slices) {
+        if (s.population != kFirstLayerPopulation + layer) continue;
+        net.ListsInto(layer, source, s.first, s.count, &lists);
+        axons += static_cast<std::int64_t>(lists.size());
+      }
+    }
+  };
+  for (const SliceOnCore& s : cores[static_cast<std::size_t>(id)].slices) {
+    for (int n = s.first; n < s.first + s.count; ++n) {
+      if (s.population == kRelayPopulation) {
+        add(0, n);
+      } else if (s.population == kBiasPopulation) {
+        add(n, net.layers[static_cast<std::size_t>(n)].report.inputs);
+      } else {
+        const int k = s.population - kFirstLayerPopulation;
+        if (k + 1 < layers) add(k + 1, n);
+        if (!net.layers[static_cast<std::size_t>(k)].recurrent_weights.empty()) {
+          add(k, net.layers[static_cast<std::size_t>(k)].report.inputs + 1 + n);
+        }
+      }
+    }
+  }
+  return axons;
+}
+
+// Packs, then lowers the per-core neuron cap of every population whose core
+// would need more output axons than the limit (a wide fan-out, e.g. the
+// input pixels of a convolution), and packs again.
+StatusOr<std::vector<CoreBuild>> PartitionPackWithinFanOut(const Network& net) {
+  std::vector<int> caps(static_cast<std::size_t>(net.NumPopulations()), Limits().compartments);
+  for (int attempt = 0;; ++attempt) {
+    ASSIGN_OR_RETURN(std::vector<CoreBuild> cores, PartitionPack(net, caps));
+    bool over = false;
+    for (int id = 0; id < static_cast<int>(cores.size()); ++id) {
+      const std::int64_t axons = OutputAxonsOf(net, cores, id);
+      if (axons <= Limits().output_axons) continue;
+      over = true;
+      for (const SliceOnCore& s : cores[static_cast<std::size_t>(id)].slices) {
+        int& cap = caps[static_cast<std::size_t>(s.population)];
+        const auto scaled =
+            static_cast<int>(static_cast<double>(s.count) * Limits().output_axons / axons * 0.95);
+        cap = std::max(1, std::min(cap, scaled));
+      }
+    }
+    if (!over || attempt >= 8) return cores;  // the router reports what still does not fit
+  }
 }
 
 // Splits `size` neurons into `parts` runs as equal as possible.
@@ -347,7 +415,7 @@ StatusOr<std::vector<CoreBuild>> Partition(const Network& net, const CompileOpti
   std::vector<CoreBuild> cores;
   switch (options.placement) {
     case Placement::kPack: {
-      ASSIGN_OR_RETURN(cores, PartitionPack(net));
+      ASSIGN_OR_RETURN(cores, PartitionPackWithinFanOut(net));
       break;
     }
     case Placement::kSpread: {

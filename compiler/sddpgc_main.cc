@@ -35,6 +35,7 @@ struct CompileArgs {
   int verify_limit = 1000;
   compiler::NirCliArgs nir;  // --nir-dt, --nir-reset for a .nir input
   std::string inference_reset = "auto";
+  CLI::Option* sign_mode_option = nullptr;  // counts an explicit --sign-mode
 };
 
 Status RunCompile(const CompileArgs& args, bool* verify_failed) {
@@ -48,6 +49,24 @@ Status RunCompile(const CompileArgs& args, bool* verify_failed) {
       args.inference_reset == "host" ||
       (args.inference_reset == "auto" && recurrent && model.provenance.format == "nir-hdf5");
   auto compiled = compiler::Compile(model, options);
+  // Split sign groups need two axons per source; a wide network (the NIR
+  // paper's CNN) that does not fit the chips that way may fit with one
+  // signed axon per source. Only when the user did not choose.
+  const bool sign_chosen = args.sign_mode_option != nullptr && args.sign_mode_option->count() > 0;
+  if (!compiled.ok() && compiled.status().code() == sddpg::StatusCode::kResourceExhausted &&
+      !sign_chosen && options.sign_handling == compiler::SignHandling::kSplit) {
+    compiler::CompileOptions mixed = options;
+    mixed.sign_handling = compiler::SignHandling::kMixed;
+    auto retried = compiler::Compile(model, mixed);
+    if (retried.ok()) {
+      if (!args.quiet) {
+        std::cout << "note: split sign groups do not fit (" << compiled.status().message()
+                  << "); compiled with --sign-mode mixed (one signed axon per source, weights "
+                     "in steps of 2)\n";
+      }
+      compiled = std::move(retried);
+    }
+  }
   if (!compiled.ok()) {
     return compiled.status().WithContext(
         args.inputs.size() == 2 ? args.inputs[0] + " + " + args.inputs[1] : args.inputs[0]);
@@ -130,10 +149,12 @@ int main(int argc, char** argv) {
                    "Scale groups (distinct thresholds) per layer for --scaling per-neuron")
       ->check(CLI::Range(1, 31))
       ->capture_default_str();
-  AddEnum(compile, "--sign-mode", compile_args.options.sign_handling,
-          {{"split", compiler::SignHandling::kSplit}, {"mixed", compiler::SignHandling::kMixed}},
-          "split: excitatory and inhibitory axons, 8-bit magnitudes (the reference); mixed: one "
-          "signed axon, weights in steps of 2");
+  compile_args.sign_mode_option = AddEnum(
+      compile, "--sign-mode", compile_args.options.sign_handling,
+      {{"split", compiler::SignHandling::kSplit}, {"mixed", compiler::SignHandling::kMixed}},
+      "split: excitatory and inhibitory axons, 8-bit magnitudes (the reference); mixed: one "
+      "signed axon, weights in steps of 2. Not given: split, or mixed when split does not fit "
+      "the chips (the compile prints a note)");
   compile->add_flag("--reference-decays", compile_args.options.reference_decays,
                     "Use the reference deployment's dU = 2048, dV = 1024 instead of the exact "
                     "dU = 2047 for d_c = 0.5");
@@ -212,12 +233,29 @@ int main(int argc, char** argv) {
       ->add_option("--format", verify_args.format,
                    "Override checkpoint content detection: sddpg, torch or nir")
       ->check(CLI::IsMember({"sddpg", "torch", "nir"}));
+  auto* verify_states =
+      verify
+          ->add_option("--states", verify_args.states_path,
+                       "Input probabilities, header p0,...; one inference per row (e.g. nav-eval "
+                       "--record-states)")
+          ->check(CLI::ExistingFile);
+  auto* verify_events =
+      verify
+          ->add_option("--events", verify_args.events_path,
+                       "Instead of --states, for any program (the NIR graphs): EVENTS.csv or "
+                       ".npy as for loihi-emu run --events. Reports the predicted class (arg-max "
+                       "of output counts) of the emulator against the float model and against "
+                       "the program's own integers; fails below --min-float-class-agreement "
+                       "or when the integers disagree on any sample")
+          ->check(CLI::ExistingFile);
+  verify_states->excludes(verify_events);
+  verify_events->excludes(verify_states);
   verify
-      ->add_option("--states", verify_args.states_path,
-                   "Input probabilities, header p0,...; one inference per row (e.g. nav-eval "
-                   "--record-states)")
-      ->required()
-      ->check(CLI::ExistingFile);
+      ->add_option("--min-float-class-agreement", verify_args.min_float_class_agreement,
+                   "With --events: the least fraction of samples whose emulated class equals "
+                   "the float model's")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   verify->add_option("--seed", verify_args.options.seed, "Seed of the Poisson encoder")
       ->capture_default_str();
   verify->add_flag("--full-precision-rates", verify_args.full_precision_rates,
@@ -300,6 +338,10 @@ int main(int argc, char** argv) {
   if (convert->parsed()) return compiler::RunConvertCommand(convert_args);
   if (verify->parsed()) {
     bool passed = false;
+    if (verify_args.states_path.empty() && verify_args.events_path.empty()) {
+      std::cerr << "sddpgc verify: error: one of --states or --events is required\n";
+      return 1;
+    }
     const Status status = compiler::RunVerify(verify_args, std::cout, &passed);
     if (!status.ok()) {
       std::cerr << "sddpgc verify: error: " << status.message() << "\n";

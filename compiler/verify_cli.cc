@@ -4,7 +4,9 @@
 
 #include "sddpg/base/file_util.h"
 #include "sddpg/formats/checkpoint.h"
+#include "sddpg/formats/events.h"
 #include "sddpg/formats/traces.h"
+#include "sddpg/runtime/event_runner.h"
 #include "sddpg/x86_host/epoch.h"
 
 namespace sddpg::compiler {
@@ -14,6 +16,20 @@ Status RunVerify(const VerifyArgs& args, std::ostream& out, bool* passed) {
   const int timesteps = static_cast<int>(program.schedule->timesteps);
   auto model = LoadSpikingModel(args.checkpoint, args.format, timesteps, args.nir);
   if (!model.ok()) return model.status();
+  if (!args.events_path.empty()) {
+    ASSIGN_OR_RETURN(const formats::EventStreams events,
+                     formats::ReadEvents(args.events_path, static_cast<int>(program.num_inputs)));
+    runtime::EventRunOptions run;
+    run.keep_trace = false;
+    ASSIGN_OR_RETURN(const runtime::EventVerifyReport report,
+                     runtime::VerifyEvents(program, *model, events, run));
+    out << runtime::FormatEventVerifyReport(report)
+        << runtime::FormatEventRunSummary(report.emulator, program);
+    *passed = report.integer_class_agree == report.samples &&
+              report.float_class_agreement() >= args.min_float_class_agreement;
+    out << (*passed ? "PASS\n" : "FAIL\n");
+    return OkStatus();
+  }
   ASSIGN_OR_RETURN(const formats::StatesTrace states,
                    formats::ReadStatesCsv(args.states_path, static_cast<int>(program.num_inputs)));
   runtime::VerifyOptions options = args.options;

@@ -26,6 +26,8 @@ struct VerifyArgs {
   std::string format;
   NirCliArgs nir;  // for a .nir checkpoint
   std::string states_path;
+  std::string events_path;  // --events: the generic streams (any program)
+  double min_float_class_agreement = 0.9;
   std::string report_path;  // JSON copy of the report
   bool json = false;        // print JSON instead of tables
   bool full_precision_rates = false;

@@ -244,8 +244,7 @@ StatusOr<EventStreams> ParseEventsCsv(std::string_view text, const std::string& 
   // same strict reader, with its messages speaking of samples.
   constexpr std::string_view kSample = "sample";
   if (text.substr(0, kSample.size()) != kSample) {
-    return InvalidArgumentError(name + ": line 1, column 1: expected the header 'sample,t,i0,...'" +
-                                ", found '" +
+    return InvalidArgumentError(name + ":1:1: expected the header 'sample,t,i0,...'" + ", found '" +
                                 std::string(text.substr(0, text.find('\n')).substr(0, 32)) + "'");
   }
   std::string renamed = "inference";

@@ -400,12 +400,14 @@ class ChainBuilder {
     std::vector<std::int64_t> shape = shapes_[cur];
     if (shape.empty()) shape = {sizes_[cur]};
     LinearMap map = IdentityMap(shape);
+    map.source_name = nodes_[cur].name;
     std::string feeding = nodes_[cur].name;
     for (int s : c.chain) {
       const RawNode& raw = *nodes_[s].raw;
       RETURN_IF_ERROR(
           ApplyNode(raw, file_, "node '" + nodes_[s].name + "' (" + raw.type + ")", &map));
       feeding = nodes_[s].name;
+      map.source_name = feeding;
     }
     if (!map.has_matrix && map.size() * map.cols > kMaxElementsPerDataset) {
       return Unsupported("'" + feeding + "' feeds '" + nodes_[neuron].name +

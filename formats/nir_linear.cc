@@ -36,6 +36,7 @@ class Composer {
     next.has_matrix = old.has_matrix;
     next.float32_sources = old.float32_sources;
     next.notes = old.notes;
+    next.source_name = old.source_name;
     next.rows.resize(static_cast<std::size_t>(outputs));
     next.bias.assign(static_cast<std::size_t>(outputs), 0.0);
     std::vector<double> acc(static_cast<std::size_t>(old.cols), 0.0);
@@ -155,7 +156,7 @@ class Composer {
     const std::int64_t out = weight.shape[0], in = weight.shape[1];
     if (in != map_->size()) {
       return Invalid("weight has shape " + ShapeText(weight.shape) + ", so it takes " +
-                     std::to_string(in) + " inputs, but its input gives " +
+                     std::to_string(in) + " inputs, but '" + map_->source_name + "' gives " +
                      std::to_string(map_->size()));
     }
     std::vector<double> bias;

@@ -32,6 +32,7 @@ struct LinearMap {
   bool has_matrix = false;         // an Affine, Linear or convolution was applied
   bool float32_sources = true;     // every parameter read was float32 data
   std::vector<std::string> notes;  // what was folded, for the provenance
+  std::string source_name;         // the node whose values the map reads now, for messages
 
   std::int64_t size() const { return static_cast<std::int64_t>(rows.size()); }
   std::int64_t entries() const;

@@ -29,6 +29,7 @@ sddpg_add_test(checkpoint_test SOURCES sddpg_checkpoint_test.cc torch_pt_test.cc
                DEPS sddpg_loihi::formats PkgConfig::LIBZIP)
 sddpg_add_test(lnet_test SOURCES lnet_test.cc DEPS sddpg_loihi::formats)
 sddpg_add_test(traces_test SOURCES traces_test.cc DEPS sddpg_loihi::formats)
+sddpg_add_test(events_test SOURCES events_test.cc DEPS sddpg_loihi::formats)
 sddpg_add_test(float_reference_test SOURCES float_reference_test.cc DEPS sddpg_loihi::runtime)
 
 # The installed package works for an out-of-tree CMake project. Only
@@ -111,3 +112,12 @@ target_compile_definitions(converter_test PRIVATE SDDPGC_PATH="$<TARGET_FILE:sdd
 add_dependencies(converter_test sddpgc)
 
 sddpg_add_test(nir_isolated_test SOURCES nir_isolated_test.cc DEPS sddpg_loihi::formats)
+
+# The NIR paper's graphs and the NIR operators beyond a dense chain; the slow
+# variant runs the 200-stream acceptance figures (Braille, CNN).
+sddpg_add_test(nir_networks_test SOURCES nir_networks_test.cc
+               DEPS sddpg_loihi::runtime sddpg_loihi::compiler sddpg_loihi::x86_host hdf5::hdf5)
+sddpg_add_test(nir_networks_slow_test SOURCES nir_networks_test.cc
+               DEPS sddpg_loihi::runtime sddpg_loihi::compiler sddpg_loihi::x86_host hdf5::hdf5
+               LABELS slow)
+target_compile_definitions(nir_networks_slow_test PRIVATE SDDPG_NIR_SLOW=1)

@@ -35,4 +35,13 @@ inline ::testing::AssertionResult HasSubstr(const std::string& text, const std::
     ASSERT_TRUE(s_.ok()) << s_.ToString(); \
   } while (false)
 
+#define SDDPG_TEST_CONCAT_INNER(a, b) a##b
+#define SDDPG_TEST_CONCAT(a, b) SDDPG_TEST_CONCAT_INNER(a, b)
+// `decl = value of expr` (a StatusOr), or a fatal failure with its message.
+#define ASSERT_OK_AND_ASSIGN(decl, expr)                              \
+  auto SDDPG_TEST_CONCAT(status_or_, __LINE__) = (expr);              \
+  ASSERT_TRUE(SDDPG_TEST_CONCAT(status_or_, __LINE__).ok())           \
+      << SDDPG_TEST_CONCAT(status_or_, __LINE__).status().ToString(); \
+  decl = std::move(*SDDPG_TEST_CONCAT(status_or_, __LINE__))
+
 #endif  // SDDPG_TESTS_STATUS_MATCHERS_H_
