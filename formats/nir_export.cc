@@ -30,10 +30,12 @@ StatusOr<std::vector<std::uint8_t>> SerializeNirModel(const SanModel& model,
   }
   for (std::size_t k = 0; k < model.layers.size(); ++k) {
     const LifParams& n = model.layers[k].neuron;
+    if (IsIfLayer(model.layers[k])) continue;  // exported as IF
     if (n.current_decay >= 1.0f || n.voltage_decay >= 1.0f) {
-      return InvalidArgumentError(
-          "layer " + std::to_string(k) + ": decay d_c = " + Num(n.current_decay) +
-          ", d_v = " + Num(n.voltage_decay) + "; a decay of 1 needs an infinite NIR time constant");
+      return InvalidArgumentError("layer " + std::to_string(k) + ": decay d_c = " +
+                                  Num(n.current_decay) + ", d_v = " + Num(n.voltage_decay) +
+                                  "; a decay of 1 needs an infinite NIR time constant (d_c = 0 "
+                                  "with d_v = 1 is exported as IF)");
     }
   }
   SilenceHdf5();
@@ -68,14 +70,14 @@ StatusOr<std::vector<std::uint8_t>> SerializeNirModel(const SanModel& model,
     RETURN_IF_ERROR(w.Matrix(nodes.get(), affine, layer.dense, true));
     const std::int64_t n = layer.dense.outputs;
     if (!layer.recurrent.has_value()) {
-      RETURN_IF_ERROR(w.CubaLif(nodes.get(), lif, layer, options.dt_s));
+      RETURN_IF_ERROR(w.Neuron(nodes.get(), lif, layer, options.dt_s));
     } else {
       // snnTorch's RSynaptic subgraph.
       ASSIGN_OR_RETURN(Hid sub, w.Group(nodes.get(), lif));
       RETURN_IF_ERROR(w.String(sub.get(), "type", "NIRGraph"));
       ASSIGN_OR_RETURN(Hid inner, w.Group(sub.get(), "nodes"));
       RETURN_IF_ERROR(w.InputNode(inner.get(), "input", n));
-      RETURN_IF_ERROR(w.CubaLif(inner.get(), "lif", layer, options.dt_s));
+      RETURN_IF_ERROR(w.Neuron(inner.get(), "lif", layer, options.dt_s));
       RETURN_IF_ERROR(w.Matrix(inner.get(), "w_rec", *layer.recurrent, false));
       RETURN_IF_ERROR(w.OutputNode(inner.get(), "output", n));
       RETURN_IF_ERROR(w.Edges(

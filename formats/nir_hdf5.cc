@@ -302,6 +302,27 @@ StatusOr<std::vector<std::string>> Reader::Members(hid_t group, const std::strin
 
 // ------------------------------------------------------------------ writing
 
+bool IsIfLayer(const SanLayer& layer) {
+  return layer.neuron.current_decay == 0.0f && layer.neuron.voltage_decay == 1.0f;
+}
+
+Status Writer::If(hid_t nodes, const std::string& name, const SanLayer& layer) const {
+  const int n = layer.dense.outputs;
+  const std::vector<hsize_t> dims = {static_cast<hsize_t>(n)};
+  auto fill = [n](double v) { return std::vector<double>(static_cast<std::size_t>(n), v); };
+  ASSIGN_OR_RETURN(Hid g, Group(nodes, name));
+  RETURN_IF_ERROR(String(g.get(), "type", "IF"));
+  RETURN_IF_ERROR(Doubles(g.get(), "r", fill(1.0), dims));
+  RETURN_IF_ERROR(Doubles(g.get(), "v_threshold", fill(layer.neuron.threshold), dims));
+  RETURN_IF_ERROR(Doubles(g.get(), "v_reset", fill(0.0), dims));
+  return Types(g.get(), n, n);
+}
+
+Status Writer::Neuron(hid_t nodes, const std::string& name, const SanLayer& layer,
+                      double dt) const {
+  return IsIfLayer(layer) ? If(nodes, name, layer) : CubaLif(nodes, name, layer, dt);
+}
+
 Status Writer::Fail(const std::string& what) const {
   return InternalError("writing NIR: " + what + " (" + Hdf5Error() + ")");
 }

@@ -82,6 +82,9 @@ struct Array {
 
 std::string ShapeText(const std::vector<std::int64_t>& shape);
 
+// d_c = 0 and d_v = 1: the layer is NIR's IF (exported as such).
+bool IsIfLayer(const SanLayer& layer);
+
 // Bounded, checked reads from an untrusted file; messages name the file
 // and the HDF5 path.
 class Reader {
@@ -166,6 +169,11 @@ class Writer {
   // snnTorch's Synaptic export: tau = dt / (1 - d), r = tau_mem / dt,
   // w_in = tau_syn / dt, v_leak = v_reset = 0.
   Status CubaLif(hid_t nodes, const std::string& name, const SanLayer& layer, double dt) const;
+  // A layer with d_c = 0 and d_v = 1 (no decay): NIR's IF, r = 1 (the
+  // per-step reading of dv/dt = r I, so the weights stay unchanged).
+  Status If(hid_t nodes, const std::string& name, const SanLayer& layer) const;
+  // Either of the two, as the layer's decays say.
+  Status Neuron(hid_t nodes, const std::string& name, const SanLayer& layer, double dt) const;
 
   Status Matrix(hid_t nodes, const std::string& name, const DenseLayer& dense,
                 bool with_bias) const;

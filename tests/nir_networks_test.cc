@@ -306,6 +306,39 @@ TEST(NirImportErrorTest, DelayAndReadoutsAreRefusedByName) {
                 "node 'd' (Delay, delay = 0.002 s at element 0)");
 }
 
+TEST(NirExportTest, IfLayersExportAsIfAndRoundTripBitExact) {
+  SanModel m;
+  m.num_inputs = 3;
+  m.timesteps = 7;
+  formats::SanLayer a;
+  a.dense = {"conv", 3, 2, {0.1f, -0.7f, 0.3f, 1.25f, 0.0f, -2.5f}, {0.0f, 0.125f}};
+  a.neuron = {1.0f, 0.0f, 1.0f};  // IF: no decay
+  a.recurrent = formats::DenseLayer{"rec", 2, 2, {0.0f, 0.5f, -0.25f, 0.0f}, {}};
+  formats::SanLayer b;
+  b.dense = {"fc", 2, 1, {0.375f, -1.5f}, {0.0625f}};
+  b.neuron = {0.5f, 0.5f, 0.75f};  // CubaLIF
+  m.layers = {a, b};
+  const std::string path = testing::TestTempDir() + "/if.nir";
+  ASSERT_OK(formats::WriteNirModel(m, path));
+  NirImportOptions nir;
+  nir.isolate = false;
+  nir.timesteps = 7;
+  ASSERT_OK_AND_ASSIGN(const SanModel back, ReadNirModel(path, nir));
+  ASSERT_EQ(back.layers.size(), 2u);
+  EXPECT_TRUE(
+      std::any_of(back.provenance.conversions.begin(), back.provenance.conversions.end(),
+                  [](const std::string& c) { return c.find(", IF)") != std::string::npos; }));
+  for (std::size_t k = 0; k < 2; ++k) {
+    EXPECT_EQ(back.layers[k].dense.weights, m.layers[k].dense.weights) << k;
+    EXPECT_EQ(back.layers[k].dense.bias, m.layers[k].dense.bias) << k;
+    EXPECT_EQ(back.layers[k].neuron.threshold, m.layers[k].neuron.threshold) << k;
+    EXPECT_EQ(back.layers[k].neuron.current_decay, m.layers[k].neuron.current_decay) << k;
+    EXPECT_EQ(back.layers[k].neuron.voltage_decay, m.layers[k].neuron.voltage_decay) << k;
+  }
+  ASSERT_TRUE(back.layers[0].recurrent.has_value());
+  EXPECT_EQ(back.layers[0].recurrent->weights, m.layers[0].recurrent->weights);
+}
+
 // ------------------------------------------------------ the NIR paper's graphs
 
 // The LIF task (paper/01_lif): 100 values, each followed by nine zeros.
