@@ -30,6 +30,15 @@ Status RunVerify(const VerifyArgs& args, std::ostream& out, bool* passed) {
     out << (*passed ? "PASS\n" : "FAIL\n");
     return OkStatus();
   }
+  if (program.provenance != nullptr) {
+    for (const std::string& option : program.provenance->compiler_options) {
+      if (option == kHostResetOption) {
+        return InvalidArgumentError(args.program_path +
+                                    ": compiled with --inference-reset host; verify it with "
+                                    "--events (--states runs inferences back to back)");
+      }
+    }
+  }
   ASSIGN_OR_RETURN(const formats::StatesTrace states,
                    formats::ReadStatesCsv(args.states_path, static_cast<int>(program.num_inputs)));
   runtime::VerifyOptions options = args.options;

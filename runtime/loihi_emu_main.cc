@@ -94,6 +94,17 @@ Status RunEmu(const RunArgs& args) {
   if (!args.out_trace.empty()) {
     return sddpg::InvalidArgumentError("--out-trace needs --events (the generic input)");
   }
+  if (program.provenance != nullptr) {
+    for (const std::string& option : program.provenance->compiler_options) {
+      if (option == "inference_reset=host") {
+        return sddpg::InvalidArgumentError(
+            args.program +
+            ": compiled with --inference-reset host (its recurrent layers need the chip state "
+            "reset between inferences), which --states and --spikes run back to back; run it "
+            "with --events");
+      }
+    }
+  }
   runtime::ControllerConfig config;
   config.seed = args.seed;
   config.noise_seed = args.seed ^ 0x5eed5eed5eedull;
