@@ -3,6 +3,7 @@
 #include "export_nir_cli.h"
 
 #include "sddpg/base/file_util.h"
+#include "sddpg/compiler/compile.h"
 #include "sddpg/formats/checkpoint.h"
 #include "sddpg/formats/events.h"
 #include "sddpg/formats/traces.h"
