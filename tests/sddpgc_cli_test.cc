@@ -252,9 +252,15 @@ TEST(SddpgcNirTest, NirDtMustMatchTheExport) {
   // 0.95 (dU 204), d_v = 1 - 0.1/4 = 0.975 (dV 102), and the gain
   // (r dt/tau_mem)(w_in dt/tau_syn) = (4 * 0.1/4)(2 * 0.1/2) = 1/100 shrinks
   // every weight, so the scale grows 100-fold (466.18 -> 46617.80).
-  r = RunTool(kSddpgcNir, "compile " + dir + "/ms.nir -o " + dir + "/b.lnet", dir);
+  r = RunTool(kSddpgcNir, "compile " + dir + "/ms.nir --nir-dt 1e-4 -o " + dir + "/b.lnet", dir);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("layer0  256x24     46617.7951 23309    204/102   0.949951,0.9751"),
+            std::string::npos)
+      << r.out;
+  // Without --nir-dt the export's /node/metadata/dt (1e-3) is used.
+  r = RunTool(kSddpgcNir, "compile " + dir + "/ms.nir -o " + dir + "/c.lnet", dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("layer0  256x24     466.1779  233      2047/1024 0.500000,0.7500"),
             std::string::npos)
       << r.out;
 }
