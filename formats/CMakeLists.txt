@@ -12,7 +12,8 @@ sddpg_add_library(formats
   # The pickle reader: codecs, the allow-listed callables and the opcode
   # machine (pickle_internal.h is what they share).
   SOURCES load_model.cc ndarray.cc pickle_codecs.cc pickle_callables.cc pickle_machine.cc pickle_writer.cc
-          sddpg_checkpoint.cc torch_pt.cc traces.cc checkpoint.cc nir.cc nir_isolated.cc
+          sddpg_checkpoint.cc torch_pt.cc traces.cc events.cc checkpoint.cc
+          nir_hdf5.cc nir_graph.cc nir_import.cc nir_linear.cc nir_export.cc nir_isolated.cc
   PUBLIC_DEPS sddpg_loihi::base sddpg_loihi::loihi_model sddpg_loihi::ir sddpg_loihi::lnet_io
   PRIVATE_DEPS PkgConfig::LIBZIP hdf5::hdf5)
 

@@ -8,7 +8,8 @@
 namespace sddpg::formats {
 
 StatusOr<ir::SanModel> LoadSpikingModel(const std::vector<std::string>& paths,
-                                        const std::string& format, int timesteps, double nir_dt_s) {
+                                        const std::string& format, int timesteps,
+                                        const NirImportOptions& nir_options) {
   if (paths.empty()) return InvalidArgumentError("no checkpoint file given");
   formats::CheckpointOptions load;
   load.timesteps = timesteps;
@@ -25,8 +26,7 @@ StatusOr<ir::SanModel> LoadSpikingModel(const std::vector<std::string>& paths,
       return InvalidArgumentError(paths[1] + ": a NIR model is one file; got " +
                                   std::to_string(paths.size()) + " files");
     }
-    formats::NirImportOptions nir;
-    nir.dt_s = nir_dt_s;
+    formats::NirImportOptions nir = nir_options;
     nir.timesteps = timesteps;
     return formats::ReadNirModel(paths[0], nir);
   }
@@ -38,6 +38,14 @@ StatusOr<ir::SanModel> LoadSpikingModel(const std::vector<std::string>& paths,
         "PyTorch fcN state_dict read as a spiking actor with SDDPG neuron defaults");
   }
   return std::move(*model);
+}
+
+StatusOr<ir::SanModel> LoadSpikingModel(const std::vector<std::string>& paths,
+                                        const std::string& format, int timesteps, double nir_dt_s) {
+  NirImportOptions nir;
+  nir.dt_s = nir_dt_s;
+  nir.dt_explicit = true;
+  return LoadSpikingModel(paths, format, timesteps, nir);
 }
 
 }  // namespace sddpg::formats

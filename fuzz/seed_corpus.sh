@@ -12,7 +12,7 @@ out=$2
 reference=${SDDPG_SHARED_REFERENCE_DIR:-../shared/reference}
 tmp="$build_dir/tests/tmp"
 rm -rf "$out"
-mkdir -p "$out"/{fuzz_pickle,fuzz_torch_pt,fuzz_lnet,fuzz_traces,fuzz_nir}
+mkdir -p "$out"/{fuzz_pickle,fuzz_torch_pt,fuzz_lnet,fuzz_traces,fuzz_nir,fuzz_events}
 
 # Copies every file under $tmp matching NAME no larger than SIZE into the
 # corpus DIR, each under a name unique to its test directory.
@@ -49,6 +49,19 @@ printf 'p0,p1\n1,0\n0,1\n0.5,0.5\n' >"$out/fuzz_traces/states.csv"
 printf 'inference,t,i0,i1\n0,1,1,0\n0,2,0,0\n0,3,0,1\n' >"$out/fuzz_traces/spikes.csv"
 printf 'inference,count0,count1,left_mps,right_mps\n0,5,0,0.5,0.05\n' >"$out/fuzz_traces/actions.csv"
 seeds_from_tests '*.csv' 16k "$out/fuzz_traces"
+
+# Event streams (--events): a hand-written EVENTS.csv, a (2, 3, 2) uint8
+# .npy as np.save writes it, and the tests' .npy files.
+printf 'sample,t,i0,i1\n0,1,1,0\n0,2,0,0\n1,1,0,1\n1,2,1,1\n' >"$out/fuzz_events/events.csv"
+python3 - "$out/fuzz_events/events.npy" <<'PY'
+import struct, sys
+header = "{'descr': '|u1', 'fortran_order': False, 'shape': (2, 3, 2), }"
+header += " " * ((64 - (10 + len(header) + 1) % 64) % 64) + "\n"
+data = bytes([1, 0, 0, 1, 1, 1, 0, 0, 1, 0, 0, 1])
+with open(sys.argv[1], "wb") as f:
+    f.write(b"\x93NUMPY\x01\x00" + struct.pack("<H", len(header)) + header.encode() + data)
+PY
+seeds_from_tests '*.npy' 16k "$out/fuzz_events"
 
 for dir in "$out"/*/; do
   count=$(find "$dir" -type f | wc -l)

@@ -252,9 +252,15 @@ TEST(SddpgcNirTest, NirDtMustMatchTheExport) {
   // 0.95 (dU 204), d_v = 1 - 0.1/4 = 0.975 (dV 102), and the gain
   // (r dt/tau_mem)(w_in dt/tau_syn) = (4 * 0.1/4)(2 * 0.1/2) = 1/100 shrinks
   // every weight, so the scale grows 100-fold (466.18 -> 46617.80).
-  r = RunTool(kSddpgcNir, "compile " + dir + "/ms.nir -o " + dir + "/b.lnet", dir);
+  r = RunTool(kSddpgcNir, "compile " + dir + "/ms.nir --nir-dt 1e-4 -o " + dir + "/b.lnet", dir);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("layer0  256x24     46617.7951 23309    204/102   0.949951,0.9751"),
+            std::string::npos)
+      << r.out;
+  // Without --nir-dt the export's /node/metadata/dt (1e-3) is used.
+  r = RunTool(kSddpgcNir, "compile " + dir + "/ms.nir -o " + dir + "/c.lnet", dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("layer0  256x24     466.1779  233      2047/1024 0.500000,0.7500"),
             std::string::npos)
       << r.out;
 }
@@ -306,10 +312,16 @@ TEST(SddpgcNirTest, InspectNirBenchmarkGraphsAndOldLayout) {
 
   const std::string norse = testing::SharedReferencePath("nir/lif_norse.nir");
   SDDPG_REQUIRE_REFERENCE(norse);
+  // Marked 0.1.1 but in the 0.2 layout: the layout decides, not the version
+  // string (issue 15). Norse's LIF has tau_mem = 2.5 ms, so at dt = 0.1 ms
+  // d_v = 1 - dt/tau = 0.96 and the input gain r dt/tau = 0.04.
   const auto old = RunTool(kSddpgcNir, "inspect " + norse, dir);
-  EXPECT_EQ(old.exit_code, 1);
-  EXPECT_NE(old.err.find("lif_norse.nir: NIR version '0.1.1'"), std::string::npos) << old.err;
-  EXPECT_TRUE(old.out.empty()) << old.out;
+  ASSERT_EQ(old.exit_code, 0) << old.err;
+  EXPECT_NE(old.out.find("NIR 0.1.1 graph discretised with dt = 0.0001 s"), std::string::npos)
+      << old.out;
+  EXPECT_NE(old.out.find("spiking actor network 1-1, T = 5"), std::string::npos) << old.out;
+  EXPECT_NE(old.out.find("d_v = 0.9599"), std::string::npos) << old.out;
+  EXPECT_NE(old.out.find("r dt/tau = 0.04"), std::string::npos) << old.out;
 }
 
 TEST(SddpgcNirTest, ExportErrorsLeaveNoFile) {

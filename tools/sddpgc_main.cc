@@ -36,14 +36,42 @@ struct CompileArgs {
   bool quiet = false;
   std::string verify_states;  // --verify STATES.csv
   int verify_limit = 1000;
-  double nir_dt_s = sddpg::formats::kDefaultNirDtSeconds;  // --nir-dt for a .nir input
+  formats::NirCliArgs nir;  // --nir-dt, --nir-reset for a .nir input
+  std::string inference_reset = "auto";
+  CLI::Option* sign_mode_option = nullptr;  // counts an explicit --sign-mode
 };
 
 Status RunCompile(const CompileArgs& args, bool* verify_failed) {
+  ASSIGN_OR_RETURN(const formats::NirImportOptions nir,
+                   args.nir.ImportOptions(args.options.timesteps));
   ASSIGN_OR_RETURN(
       const ir::SanModel model,
-      formats::LoadSpikingModel(args.inputs, args.format, args.options.timesteps, args.nir_dt_s));
-  auto compiled = compiler::Compile(model, args.options);
+      formats::LoadSpikingModel(args.inputs, args.format, args.options.timesteps, nir));
+  compiler::CompileOptions options = args.options;
+  bool recurrent = false;
+  for (const auto& layer : model.layers) recurrent = recurrent || layer.recurrent.has_value();
+  options.host_resets_between_inferences =
+      args.inference_reset == "host" ||
+      (args.inference_reset == "auto" && recurrent && model.provenance.format == "nir-hdf5");
+  auto compiled = compiler::Compile(model, options);
+  // Split sign groups need two axons per source; a wide network (the NIR
+  // paper's CNN) that does not fit the chips that way may fit with one
+  // signed axon per source. Only when the user did not choose.
+  const bool sign_chosen = args.sign_mode_option != nullptr && args.sign_mode_option->count() > 0;
+  if (!compiled.ok() && compiled.status().code() == sddpg::StatusCode::kResourceExhausted &&
+      !sign_chosen && options.sign_handling == compiler::SignHandling::kSplit) {
+    compiler::CompileOptions mixed = options;
+    mixed.sign_handling = compiler::SignHandling::kMixed;
+    auto retried = compiler::Compile(model, mixed);
+    if (retried.ok()) {
+      if (!args.quiet) {
+        std::cout << "note: split sign groups do not fit (" << compiled.status().message()
+                  << "); compiled with --sign-mode mixed (one signed axon per source, weights "
+                     "in steps of 2)\n";
+      }
+      compiled = std::move(retried);
+    }
+  }
   if (!compiled.ok()) {
     return compiled.status().WithContext(
         args.inputs.size() == 2 ? args.inputs[0] + " + " + args.inputs[1] : args.inputs[0]);
@@ -128,10 +156,12 @@ int main(int argc, char** argv) {
                    "holds 8 thresholds, so cores are split to keep each within them")
       ->check(CLI::Range(1, 8))
       ->capture_default_str();
-  AddEnum(compile, "--sign-mode", compile_args.options.sign_handling,
-          {{"split", compiler::SignHandling::kSplit}, {"mixed", compiler::SignHandling::kMixed}},
-          "split: excitatory and inhibitory axons, 8-bit magnitudes (the reference); mixed: one "
-          "signed axon, weights in steps of 2");
+  compile_args.sign_mode_option = AddEnum(
+      compile, "--sign-mode", compile_args.options.sign_handling,
+      {{"split", compiler::SignHandling::kSplit}, {"mixed", compiler::SignHandling::kMixed}},
+      "split: excitatory and inhibitory axons, 8-bit magnitudes (the reference); mixed: one "
+      "signed axon, weights in steps of 2. Not given: split, or mixed when split does not fit "
+      "the chips (the compile prints a note)");
   compile->add_flag("--reference-decays", compile_args.options.reference_decays,
                     "Use the reference deployment's dU = 2048, dV = 1024 instead of the exact "
                     "dU = 2047 for d_c = 0.5");
@@ -163,7 +193,16 @@ int main(int argc, char** argv) {
                     "Leave the source files, their format and the import conversions out of the "
                     "program, so that one network compiles to the same bytes from any file "
                     "format (e.g. the SDDPG pickles and their NIR export)");
-  formats::AddNirDtOption(compile, &compile_args.nir_dt_s);
+  formats::AddNirOptions(compile, &compile_args.nir);
+  compile
+      ->add_option("--inference-reset", compile_args.inference_reset,
+                   "How a recurrent layer starts each inference from rest: schedule (the "
+                   "epoch's resets; needs its positive recurrent weights per neuron to sum to at "
+                   "most V_th), host (the host resets the chip state between inferences, as "
+                   "loihi-emu run --events does; recorded as inference_reset=host), auto (host "
+                   "for a recurrent NIR graph, else schedule)")
+      ->check(CLI::IsMember({"auto", "schedule", "host"}))
+      ->capture_default_str();
   formats::ExportNirArgs export_nir_args;
   CLI::App* export_nir = formats::AddExportNirCommand(app, &export_nir_args);
   converter::ConvertArgs convert_args;
@@ -201,12 +240,29 @@ int main(int argc, char** argv) {
       ->add_option("--format", verify_args.format,
                    "Override checkpoint content detection: sddpg, torch or nir")
       ->check(CLI::IsMember({"sddpg", "torch", "nir"}));
+  auto* verify_states =
+      verify
+          ->add_option("--states", verify_args.states_path,
+                       "Input probabilities, header p0,...; one inference per row (e.g. nav-eval "
+                       "--record-states)")
+          ->check(CLI::ExistingFile);
+  auto* verify_events =
+      verify
+          ->add_option("--events", verify_args.events_path,
+                       "Instead of --states, for any program (the NIR graphs): EVENTS.csv or "
+                       ".npy as for loihi-emu run --events. Reports the predicted class (arg-max "
+                       "of output counts) of the emulator against the float model and against "
+                       "the program's own integers; fails below --min-float-class-agreement "
+                       "or when the integers disagree on any sample")
+          ->check(CLI::ExistingFile);
+  verify_states->excludes(verify_events);
+  verify_events->excludes(verify_states);
   verify
-      ->add_option("--states", verify_args.states_path,
-                   "Input probabilities, header p0,...; one inference per row (e.g. nav-eval "
-                   "--record-states)")
-      ->required()
-      ->check(CLI::ExistingFile);
+      ->add_option("--min-float-class-agreement", verify_args.min_float_class_agreement,
+                   "With --events: the least fraction of samples whose emulated class equals "
+                   "the float model's")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   verify->add_option("--seed", verify_args.options.seed, "Seed of the Poisson encoder")
       ->capture_default_str();
   verify->add_flag("--full-precision-rates", verify_args.full_precision_rates,
@@ -241,7 +297,7 @@ int main(int argc, char** argv) {
                    "inferences than this fraction")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
-  formats::AddNirDtOption(verify, &verify_args.nir_dt_s);
+  formats::AddNirOptions(verify, &verify_args.nir);
   verify->add_flag("--json", verify_args.json, "Print the report as JSON instead of tables");
   verify->add_option("--report", verify_args.report_path, "Also write the JSON report here");
 
@@ -267,6 +323,8 @@ int main(int argc, char** argv) {
       ->add_option("--format", inspect_options.format,
                    "Override content detection: sddpg, torch, nir or lnet")
       ->check(CLI::IsMember({"sddpg", "torch", "nir", "lnet"}));
+  formats::NirCliArgs inspect_nir;
+  formats::AddNirOptions(inspect, &inspect_nir);
 
   try {
     app.parse(argc, argv);
@@ -287,6 +345,10 @@ int main(int argc, char** argv) {
   if (convert->parsed()) return converter::RunConvertCommand(convert_args);
   if (verify->parsed()) {
     bool passed = false;
+    if (verify_args.states_path.empty() && verify_args.events_path.empty()) {
+      std::cerr << "sddpgc verify: error: one of --states or --events is required\n";
+      return 1;
+    }
     const Status status = fidelity::RunVerify(verify_args, std::cout, &passed);
     if (!status.ok()) {
       std::cerr << "sddpgc verify: error: " << status.message() << "\n";
@@ -295,6 +357,12 @@ int main(int argc, char** argv) {
     if (!passed) return fidelity::kVerifyFailedExitCode;
   }
   if (inspect->parsed()) {
+    auto nir = inspect_nir.ImportOptions(inspect_options.timesteps);
+    if (!nir.ok()) {
+      std::cerr << "sddpgc inspect: error: " << nir.status().message() << "\n";
+      return 1;
+    }
+    inspect_options.nir = *nir;
     const Status status = sddpg::compiler::RunInspect(inspect_paths, inspect_options, std::cout);
     if (!status.ok()) {
       std::cerr << "sddpgc inspect: error: " << status.message() << "\n";

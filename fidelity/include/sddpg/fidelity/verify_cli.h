@@ -9,6 +9,7 @@
 
 #include "sddpg/base/status.h"
 #include "sddpg/fidelity/verify.h"
+#include "sddpg/formats/export_nir_cli.h"
 #include "sddpg/formats/nir.h"
 #include "sddpg/ir/program.h"
 #include "sddpg/ir/san_model.h"
@@ -23,8 +24,10 @@ struct VerifyArgs {
   std::string program_path;
   std::vector<std::string> checkpoint;
   std::string format;
-  double nir_dt_s = formats::kDefaultNirDtSeconds;  // for a .nir checkpoint
+  formats::NirCliArgs nir;  // for a .nir checkpoint
   std::string states_path;
+  std::string events_path;  // --events: the generic streams (any program)
+  double min_float_class_agreement = 0.9;
   std::string report_path;  // JSON copy of the report
   bool json = false;        // print JSON instead of tables
   bool full_precision_rates = false;

@@ -1,4 +1,4 @@
-// `sddpgc export-nir` and the --nir-dt option of the commands that read NIR.
+// `sddpgc export-nir` and the --nir-dt / --nir-reset options of every command that reads NIR.
 #ifndef SDDPG_FORMATS_EXPORT_NIR_CLI_H_
 #define SDDPG_FORMATS_EXPORT_NIR_CLI_H_
 
@@ -15,23 +15,31 @@
 
 namespace sddpg::formats {
 
+// --nir-dt and --nir-reset, shared by every command that reads NIR (sddpgc
+// compile, verify, inspect, export-nir; loihi-emu reference).
+struct NirCliArgs {
+  double dt_s = formats::kDefaultNirDtSeconds;
+  std::string reset = "zero";
+  CLI::Option* dt_option = nullptr;  // set by AddNirOptions; counts an explicit --nir-dt
+  // The import options for T = `timesteps`; InvalidArgument for a bad --nir-reset.
+  StatusOr<formats::NirImportOptions> ImportOptions(int timesteps) const;
+};
+void AddNirOptions(CLI::App* command, NirCliArgs* args);
+
 struct ExportNirArgs {
   std::vector<std::string> inputs;  // WEIGHTS.p BIAS.p, MODEL.pt or MODEL.nir
   std::string output;
   std::string format;  // "" detects from content
   int timesteps = 5;
-  double nir_dt_s = formats::kDefaultNirDtSeconds;
+  NirCliArgs nir;
   bool quiet = false;
 };
-
-// Adds --nir-dt (seconds, > 0) bound to `dt_s` to `command`.
-CLI::Option* AddNirDtOption(CLI::App* command, double* dt_s);
 
 // Registers `export-nir` on `app`; the returned subcommand's parsed() says
 // whether to run RunExportNirCommand.
 CLI::App* AddExportNirCommand(CLI::App& app, ExportNirArgs* args);
 
-// Loads the checkpoint as a spiking actor (a NIR file with `args.nir_dt_s`),
+// Loads the checkpoint as a spiking actor (a NIR file with `args.nir`),
 // writes it as NIR, prints one line to `out`. On error nothing is written.
 Status RunExportNir(const ExportNirArgs& args, std::ostream& out);
 // RunExportNir with the error printed to stderr; the process exit code.

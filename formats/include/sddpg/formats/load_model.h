@@ -8,13 +8,20 @@
 #include <vector>
 
 #include "sddpg/base/status.h"
+#include "sddpg/formats/nir.h"
 #include "sddpg/ir/san_model.h"
 
 namespace sddpg::formats {
 
 // The checkpoint (WEIGHTS.p BIAS.p, MODEL.pt or MODEL.nir) as a spiking
 // actor, its format detected from content unless `format` ("sddpg", "torch"
-// or "nir") is given; a NIR file is read with `nir_dt_s` seconds per step.
+// or "nir") is given; a NIR file is read with `nir` (its dt, reset and
+// limits; T is `timesteps`).
+StatusOr<ir::SanModel> LoadSpikingModel(const std::vector<std::string>& paths,
+                                        const std::string& format, int timesteps,
+                                        const NirImportOptions& nir);
+// The same with `nir_dt_s` seconds per step used as given (as --nir-dt
+// stated explicitly) and the default reset and limits.
 StatusOr<ir::SanModel> LoadSpikingModel(const std::vector<std::string>& paths,
                                         const std::string& format, int timesteps, double nir_dt_s);
 
