@@ -4,9 +4,11 @@
 // model), for any program: explicit input spikes per step in, output spike
 // counts and the spikes of every step of the output window out, and the run
 // report loihi-emu writes as REPORT.json (runtime::SummarizeRun,
-// RunSummaryJson).
+// RunSummaryJson). With html=PATH it also writes the page `loihi-emu run
+// --html` writes (runtime::RenderHtmlReport over a RunTrace of the run).
 #include <cstdint>
 #include <cstring>
+#include <filesystem>
 #include <optional>
 #include <span>
 #include <string>
@@ -14,15 +16,21 @@
 
 #include <pybind11/numpy.h>
 #include <pybind11/stl.h>
+#include <pybind11/stl/filesystem.h>
 
 #include "arrays.h"
 #include "bindings.h"
 #include "errors.h"
+#include "sddpg/base/file_util.h"
 #include "sddpg/loihi_model/energy_profile.h"
 #include "sddpg/runtime/controller.h"
+#include "sddpg/runtime/energy_report.h"
 #include "sddpg/runtime/engine.h"
+#include "sddpg/runtime/html_report.h"
 #include "sddpg/runtime/report.h"
+#include "sddpg/runtime/run_trace.h"
 #include "sddpg/runtime/timing_model.h"
+#include "sddpg/x86_host/decoder.h"
 #include "sddpg/x86_host/epoch.h"
 #include "sddpg/x86_host/host_model.h"
 
@@ -34,11 +42,13 @@ namespace {
 // The chip as the host's epoch loop (x86_host::EpochPlan::Run) sees it: the
 // engine, the timing model observing every step, and the output spikes of
 // each step of the output window copied into the trace (Run reads them
-// exactly once per output-window step, in order).
+// exactly once per output-window step, in order). With html= a RunTrace
+// observes every step, as it observes the Controller's in loihi-emu run.
 struct TracedChip {
   runtime::Engine& engine;
   runtime::TimingModel* timing;
-  std::uint8_t* trace;  // (output window steps) x outputs for this sample
+  std::uint8_t* trace;             // (output window steps) x outputs for this sample
+  runtime::RunObserver* observer;  // null without html=
   Status timing_status;
 
   Status SendInput(std::uint32_t input) { return engine.SendInput(input); }
@@ -48,6 +58,9 @@ struct TracedChip {
   void Step() {
     engine.Step();
     if (timing != nullptr && timing_status.ok()) timing_status = timing->Observe(engine);
+    if (observer != nullptr) {
+      observer->AfterStep(engine, timing != nullptr ? &timing->last_step() : nullptr);
+    }
   }
   std::span<const std::uint8_t> last_step_output_spikes() {
     const auto spikes = engine.last_step_output_spikes();
@@ -95,9 +108,11 @@ class Emulator {
     }
     output_steps_ = p.schedule->output_window->last() - p.schedule->output_window->first() + 1;
     counts_.resize(p.num_outputs);
+    counters_before_.resize(engine_->counters().size());
   }
 
-  RunResult Run(py::handle events) {
+  RunResult Run(py::handle events, const std::optional<std::filesystem::path>& html,
+                int html_inferences) {
     const int inputs = static_cast<int>(program_.program->num_inputs);
     const int outputs = static_cast<int>(program_.program->num_outputs);
     const int timesteps = static_cast<int>(plan_->timesteps());
@@ -147,6 +162,15 @@ class Emulator {
     result.trace = py::array_t<std::uint8_t>({static_cast<Py_ssize_t>(samples),
                                               static_cast<Py_ssize_t>(output_steps_),
                                               static_cast<Py_ssize_t>(outputs)});
+    // The page's recorder is sized here, before any step (RunTrace never
+    // allocates while observing); options out of range are a ValueError.
+    std::optional<runtime::RunTrace> page_trace;
+    if (html) {
+      runtime::RunTraceOptions options;
+      options.max_inferences = html_inferences;
+      page_trace.emplace(
+          ValueOrThrow(runtime::RunTrace::Create(*program_.program, *engine_, options)));
+    }
     std::int32_t* counts_out = result.counts.mutable_data();
     std::uint8_t* trace_out = result.trace.mutable_data();
 
@@ -173,17 +197,29 @@ class Emulator {
       Status status;
       {
         py::gil_scoped_release release;
+        const std::span<const std::uint8_t> sample(spikes + n * per_sample, per_sample);
         TracedChip chip{*engine_,
                         timing_ ? &*timing_ : nullptr,
                         trace_out + static_cast<std::size_t>(n) * output_steps_ * outputs,
+                        page_trace ? &*page_trace : nullptr,
                         {}};
+        if (page_trace) {
+          const auto now = engine_->counters();
+          std::copy(now.begin(), now.end(), counters_before_.begin());
+          page_trace->BeginInference(*engine_, sample);
+        }
         const double before = timing_ ? timing_->totals().latency_ns.value : 0.0;
-        status = plan_->Run(chip, std::span(spikes + n * per_sample, per_sample), counts_, &work);
+        x86_host::HostWork sample_work;
+        status = plan_->Run(chip, sample, counts_, &sample_work);
         if (status.ok()) status = chip.timing_status;
+        work += sample_work;
         // Summed per inference in microseconds, as RunRecorder sums
         // ActResult::chip_time_us, so the report's figures are the CLI's to
         // the last bit.
-        if (timing_) chip_us += (timing_->totals().latency_ns.value - before) * 1e-3;
+        const double sample_chip_us =
+            timing_ ? (timing_->totals().latency_ns.value - before) * 1e-3 : 0.0;
+        chip_us += sample_chip_us;
+        if (page_trace && status.ok()) EndPageInference(*page_trace, sample_work, sample_chip_us);
         for (int j = 0; j < outputs; ++j) counts_out[n * outputs + j] = counts_[j];
       }
       if (!status.ok()) ThrowStatus(status.WithContext("events sample " + std::to_string(n)));
@@ -205,7 +241,19 @@ class Emulator {
     totals.host_model = host_;
     totals.host = x86_host::HostCostPerInference(*host_, work, samples);
     totals.sddpg_actor = runtime::IsSddpgActor(*program_.program);
-    result.report = JsonToPython(runtime::RunSummaryJson(runtime::SummarizeRun(totals)));
+    const runtime::RunSummary summary = runtime::SummarizeRun(totals);
+    result.report = JsonToPython(runtime::RunSummaryJson(summary));
+    if (html) {
+      runtime::HtmlReportInput input;
+      input.title = "sddpg_loihi.Emulator.run " + program_.name;
+      input.program = program_.program.get();
+      input.summary = &summary;
+      input.profile = profile_;
+      input.board = board_;
+      input.trace = &*page_trace;
+      const std::string page = ValueOrThrow(runtime::RenderHtmlReport(input));
+      ThrowIfError(WriteFileAtomically(html->string(), page));
+    }
     return result;
   }
 
@@ -227,6 +275,37 @@ class Emulator {
                     ": explicit spikes are 0 or 1 per input and step");
   }
 
+  // What the Controller hands its observer at the end of an inference: the
+  // first two output counts (RunTrace's result columns), for a two-output
+  // program (the SDDPG actor) the wheel speeds decoded as loihi-emu run
+  // decodes them (default decoder, no action noise), the chip energy of
+  // this inference's counters, its modelled chip time and host cost.
+  void EndPageInference(runtime::RunTrace& page_trace, const x86_host::HostWork& sample_work,
+                        double sample_chip_us) {
+    runtime::ActResult act;
+    for (int j = 0; j < 2 && j < static_cast<int>(counts_.size()); ++j) act.counts[j] = counts_[j];
+    if (counts_.size() == 2) {
+      act.command = wheel_decoder_.Decode(counts_, static_cast<int>(plan_->timesteps()));
+    }
+    loihi::Picojoules chip_energy{0};
+    const auto after = engine_->counters();
+    for (std::size_t c = 0; c < after.size(); ++c) {
+      runtime::CoreCounters delta = after[c];
+      for (std::size_t k = 0; k < runtime::kNumCounters; ++k) {
+        delta.value[k] -= counters_before_[c].value[k];
+      }
+      chip_energy = chip_energy + runtime::ComputeCoreEnergy(delta, *profile_, *board_).total_pj();
+      act.synaptic_ops += delta[runtime::Counter::kSynapticOps];
+      act.spikes += delta[runtime::Counter::kSpikesOut];
+    }
+    act.chip_energy_uj = runtime::ToMicrojoules(chip_energy);
+    act.chip_time_us = sample_chip_us;
+    const x86_host::HostCost host = x86_host::HostCostPerInference(*host_, sample_work, 1);
+    act.host_energy_uj = host.energy_uj;
+    act.host_time_us = host.time_us;
+    page_trace.EndInference(*engine_, act);
+  }
+
   ProgramHandle program_;
   runtime::TimingMode timing_mode_ = runtime::TimingMode::kCycle;
   x86_host::ResetPolicy reset_ = x86_host::ResetPolicy::kStaggered;
@@ -238,6 +317,8 @@ class Emulator {
   std::optional<runtime::TimingModel> timing_;
   std::uint32_t output_steps_ = 0;
   std::vector<int> counts_;
+  std::vector<runtime::CoreCounters> counters_before_;                 // per core, for html=
+  x86_host::RateDecoder wheel_decoder_{x86_host::DecoderConfig{}, 0};  // for html=
   bool running_ = false;
 };
 
@@ -293,7 +374,8 @@ Raises ValueError for an unknown option or a program without a schedule.
            py::arg("program"), py::arg("timing") = "cycle",
            py::arg("energy_profile") = "davies2018", py::arg("threads") = 1,
            py::arg("reset") = "staggered", py::arg("board") = "kapoho_bay")
-      .def("run", &Emulator::Run, py::arg("events"), R"doc(
+      .def("run", &Emulator::Run, py::arg("events"), py::arg("html") = py::none(),
+           py::arg("html_inferences") = 100, R"doc(
 Runs one inference per sample and returns a RunResult (counts, trace, report).
 
 events: integer (or bool) numpy array (samples, T, inputs) of explicit input
@@ -302,6 +384,17 @@ events: integer (or bool) numpy array (samples, T, inputs) of explicit input
   whose SPIKES.csv row (inference n, t + 1) holds the same values). For the SDDPG
   actor: (inferences, T, 24). uint8 or bool arrays in C order are read in place;
   other integer dtypes or layouts are converted once.
+
+html: optional path (str or os.PathLike). When given, also writes the page
+  `loihi-emu run --html` writes: one self-contained HTML file (no external URL)
+  with the chip mesh coloured by a chosen measure, the energy per category and per
+  layer with each figure's basis, the spike raster of a chosen recorded sample,
+  and with timing="cycle" the per-step critical path. Written atomically after
+  the run; the report dict is unchanged.
+  For a two-output program (the SDDPG actor) the page's wheel speeds are decoded
+  as loihi-emu run decodes them (no action noise).
+html_inferences: samples recorded step by step for the page (0..100000, default
+  100); the totals cover every sample.
 
 Each call starts from the chip as loaded (compartments, counters, timing), so
 two calls on the same events give the same result. The GIL is released while a
