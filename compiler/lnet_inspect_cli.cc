@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <string>
 
+#include "program_summary_json.h"
 #include "sddpg/base/text_format.h"
 #include "sddpg/compiler/program_summary.h"
 #include "sddpg/formats/lnet.h"
@@ -23,112 +24,16 @@ std::string UsedOf(std::uint64_t used, std::uint64_t limit) {
   return std::to_string(used) + " (" + Percent(static_cast<double>(used), limit) + ")";
 }
 
-std::size_t OutputAxons(const lnet::CoreT& core) { return core.out_axons.size(); }
-
 std::string Window(const lnet::StepWindow* w) {
   if (w == nullptr) return "none";
   return std::to_string(w->first()) + ".." + std::to_string(w->last());
 }
 
-ordered_json WindowJson(const lnet::StepWindow* w) {
-  if (w == nullptr) return nullptr;
-  return ordered_json{{"first", w->first()}, {"last", w->last()}};
-}
-
-const char* RoundingName(lnet::WeightRounding r) {
-  return loihi::WeightRoundingName(ir::FromLnet(r));
-}
-const char* ScalingName(lnet::ScalingMode s) {
-  return s == lnet::ScalingMode::PerNeuron ? "per-neuron" : "per-layer";
-}
-
-ordered_json ProgramJson(const ir::Program& program, const std::string& path) {
-  ordered_json j;
-  j["file"] = path;
-  j["schema_version"] = program.schema_version;
-  j["inputs"] = program.num_inputs;
-  j["outputs"] = program.num_outputs;
-  if (program.geometry) {
-    j["geometry"] = {{"chips", program.geometry->num_chips},
-                     {"tiles_x", program.geometry->tiles_x},
-                     {"tiles_y", program.geometry->tiles_y},
-                     {"cores_per_tile", program.geometry->cores_per_tile}};
-  }
-  j["layers"] = ordered_json::array();
-  for (const auto& layer : program.layers) {
-    j["layers"].push_back({{"name", layer->name},
-                           {"inputs", layer->inputs},
-                           {"outputs", layer->outputs},
-                           {"scale", layer->scale},
-                           {"vth_mant", layer->vth_mant},
-                           {"weight_rounding", RoundingName(layer->weight_rounding)},
-                           {"scaling", ScalingName(layer->scaling)},
-                           {"decay_u", layer->decay_u},
-                           {"decay_v", layer->decay_v},
-                           {"effective_current_decay", layer->effective_current_decay},
-                           {"effective_voltage_decay", layer->effective_voltage_decay},
-                           {"weights_rounded_to_zero", layer->weights_rounded_to_zero},
-                           {"values_clipped", layer->values_clipped},
-                           {"max_abs_error", layer->max_abs_error},
-                           {"mean_abs_error", layer->mean_abs_error}});
-  }
-  j["cores"] = ordered_json::array();
-  for (const auto& core : program.cores) {
-    const lnet::CoreLocation& loc = *core->location;
-    j["cores"].push_back({{"id", core->id},
-                          {"chip", loc.chip()},
-                          {"tile_x", loc.tile_x()},
-                          {"tile_y", loc.tile_y()},
-                          {"core_in_tile", loc.core_in_tile()},
-                          {"compartments", core->num_compartments},
-                          {"input_axons", core->num_input_axons},
-                          {"output_axons", OutputAxons(*core)},
-                          {"synapses", core->synapses.size()},
-                          {"synapse_bits", core->synapse_bits},
-                          {"profiles", core->profiles.size()}});
-  }
-  if (program.schedule) {
-    const auto& s = *program.schedule;
-    ordered_json schedule = {{"timesteps", s.timesteps},
-                             {"pipeline_depth", s.pipeline_depth},
-                             {"epoch_length", s.epoch_length},
-                             {"input_window", WindowJson(s.input_window.get())},
-                             {"output_window", WindowJson(s.output_window.get())}};
-    schedule["bias_trains"] = ordered_json::array();
-    for (const auto& b : s.bias_trains) {
-      schedule["bias_trains"].push_back({{"layer", b->layer},
-                                         {"core", b->core},
-                                         {"axon", b->axon},
-                                         {"window", WindowJson(b->window.get())}});
-    }
-    schedule["resets"] = ordered_json::array();
-    for (const auto& r : s.resets) {
-      schedule["resets"].push_back({{"step", r->step},
-                                    {"core", r->core},
-                                    {"first_compartment", r->first_compartment},
-                                    {"count", r->count}});
-    }
-    j["schedule"] = schedule;
-  }
-  if (program.provenance) {
-    j["provenance"] = {{"source_files", program.provenance->source_files},
-                       {"source_format", program.provenance->source_format},
-                       {"conversions", program.provenance->conversions},
-                       {"compiler", program.provenance->compiler},
-                       {"compiler_options", program.provenance->compiler_options}};
-  }
-  return j;
-}
-
 }  // namespace
-
-std::string ProgramSummaryJson(const ir::Program& program, const std::string& file) {
-  return ProgramJson(program, file).dump(2) + "\n";
-}
 
 StatusOr<ordered_json> InspectProgramJson(const std::string& path) {
   ASSIGN_OR_RETURN(const ir::Program program, formats::ReadProgramFile(path));
-  return ProgramJson(program, path);
+  return ProgramSummary(program, path);
 }
 
 Status PrintProgram(const std::string& path, std::ostream& out) {
@@ -175,11 +80,11 @@ Status PrintProgram(const std::string& path, std::ostream& out) {
     out << PadCell(std::to_string(core->id), 6) << PadCell(where, 12)
         << PadCell(UsedOf(core->num_compartments, limits.compartments), 16)
         << PadCell(UsedOf(core->num_input_axons, limits.input_axons), 16)
-        << PadCell(UsedOf(OutputAxons(*core), limits.output_axons), 16)
+        << PadCell(UsedOf(core->out_axons.size(), limits.output_axons), 16)
         << UsedOf(core->synapse_bits, limits.synapse_bits) << "\n";
     total_cx += core->num_compartments;
     total_in += core->num_input_axons;
-    total_out += OutputAxons(*core);
+    total_out += core->out_axons.size();
     total_bits += core->synapse_bits;
   }
   out << PadCell("total", 18) << PadCell(std::to_string(total_cx), 16)

@@ -18,6 +18,7 @@
 
 #include "flatbuffers/flatbuffers.h"
 #include "sddpg/base/file_util.h"
+#include "sddpg/base/text_format.h"
 #include "sddpg/loihi_model/chip.h"
 #include "sddpg/loihi_model/synapse_memory.h"
 
@@ -29,23 +30,6 @@ namespace lnet = ::sddpg::lnet;
 using ir::kLnetFileIdentifier;
 using ir::kLnetSchemaVersion;
 using ir::kMaxEpochLength;
-
-// Formats its arguments into one message. Byte-sized integers print as
-// numbers, not characters: most lnet fields are uint8.
-template <typename... Args>
-std::string Cat(const Args&... args) {
-  std::ostringstream out;
-  auto put = [&out](const auto& a) {
-    using T = std::decay_t<decltype(a)>;
-    if constexpr (std::is_integral_v<T> && sizeof(T) == 1 && !std::is_same_v<T, bool>) {
-      out << static_cast<int>(a);
-    } else {
-      out << a;
-    }
-  };
-  (put(args), ...);
-  return out.str();
-}
 
 // ------------------------------------------------------------- aliasing bound
 //

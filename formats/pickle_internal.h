@@ -30,18 +30,12 @@
 #include <vector>
 
 #include "sddpg/base/status.h"
+#include "sddpg/base/text_format.h"
 #include "sddpg/formats/pickle.h"
 
 namespace sddpg::formats::pickle_internal {
 
 using Value = decltype(PyObject::value);
-
-template <typename... Args>
-std::string Cat(const Args&... args) {
-  std::ostringstream os;
-  (os << ... << args);
-  return os.str();
-}
 
 // Names and strings from the input, made safe and short for an error message.
 std::string Printable(std::string_view s, std::size_t max_len = 80);

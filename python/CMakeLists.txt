@@ -26,7 +26,7 @@ set_target_properties(sddpg_loihi_native PROPERTIES OUTPUT_NAME _native
 target_compile_options(sddpg_loihi_native PRIVATE ${SDDPG_WARNINGS})
 target_compile_definitions(sddpg_loihi_native PRIVATE SDDPG_VERSION="${PROJECT_VERSION}")
 target_link_libraries(sddpg_loihi_native PRIVATE sddpg_loihi::runtime sddpg_loihi::compiler
-                      sddpg_loihi::compiler_cli sddpg_loihi::fidelity sddpg_loihi::formats)
+                      sddpg_loihi::fidelity sddpg_loihi::formats)
 
 # The pure-Python part, and the type stubs: one .pyi per binding file, joined
 # into the package's __init__.pyi (module.pyi first: it holds the imports).

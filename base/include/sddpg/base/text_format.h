@@ -5,7 +5,9 @@
 
 #include <cstddef>
 #include <cstdio>
+#include <sstream>
 #include <string>
+#include <type_traits>
 
 namespace sddpg {
 
@@ -20,6 +22,24 @@ inline std::string FormatFixed(double value, int precision) {
 // one trailing space so neighbouring columns never run together.
 inline std::string PadCell(const std::string& text, std::size_t width) {
   return text.size() >= width ? text + " " : text + std::string(width - text.size(), ' ');
+}
+
+// Formats its arguments into one message. Byte-sized integers print as
+// numbers, not characters: most lnet fields are uint8, and an error naming
+// "axon \x03" would help no one.
+template <typename... Args>
+std::string Cat(const Args&... args) {
+  std::ostringstream out;
+  auto put = [&out](const auto& a) {
+    using T = std::decay_t<decltype(a)>;
+    if constexpr (std::is_integral_v<T> && sizeof(T) == 1 && !std::is_same_v<T, bool>) {
+      out << static_cast<int>(a);
+    } else {
+      out << a;
+    }
+  };
+  (put(args), ...);
+  return out.str();
 }
 
 }  // namespace sddpg
