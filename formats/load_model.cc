@@ -40,12 +40,4 @@ StatusOr<ir::SanModel> LoadSpikingModel(const std::vector<std::string>& paths,
   return std::move(*model);
 }
 
-StatusOr<ir::SanModel> LoadSpikingModel(const std::vector<std::string>& paths,
-                                        const std::string& format, int timesteps, double nir_dt_s) {
-  NirImportOptions nir;
-  nir.dt_s = nir_dt_s;
-  nir.dt_explicit = true;
-  return LoadSpikingModel(paths, format, timesteps, nir);
-}
-
 }  // namespace sddpg::formats

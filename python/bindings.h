@@ -30,9 +30,11 @@ struct ProgramHandle {
 // argument): a path (NIR, .pt, or the weights pickle with `bias` the bias
 // pickle), a (weights, bias) pair of paths, or numpy arrays, either a list of
 // (W, b) pairs or the flat list [W0, b0, W1, b1, ...], W shaped (out, in).
-// Read as `sddpgc compile` reads files; `*name` gets what reports call it.
+// Read as `sddpgc compile` reads files (no `nir_dt_s`: a NIR graph's
+// /node/metadata/dt, else 1e-4 s, as without --nir-dt); `*name` gets what reports call it.
 ir::SanModel LoadModelArgument(pybind11::handle source, pybind11::handle bias, int timesteps,
-                               const std::string& format, double nir_dt_s, std::string* name);
+                               const std::string& format, std::optional<double> nir_dt_s,
+                               std::string* name);
 
 // The energy profile named `name` ("sanafe", "davies2018"); ValueError
 // naming the known ones otherwise.

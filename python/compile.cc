@@ -121,7 +121,7 @@ py::object Compile(py::handle source, py::handle bias, int timesteps,
                    int threshold_profiles, const std::string& sign_mode, bool reference_decays,
                    const std::string& placement, const std::string& synapse_encoding,
                    int spread_cores, int chips, bool source_provenance,
-                   const std::optional<std::string>& format, double nir_dt) {
+                   const std::optional<std::string>& format, std::optional<double> nir_dt) {
   using compiler::Placement, compiler::Scaling, compiler::SignHandling,
       compiler::SynapseEncodingChoice;
   compiler::CompileOptions options;
@@ -187,8 +187,14 @@ py::object Compile(py::handle source, py::handle bias, int timesteps,
 }  // namespace
 
 ir::SanModel LoadModelArgument(py::handle source, py::handle bias, int timesteps,
-                               const std::string& format, double nir_dt_s, std::string* name) {
-  if (!(nir_dt_s > 0)) ThrowValueError("nir_dt: must be > 0 seconds");
+                               const std::string& format, std::optional<double> nir_dt_s,
+                               std::string* name) {
+  formats::NirImportOptions nir;
+  if (nir_dt_s.has_value()) {
+    if (!(*nir_dt_s > 0)) ThrowValueError("nir_dt: must be > 0 seconds");
+    nir.dt_s = *nir_dt_s;
+    nir.dt_explicit = true;
+  }
   std::vector<std::string> paths;
   if (IsPath(source)) {
     paths.push_back(PathString(source));
@@ -218,7 +224,7 @@ ir::SanModel LoadModelArgument(py::handle source, py::handle bias, int timesteps
   *name = paths.size() == 2 ? paths[0] + " + " + paths[1] : paths[0];
   auto loaded = [&] {
     py::gil_scoped_release release;
-    return formats::LoadSpikingModel(paths, format, timesteps, nir_dt_s);
+    return formats::LoadSpikingModel(paths, format, timesteps, nir);
   }();
   return ValueOrThrow(std::move(loaded));
 }
@@ -230,7 +236,7 @@ void RegisterCompile(py::module_& m) {
         py::arg("sign_mode") = "split", py::arg("reference_decays") = false,
         py::arg("placement") = "pack", py::arg("synapse_encoding") = "auto",
         py::arg("spread_cores") = 0, py::arg("chips") = 2, py::arg("source_provenance") = true,
-        py::arg("format") = py::none(), py::arg("nir_dt") = formats::kDefaultNirDtSeconds,
+        py::arg("format") = py::none(), py::arg("nir_dt") = py::none(),
         R"doc(
 Compiles a trained spiking network into a Loihi Program, as `sddpgc compile` does
 (same passes, same bytes from Program.save()).
@@ -256,7 +262,8 @@ chips: most chips the program may use (Kapoho Bay has 2).
 source_provenance: record the source files and format in the program; False makes one
   network compile to the same bytes from any file format (--no-source-provenance).
 format: override content detection: "sddpg", "torch" or "nir".
-nir_dt: seconds per step mapping NIR time constants to decays (--nir-dt; default 1e-4).
+nir_dt: seconds per step mapping NIR time constants to decays (--nir-dt); None: the
+  graph's /node/metadata/dt if it has one, else 1e-4.
 
 Returns a Program; its compile_report holds the resource report as a dict.
 Raises ValueError for a bad model or option (e.g. a network over a core's limits),

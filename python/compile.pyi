@@ -14,5 +14,5 @@ def compile(
     chips: int = 2,
     source_provenance: bool = True,
     format: str | None = None,
-    nir_dt: float = 1e-4,
+    nir_dt: float | None = None,
 ) -> Program: ...

@@ -41,7 +41,7 @@ py::object Verify(const ProgramHandle& program, py::handle checkpoint, py::handl
                   std::uint64_t seed, bool full_precision_rates, const std::string& reset,
                   int limit, int worst, double max_action_error, double min_identical,
                   double min_emulator_agreement, const std::optional<std::string>& format,
-                  double nir_dt) {
+                  std::optional<double> nir_dt) {
   if (limit < 0) ThrowValueError("limit: must be >= 0 (0: every state)");
   if (worst < 0) ThrowValueError("worst: must be >= 0");
   if (!(min_identical >= 0 && min_identical <= 1)) ThrowValueError("min_identical: not in [0, 1]");
@@ -82,7 +82,7 @@ void RegisterVerify(py::module_& m) {
         py::arg("reset") = "staggered", py::arg("limit") = 0, py::arg("worst") = 5,
         py::arg("max_action_error") = 0.03, py::arg("min_identical") = 0.75,
         py::arg("min_emulator_agreement") = 0.995, py::arg("format") = py::none(),
-        py::arg("nir_dt") = formats::kDefaultNirDtSeconds, R"doc(
+        py::arg("nir_dt") = py::none(), R"doc(
 The fidelity report of `sddpgc verify`: the program on the emulator, its own
 integers dequantized, and the float checkpoint, on identical Poisson input spikes
 drawn from `states`; returned as the dict `sddpgc verify --json` prints (per-layer
@@ -106,7 +106,7 @@ min_identical: fail when fewer inferences than this fraction have output counts
 min_emulator_agreement: fail when the emulator equals its dequantized integers on
   fewer inferences than this fraction (--min-emulator-agreement).
 format: override checkpoint content detection ("sddpg", "torch" or "nir").
-nir_dt: seconds per step for a NIR checkpoint (--nir-dt).
+nir_dt: seconds per step for a NIR checkpoint (--nir-dt); None: its metadata dt, else 1e-4.
 The GIL is released while it runs (one call; not interruptible midway).
 )doc");
 }

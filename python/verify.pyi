@@ -12,5 +12,5 @@ def verify(
     min_identical: float = 0.75,
     min_emulator_agreement: float = 0.995,
     format: str | None = None,
-    nir_dt: float = 1e-4,
+    nir_dt: float | None = None,
 ) -> dict[str, Any]: ...

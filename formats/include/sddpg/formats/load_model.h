@@ -20,10 +20,6 @@ namespace sddpg::formats {
 StatusOr<ir::SanModel> LoadSpikingModel(const std::vector<std::string>& paths,
                                         const std::string& format, int timesteps,
                                         const NirImportOptions& nir);
-// The same with `nir_dt_s` seconds per step used as given (as --nir-dt
-// stated explicitly) and the default reset and limits.
-StatusOr<ir::SanModel> LoadSpikingModel(const std::vector<std::string>& paths,
-                                        const std::string& format, int timesteps, double nir_dt_s);
 
 }  // namespace sddpg::formats
 
