@@ -284,6 +284,17 @@ std::vector<std::string> OptionStrings(const CompileOptions& o) {
 }  // namespace
 
 StatusOr<CompileResult> Compile(const ir::SanModel& model, const CompileOptions& options) {
+  for (std::size_t k = 0; k < model.layers.size(); ++k) {
+    if (!model.layers[k].neuron.reset_subtracts) continue;
+    return UnimplementedError(
+        "layer " + std::to_string(k) + " ('" + model.layers[k].dense.name +
+        "') resets by subtraction (v -= V_th, --nir-reset subtract), which a Loihi 1 "
+        "compartment cannot do: it sets v to 0 after a spike, and a self-connection of weight "
+        "-V_th would act on the next step's current, not on v. Compile with --nir-reset zero to "
+        "accept reset-to-zero dynamics knowingly, and measure what that costs against the "
+        "trained model with `sddpgc verify PROGRAM.lnet MODEL.nir --events EVENTS.csv "
+        "--nir-reset subtract`");
+  }
   if (options.timesteps < 1 || options.timesteps > 100000) {
     return InvalidArgumentError("--timesteps " + std::to_string(options.timesteps) +
                                 " must be in 1..100000");

@@ -95,11 +95,20 @@ Status FloatReferenceExecutor::Run(std::span<const std::uint8_t> input_spikes, i
       // layer.spikes still holds o(t-1): the recurrent term.
       if (layer.recurrent.size() > 0) layer.current.noalias() += layer.recurrent * layer.spikes;
       layer.current += layer.bias;
-      // (1 - o(t-1)) is the reset: a neuron that spiked starts again from c(t).
-      layer.voltage =
-          (layer.neuron.voltage_decay * layer.voltage.array() * (1.0f - layer.spikes.array()))
-              .matrix() +
-          layer.current;
+      if (layer.neuron.reset_subtracts) {
+        // snnTorch's subtractive reset: the threshold comes off v, undecayed,
+        // at the step after the spike.
+        layer.voltage = (layer.neuron.voltage_decay * layer.voltage.array() -
+                         layer.neuron.threshold * layer.spikes.array())
+                            .matrix() +
+                        layer.current;
+      } else {
+        // (1 - o(t-1)) is the reset: a neuron that spiked starts again from c(t).
+        layer.voltage =
+            (layer.neuron.voltage_decay * layer.voltage.array() * (1.0f - layer.spikes.array()))
+                .matrix() +
+            layer.current;
+      }
       std::vector<int>& counts = out->neuron_spike_counts[k];
       for (Eigen::Index n = 0; n < layer.voltage.size(); ++n) {
         const bool fire = layer.voltage[n] > layer.neuron.threshold;

@@ -22,8 +22,9 @@ void AddNirOptions(CLI::App* command, NirCliArgs* args) {
       ->add_option("--nir-reset", args->reset,
                    "How the NIR graph's neurons reset after a spike, which NIR files do not "
                    "record: zero (NIR's v = v_reset = 0, the chip's reset) or subtract "
-                   "(snnTorch's default v -= v_threshold, refused: no exact lowering). "
-                   "Recorded in the program's provenance.")
+                   "(snnTorch's default v -= v_threshold: verify and loihi-emu reference "
+                   "compute it; compile and export-nir refuse it, a Loihi 1 compartment "
+                   "resets v to 0). Recorded in the program's provenance.")
       ->check(CLI::IsMember({"zero", "subtract"}))
       ->capture_default_str();
 }

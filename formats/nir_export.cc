@@ -30,6 +30,12 @@ StatusOr<std::vector<std::uint8_t>> SerializeNirModel(const ir::SanModel& model,
   }
   for (std::size_t k = 0; k < model.layers.size(); ++k) {
     const ir::LifParams& n = model.layers[k].neuron;
+    if (n.reset_subtracts) {
+      return InvalidArgumentError(
+          "layer " + std::to_string(k) +
+          " resets by subtraction (--nir-reset subtract), which a NIR file cannot record (its "
+          "neurons set v = v_reset); read the model with --nir-reset zero to export it");
+    }
     if (IsIfLayer(model.layers[k])) continue;  // exported as IF
     if (n.current_decay >= 1.0f || n.voltage_decay >= 1.0f) {
       return InvalidArgumentError("layer " + std::to_string(k) + ": decay d_c = " +

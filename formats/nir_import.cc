@@ -527,15 +527,8 @@ class ChainBuilder {
                          "): a non-spiking read-out (its output is the voltage); sddpgc does not "
                          "lower voltage read-outs yet, a program's outputs are spike counts");
     }
+    // A Threshold node keeps no voltage (d_v = 0), so only the others reset.
     const bool spiking_reset = type != "Threshold";
-    if (spiking_reset && options_.reset == NirReset::kSubtract) {
-      return Unsupported(
-          "node '" + nodes_[neuron].name + "' (" + type +
-          "): --nir-reset subtract: the Loihi 1 compartment sets v to 0 after a spike and "
-          "sddpgc has no exact lowering of v -= v_threshold (a self-connection of weight "
-          "-v_threshold acts on the next step's current, not on v); compile with "
-          "--nir-reset zero to accept reset-to-zero dynamics knowingly");
-    }
     RETURN_IF_ERROR(RequireZero(neuron, "v_reset", "the SDDPG neuron resets v to 0 after a spike"));
     if (type != "IF" && type != "Threshold") {
       RETURN_IF_ERROR(RequireZero(neuron, "v_leak", "the SDDPG neuron decays towards 0"));
@@ -621,6 +614,8 @@ class ChainBuilder {
     layer.neuron.threshold = ToFloat(threshold);
     layer.neuron.current_decay = ToFloat(d_c);
     layer.neuron.voltage_decay = ToFloat(d_v);
+    // The float reference follows it; the compiler refuses it (ir/san_model.h).
+    layer.neuron.reset_subtracts = spiking_reset && options_.reset == NirReset::kSubtract;
 
     std::string note = "layer " + std::to_string(k) + " ('" + last_synapse + "' -> '" +
                        nodes_[neuron].name + "', " + type + "): d_c = " + Num(d_c) +

@@ -34,6 +34,48 @@ TEST(FloatReferenceTest, SingleNeuronHandWorked) {
   EXPECT_EQ(result.output_counts()[0], 1);
 }
 
+// Subtractive reset in snnTorch's form, v(t) = d_v v(t-1) + c(t) - V_th o(t-1),
+// against reset to zero, on a bias-driven neuron (d_c = 0, d_v = 1, V_th = 1,
+// b = 0.75, no input spike; every value exact in binary):
+//   subtract: v = .75, 1.5*, 1.25*, 1.0, 1.75*, 1.5*, 1.25*, 1.0 -> 5 spikes
+//   zero:     v = .75, 1.5*, .75,  1.5*, .75,  1.5*, .75,  1.5* -> 4 spikes
+// (1.0 does not fire: the threshold is strict). Then d_v = 0.5, b = 1: the
+// threshold comes off undecayed, so after the spike at t2 (v = 1.5)
+// v(t3) = 0.75 + 1 - 1 = 0.75 and no spike; subtracting d_v (v - V_th) would
+// give 1.25 and fire.
+TEST(FloatReferenceTest, SubtractiveResetByHand) {
+  ir::SanModel model;
+  model.num_inputs = 1;
+  model.timesteps = 8;
+  model.layers = {Layer(1, 1, {0.0f}, {0.75f})};
+  model.layers[0].neuron = {1.0f, 0.0f, 1.0f, true};
+  const std::vector<std::uint8_t> silent(8, 0);
+  fidelity::FloatInference result;
+  {
+    auto executor = fidelity::FloatReferenceExecutor::Create(model);
+    ASSERT_TRUE(executor.ok()) << executor.status().ToString();
+    ASSERT_TRUE(executor->Run(silent, 8, &result).ok());
+    EXPECT_EQ(result.output_trace, (std::vector<std::uint8_t>{0, 1, 1, 0, 1, 1, 1, 0}));
+    EXPECT_EQ(result.output_counts()[0], 5);
+  }
+  model.layers[0].neuron.reset_subtracts = false;
+  {
+    auto executor = fidelity::FloatReferenceExecutor::Create(model);
+    ASSERT_TRUE(executor.ok()) << executor.status().ToString();
+    ASSERT_TRUE(executor->Run(silent, 8, &result).ok());
+    EXPECT_EQ(result.output_trace, (std::vector<std::uint8_t>{0, 1, 0, 1, 0, 1, 0, 1}));
+  }
+  model.layers[0].neuron = {1.0f, 0.0f, 0.5f, true};
+  model.layers[0].dense.bias = {1.0f};
+  {
+    auto executor = fidelity::FloatReferenceExecutor::Create(model);
+    ASSERT_TRUE(executor.ok()) << executor.status().ToString();
+    ASSERT_TRUE(executor->Run(std::span(silent).first(4), 4, &result).ok());
+    // v = 1.0, 1.5*, 0.75, 1.375*
+    EXPECT_EQ(result.output_trace, (std::vector<std::uint8_t>{0, 1, 0, 1}));
+  }
+}
+
 // A second layer (w = 1, b = 0) sees layer 0's spike in the same step: spikes
 // at t2, t3, t4 in layer 0 give c = 1, 1.5, 1.75 and three spikes, where a
 // one-step synaptic delay would give only two.

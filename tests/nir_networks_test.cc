@@ -398,12 +398,17 @@ struct BrailleCase {
   int samples;
 };
 
-void RunBraille(const std::string& file, int samples, double min_float_agreement) {
+// The program is compiled with reset to zero; `trained_reset` is the float
+// yardstick's (subtract: what snnTorch trained the subtract graph with).
+void RunBraille(const std::string& file, int samples, double min_float_agreement,
+                formats::NirReset trained_reset = formats::NirReset::kZero) {
   const std::string path = NirPaperFile(file);
   SDDPG_REQUIRE_REFERENCE(path);
   NirImportOptions nir;
   nir.timesteps = 256;
   ASSERT_OK_AND_ASSIGN(const ir::SanModel model, ReadNirModel(path, nir));
+  nir.reset = trained_reset;
+  ASSERT_OK_AND_ASSIGN(const ir::SanModel trained, ReadNirModel(path, nir));
   compiler::CompileOptions options;
   options.timesteps = 256;
   options.host_resets_between_inferences = true;  // what sddpgc's auto picks for a recurrent NIR
@@ -414,8 +419,9 @@ void RunBraille(const std::string& file, int samples, double min_float_agreement
   runtime::EventRunOptions run;
   run.keep_trace = false;
   ASSERT_OK_AND_ASSIGN(const fidelity::EventVerifyReport report,
-                       fidelity::VerifyEvents(compiled.program, model, events, run));
-  std::cout << file << ":\n" << fidelity::FormatEventVerifyReport(report);
+                       fidelity::VerifyEvents(compiled.program, trained, events, run));
+  std::cout << file << " (float reset " << formats::NirResetName(trained_reset) << "):\n"
+            << fidelity::FormatEventVerifyReport(report);
   EXPECT_EQ(report.integer_class_agree, samples);
   EXPECT_EQ(report.integer_counts_equal, samples);
   EXPECT_GE(report.float_class_agreement(), min_float_agreement);
@@ -428,22 +434,62 @@ TEST(NirPaperSlowTest, BrailleBiasZero200Streams) {
 TEST(NirPaperSlowTest, BrailleSubtractAsZero200Streams) {
   RunBraille("braille_noDelay_noBias_subtract.nir", 200, 0.90);
 }
+TEST(NirPaperSlowTest, BrailleSubtractOnChipAsZeroAgainstTrainedSubtract200Streams) {
+  RunBraille("braille_noDelay_noBias_subtract.nir", 200, 0.90, formats::NirReset::kSubtract);
+}
 #else
 TEST(NirPaperTest, BrailleBiasZeroTwentyStreams) {
   RunBraille("braille_noDelay_bias_zero.nir", 20, 0.9);
 }
 #endif
 
-TEST(NirPaperTest, BrailleSubtractIsRefusedNamingTheOption) {
+// --nir-reset subtract: the import keeps it (the float reference computes
+// snnTorch's v -= V_th), the compiler refuses it naming --nir-reset zero and
+// the verify command that measures the difference; the program compiled
+// with zero is then verified against the subtracting float model.
+TEST(NirPaperTest, BrailleSubtractCompilesOnlyAsZeroAndVerifiesAgainstSubtract) {
   const std::string path = NirPaperFile("braille_noDelay_noBias_subtract.nir");
   SDDPG_REQUIRE_REFERENCE(path);
   NirImportOptions nir;
+  nir.timesteps = 256;
   nir.reset = formats::NirReset::kSubtract;
-  EXPECT_STATUS(ReadNirModel(path, nir).status(), StatusCode::kUnimplemented,
-                "--nir-reset subtract");
+  ASSERT_OK_AND_ASSIGN(const ir::SanModel subtract, ReadNirModel(path, nir));
+  ASSERT_EQ(subtract.ShapeString(), "12-40-7");
+  for (const ir::SanLayer& layer : subtract.layers) EXPECT_TRUE(layer.neuron.reset_subtracts);
+  compiler::CompileOptions options;
+  options.timesteps = 256;
+  options.host_resets_between_inferences = true;
+  const auto refused = compiler::Compile(subtract, options);
+  EXPECT_STATUS(refused.status(), StatusCode::kUnimplemented, "--nir-reset zero");
+  EXPECT_STATUS(refused.status(), StatusCode::kUnimplemented, "--nir-reset subtract`");
+  EXPECT_STATUS(formats::SerializeNirModel(subtract).status(), StatusCode::kInvalidArgument,
+                "cannot record");
+
   nir.reset = formats::NirReset::kZero;
   ASSERT_OK_AND_ASSIGN(const ir::SanModel zero, ReadNirModel(path, nir));
-  EXPECT_EQ(zero.ShapeString(), "12-40-7");
+  for (const ir::SanLayer& layer : zero.layers) EXPECT_FALSE(layer.neuron.reset_subtracts);
+  ASSERT_OK_AND_ASSIGN(const compiler::CompileResult compiled, compiler::Compile(zero, options));
+  const int samples = 20;
+  const ir::EventStreams events = RandomStreams(samples, 256, 12, 0.2, 7);
+  runtime::EventRunOptions run;
+  run.keep_trace = false;
+  ASSERT_OK_AND_ASSIGN(const fidelity::EventVerifyReport as_zero,
+                       fidelity::VerifyEvents(compiled.program, zero, events, run));
+  ASSERT_OK_AND_ASSIGN(const fidelity::EventVerifyReport as_trained,
+                       fidelity::VerifyEvents(compiled.program, subtract, events, run));
+  std::cout << "chip (reset to zero) vs float reset to zero:\n"
+            << fidelity::FormatEventVerifyReport(as_zero)
+            << "chip (reset to zero) vs float subtractive reset (as trained):\n"
+            << fidelity::FormatEventVerifyReport(as_trained);
+  // The chip and its integers agree whichever float model is the yardstick.
+  EXPECT_EQ(as_trained.integer_class_agree, samples);
+  EXPECT_EQ(as_trained.emulator.counts.counts, as_zero.emulator.counts.counts);
+  // The two float models differ: subtracting keeps the overshoot, so more spikes.
+  EXPECT_NE(as_trained.float_counts.counts, as_zero.float_counts.counts);
+  const auto total = [](const std::vector<std::int64_t>& c) {
+    return std::accumulate(c.begin(), c.end(), std::int64_t{0});
+  };
+  EXPECT_GT(total(as_trained.float_counts.counts), total(as_zero.float_counts.counts));
 }
 
 TEST(NirPaperTest, CnnImportsWithItsConvolutionsAndPoolingFolded) {

@@ -465,8 +465,10 @@ int main(int argc, char** argv) {
           ->check(CLI::PositiveNumber)
           ->capture_default_str();
   reference
-      ->add_option("--nir-reset", ref.nir_reset,
-                   "For a .nir checkpoint: zero or subtract (refused), as for sddpgc compile")
+      ->add_option(
+          "--nir-reset", ref.nir_reset,
+          "For a .nir checkpoint: how its neurons reset, zero (v = 0) or subtract (snnTorch's "
+          "v -= v_threshold, the float model a subtract-trained graph needs)")
       ->check(CLI::IsMember({"zero", "subtract"}))
       ->capture_default_str();
   ref_states->excludes(ref_spikes);

@@ -36,6 +36,14 @@ struct LifParams {
   float threshold = 0.5f;
   float current_decay = 0.5f;   // d_c: fraction of c KEPT each step
   float voltage_decay = 0.75f;  // d_v: fraction of v KEPT each step
+  // How v restarts after a spike. false: v = 0 (the chip's reset, NIR's
+  // v_reset = 0). true: v -= threshold, in snnTorch's form
+  //   v(t) = d_v v(t-1) + c(t) - threshold o(t-1),
+  // what a graph trained with snnTorch's default reset computes (a NIR file
+  // does not record it; `--nir-reset subtract` states it). The float
+  // reference follows it; the compiler refuses it, since a Loihi 1
+  // compartment can only reset v to 0.
+  bool reset_subtracts = false;
 };
 
 struct SanLayer {
