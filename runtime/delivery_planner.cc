@@ -1,0 +1,355 @@
+// The delivery planner: Engine::Create's preparation of the flat tables
+// (engine_state.h) from a validated Program. It lays out every core's
+// compartments, profiles and input axons globally, turns each synapse list
+// into a dense padded row or a sparse scatter (engine.h, "choices"), groups
+// the rows by target range, merges a compartment's rows into one group, and
+// sizes every queue and bucket to its maximum so that Step never allocates.
+#include <algorithm>
+#include <cassert>
+#include <cstdint>
+#include <cstdlib>
+#include <limits>
+#include <map>
+#include <set>
+#include <tuple>
+#include <utility>
+#include <vector>
+
+#include "engine_state.h"
+
+namespace sddpg::runtime {
+
+using engine_internal::Cat;
+using engine_internal::kMaxRowWidthPerSynapse;
+using engine_internal::kNoGroup;
+using engine_internal::kQUnitShift;
+using engine_internal::kRowPad;
+using engine_internal::RouteTotals;
+
+Status Engine::Impl::Build(const formats::Program& program, const EngineOptions& engine_options) {
+  RETURN_IF_ERROR(formats::ValidateProgram(program));
+  Impl& e = *this;
+  const EngineOptions& options = engine_options;
+  e.options = options;
+  e.block_add = kernels::SelectBlockAdd(options.simd_path);
+  e.num_inputs = program.num_inputs;
+  e.num_outputs = program.num_outputs;
+  e.num_layers = static_cast<std::uint32_t>(program.layers.size());
+
+  // Totals, checked to fit the 32-bit indices of the flat tables.
+  std::uint64_t total_comp = 0;
+  std::uint64_t total_axons = 0;
+  std::uint64_t total_syn = 0;
+  std::uint64_t total_out = 0;
+  std::uint64_t total_profiles = 0;
+  for (const auto& c : program.cores) {
+    total_comp += c->num_compartments;
+    total_axons += c->num_input_axons;
+    total_syn += c->synapses.size();
+    total_out += c->out_axons.size();
+    total_profiles += c->profiles.size();
+  }
+  std::uint64_t host_cap = options.max_host_spikes_per_step;
+  if (host_cap == 0) host_cap = std::max<std::uint64_t>(64, total_axons);
+  constexpr std::uint64_t kMax32 = 0xFFFFFFF0u;
+  if (total_comp > kMax32 || total_axons > kMax32 || total_syn > kMax32 ||
+      total_out + host_cap > kMax32 || total_profiles > kMax32) {
+    return ResourceExhaustedError(Cat("program too large for the engine's 32-bit tables (",
+                                      total_comp, " compartments, ", total_axons, " input axons, ",
+                                      total_syn, " synapses, ", total_out, " output axons)"));
+  }
+
+  if (options.weight_exp_rounding == loihi::WeightExpRounding::kPerAccumulatedSum) {
+    for (const auto& c : program.cores) {
+      for (std::size_t a = 0; a < c->axon_format.size(); ++a) {
+        if (c->axon_format[a].weight_exp() < 0) {
+          return UnimplementedError(
+              Cat("core ", c->id, ": input axon ", a, ": weight_exp ",
+                  static_cast<int>(c->axon_format[a].weight_exp()),
+                  " < 0 with WeightExpRounding::kPerAccumulatedSum (Lava) is not implemented; "
+                  "use kPerSynapse (nengo-loihi)"));
+        }
+      }
+    }
+  }
+
+  // Core slices and the id lookup.
+  std::set<std::tuple<int, int, int>> tiles;
+  std::uint32_t comp = 0;
+  std::uint32_t axon = 0;
+  for (std::size_t k = 0; k < program.cores.size(); ++k) {
+    const lnet::CoreT& c = *program.cores[k];
+    CoreSlice s;
+    s.id = c.id;
+    s.location = {c.location->chip(), c.location->tile_x(), c.location->tile_y(),
+                  c.location->core_in_tile()};
+    s.comp_begin = comp;
+    s.comp_end = comp + c.num_compartments;
+    s.axon_begin = axon;
+    s.num_axons = c.num_input_axons;
+    comp = s.comp_end;
+    axon += c.num_input_axons;
+    e.cores.push_back(s);
+    e.id_to_index.emplace_back(c.id, static_cast<std::uint32_t>(k));
+    tiles.emplace(s.location.chip, s.location.tile_x, s.location.tile_y);
+  }
+  std::sort(e.id_to_index.begin(), e.id_to_index.end());
+  e.tiles_in_use = static_cast<std::uint32_t>(tiles.size());
+
+  e.u.assign(total_comp, 0);
+  e.v.assign(total_comp, 0);
+  e.refractory.assign(total_comp, 0);
+  e.q.assign(total_comp + kRowPad, 0);
+  e.last_spike_step.assign(total_comp, 0);
+  e.emit.reserve(total_comp);
+  e.spiked.assign(total_comp, 0);
+  e.out_target.reserve(total_out);
+  e.profiles.reserve(total_profiles);
+  e.syn_offset.reserve(total_axons + 1);
+  e.syn_offset.push_back(0);
+  e.axon_group.reserve(total_axons);
+  e.dense_row.reserve(total_axons);
+  e.axon_ops.reserve(total_axons);  // (base, padded length) -> group index.
+  std::map<std::pair<std::uint32_t, std::uint32_t>, std::uint32_t> group_index;
+  std::vector<std::int16_t> units_scratch;
+  std::vector<bool> seen_scratch;
+  e.axon_core.reserve(total_axons);
+  e.weight.reserve(total_syn);
+  e.target.reserve(total_syn);
+
+  for (std::size_t k = 0; k < program.cores.size(); ++k) {
+    const lnet::CoreT& c = *program.cores[k];
+    const CoreSlice& slice = e.cores[k];
+
+    const auto profile_base = static_cast<std::uint32_t>(e.profiles.size());
+    for (std::size_t p = 0; p < c.profiles.size(); ++p) {
+      const lnet::CompartmentProfile& lp = c.profiles[p];
+      loihi::CompartmentProfile cp;
+      cp.decay_u = lp.decay_u();
+      cp.decay_v = lp.decay_v();
+      cp.vth_mant = lp.vth_mant();
+      cp.bias_mant = lp.bias_mant();
+      cp.bias_exp = lp.bias_exp();
+      cp.refract_delay = lp.refract_delay();
+      cp.neg_vm_limit = lp.neg_vm_limit();
+      cp.pos_vm_limit = lp.pos_vm_limit();
+      auto params = loihi::MakeStepParams(cp, options.voltage_limit_mode);
+      if (!params.ok()) {
+        return params.status().WithContext(Cat("core ", c.id, " profile ", p));
+      }
+      e.profiles.push_back({*params, params->bias != 0});
+    }
+
+    e.cores[k].run_begin = static_cast<std::uint32_t>(e.runs.size());
+    for (std::uint32_t i = 0; i < c.num_compartments; ++i) {
+      const std::uint32_t profile = profile_base + c.compartment_profile[i];
+      if (i == 0 || e.runs.back().profile != profile) {
+        e.runs.push_back({slice.comp_begin + i, slice.comp_begin + i, profile});
+      }
+      e.runs.back().end += 1;
+      EmitInfo info;
+      info.out_begin = static_cast<std::uint32_t>(e.out_target.size());
+      info.layer_slot = e.num_layers;
+      RouteTotals& r = info.route;
+      for (std::uint32_t j = c.out_axon_offset[i]; j < c.out_axon_offset[i + 1]; ++j) {
+        const lnet::AxonTarget& t = c.out_axons[j];
+        const CoreSlice* dst = e.FindCore(t.core());
+        assert(dst != nullptr);  // ValidateProgram checked every reference
+        e.out_target.push_back(dst->axon_begin + t.axon());
+        const int dx = std::abs(dst->location.tile_x - slice.location.tile_x);
+        const int dy = std::abs(dst->location.tile_y - slice.location.tile_y);
+        if (dst->location.chip != slice.location.chip) {
+          r.inter_chip += 1;
+        } else if (dx == 0 && dy == 0) {
+          r.within_tile += 1;
+        }
+        r.east_west += static_cast<std::uint32_t>(dx);
+        r.north_south += static_cast<std::uint32_t>(dy);
+      }
+      info.out_count = static_cast<std::uint32_t>(e.out_target.size()) - info.out_begin;
+      e.emit.push_back(info);
+    }
+    e.cores[k].run_end = static_cast<std::uint32_t>(e.runs.size());
+
+    for (std::uint32_t a = 0; a < c.num_input_axons; ++a) {
+      const lnet::SynapseFormat& f = c.axon_format[a];
+      const std::uint32_t first = c.axon_synapse_offset[a];
+      const std::uint32_t end = c.axon_synapse_offset[a + 1];
+      e.axon_core.push_back(static_cast<std::uint32_t>(k));
+      e.axon_ops.push_back(end - first);
+      // The list's weights in SynapticInput units and its target range.
+      std::uint32_t lo = std::numeric_limits<std::uint32_t>::max();
+      std::uint32_t hi = 0;
+      units_scratch.clear();
+      for (std::uint32_t j = first; j < end; ++j) {
+        const lnet::Synapse& syn = c.synapses[j];
+        const std::int32_t input = loihi::SynapticInput(syn.weight(), f.weight_exp());
+        const std::int32_t units = input / (std::int32_t{1} << kQUnitShift);
+        if (units * (std::int32_t{1} << kQUnitShift) != input ||
+            units < std::numeric_limits<std::int16_t>::min() ||
+            units > std::numeric_limits<std::int16_t>::max()) {
+          return InternalError(Cat("core ", c.id, " input axon ", a, ": synaptic input ", input,
+                                   " is not a 16-bit multiple of 2^", kQUnitShift));
+        }
+        units_scratch.push_back(static_cast<std::int16_t>(units));
+        lo = std::min<std::uint32_t>(lo, syn.compartment());
+        hi = std::max<std::uint32_t>(hi, syn.compartment());
+      }
+      // Dense rows cost one vector add per 16 targets and are summed as
+      // blocks; sparse scatters cost a dependent scalar add each. So a list
+      // becomes a dense row over its target slice (shared by all lists into
+      // that slice, which makes them one group) unless that row would be
+      // much longer than the list. Duplicate targets stay sparse (their sum
+      // might not fit int16).
+      bool as_row = end > first;
+      std::uint32_t row_lo = lo;
+      std::uint32_t row_end = hi + 1;
+      if (as_row) {
+        for (const auto& sl : c.slices) {
+          if (lo >= sl->first_compartment && hi < sl->first_compartment + sl->count) {
+            row_lo = sl->first_compartment;
+            row_end = sl->first_compartment + sl->count;
+            break;
+          }
+        }
+        if (row_end - row_lo > kMaxRowWidthPerSynapse * (end - first)) {
+          row_lo = lo;
+          row_end = hi + 1;
+          if (row_end - row_lo > kMaxRowWidthPerSynapse * (end - first)) as_row = false;
+        }
+      }
+      if (as_row) {
+        const std::uint32_t padded = (row_end - row_lo + kRowPad - 1) / kRowPad * kRowPad;
+        const std::uint32_t base = slice.comp_begin + row_lo;
+        const auto [it, added] = group_index.try_emplace(
+            std::make_pair(base, padded), static_cast<std::uint32_t>(e.groups.size()));
+        if (added) e.groups.push_back({base, padded, static_cast<std::uint32_t>(k)});
+        const auto row = static_cast<std::uint32_t>(e.dense_weight.size());
+        e.dense_weight.resize(std::size_t{row} + padded, 0);
+        std::vector<bool>& seen = seen_scratch;
+        seen.assign(padded, false);
+        for (std::uint32_t j = first; j < end && as_row; ++j) {
+          const std::uint32_t col = c.synapses[j].compartment() - row_lo;
+          if (seen[col]) as_row = false;
+          seen[col] = true;
+          e.dense_weight[row + col] = units_scratch[j - first];
+        }
+        if (as_row) {
+          e.axon_group.push_back(it->second);
+          e.dense_row.push_back(row);
+        } else {
+          e.dense_weight.resize(row);
+          if (added) {
+            e.groups.pop_back();
+            group_index.erase(it);
+          }
+        }
+      }
+      if (!as_row) {
+        e.axon_group.push_back(kNoGroup);
+        e.dense_row.push_back(0);
+        for (std::uint32_t j = first; j < end; ++j) {
+          e.weight.push_back(units_scratch[j - first]);
+          e.target.push_back(slice.comp_begin + c.synapses[j].compartment());
+        }
+      }
+      e.syn_offset.push_back(static_cast<std::uint32_t>(e.weight.size()));
+    }
+
+    for (const auto& sl : c.slices) {
+      if (sl->role != lnet::SliceRole::Neuron) continue;
+      for (std::uint32_t i = 0; i < sl->count; ++i) {
+        e.emit[slice.comp_begin + sl->first_compartment + i].layer_slot = sl->layer;
+      }
+    }
+  }
+
+  // Input ports, grouped by network input.
+  e.input_offset.assign(std::size_t{e.num_inputs} + 1, 0);
+  for (const auto& port : program.input_ports) e.input_offset[port->input + 1] += 1;
+  for (std::uint32_t i = 0; i < e.num_inputs; ++i) e.input_offset[i + 1] += e.input_offset[i];
+  e.input_axon.assign(program.input_ports.size(), 0);
+  {
+    std::vector<std::uint32_t> fill(e.input_offset.begin(), e.input_offset.end() - 1);
+    for (const auto& port : program.input_ports) {
+      const CoreSlice* dst = e.FindCore(port->core);
+      assert(dst != nullptr);
+      e.input_axon[fill[port->input]++] = dst->axon_begin + port->axon;
+    }
+  }
+  e.output_compartment.assign(e.num_outputs, 0);
+  for (const auto& port : program.output_ports) {
+    const CoreSlice* src = e.FindCore(port->core);
+    assert(src != nullptr);
+    e.output_compartment[port->output] = src->comp_begin + port->compartment;
+  }
+
+  // Each compartment spikes at most once a step, so the messages of one step
+  // are at most all output axons plus the host's queue.
+  e.host.assign(host_cap, 0);
+  e.pending.assign(total_out + host_cap, 0);
+  e.rows.assign(total_out + host_cap, 0);
+  e.spikes.assign(total_comp, 0);
+  e.output_counts.assign(e.num_outputs, 0);
+  e.last_output.assign(e.num_outputs, 0);
+  e.layer_counts.assign(std::size_t{e.num_layers} + 1, 0);
+  e.counters.resize(e.cores.size());
+  e.quiet.assign(e.cores.size(), 0);
+  e.touched.assign(e.cores.size(), 0);
+  e.group_count.assign(e.groups.size(), 0);
+  // Each compartment's emitted messages, merging its rows per group where
+  // the sum fits int16.
+  e.vm_offset.assign(total_comp + 1, 0);
+  e.vms.reserve(total_out);
+  for (std::uint32_t c = 0; c < total_comp; ++c) {
+    const std::size_t own = e.vms.size();
+    const EmitInfo& info = e.emit[c];
+    for (std::uint32_t j = info.out_begin; j < info.out_begin + info.out_count; ++j) {
+      const std::uint32_t a = e.out_target[j];
+      const std::uint32_t g = e.axon_group[a];
+      EmittedMessage* merged = nullptr;
+      if (g != kNoGroup) {
+        for (std::size_t i = own; i < e.vms.size(); ++i) {
+          if (e.vms[i].group == g) merged = &e.vms[i];
+        }
+      }
+      if (merged != nullptr) {
+        const std::uint32_t len = e.groups[g].len;
+        bool fits = true;
+        for (std::uint32_t i = 0; i < len && fits; ++i) {
+          const std::int32_t sum =
+              std::int32_t{e.dense_weight[merged->row + i]} + e.dense_weight[e.dense_row[a] + i];
+          fits = sum >= std::numeric_limits<std::int16_t>::min() &&
+                 sum <= std::numeric_limits<std::int16_t>::max();
+        }
+        if (fits) {
+          const auto row = static_cast<std::uint32_t>(e.dense_weight.size());
+          e.dense_weight.resize(std::size_t{row} + len);
+          for (std::uint32_t i = 0; i < len; ++i) {
+            e.dense_weight[row + i] = static_cast<std::int16_t>(e.dense_weight[merged->row + i] +
+                                                                e.dense_weight[e.dense_row[a] + i]);
+          }
+          merged->row = row;
+          merged->ops += e.axon_ops[a];
+          merged->messages += 1;
+          continue;
+        }
+      }
+      e.vms.push_back({g, e.dense_row[a], e.axon_ops[a], 1, a, e.axon_core[a]});
+    }
+    e.vm_offset[c + 1] = static_cast<std::uint32_t>(e.vms.size());
+  }
+  // Bucket sizes: the emitted messages into each group.
+  e.bucket_begin.assign(e.groups.size() + 1, 0);
+  for (const EmittedMessage& vm : e.vms) {
+    if (vm.group != kNoGroup) e.bucket_begin[vm.group + 1] += 1;
+  }
+  for (std::size_t g = 0; g < e.groups.size(); ++g) e.bucket_begin[g + 1] += e.bucket_begin[g];
+  e.bucket.assign(e.bucket_begin.back(), 0);
+  e.active_groups.assign(e.groups.size(), 0);
+  for (std::size_t k = 0; k < e.cores.size(); ++k) e.counters[k].core_id = e.cores[k].id;
+
+  return OkStatus();
+}
+
+}  // namespace sddpg::runtime

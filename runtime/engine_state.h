@@ -1,0 +1,235 @@
+// The engine's prepared state (internal to the runtime library): the flat
+// structure-of-arrays tables the delivery planner (delivery_planner.cc)
+// builds once in Engine::Create, and the state the step (engine_step.cc)
+// advances. engine.cc holds the public API over it.
+#ifndef SDDPG_RUNTIME_ENGINE_STATE_H_
+#define SDDPG_RUNTIME_ENGINE_STATE_H_
+
+#include <algorithm>
+#include <cstddef>
+#include <cstdint>
+#include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "kernels/block_add.h"
+#include "sddpg/base/status.h"
+#include "sddpg/formats/lnet.h"
+#include "sddpg/loihi_model/arithmetic.h"
+#include "sddpg/runtime/counters.h"
+#include "sddpg/runtime/engine.h"
+
+namespace sddpg::runtime {
+namespace engine_internal {
+
+template <typename... Args>
+std::string Cat(const Args&... args) {
+  std::ostringstream os;
+  (os << ... << args);
+  return os.str();
+}
+
+constexpr std::size_t Idx(Counter c) { return static_cast<std::size_t>(c); }
+
+// Precomputed route of all output axons of one compartment (summed), so a
+// spike adds four numbers instead of walking its targets' locations.
+struct RouteTotals {
+  std::uint32_t east_west = 0;
+  std::uint32_t north_south = 0;
+  std::uint32_t inter_chip = 0;
+  std::uint32_t within_tile = 0;
+};
+
+// What phase (3) reads for a spiking compartment, in one 32-byte record.
+struct alignas(32) EmitInfo {
+  std::uint32_t out_begin = 0;   // its output axons: out_target[out_begin ..
+  std::uint32_t out_count = 0;   //   .. out_begin + out_count)
+  std::uint32_t layer_slot = 0;  // Program.layers index, num_layers if none
+  std::uint32_t unused = 0;
+  RouteTotals route;
+};
+
+struct CoreSlice {
+  std::uint32_t id = 0;
+  loihi::CoreLocation location;
+  std::uint32_t comp_begin = 0;
+  std::uint32_t comp_end = 0;
+  std::uint32_t axon_begin = 0;
+  std::uint32_t num_axons = 0;
+  std::uint32_t run_begin = 0;  // this core's ProfileRuns
+  std::uint32_t run_end = 0;
+};
+
+// Consecutive compartments of one core that share a profile.
+struct ProfileRun {
+  std::uint32_t begin = 0;  // global compartment
+  std::uint32_t end = 0;
+  std::uint32_t profile = 0;  // index into Impl::profiles
+};
+
+struct Profile {
+  loihi::StepParams params;
+  bool has_bias = false;
+};
+
+// Every SynapticInput is a multiple of 2^kWeightAlignShift, and divided by it
+// fits int16 (|w * 2^7| <= 32768). So the weights are stored as int16 in
+// units of 2^6 (half the bytes of the int32 inputs: delivery is bound by
+// reading them), q accumulates in those units, and the update shifts q back
+// before StepCompartment wraps it. Modulo 2^32 this is the exact sum x 2^6,
+// and the 22-bit wrap only sees the low bits, so the result is identical.
+// The planner checks the division is exact for every weight.
+constexpr int kQUnitShift = loihi::kWeightAlignShift;
+
+// Dense lists of the same target range and length form one delivery group:
+// every message into a group is summed by one BlockAdd call. The compiled
+// program gives each source an excitatory and an inhibitory list per target
+// core, so a spike's messages alternate between groups and only a bucketing
+// of the whole step's messages (addition modulo 2^32 commutes, so the order
+// of delivery cannot change q) lets the block kernel see more than one row.
+struct DeliveryGroup {
+  std::uint32_t base = 0;  // first target compartment (global)
+  std::uint32_t len = 0;   // padded row length, a multiple of kRowPad
+  std::uint32_t core = 0;  // core index
+};
+
+// Dense rows are zero-padded to whole vectors so the kernels never run their
+// scalar tails; q has kRowPad slack entries past the last compartment, and
+// adding the padding's zeros to a neighbour's q leaves it unchanged.
+constexpr std::uint32_t kRowPad = 16;
+constexpr std::uint32_t kNoGroup = 0xFFFFFFFFu;
+// A sparse list becomes a dense row when the row is at most this many
+// targets per synapse of the list.
+constexpr std::uint32_t kMaxRowWidthPerSynapse = 4;
+
+// What a spike delivers into one group, or through one sparse axon. A
+// compartment's output axons into the same group (its excitatory and
+// inhibitory lists into one slice) always arrive together, so their rows are
+// summed at Create into one row: half the messages and half the adds.
+struct EmittedMessage {
+  std::uint32_t group = kNoGroup;  // kNoGroup: the sparse axon `axon`
+  std::uint32_t row = 0;           // in dense_weight
+  std::uint32_t ops = 0;           // synaptic ops (sum of the lists' lengths)
+  std::uint32_t messages = 0;      // output axons merged
+  std::uint32_t axon = 0;          // the first merged axon (the only one if sparse)
+  std::uint32_t core = 0;          // target core index
+};
+
+}  // namespace engine_internal
+
+struct Engine::Impl {
+  using CoreSlice = engine_internal::CoreSlice;
+  using ProfileRun = engine_internal::ProfileRun;
+  using EmitInfo = engine_internal::EmitInfo;
+  using Profile = engine_internal::Profile;
+  using DeliveryGroup = engine_internal::DeliveryGroup;
+  using EmittedMessage = engine_internal::EmittedMessage;
+
+  EngineOptions options;
+  kernels::BlockAddFn block_add = nullptr;
+  std::uint32_t num_inputs = 0;
+  std::uint32_t num_outputs = 0;
+  std::uint32_t num_layers = 0;
+  std::uint32_t tiles_in_use = 0;
+
+  std::vector<CoreSlice> cores;
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> id_to_index;  // sorted by id
+
+  // Compartments, global index.
+  std::vector<std::int32_t> u;
+  std::vector<std::int32_t> v;
+  std::vector<std::uint8_t> refractory;
+  std::vector<std::uint32_t> q;
+  std::vector<std::uint8_t> spiked;  // scratch of the update phase
+  // Per core: `quiet` when its last update found every compartment inactive
+  // (so all its state is zero); `touched` when a message arrived this step.
+  // A quiet core that nothing touched stays all-zero and cannot spike, so
+  // the update phase only counts its compartments as inactive.
+  std::vector<std::uint8_t> quiet;
+  std::vector<std::uint8_t> touched;
+  std::vector<ProfileRun> runs;
+  std::vector<EmitInfo> emit;
+  std::vector<std::uint32_t> last_spike_step;  // 0 = never
+  std::vector<Profile> profiles;
+  std::vector<std::uint32_t> out_target;  // global axon per output-axon entry
+
+  // Input axons and synapses, global index.
+  std::vector<std::uint32_t> syn_offset;  // +1
+  std::vector<std::uint32_t> axon_group;  // kNoGroup for sparse lists
+  std::vector<std::uint32_t> dense_row;   // offset into dense_weight
+  std::vector<std::uint32_t> axon_ops;    // list length per axon
+  std::vector<std::uint32_t> axon_core;
+  std::vector<std::int16_t> weight;
+  std::vector<std::uint32_t> target;
+  std::vector<std::int16_t> dense_weight;  // dense rows padded to kRowPad
+  std::vector<DeliveryGroup> groups;
+  std::vector<std::uint32_t> group_count;
+  std::vector<std::uint32_t> bucket_begin;
+  std::vector<std::uint32_t> vm_offset;  // per compartment +1: its emitted messages
+  std::vector<EmittedMessage> vms;
+  std::vector<std::uint32_t> bucket;
+  std::vector<std::uint32_t> active_groups;
+
+  // Ports.
+  std::vector<std::uint32_t> input_offset;  // +1
+  std::vector<std::uint32_t> input_axon;
+  std::vector<std::uint32_t> output_compartment;
+
+  // Queues, allocated to their maximum at Create; *_size is the used part.
+  std::vector<std::uint32_t> pending;  // messages for the next step
+  std::vector<std::uint32_t> rows;     // delivery scratch, as large as pending
+  std::size_t pending_size = 0;
+  std::size_t pending_emitted = 0;  // pending[0, pending_emitted) came from compartments
+  std::vector<std::uint32_t> host;  // host spikes sent at the next step
+  std::size_t host_size = 0;
+  std::vector<std::uint32_t> spikes;  // compartments that spiked last step
+  std::size_t spikes_size = 0;
+
+  std::uint32_t step = 0;
+  std::vector<std::uint64_t> output_counts;
+  std::vector<std::uint8_t> last_output;
+  std::vector<std::uint64_t> layer_counts;  // num_layers + 1 (discard slot)
+  std::vector<CoreCounters> counters;
+
+  const CoreSlice* FindCore(std::uint32_t id) const {
+    const auto it = std::lower_bound(id_to_index.begin(), id_to_index.end(), id,
+                                     [](const std::pair<std::uint32_t, std::uint32_t>& e,
+                                        std::uint32_t k) { return e.first < k; });
+    if (it == id_to_index.end() || it->first != id) return nullptr;
+    return &cores[it->second];
+  }
+
+  Status QueueHost(std::uint32_t core_id, std::uint32_t axon, const char* what) {
+    const CoreSlice* core = FindCore(core_id);
+    if (core == nullptr) {
+      return InvalidArgumentError(
+          engine_internal::Cat(what, ": core ", core_id, " does not exist"));
+    }
+    if (axon >= core->num_axons) {
+      return InvalidArgumentError(engine_internal::Cat(what, ": axon ", axon, " >= core ", core_id,
+                                                       "'s num_input_axons (", core->num_axons,
+                                                       ")"));
+    }
+    if (host_size >= host.size()) return HostFull(1);
+    host[host_size++] = core->axon_begin + axon;
+    counters[static_cast<std::size_t>(core - cores.data())][Counter::kHostSpikesIn] += 1;
+    return OkStatus();
+  }
+
+  Status HostFull(std::size_t wanted) const {
+    return ResourceExhaustedError(engine_internal::Cat(
+        "host spikes for step ", step + 1, ": ", host_size, " + ", wanted, " exceeded max (",
+        host.size(), ") per step. Raise EngineOptions.max_host_spikes_per_step."));
+  }
+
+  // The delivery planner (delivery_planner.cc): validates `program` and
+  // fills every table above.
+  Status Build(const formats::Program& program, const EngineOptions& options);
+  // One timestep (engine_step.cc).
+  void Step();
+};
+
+}  // namespace sddpg::runtime
+
+#endif  // SDDPG_RUNTIME_ENGINE_STATE_H_

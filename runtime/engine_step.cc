@@ -1,0 +1,268 @@
+// The engine's timestep (engine.h, phases (1)-(3)): delivery through the
+// planner's tables, the compartment update and the emit phase. Nothing here
+// allocates or checks: Create prepared and validated everything.
+#include <cstdint>
+#include <cstring>
+
+#include "engine_state.h"
+
+// The update phase is multi-versioned (as the portable delivery kernel is,
+// kernels/block_add.h), with the vectoriser's cost model raised to "dynamic"
+// (GCC's -O2 default, "very cheap", refuses any loop that needs an epilogue).
+#if SDDPG_X86_DISPATCH
+#define SDDPG_UPDATE_CLONES                                             \
+  __attribute__((optimize("tree-vectorize", "vect-cost-model=dynamic"), \
+                 target_clones("arch=x86-64-v4", "avx2", "default")))
+#else
+#define SDDPG_UPDATE_CLONES
+#endif
+
+namespace sddpg::runtime {
+namespace {
+
+using engine_internal::CoreSlice;
+using engine_internal::DeliveryGroup;
+using engine_internal::EmitInfo;
+using engine_internal::EmittedMessage;
+using engine_internal::Idx;
+using engine_internal::kNoGroup;
+using engine_internal::kQUnitShift;
+using engine_internal::Profile;
+using engine_internal::ProfileRun;
+using engine_internal::RouteTotals;
+
+struct DeliveryTables {
+  const std::uint32_t* syn_offset;   // per global axon, +1 (sparse lists)
+  const std::uint32_t* axon_group;   // per global axon: group, or kNoGroup if sparse
+  const std::uint32_t* dense_row;    // per global axon: its row in dense_weight
+  const std::uint32_t* axon_core;    // per global axon: core index
+  const std::uint32_t* axon_ops;     // per global axon: its list's length
+  const std::int16_t* weight;        // per synapse: SynapticInput / 2^6
+  const std::uint32_t* target;       // per synapse: global compartment
+  const std::int16_t* dense_weight;  // padded dense rows
+  const DeliveryGroup* groups;
+  std::uint32_t* group_count;         // per group, all zero between steps
+  const EmittedMessage* vms;          // what pending[0, n_emitted) index
+  const std::uint32_t* bucket_begin;  // per group: its slice of bucket
+  std::uint32_t* bucket;              // messages filed by group
+  std::uint32_t* active;              // scratch: groups with messages this step
+  std::uint32_t* rows;                // scratch, one entry per message
+  std::uint8_t* touched;              // per core: set when a message arrives
+  kernels::BlockAddFn block_add;
+};
+
+// Adds one message's list to q (host spikes, and every sparse list).
+inline void DeliverOne(std::uint32_t a, const DeliveryTables& t, std::uint32_t* __restrict q,
+                       CoreCounters* __restrict counters) {
+  const std::uint32_t core = t.axon_core[a];
+  t.touched[core] = 1;
+  CoreCounters& cc = counters[core];
+  cc.value[Idx(Counter::kSynapticOps)] += t.axon_ops[a];
+  cc.value[Idx(Counter::kMessagesIn)] += 1;
+  const std::uint32_t g = t.axon_group[a];
+  if (g != kNoGroup) {
+    const DeliveryGroup& grp = t.groups[g];
+    t.block_add(t.dense_weight, t.dense_row + a, 1, grp.len, q + grp.base);
+    return;
+  }
+  const std::uint32_t begin = t.syn_offset[a];
+  const std::uint32_t len = t.syn_offset[a + 1] - begin;
+  const std::int16_t* __restrict w = t.weight + begin;
+  const std::uint32_t* __restrict tg = t.target + begin;
+  for (std::uint32_t i = 0; i < len; ++i) q[tg[i]] += static_cast<std::uint32_t>(w[i]);
+}
+
+// messages[0, n_emitted) were emitted by compartments, [n_emitted, n) by the
+// host. Each compartment spikes at most once a step, so the emitted messages
+// into group g are at most the output-axon entries that target it: that is
+// the size of g's bucket, and one pass files every message without a count
+// pass first. Host spikes (few, and unbounded per axon) go one by one.
+void DeliverMessages(const std::uint32_t* __restrict messages, std::size_t n_emitted, std::size_t n,
+                     const DeliveryTables& t, std::uint32_t* __restrict q,
+                     CoreCounters* __restrict counters) {
+  std::uint32_t* __restrict rows = t.rows;
+  std::uint32_t* __restrict count = t.group_count;
+  std::uint32_t* __restrict bucket = t.bucket;
+  const std::uint32_t* __restrict bucket_begin = t.bucket_begin;
+  std::uint32_t* __restrict active = t.active;
+  std::size_t n_active = 0;
+  for (std::size_t m = 0; m < n_emitted; ++m) {
+    const std::uint32_t v = messages[m];
+    const std::uint32_t g = t.vms[v].group;
+    if (g == kNoGroup) {
+      DeliverOne(t.vms[v].axon, t, q, counters);
+      continue;
+    }
+    const std::uint32_t c = count[g]++;
+    if (c == 0) active[n_active++] = g;
+    bucket[bucket_begin[g] + c] = v;
+  }
+  for (std::size_t i = 0; i < n_active; ++i) {
+    const std::uint32_t g = active[i];
+    const DeliveryGroup& grp = t.groups[g];
+    const std::uint32_t c = count[g];
+    count[g] = 0;
+    const std::uint32_t* __restrict in = bucket + bucket_begin[g];
+    std::uint64_t ops = 0;
+    std::uint64_t msgs = 0;
+    for (std::uint32_t r = 0; r < c; ++r) {
+      const EmittedMessage& vm = t.vms[in[r]];
+      rows[r] = vm.row;
+      ops += vm.ops;
+      msgs += vm.messages;
+    }
+    t.touched[grp.core] = 1;
+    CoreCounters& cc = counters[grp.core];
+    cc.value[Idx(Counter::kSynapticOps)] += ops;
+    cc.value[Idx(Counter::kMessagesIn)] += msgs;
+    t.block_add(t.dense_weight, rows, c, grp.len, q + grp.base);
+  }
+  for (std::size_t m = n_emitted; m < n; ++m) DeliverOne(messages[m], t, q, counters);
+}
+
+// Phase (2) over a run of compartments sharing one profile, with the
+// profile's parameters loop-invariant so the loop vectorises. Inactive
+// compartments (see engine.h) go through StepCompartment too: it leaves their
+// all-zero state unchanged, and computing it is cheaper than a branch.
+// Writes 1 to spiked[i] for each compartment that spiked; returns the number
+// of active updates.
+SDDPG_UPDATE_CLONES
+std::uint32_t UpdateRun(std::uint32_t n, const loihi::StepParams& params, bool has_bias,
+                        std::uint32_t* __restrict q, std::int32_t* __restrict u,
+                        std::int32_t* __restrict v, std::uint8_t* __restrict refractory,
+                        std::uint8_t* __restrict spiked) {
+  const loihi::StepParams p = params;
+  std::uint32_t active = 0;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    const std::int32_t qw = loihi::WrapQ(static_cast<std::int32_t>(q[i] << kQUnitShift));
+    q[i] = 0;
+    std::int32_t ui = u[i];
+    std::int32_t vi = v[i];
+    std::uint8_t ri = refractory[i];
+    active += ((qw | ui | vi | ri) != 0) | has_bias;
+    spiked[i] = loihi::StepCompartment(qw, p, ui, vi, ri) ? 1 : 0;
+    u[i] = ui;
+    v[i] = vi;
+    refractory[i] = ri;
+  }
+  return active;
+}
+
+// Writes the indices c in [begin, end) with fired[c] != 0 to out, in order;
+// returns how many. Branch-free per compartment (firing is too irregular for a
+// branch to predict), skipping 8 silent compartments at a time.
+std::size_t CompactSpikes(const std::uint8_t* __restrict fired, std::uint32_t begin,
+                          std::uint32_t end, std::uint32_t* __restrict out) {
+  std::size_t n = 0;
+  std::uint32_t c = begin;
+  for (; c + 8 <= end; c += 8) {
+    std::uint64_t word;
+    std::memcpy(&word, fired + c, sizeof(word));
+    if (word == 0) continue;
+    for (std::uint32_t i = 0; i < 8; ++i) {
+      out[n] = c + i;
+      n += fired[c + i];
+    }
+  }
+  for (; c < end; ++c) {
+    out[n] = c;
+    n += fired[c];
+  }
+  return n;
+}
+
+}  // namespace
+
+void Engine::Impl::Step() {
+  const std::uint32_t s = ++step;
+
+  // (1) deliver the messages sent at step s-1.
+  const DeliveryTables tables{
+      syn_offset.data(), axon_group.data(),    dense_row.data(), axon_core.data(),
+      axon_ops.data(),   weight.data(),        target.data(),    dense_weight.data(),
+      groups.data(),     group_count.data(),   vms.data(),       bucket_begin.data(),
+      bucket.data(),     active_groups.data(), rows.data(),      touched.data(),
+      block_add};
+  DeliverMessages(pending.data(), pending_emitted, pending_size, tables, q.data(), counters.data());
+
+  // (2) update and (3) emit, core by core. Sizes and counters live in locals
+  // so that stores through the array pointers cannot force them to memory.
+  std::int32_t* const uu = u.data();
+  std::int32_t* const vv = v.data();
+  std::uint8_t* const rr = refractory.data();
+  std::uint32_t* const qq = q.data();
+  std::uint8_t* const fired = spiked.data();
+  std::uint32_t* const sp = spikes.data();
+  std::uint32_t* const out = pending.data();
+  const EmitInfo* const emits = emit.data();
+  const std::uint32_t* const vm_first = vm_offset.data();
+  std::uint32_t* const last_spike = last_spike_step.data();
+  std::uint64_t* const layer_count = layer_counts.data();
+  std::size_t n_spikes = 0;
+  std::size_t n_out = 0;
+  for (std::size_t k = 0; k < cores.size(); ++k) {
+    const CoreSlice core = cores[k];
+    CoreCounters& cc = counters[k];
+    if (quiet[k] && !touched[k]) {
+      cc.value[Idx(Counter::kCompartmentUpdatesInactive)] += core.comp_end - core.comp_begin;
+      cc.value[Idx(Counter::kBarrierSyncs)] += 1;
+      continue;
+    }
+    touched[k] = 0;
+    std::uint64_t active = 0;
+    for (std::uint32_t r = core.run_begin; r < core.run_end; ++r) {
+      const ProfileRun& run = runs[r];
+      const Profile& p = profiles[run.profile];
+      const std::uint32_t b = run.begin;
+      active +=
+          UpdateRun(run.end - b, p.params, p.has_bias, qq + b, uu + b, vv + b, rr + b, fired + b);
+    }
+    const std::size_t first_spike = n_spikes;
+    n_spikes += CompactSpikes(fired, core.comp_begin, core.comp_end, sp + n_spikes);
+    std::uint64_t messages = 0;
+    RouteTotals hops;
+    for (std::size_t i = first_spike; i < n_spikes; ++i) {
+      const std::uint32_t c = sp[i];
+      last_spike[c] = s;
+      const EmitInfo& info = emits[c];
+      layer_count[info.layer_slot] += 1;
+      const std::uint32_t vb = vm_first[c];
+      const std::uint32_t vn = vm_first[c + 1] - vb;
+      for (std::uint32_t j = 0; j < vn; ++j) out[n_out + j] = vb + j;
+      n_out += vn;
+      messages += info.out_count;
+      const RouteTotals& rt = info.route;
+      hops.east_west += rt.east_west;
+      hops.north_south += rt.north_south;
+      hops.inter_chip += rt.inter_chip;
+      hops.within_tile += rt.within_tile;
+    }
+    quiet[k] = active == 0 ? 1 : 0;
+    cc.value[Idx(Counter::kSpikesOut)] += n_spikes - first_spike;
+    cc.value[Idx(Counter::kMessagesOut)] += messages;
+    cc.value[Idx(Counter::kHopsEastWest)] += hops.east_west;
+    cc.value[Idx(Counter::kHopsNorthSouth)] += hops.north_south;
+    cc.value[Idx(Counter::kHopsInterChip)] += hops.inter_chip;
+    cc.value[Idx(Counter::kMessagesWithinTile)] += hops.within_tile;
+    cc.value[Idx(Counter::kCompartmentUpdatesActive)] += active;
+    cc.value[Idx(Counter::kCompartmentUpdatesInactive)] +=
+        (core.comp_end - core.comp_begin) - active;
+    cc.value[Idx(Counter::kBarrierSyncs)] += 1;
+  }
+
+  for (std::size_t o = 0; o < output_compartment.size(); ++o) {
+    const std::uint8_t hit = last_spike[output_compartment[o]] == s ? 1 : 0;
+    last_output[o] = hit;
+    output_counts[o] += hit;
+  }
+
+  // Host spikes sent at step s travel with the spikes emitted at step s.
+  std::memcpy(out + n_out, host.data(), host_size * sizeof(std::uint32_t));
+  n_out += host_size;
+  pending_emitted = n_out - host_size;
+  host_size = 0;
+  pending_size = n_out;
+  spikes_size = n_spikes;
+}
+
+}  // namespace sddpg::runtime

@@ -1,0 +1,54 @@
+// The delivery phase's block kernel, once per instruction set, behind one
+// selector (engine_step.cc calls it through the pointer SelectBlockAdd
+// returns; internal to the runtime library).
+//
+// Consecutive messages whose dense lists cover the same compartments (the
+// common case: one source layer's spikes into one target core) are summed as
+// a block, column chunk by column chunk, so each chunk of q stays in
+// registers over the whole block: one weight load and one add per vector of
+// synaptic ops instead of a load, add and store of q per message. Adds are
+// unsigned: q is summed modulo 2^32 and StepCompartment wraps it to 22 bits.
+//
+// The kernel exists three times: AVX-512 (block_add_avx512.cc) and AVX2
+// (block_add_avx2.cc) ones with intrinsics (GCC 12 lowers a generic int16 ->
+// int32 widening into half-width pieces, which costs a third of the speed)
+// and a portable one (block_add_portable.cc: GCC vector types, compiled for
+// AVX2 and the x86-64 baseline by function multi-versioning).
+// SelectBlockAdd (block_add_select.cc) picks one at run time with
+// __builtin_cpu_supports, so the default build runs on any x86-64 and still
+// uses the widest vectors available. All three give identical sums.
+#ifndef SDDPG_RUNTIME_KERNELS_BLOCK_ADD_H_
+#define SDDPG_RUNTIME_KERNELS_BLOCK_ADD_H_
+
+#include <cstddef>
+#include <cstdint>
+
+#include "sddpg/runtime/engine.h"
+
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define SDDPG_X86_DISPATCH 1
+#else
+#define SDDPG_X86_DISPATCH 0
+#endif
+
+namespace sddpg::runtime::kernels {
+
+// Adds rows[0..count) of len int16 weights each (w + rows[r]) into qq[0..len).
+using BlockAddFn = void (*)(const std::int16_t* __restrict w, const std::uint32_t* rows,
+                            std::size_t count, std::uint32_t len, std::uint32_t* __restrict qq);
+
+void BlockAddPortable(const std::int16_t* __restrict w, const std::uint32_t* rows,
+                      std::size_t count, std::uint32_t len, std::uint32_t* __restrict qq);
+#if SDDPG_X86_DISPATCH
+void BlockAddAvx2(const std::int16_t* __restrict w, const std::uint32_t* rows, std::size_t count,
+                  std::uint32_t len, std::uint32_t* __restrict qq);
+void BlockAddAvx512(const std::int16_t* __restrict w, const std::uint32_t* rows, std::size_t count,
+                    std::uint32_t len, std::uint32_t* __restrict qq);
+#endif
+
+// The widest kernel the CPU runs that `path` allows.
+BlockAddFn SelectBlockAdd(SimdPath path);
+
+}  // namespace sddpg::runtime::kernels
+
+#endif  // SDDPG_RUNTIME_KERNELS_BLOCK_ADD_H_
