@@ -285,10 +285,10 @@ Status Engine::Impl::Build(const formats::Program& program, const EngineOptions&
   }
 
   // Each compartment spikes at most once a step, so the messages of one step
-  // are at most all output axons plus the host's queue.
+  // are at most all output axons (PlanShares sizes the outboxes) plus the
+  // host's queue.
   e.host.assign(host_cap, 0);
-  e.pending.assign(total_out + host_cap, 0);
-  e.rows.assign(total_out + host_cap, 0);
+  e.host_pending.assign(host_cap, 0);
   e.spikes.assign(total_comp, 0);
   e.output_counts.assign(e.num_outputs, 0);
   e.last_output.assign(e.num_outputs, 0);
@@ -346,10 +346,9 @@ Status Engine::Impl::Build(const formats::Program& program, const EngineOptions&
   }
   for (std::size_t g = 0; g < e.groups.size(); ++g) e.bucket_begin[g + 1] += e.bucket_begin[g];
   e.bucket.assign(e.bucket_begin.back(), 0);
-  e.active_groups.assign(e.groups.size(), 0);
   for (std::size_t k = 0; k < e.cores.size(); ++k) e.counters[k].core_id = e.cores[k].id;
 
-  return OkStatus();
+  return PlanShares(program);
 }
 
 }  // namespace sddpg::runtime

@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "engine_state.h"
+#include "thread_team.h"
 
 // The public API over the prepared state: Create (the planner does the work,
 // delivery_planner.cc), host input, outputs, resets and counters. The step
@@ -21,6 +22,36 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
   auto impl = std::make_unique<Impl>();
   RETURN_IF_ERROR(impl->Build(program, options));
   return Engine(std::move(impl));
+}
+
+Engine::Impl::~Impl() {
+  if (ranks > 1 && rank == 0 && !finished) BroadcastCommand(engine_internal::Command::kFinish);
+}
+
+void Engine::Impl::ResetLocalState() {
+  Impl& e = *this;
+  std::fill(e.u.begin(), e.u.end(), 0);
+  std::fill(e.v.begin(), e.v.end(), 0);
+  std::fill(e.refractory.begin(), e.refractory.end(), 0);
+  std::fill(e.q.begin(), e.q.end(), 0);
+  std::fill(e.last_spike_step.begin(), e.last_spike_step.end(), 0);
+  std::fill(e.last_output.begin(), e.last_output.end(), 0);
+  for (engine_internal::WorkerState& w : e.workers) {
+    for (auto& sizes : w.out_size) std::fill(sizes.begin(), sizes.end(), 0);
+    std::fill(w.layer_counts.begin(), w.layer_counts.end(), 0);
+    w.n_spikes = 0;
+  }
+  std::fill(e.inbox_count.begin(), e.inbox_count.end(), 0);
+  e.host_size = 0;
+  e.host_pending_size = 0;
+  e.resets_size = 0;
+  e.spikes_size = 0;
+  e.step = 0;
+  std::fill(e.quiet.begin(), e.quiet.end(), 0);
+  std::fill(e.touched.begin(), e.touched.end(), 0);
+  std::fill(e.output_counts.begin(), e.output_counts.end(), 0);
+  std::fill(e.layer_counts.begin(), e.layer_counts.end(), 0);
+  for (CoreCounters& c : e.counters) c.value.fill(0);
 }
 
 Engine::Engine(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -103,6 +134,18 @@ Status Engine::ResetCompartments(std::uint32_t core_id, std::uint32_t first, std
     return InvalidArgumentError(Cat("ResetCompartments: compartments ", first, "+", count,
                                     " not within core ", core_id, "'s ", n, " compartments"));
   }
+  const auto k = static_cast<std::uint32_t>(core - e.cores.data());
+  if (!e.owns_core(k)) {
+    // Another rank steps this core: it applies the reset before its next
+    // delivery. The state here is not that core's, but is kept consistent.
+    if (e.resets_size + 3 > e.resets.size()) {
+      return ResourceExhaustedError(Cat("ResetCompartments: more than ", e.resets.size() / 3,
+                                        " resets of other ranks' cores queued before one step"));
+    }
+    e.resets[e.resets_size++] = k;
+    e.resets[e.resets_size++] = first;
+    e.resets[e.resets_size++] = count;
+  }
   const std::uint32_t b = core->comp_begin + first;
   std::fill_n(e.u.begin() + b, count, 0);
   std::fill_n(e.v.begin() + b, count, 0);
@@ -112,23 +155,8 @@ Status Engine::ResetCompartments(std::uint32_t core_id, std::uint32_t first, std
 }
 
 void Engine::ResetState() {
-  Impl& e = *impl_;
-  std::fill(e.u.begin(), e.u.end(), 0);
-  std::fill(e.v.begin(), e.v.end(), 0);
-  std::fill(e.refractory.begin(), e.refractory.end(), 0);
-  std::fill(e.q.begin(), e.q.end(), 0);
-  std::fill(e.last_spike_step.begin(), e.last_spike_step.end(), 0);
-  std::fill(e.last_output.begin(), e.last_output.end(), 0);
-  e.pending_size = 0;
-  e.pending_emitted = 0;
-  e.host_size = 0;
-  e.spikes_size = 0;
-  e.step = 0;
-  std::fill(e.quiet.begin(), e.quiet.end(), 0);
-  std::fill(e.touched.begin(), e.touched.end(), 0);
-  ClearOutputCounts();
-  ClearLayerCounts();
-  ResetCounters();
+  if (impl_->ranks > 1) impl_->BroadcastCommand(engine_internal::Command::kResetState);
+  impl_->ResetLocalState();
 }
 
 StatusOr<loihi::CompartmentState> Engine::compartment_state(std::uint32_t core_id,
@@ -142,12 +170,17 @@ StatusOr<loihi::CompartmentState> Engine::compartment_state(std::uint32_t core_i
                                     core_id, "'s ", core->comp_end - core->comp_begin,
                                     " compartments"));
   }
+  if (!impl_->owns_core(static_cast<std::uint32_t>(core - impl_->cores.data()))) {
+    return InvalidArgumentError(
+        Cat("compartment_state: core ", core_id, " is stepped by another rank"));
+  }
   const std::uint32_t g = core->comp_begin + compartment;
   return loihi::CompartmentState{impl_->u[g], impl_->v[g], impl_->refractory[g]};
 }
 
 std::span<const CoreCounters> Engine::counters() const { return impl_->counters; }
 void Engine::ResetCounters() {
+  if (impl_->ranks > 1) impl_->BroadcastCommand(engine_internal::Command::kResetCounters);
   for (CoreCounters& c : impl_->counters) c.value.fill(0);
 }
 
@@ -163,14 +196,22 @@ std::uint32_t Engine::tiles_in_use() const { return impl_->tiles_in_use; }
 std::size_t Engine::memory_bytes() const {
   const Impl& e = *impl_;
   auto b = [](const auto& vec) { return vec.capacity() * sizeof(vec[0]); };
+  std::size_t distribution = b(e.share_begin) + b(e.core_share) + b(e.vm_share) + b(e.workers) +
+                             b(e.send_buf) + b(e.recv_buf) + b(e.inbox_offset) + b(e.inbox_count) +
+                             b(e.gather_spikes) + b(e.counter_send) + b(e.counter_recv) +
+                             b(e.command) + b(e.resets);
+  for (const engine_internal::WorkerState& w : e.workers) {
+    distribution += b(w.out[0]) + b(w.out[1]) + b(w.out_size[0]) + b(w.out_size[1]) +
+                    b(w.dst_offset) + b(w.active) + b(w.rows) + b(w.layer_counts);
+  }
   return sizeof(Impl) + b(e.cores) + b(e.id_to_index) + b(e.u) + b(e.v) + b(e.refractory) + b(e.q) +
          b(e.spiked) + b(e.runs) + b(e.emit) + b(e.last_spike_step) + b(e.profiles) +
          b(e.out_target) + b(e.syn_offset) + b(e.axon_group) + b(e.dense_row) + b(e.axon_ops) +
          b(e.axon_core) + b(e.weight) + b(e.target) + b(e.dense_weight) + b(e.groups) +
          b(e.group_count) + b(e.bucket_begin) + b(e.vm_offset) + b(e.vms) + b(e.bucket) +
-         b(e.active_groups) + b(e.input_offset) + b(e.input_axon) + b(e.output_compartment) +
-         b(e.pending) + b(e.rows) + b(e.host) + b(e.spikes) + b(e.output_counts) +
-         b(e.last_output) + b(e.layer_counts) + b(e.counters) + b(e.quiet) + b(e.touched);
+         b(e.input_offset) + b(e.input_axon) + b(e.output_compartment) + b(e.host) +
+         b(e.host_pending) + b(e.spikes) + b(e.output_counts) + b(e.last_output) +
+         b(e.layer_counts) + b(e.counters) + b(e.quiet) + b(e.touched) + distribution;
 }
 
 }  // namespace sddpg::runtime

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <utility>
@@ -18,6 +19,7 @@
 #include "sddpg/formats/lnet.h"
 #include "sddpg/loihi_model/arithmetic.h"
 #include "sddpg/runtime/counters.h"
+#include "sddpg/runtime/distributed_context.h"
 #include "sddpg/runtime/engine.h"
 
 namespace sddpg::runtime {
@@ -116,7 +118,33 @@ struct EmittedMessage {
   std::uint32_t core = 0;          // target core index
 };
 
+// One share of the cores (partition.h) that this process steps, by one
+// thread. Its outboxes hold the messages its compartments emitted in a step,
+// filed by the share that owns the target core, double-buffered by step
+// parity: at step s a share reads the other shares' buffers (s - 1) & 1
+// while they fill their buffers s & 1, so only the end-of-step barrier
+// orders them.
+struct WorkerState {
+  std::uint32_t share = 0;                     // global share index (rank * threads + thread)
+  std::uint32_t core_begin = 0, core_end = 0;  // core indices
+  std::uint32_t comp_begin = 0, comp_end = 0;  // global compartments
+  // out[b][dst_offset[d] .. + out_size[b][d]): messages (EmittedMessage
+  // indices) for share d; dst_offset is the capacity layout (shares + 1).
+  std::vector<std::uint32_t> out[2];
+  std::vector<std::uint32_t> out_size[2];
+  std::vector<std::uint32_t> dst_offset;
+  std::vector<std::uint32_t> active;        // delivery scratch: groups with messages
+  std::vector<std::uint32_t> rows;          // delivery scratch: one group's rows
+  std::vector<std::uint64_t> layer_counts;  // this step's (num_layers + 1)
+  std::size_t n_spikes = 0;                 // this step's, at spikes[comp_begin ..]
+};
+
+// Commands rank 0 broadcasts to the ranks in Engine::Serve.
+enum class Command : std::uint32_t { kStep = 1, kResetState = 2, kResetCounters = 3, kFinish = 4 };
+
 }  // namespace engine_internal
+
+class ThreadTeam;
 
 struct Engine::Impl {
   using CoreSlice = engine_internal::CoreSlice;
@@ -169,7 +197,6 @@ struct Engine::Impl {
   std::vector<std::uint32_t> vm_offset;  // per compartment +1: its emitted messages
   std::vector<EmittedMessage> vms;
   std::vector<std::uint32_t> bucket;
-  std::vector<std::uint32_t> active_groups;
 
   // Ports.
   std::vector<std::uint32_t> input_offset;  // +1
@@ -177,14 +204,47 @@ struct Engine::Impl {
   std::vector<std::uint32_t> output_compartment;
 
   // Queues, allocated to their maximum at Create; *_size is the used part.
-  std::vector<std::uint32_t> pending;  // messages for the next step
-  std::vector<std::uint32_t> rows;     // delivery scratch, as large as pending
-  std::size_t pending_size = 0;
-  std::size_t pending_emitted = 0;  // pending[0, pending_emitted) came from compartments
   std::vector<std::uint32_t> host;  // host spikes sent at the next step
   std::size_t host_size = 0;
-  std::vector<std::uint32_t> spikes;  // compartments that spiked last step
+  std::vector<std::uint32_t> host_pending;  // host spikes delivered at the next step
+  std::size_t host_pending_size = 0;
+  std::vector<std::uint32_t> spikes;  // compartments that spiked last step (all ranks')
   std::size_t spikes_size = 0;
+
+  // Distribution (partition.h): this process steps shares
+  // [first_share, first_share + workers.size()).
+  std::shared_ptr<DistributedContext> context;  // never null
+  int rank = 0;
+  int ranks = 1;
+  bool whole_chips = false;
+  std::uint32_t first_share = 0;
+  std::uint32_t num_shares = 1;            // over all ranks
+  std::vector<std::uint32_t> share_begin;  // per share + 1: first core index
+  std::vector<std::uint32_t> core_share;   // per core: its share
+  std::vector<std::uint32_t> vm_share;     // per EmittedMessage: target share (if > 1 share)
+  std::vector<engine_internal::WorkerState> workers;
+  std::unique_ptr<ThreadTeam> team;  // null for one thread
+  std::uint32_t rank_core_begin = 0, rank_core_end = 0;
+
+  // The per-step exchange between ranks (ranks > 1). Message blocks to rank
+  // r: threads counts (one per share of r), then the messages share by share.
+  std::vector<std::uint32_t> send_buf, recv_buf;
+  std::vector<std::uint32_t> send_total, recv_total;  // per rank, this step
+  std::vector<int> send_count, send_offset, recv_count, recv_offset;
+  // inbox[t * ranks + r]: offset and count in recv_buf of rank r's messages
+  // for local share t, delivered at the next step.
+  std::vector<std::uint32_t> inbox_offset, inbox_count;
+  // Gathers to rank 0: spikes and the counters of each rank's cores.
+  std::vector<std::uint32_t> gather_spikes;
+  std::vector<std::uint32_t> spike_counts;  // per rank, on rank 0
+  std::vector<int> spike_gather_count, spike_gather_offset;
+  std::vector<std::uint64_t> counter_send, counter_recv;
+  std::vector<int> gather_count, gather_offset, counter_count, counter_offset;
+  std::vector<std::uint32_t> command;  // header (3) + payload
+  std::vector<std::uint32_t> resets;   // queued (core, first, count) for other ranks
+  std::size_t resets_size = 0;
+  bool finished = false;
+  DistributionStats stats;
 
   std::uint32_t step = 0;
   std::vector<std::uint64_t> output_counts;
@@ -224,10 +284,25 @@ struct Engine::Impl {
   }
 
   // The delivery planner (delivery_planner.cc): validates `program` and
-  // fills every table above.
+  // fills every table above; then shares the cores out (PlanShares).
   Status Build(const formats::Program& program, const EngineOptions& options);
-  // One timestep (engine_step.cc).
+  Status PlanShares(const formats::Program& program);
+
+  bool owns_core(std::uint32_t k) const { return k >= rank_core_begin && k < rank_core_end; }
+
+  // One timestep (engine_step.cc): on rank 0, broadcasts the step command
+  // first; every rank then steps its shares, exchanges and gathers.
   void Step();
+  void StepBody();                      // every rank: the step after the command
+  void MergeShares();                   // this process's shares' spikes and layer counts
+  void StepShare(std::uint32_t local);  // phases (1)-(3) of one share
+  void Exchange();                      // spikes for other ranks' cores
+  void GatherToLeader();                // spikes and counters to rank 0
+  void EndStep();                       // merges shares, outputs, host queue
+  void ApplyCommandPayload(std::size_t n_host, std::size_t n_resets);  // ranks > 0
+  void ResetLocalState();
+  void BroadcastCommand(engine_internal::Command op);
+  ~Impl();
 };
 
 }  // namespace sddpg::runtime

@@ -1,10 +1,12 @@
 // The engine's timestep (engine.h, phases (1)-(3)): delivery through the
 // planner's tables, the compartment update and the emit phase. Nothing here
 // allocates or checks: Create prepared and validated everything.
+#include <algorithm>
 #include <cstdint>
 #include <cstring>
 
 #include "engine_state.h"
+#include "thread_team.h"
 
 // The update phase is multi-versioned (as the portable delivery kernel is,
 // kernels/block_add.h), with the vectoriser's cost model raised to "dynamic"
@@ -45,8 +47,6 @@ struct DeliveryTables {
   const EmittedMessage* vms;          // what pending[0, n_emitted) index
   const std::uint32_t* bucket_begin;  // per group: its slice of bucket
   std::uint32_t* bucket;              // messages filed by group
-  std::uint32_t* active;              // scratch: groups with messages this step
-  std::uint32_t* rows;                // scratch, one entry per message
   std::uint8_t* touched;              // per core: set when a message arrives
   kernels::BlockAddFn block_add;
 };
@@ -72,21 +72,20 @@ inline void DeliverOne(std::uint32_t a, const DeliveryTables& t, std::uint32_t* 
   for (std::uint32_t i = 0; i < len; ++i) q[tg[i]] += static_cast<std::uint32_t>(w[i]);
 }
 
-// messages[0, n_emitted) were emitted by compartments, [n_emitted, n) by the
-// host. Each compartment spikes at most once a step, so the emitted messages
-// into group g are at most the output-axon entries that target it: that is
-// the size of g's bucket, and one pass files every message without a count
-// pass first. Host spikes (few, and unbounded per axon) go one by one.
-void DeliverMessages(const std::uint32_t* __restrict messages, std::size_t n_emitted, std::size_t n,
-                     const DeliveryTables& t, std::uint32_t* __restrict q,
-                     CoreCounters* __restrict counters) {
-  std::uint32_t* __restrict rows = t.rows;
+// Files messages[0, n) (emitted by compartments) into their groups'
+// buckets, appending each group's first message to active; sparse lists are
+// delivered at once. Each compartment spikes at most once a step, so the
+// emitted messages into group g are at most the output-axon entries that
+// target it: that is the size of g's bucket, and one pass files every
+// message without a count pass first.
+inline void FileMessages(const std::uint32_t* __restrict messages, std::size_t n,
+                         const DeliveryTables& t, std::uint32_t* __restrict q,
+                         CoreCounters* __restrict counters, std::uint32_t* __restrict active,
+                         std::size_t& n_active) {
   std::uint32_t* __restrict count = t.group_count;
   std::uint32_t* __restrict bucket = t.bucket;
   const std::uint32_t* __restrict bucket_begin = t.bucket_begin;
-  std::uint32_t* __restrict active = t.active;
-  std::size_t n_active = 0;
-  for (std::size_t m = 0; m < n_emitted; ++m) {
+  for (std::size_t m = 0; m < n; ++m) {
     const std::uint32_t v = messages[m];
     const std::uint32_t g = t.vms[v].group;
     if (g == kNoGroup) {
@@ -97,12 +96,20 @@ void DeliverMessages(const std::uint32_t* __restrict messages, std::size_t n_emi
     if (c == 0) active[n_active++] = g;
     bucket[bucket_begin[g] + c] = v;
   }
+}
+
+// Sums every filed group's rows in one block per group (addition modulo
+// 2^32 commutes, so the filing order cannot change q) and clears the counts.
+void FlushGroups(const DeliveryTables& t, const std::uint32_t* __restrict active,
+                 std::size_t n_active, std::uint32_t* __restrict rows, std::uint32_t* __restrict q,
+                 CoreCounters* __restrict counters) {
+  std::uint32_t* __restrict count = t.group_count;
   for (std::size_t i = 0; i < n_active; ++i) {
     const std::uint32_t g = active[i];
     const DeliveryGroup& grp = t.groups[g];
     const std::uint32_t c = count[g];
     count[g] = 0;
-    const std::uint32_t* __restrict in = bucket + bucket_begin[g];
+    const std::uint32_t* __restrict in = t.bucket + t.bucket_begin[g];
     std::uint64_t ops = 0;
     std::uint64_t msgs = 0;
     for (std::uint32_t r = 0; r < c; ++r) {
@@ -117,7 +124,6 @@ void DeliverMessages(const std::uint32_t* __restrict messages, std::size_t n_emi
     cc.value[Idx(Counter::kMessagesIn)] += msgs;
     t.block_add(t.dense_weight, rows, c, grp.len, q + grp.base);
   }
-  for (std::size_t m = n_emitted; m < n; ++m) DeliverOne(messages[m], t, q, counters);
 }
 
 // Phase (2) over a run of compartments sharing one profile, with the
@@ -174,33 +180,79 @@ std::size_t CompactSpikes(const std::uint8_t* __restrict fired, std::uint32_t be
 }  // namespace
 
 void Engine::Impl::Step() {
-  const std::uint32_t s = ++step;
+  if (ranks > 1) BroadcastCommand(engine_internal::Command::kStep);
+  StepBody();
+}
 
-  // (1) deliver the messages sent at step s-1.
-  const DeliveryTables tables{
-      syn_offset.data(), axon_group.data(),    dense_row.data(), axon_core.data(),
-      axon_ops.data(),   weight.data(),        target.data(),    dense_weight.data(),
-      groups.data(),     group_count.data(),   vms.data(),       bucket_begin.data(),
-      bucket.data(),     active_groups.data(), rows.data(),      touched.data(),
-      block_add};
-  DeliverMessages(pending.data(), pending_emitted, pending_size, tables, q.data(), counters.data());
+void Engine::Impl::StepBody() {
+  ++step;
+  if (team) {
+    team->Run();
+  } else {
+    StepShare(0);
+  }
+  MergeShares();
+  if (ranks > 1) {
+    Exchange();
+    GatherToLeader();
+  }
+  EndStep();
+}
+
+void Engine::Impl::StepShare(std::uint32_t local) {
+  engine_internal::WorkerState& w = workers[local];
+  const std::uint32_t s = step;
+  const std::uint32_t prev = (s - 1) & 1;  // what every share emitted at step s - 1
+  const std::uint32_t next = s & 1;        // what this share emits now
+  const bool one_share = num_shares == 1;
+
+  // (1) deliver the messages sent at step s-1 to this share's cores: from
+  // every share of this process, from the other ranks (received at the end
+  // of step s-1), and from the host.
+  const DeliveryTables tables{syn_offset.data(),  axon_group.data(),   dense_row.data(),
+                              axon_core.data(),   axon_ops.data(),     weight.data(),
+                              target.data(),      dense_weight.data(), groups.data(),
+                              group_count.data(), vms.data(),          bucket_begin.data(),
+                              bucket.data(),      touched.data(),      block_add};
+  std::uint32_t* const qq = q.data();
+  CoreCounters* const cnt = counters.data();
+  std::size_t n_active = 0;
+  for (const engine_internal::WorkerState& src : workers) {
+    FileMessages(src.out[prev].data() + src.dst_offset[w.share], src.out_size[prev][w.share],
+                 tables, qq, cnt, w.active.data(), n_active);
+  }
+  if (ranks > 1) {
+    for (int r = 0; r < ranks; ++r) {
+      const std::size_t i = std::size_t{local} * static_cast<std::size_t>(ranks) + r;
+      FileMessages(recv_buf.data() + inbox_offset[i], inbox_count[i], tables, qq, cnt,
+                   w.active.data(), n_active);
+    }
+  }
+  FlushGroups(tables, w.active.data(), n_active, w.rows.data(), qq, cnt);
+  for (std::size_t m = 0; m < host_pending_size; ++m) {
+    const std::uint32_t a = host_pending[m];
+    if (one_share || core_share[axon_core[a]] == w.share) DeliverOne(a, tables, qq, cnt);
+  }
 
   // (2) update and (3) emit, core by core. Sizes and counters live in locals
   // so that stores through the array pointers cannot force them to memory.
   std::int32_t* const uu = u.data();
   std::int32_t* const vv = v.data();
   std::uint8_t* const rr = refractory.data();
-  std::uint32_t* const qq = q.data();
   std::uint8_t* const fired = spiked.data();
-  std::uint32_t* const sp = spikes.data();
-  std::uint32_t* const out = pending.data();
+  std::uint32_t* const sp = spikes.data() + w.comp_begin;
+  std::uint32_t* const out = w.out[next].data();
+  std::uint32_t* const out_size = w.out_size[next].data();
+  const std::uint32_t* const dst_offset = w.dst_offset.data();
+  const std::uint32_t* const to_share = vm_share.data();
   const EmitInfo* const emits = emit.data();
   const std::uint32_t* const vm_first = vm_offset.data();
   std::uint32_t* const last_spike = last_spike_step.data();
-  std::uint64_t* const layer_count = layer_counts.data();
+  std::uint64_t* const layer_count = w.layer_counts.data();
+  std::fill(w.out_size[next].begin(), w.out_size[next].end(), 0);
   std::size_t n_spikes = 0;
   std::size_t n_out = 0;
-  for (std::size_t k = 0; k < cores.size(); ++k) {
+  for (std::uint32_t k = w.core_begin; k < w.core_end; ++k) {
     const CoreSlice core = cores[k];
     CoreCounters& cc = counters[k];
     if (quiet[k] && !touched[k]) {
@@ -228,8 +280,15 @@ void Engine::Impl::Step() {
       layer_count[info.layer_slot] += 1;
       const std::uint32_t vb = vm_first[c];
       const std::uint32_t vn = vm_first[c + 1] - vb;
-      for (std::uint32_t j = 0; j < vn; ++j) out[n_out + j] = vb + j;
-      n_out += vn;
+      if (one_share) {
+        for (std::uint32_t j = 0; j < vn; ++j) out[n_out + j] = vb + j;
+        n_out += vn;
+      } else {
+        for (std::uint32_t j = vb; j < vb + vn; ++j) {
+          const std::uint32_t d = to_share[j];
+          out[dst_offset[d] + out_size[d]++] = j;
+        }
+      }
       messages += info.out_count;
       const RouteTotals& rt = info.route;
       hops.east_west += rt.east_west;
@@ -249,20 +308,41 @@ void Engine::Impl::Step() {
         (core.comp_end - core.comp_begin) - active;
     cc.value[Idx(Counter::kBarrierSyncs)] += 1;
   }
+  if (one_share) out_size[0] = static_cast<std::uint32_t>(n_out);
+  w.n_spikes = n_spikes;
+}
 
+void Engine::Impl::MergeShares() {
+  // Shares own ascending compartment ranges, so their spikes concatenated in
+  // share order are ascending.
+  std::size_t n = 0;
+  for (engine_internal::WorkerState& w : workers) {
+    if (w.n_spikes != 0 && w.comp_begin != n) {
+      std::memmove(spikes.data() + n, spikes.data() + w.comp_begin,
+                   w.n_spikes * sizeof(std::uint32_t));
+    }
+    n += w.n_spikes;
+    for (std::size_t l = 0; l < layer_counts.size(); ++l) {
+      layer_counts[l] += w.layer_counts[l];
+      w.layer_counts[l] = 0;
+    }
+  }
+  spikes_size = n;
+}
+
+void Engine::Impl::EndStep() {
+  const std::uint32_t s = step;
+  const std::uint32_t* const last_spike = last_spike_step.data();
   for (std::size_t o = 0; o < output_compartment.size(); ++o) {
     const std::uint8_t hit = last_spike[output_compartment[o]] == s ? 1 : 0;
     last_output[o] = hit;
     output_counts[o] += hit;
   }
-
-  // Host spikes sent at step s travel with the spikes emitted at step s.
-  std::memcpy(out + n_out, host.data(), host_size * sizeof(std::uint32_t));
-  n_out += host_size;
-  pending_emitted = n_out - host_size;
+  // Host spikes sent at step s are delivered with the spikes emitted at s.
+  std::memcpy(host_pending.data(), host.data(), host_size * sizeof(std::uint32_t));
+  host_pending_size = host_size;
   host_size = 0;
-  pending_size = n_out;
-  spikes_size = n_spikes;
+  stats.steps += 1;
 }
 
 }  // namespace sddpg::runtime

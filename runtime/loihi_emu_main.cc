@@ -14,6 +14,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "emu_scale_cli.h"
 #include "sddpg/base/file_util.h"
 #include "sddpg/formats/checkpoint.h"
 #include "sddpg/formats/lnet.h"
@@ -46,6 +47,7 @@ struct RunArgs {
   bool full_precision_rates = false;
   double action_noise = 0.0;
   bool quiet = false;
+  runtime::EngineOptions engine;  // threads and ranks (emu_scale_cli.h)
 };
 
 // The simulator's own speed on this machine, which the peer comparison
@@ -68,6 +70,7 @@ Status RunEmu(const RunArgs& args) {
   config.energy_profile = args.energy_profile;
   config.decoder.action_noise = args.action_noise;
   ASSIGN_OR_RETURN(config.timing, runtime::ParseTimingMode(args.timing));
+  config.engine = args.engine;
 
   std::optional<formats::StatesTrace> states;
   std::optional<formats::SpikesTrace> spikes;
@@ -224,6 +227,11 @@ Status RunReference(const ReferenceArgs& args) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  auto session = runtime::ScaleSession::Start(&argc, &argv);
+  if (!session.ok()) {
+    std::cerr << "loihi-emu: error: " << session.status().message() << "\n";
+    return 1;
+  }
   CLI::App app{
       "loihi-emu: runs a compiled SAN program (.lnet) on an emulated Loihi chip, bit-exactly,\n"
       "one inference per input row, and reports actions, spike counts, energy and time.\n"
@@ -274,6 +282,8 @@ int main(int argc, char** argv) {
   run->add_flag("--trace-layers", args.trace_layers,
                 "Add per-layer spike counts per inference to ACTIONS.csv");
   run->add_flag("-q,--quiet", args.quiet, "Print nothing on success");
+  runtime::ScaleArgs scale;
+  runtime::AddScaleOptions(run, &scale);
 
   ReferenceArgs ref;
   CLI::App* reference = app.add_subcommand(
@@ -313,11 +323,20 @@ int main(int argc, char** argv) {
     return app.exit(e);
   }
   const bool is_run = run->parsed();
+  const runtime::ScaleSession& where = **session;
+  if (where.rank() != 0) {  // under mpirun: rank 0 alone reads inputs and writes outputs
+    const Status followed = is_run ? where.Follow(args.program, scale) : sddpg::OkStatus();
+    if (followed.ok()) return 0;
+    std::cerr << "loihi-emu run: error (rank " << where.rank() << "): " << followed.message()
+              << "\n";
+    where.AbortAll(1);
+  }
+  args.engine = where.Engine(scale);
   const Status status = is_run ? RunEmu(args) : RunReference(ref);
   if (!status.ok()) {
     std::cerr << "loihi-emu " << (is_run ? "run" : "reference") << ": error: " << status.message()
               << "\n";
-    return 1;
+    where.AbortAll(1);
   }
   return 0;
 }

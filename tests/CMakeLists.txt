@@ -51,6 +51,8 @@ sddpg_add_test(loihi_model_test SOURCES loihi_arithmetic_test.cc synapse_memory_
 sddpg_add_test(compiler_test SOURCES compiler_test.cc DEPS sddpg_loihi::compiler)
 
 sddpg_add_test(engine_test SOURCES engine_test.cc energy_report_test.cc alloc_counter.cc DEPS sddpg_loihi::runtime)
+sddpg_add_test(engine_parallel_test SOURCES engine_parallel_test.cc alloc_counter.cc
+               DEPS sddpg_loihi::runtime)
 
 sddpg_add_test(x86_host_test SOURCES x86_host_test.cc DEPS sddpg_loihi::x86_host)
 
@@ -61,6 +63,7 @@ sddpg_add_test(controller_test SOURCES controller_test.cc alloc_counter.cc
 # positive: both sides are the replaced functions).
 target_compile_options(controller_test PRIVATE -Wno-mismatched-new-delete)
 target_compile_options(engine_test PRIVATE -Wno-mismatched-new-delete)
+target_compile_options(engine_parallel_test PRIVATE -Wno-mismatched-new-delete)
 
 sddpg_add_test(fidelity_test SOURCES fidelity_test.cc
                DEPS sddpg_loihi::runtime sddpg_loihi::compiler sddpg_loihi::x86_host)

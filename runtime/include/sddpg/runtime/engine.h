@@ -89,12 +89,14 @@
 #include <cstdint>
 #include <memory>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "sddpg/base/status.h"
 #include "sddpg/formats/lnet.h"
 #include "sddpg/loihi_model/arithmetic.h"
 #include "sddpg/runtime/counters.h"
+#include "sddpg/runtime/distributed_context.h"
 
 namespace sddpg::runtime {
 
@@ -121,6 +123,36 @@ struct EngineOptions {
   // allocates; beyond the capacity it returns ResourceExhausted.
   std::uint32_t max_host_spikes_per_step = 0;
   SimdPath simd_path = SimdPath::kAuto;
+  // Threads that step this process's cores (the caller's thread is one of
+  // them; 1 starts none). The cores are shared out as partition.h says, each
+  // step runs deliver / update / emit on every share in parallel and ends at
+  // a barrier. Outputs, spikes and counters are identical for every value.
+  std::uint32_t threads = 1;
+  // The ranks the cores are distributed over (null: this process alone).
+  // With a context of N > 1 ranks every rank creates an Engine from the same
+  // program and options; rank 0 drives it (host input, Step, resets, outputs,
+  // the counters of every core) and every other rank calls Serve(), which
+  // follows rank 0 until rank 0's engine is destroyed or calls Finish().
+  // Outputs and counters on rank 0 are identical to a single-process run.
+  std::shared_ptr<DistributedContext> context;
+};
+
+// How this engine's work is distributed, for reports and benchmarks.
+struct DistributionStats {
+  std::string context = "local";  // DistributedContext::name()
+  int rank = 0;
+  int ranks = 1;
+  std::uint32_t threads = 1;
+  bool whole_chips_per_rank = false;
+  std::uint32_t cores_on_this_rank = 0;
+  std::uint32_t compartments_on_this_rank = 0;
+  // Spike messages and bytes this rank sent to other ranks (the payload of
+  // the per-step exchange, its per-destination headers included), and the
+  // bytes of counters and spikes gathered to rank 0, since Create.
+  std::uint64_t messages_sent = 0;
+  std::uint64_t exchange_bytes_sent = 0;
+  std::uint64_t gather_bytes_sent = 0;
+  std::uint64_t steps = 0;
 };
 
 // Where a flattened (global) compartment index lives.
@@ -156,8 +188,19 @@ class Engine {
   Status SendToAxon(std::uint32_t chip, std::uint32_t core_id, std::uint32_t axon);
 
   // ----------------------------------------------------------------- steps
-  // Runs one timestep (phases above). No allocation, no checks.
+  // Runs one timestep (phases above). No allocation, no checks. With a
+  // context of several ranks, only rank 0 calls Step (the others Serve).
   void Step();
+
+  // -------------------------------------------------------- distribution
+  // Ranks other than 0: follow rank 0's engine (its Step, ResetState and
+  // ResetCounters calls) until rank 0 calls Finish (or its engine is
+  // destroyed). InvalidArgument on rank 0 or without a multi-rank context.
+  Status Serve();
+  // Rank 0: tells the other ranks' Serve to return. Idempotent; the
+  // destructor calls it. No-op for a single rank.
+  void Finish();
+  DistributionStats distribution() const;
   // The number of the last step run; 0 after Create / ResetState.
   std::uint32_t current_step() const;
 
@@ -183,7 +226,10 @@ class Engine {
   // Hard reset of compartments first..first+count-1 of a core, as the
   // embedded x86 does: u = v = 0, refractory cleared (messages in flight are
   // kept). Counts compartments_reset. InvalidArgument for an unknown core or
-  // a range outside the core.
+  // a range outside the core. With several ranks the reset reaches a core
+  // of another rank before its next step's delivery (equivalent, since
+  // delivery only adds to q); ResourceExhausted when more resets than
+  // 4 per core plus 64 are queued between two steps.
   Status ResetCompartments(std::uint32_t core_id, std::uint32_t first, std::uint32_t count);
   // Everything back to the state after Create: compartments, messages in
   // flight, queued host spikes, the step counter, output and layer counts
@@ -191,7 +237,7 @@ class Engine {
   void ResetState();
 
   // State of one compartment (tests, tracing). InvalidArgument when it does
-  // not exist.
+  // not exist or when another rank steps its core.
   StatusOr<loihi::CompartmentState> compartment_state(std::uint32_t core_id,
                                                       std::uint32_t compartment) const;
 

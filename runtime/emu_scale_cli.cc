@@ -1,0 +1,87 @@
+#include "emu_scale_cli.h"
+
+#include <unistd.h>
+
+#include <csignal>
+#include <cstdlib>
+#include <utility>
+
+#include "sddpg/formats/lnet.h"
+#if SDDPG_HAVE_MPI
+#include "sddpg/runtime/mpi_context.h"
+#endif
+
+namespace sddpg::runtime {
+namespace {
+
+#if SDDPG_HAVE_MPI
+// mpirun ends the other ranks with SIGTERM when one dies; rank 0 then says
+// why before it goes. Outputs are only written (temp file + rename) after a
+// whole run succeeded, so none is left half-written.
+void OnTerminate(int) {
+  static const char kMessage[] =
+      "loihi-emu run: error: the run was stopped before it finished (another MPI rank ended or "
+      "was killed); no output file was written\n";
+  [[maybe_unused]] const ssize_t n = write(STDERR_FILENO, kMessage, sizeof(kMessage) - 1);
+  _exit(1);
+}
+#endif
+
+}  // namespace
+
+void AddScaleOptions(CLI::App* run, ScaleArgs* args) {
+  run->add_option("--threads", args->threads,
+                  "Threads that step the chip's cores (shared out by cost; outputs, counters "
+                  "and reports identical for every value). Under `mpirun -np N` each rank runs "
+                  "this many threads over its share of the chips")
+      ->check(CLI::Range(1, 4096))
+      ->capture_default_str();
+}
+
+StatusOr<std::unique_ptr<ScaleSession>> ScaleSession::Start(int* argc, char*** argv) {
+#if SDDPG_HAVE_MPI
+  if (LaunchedByMpiLauncher()) {
+    ASSIGN_OR_RETURN(std::shared_ptr<DistributedContext> context, InitMpiContext(argc, argv));
+    if (context->rank() == 0) std::signal(SIGTERM, OnTerminate);
+    return std::unique_ptr<ScaleSession>(new ScaleSession(std::move(context), true));
+  }
+#else
+  (void)argc;
+  (void)argv;
+  if (std::getenv("OMPI_COMM_WORLD_SIZE") != nullptr &&
+      std::atoi(std::getenv("OMPI_COMM_WORLD_SIZE")) > 1) {
+    return InvalidArgumentError(
+        "started by mpirun, but this loihi-emu was built without MPI (configure with Open MPI "
+        "installed: libopenmpi-dev)");
+  }
+#endif
+  return std::unique_ptr<ScaleSession>(new ScaleSession(MakeLocalContext(), false));
+}
+
+ScaleSession::~ScaleSession() {
+#if SDDPG_HAVE_MPI
+  if (mpi_) FinalizeMpi();
+#endif
+}
+
+EngineOptions ScaleSession::Engine(const ScaleArgs& args) const {
+  EngineOptions options;
+  options.threads = args.threads;
+  if (ranks() > 1) options.context = context_;
+  return options;
+}
+
+Status ScaleSession::Follow(const std::string& program_path, const ScaleArgs& args) const {
+  ASSIGN_OR_RETURN(const formats::Program program, formats::ReadProgramFile(program_path));
+  ASSIGN_OR_RETURN(runtime::Engine engine, runtime::Engine::Create(program, Engine(args)));
+  return engine.Serve();
+}
+
+void ScaleSession::AbortAll(int exit_code) const {
+#if SDDPG_HAVE_MPI
+  if (mpi_ && ranks() > 1) AbortMpi(exit_code);
+#endif
+  std::exit(exit_code);
+}
+
+}  // namespace sddpg::runtime

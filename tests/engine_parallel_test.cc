@@ -1,0 +1,174 @@
+// The engine on several threads: the core partition (hand-worked shares) and
+// runs whose spikes, outputs, layer counts and per-core counters must equal
+// the single-thread run's step by step (the single-thread engine is held to
+// a naive reference bit for bit in engine_test). No allocation per step.
+#include <cstdint>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "alloc_counter.h"
+#include "sddpg/runtime/engine.h"
+#include "sddpg/runtime/partition.h"
+#include "sddpg/runtime/synthetic_program.h"
+
+namespace sddpg::runtime {
+namespace {
+
+TEST(PartitionTest, EqualCostsSplitEvenlyAndSharesAreContiguous) {
+  const std::vector<std::uint64_t> cost = {1, 1, 1, 1, 1, 1};
+  const std::vector<int> chip = {0, 0, 0, 0, 0, 0};
+  const CorePartition p = PartitionCores(cost, chip, 1, 3);
+  EXPECT_EQ(p.core_begin, (std::vector<std::uint32_t>{0, 2, 4, 6}));
+  EXPECT_EQ(p.ShareOf(0), 0u);
+  EXPECT_EQ(p.ShareOf(3), 1u);
+  EXPECT_EQ(p.ShareOf(5), 2u);
+  EXPECT_FALSE(p.whole_chips);
+}
+
+TEST(PartitionTest, RanksGetWholeChipsWhenThereAreEnough) {
+  // Chip 0 holds three cores of cost 1, chip 1 one core of cost 3: by whole
+  // chips the halves are {0,1,2} | {3}, not the core-level cut {0,1} | {2,3}.
+  const std::vector<std::uint64_t> cost = {1, 1, 1, 3};
+  const std::vector<int> chip = {0, 0, 0, 1};
+  const CorePartition p = PartitionCores(cost, chip, 2, 1);
+  EXPECT_TRUE(p.whole_chips);
+  EXPECT_EQ(p.core_begin, (std::vector<std::uint32_t>{0, 3, 4}));
+  // Two threads per rank: rank 0 splits its three cores at the half of cost
+  // 3, 1.5, which lies as near the cut after core 0 (cost 1) as after core 1
+  // (cost 2): ties keep the earlier cut. Rank 1's single core (cost 3) ties
+  // between no core and all of it, so its first thread stays empty.
+  const CorePartition q = PartitionCores(cost, chip, 2, 2);
+  EXPECT_EQ(q.core_begin, (std::vector<std::uint32_t>{0, 1, 3, 3, 4}));
+}
+
+TEST(PartitionTest, HeavyCoreTakesAShareOfItsOwn) {
+  const std::vector<std::uint64_t> cost = {10, 1, 1, 1, 1};
+  const std::vector<int> chip = {0, 0, 0, 0, 0};
+  const CorePartition p = PartitionCores(cost, chip, 2, 1);  // one chip: core-level
+  EXPECT_FALSE(p.whole_chips);
+  EXPECT_EQ(p.core_begin, (std::vector<std::uint32_t>{0, 1, 5}));
+}
+
+// Two chips: 24 relays, then ten layers of 200 neurons on cores of 16
+// compartments (13 cores each, 131 cores in all), sparse lists, a bias that
+// keeps about a tenth of the neurons firing.
+formats::Program TwoChipProgram() {
+  SyntheticProgramSpec spec;
+  spec.layer_sizes.assign(10, 200);
+  spec.compartments_per_core = 16;
+  spec.synapses_per_list = 8;
+  spec.bias_mant = 2806;
+  spec.weight_min = -30;
+  spec.weight_max = 30;
+  auto p = MakeSyntheticProgram(spec);
+  EXPECT_TRUE(p.ok()) << p.status().ToString();
+  return std::move(*p);
+}
+
+struct Trace {
+  std::vector<std::vector<std::uint32_t>> spikes;
+  std::vector<std::vector<std::uint8_t>> outputs;
+  std::vector<std::uint64_t> layers;
+  std::vector<CoreCounters> counters;
+};
+
+Trace RunSteps(const formats::Program& program, std::uint32_t threads) {
+  EngineOptions o;
+  o.threads = threads;
+  auto e = Engine::Create(program, o);
+  EXPECT_TRUE(e.ok()) << e.status().ToString();
+  Trace t;
+  std::uint64_t x = 99;
+  for (int s = 1; s <= 60; ++s) {
+    for (std::uint32_t i = 0; i < e->num_inputs(); ++i) {
+      x = x * 6364136223846793005ull + 1442695040888963407ull;
+      if ((x >> 62) == 0) {
+        EXPECT_TRUE(e->SendInput(i).ok());
+      }
+    }
+    e->Step();
+    t.spikes.emplace_back(e->last_step_spikes().begin(), e->last_step_spikes().end());
+    t.outputs.emplace_back(e->last_step_output_spikes().begin(),
+                           e->last_step_output_spikes().end());
+    if (s == 30) {
+      const lnet::CoreT& middle = *program.cores[program.cores.size() / 2];
+      EXPECT_TRUE(e->ResetCompartments(middle.id, 0, middle.num_compartments).ok());
+    }
+  }
+  t.layers.assign(e->layer_spike_counts().begin(), e->layer_spike_counts().end());
+  t.counters.assign(e->counters().begin(), e->counters().end());
+  return t;
+}
+
+TEST(EngineThreadsTest, EveryThreadCountGivesTheSingleThreadRun) {
+  const formats::Program program = TwoChipProgram();
+  ASSERT_EQ(program.cores.size(), 131u);
+  const Trace one = RunSteps(program, 1);
+  std::uint64_t total_spikes = 0;
+  for (const auto& s : one.spikes) total_spikes += s.size();
+  ASSERT_GT(total_spikes, 1000u);  // the run does real work on both chips
+  for (std::uint32_t threads : {2u, 3u, 7u}) {
+    const Trace many = RunSteps(program, threads);
+    ASSERT_EQ(many.spikes.size(), one.spikes.size());
+    for (std::size_t s = 0; s < one.spikes.size(); ++s) {
+      ASSERT_EQ(many.spikes[s], one.spikes[s]) << threads << " threads, step " << s + 1;
+      ASSERT_EQ(many.outputs[s], one.outputs[s]) << threads << " threads, step " << s + 1;
+    }
+    EXPECT_EQ(many.layers, one.layers) << threads;
+    for (std::size_t k = 0; k < one.counters.size(); ++k) {
+      EXPECT_EQ(many.counters[k].value, one.counters[k].value) << threads << " threads, core " << k;
+    }
+  }
+}
+
+TEST(EngineThreadsTest, MoreThreadsThanCoresAndResetStateWork) {
+  SyntheticProgramSpec spec;
+  spec.layer_sizes = {8, 2};
+  auto program = MakeSyntheticProgram(spec);  // 3 cores, 8 threads: 5 empty shares
+  ASSERT_TRUE(program.ok());
+  const Trace one = RunSteps(*program, 1);
+  const Trace many = RunSteps(*program, 8);
+  EXPECT_EQ(many.spikes, one.spikes);
+  EngineOptions o;
+  o.threads = 8;
+  auto e = Engine::Create(*program, o);
+  ASSERT_TRUE(e.ok());
+  EXPECT_EQ(e->distribution().threads, 8u);
+  EXPECT_EQ(e->distribution().cores_on_this_rank, 3u);
+  ASSERT_TRUE(e->SendInput(0).ok());
+  e->Step();
+  e->ResetState();
+  EXPECT_EQ(e->current_step(), 0u);
+  e->Step();
+  e->Step();
+  EXPECT_TRUE(e->last_step_spikes().empty());  // the queued input went with the reset
+}
+
+TEST(EngineThreadsTest, ThreadCountIsChecked) {
+  EngineOptions o;
+  o.threads = 0;
+  auto e = Engine::Create(TwoChipProgram(), o);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.status().message().find("threads"), std::string::npos);
+}
+
+TEST(EngineThreadsTest, ThreadedStepDoesNotAllocate) {
+  const formats::Program program = TwoChipProgram();
+  EngineOptions o;
+  o.threads = 2;
+  auto e = Engine::Create(program, o);
+  ASSERT_TRUE(e.ok());
+  e->Step();  // the team's threads are up and have met once
+  testing::g_allocs = 0;
+  testing::g_count_allocs = true;
+  for (int s = 0; s < 200; ++s) {
+    for (std::uint32_t i = 0; i < e->num_inputs(); i += 3) (void)e->SendInput(i);
+    e->Step();
+  }
+  testing::g_count_allocs = false;
+  EXPECT_EQ(testing::g_allocs.load(), 0);
+}
+
+}  // namespace
+}  // namespace sddpg::runtime
