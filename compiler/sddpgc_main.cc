@@ -16,6 +16,7 @@
 #include "sddpg/compiler/compile.h"
 #include "sddpg/formats/checkpoint.h"
 #include "sddpg/formats/lnet.h"
+#include "sddpg/loihi_model/energy_profile.h"
 #include "verify_cli.h"
 
 namespace {
@@ -34,9 +35,15 @@ struct CompileArgs {
   std::string verify_states;  // --verify STATES.csv
   int verify_limit = 1000;
   double nir_dt_s = sddpg::formats::kDefaultNirDtSeconds;  // --nir-dt for a .nir input
+  std::string board;                                       // --board: its chips become --chips
 };
 
-Status RunCompile(const CompileArgs& args, bool* verify_failed) {
+Status RunCompile(CompileArgs args, bool* verify_failed) {
+  if (!args.board.empty()) {
+    ASSIGN_OR_RETURN(const sddpg::loihi::BoardProfile* board,
+                     sddpg::loihi::FindBoardProfile(args.board));
+    args.options.max_chips = board->chips;
+  }
   ASSIGN_OR_RETURN(
       const formats::SanModel model,
       compiler::LoadSpikingModel(args.inputs, args.format, args.options.timesteps, args.nir_dt_s));
@@ -151,6 +158,11 @@ int main(int argc, char** argv) {
                    "Most chips the program may use (Kapoho Bay has 2)")
       ->check(CLI::Range(1, 65535))
       ->capture_default_str();
+  compile
+      ->add_option("--board", compile_args.board,
+                   "Place on a board preset instead of --chips: kapoho_bay (2 chips) or nahuku32 "
+                   "(32 chips); programs larger than a chip continue on the next chip")
+      ->excludes("--chips");
   compile->add_option("--report", compile_args.report_path,
                       "Also write the resource report as JSON to this file");
   compile->add_flag("-q,--quiet", compile_args.quiet, "Print nothing on success");

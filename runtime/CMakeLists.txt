@@ -8,7 +8,7 @@ sddpg_add_library(runtime
               sddpg_loihi::compiler
   PRIVATE_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json)
 
-sddpg_add_tool(loihi-emu SOURCES loihi_emu_main.cc emu_scale_cli.cc
+sddpg_add_tool(loihi-emu SOURCES loihi_emu_main.cc emu_scale_cli.cc synthetic_cli.cc
                DEPS sddpg_loihi::runtime CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 # MPI is optional at configure time (SDDPG_HAVE_MPI): without it loihi-emu

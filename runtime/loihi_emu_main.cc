@@ -23,6 +23,7 @@
 #include "sddpg/runtime/energy_report.h"
 #include "sddpg/runtime/float_reference.h"
 #include "sddpg/runtime/report.h"
+#include "synthetic_cli.h"
 
 namespace {
 
@@ -311,6 +312,8 @@ int main(int argc, char** argv) {
                         "ACTIONS.csv: inference,count0,count1,left_mps,right_mps");
   reference->add_flag("--trace-layers", ref.trace_layers, "Add per-layer spike counts");
   reference->add_flag("-q,--quiet", ref.quiet, "Print nothing on success");
+  runtime::SyntheticArgs synthetic_args;
+  CLI::App* synthetic = runtime::AddSyntheticCommand(app, &synthetic_args);
   try {
     app.parse(argc, argv);
     if (run->parsed() && args.states.empty() && args.spikes.empty()) {
@@ -324,6 +327,13 @@ int main(int argc, char** argv) {
   }
   const bool is_run = run->parsed();
   const runtime::ScaleSession& where = **session;
+  if (synthetic->parsed()) {
+    if (where.rank() != 0) return 0;
+    const Status made = runtime::RunSynthetic(synthetic_args);
+    if (made.ok()) return 0;
+    std::cerr << "loihi-emu synthetic: error: " << made.message() << "\n";
+    where.AbortAll(1);
+  }
   if (where.rank() != 0) {  // under mpirun: rank 0 alone reads inputs and writes outputs
     const Status followed = is_run ? where.Follow(args.program, scale) : sddpg::OkStatus();
     if (followed.ok()) return 0;

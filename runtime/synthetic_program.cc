@@ -231,4 +231,18 @@ StatusOr<formats::Program> MakeSyntheticProgram(const SyntheticProgramSpec& spec
   return p;
 }
 
+SyntheticProgramSpec MultiChipSpec(const MultiChipShape& shape) {
+  SyntheticProgramSpec spec;
+  const std::uint32_t cores = shape.chips * loihi::kCoresPerChip;
+  spec.layer_sizes.assign(cores >= 2 ? cores - 2 : 0, shape.neurons_per_core);
+  spec.layer_sizes.push_back(2);
+  spec.compartments_per_core = shape.neurons_per_core;
+  spec.synapses_per_list = shape.synapses_per_list;
+  spec.bias_mant = shape.bias_mant;
+  spec.weight_min = -30;
+  spec.weight_max = 30;
+  spec.seed = shape.seed;
+  return spec;
+}
+
 }  // namespace sddpg::runtime

@@ -78,6 +78,18 @@ sddpg_add_test(loihi_emu_cli_test SOURCES loihi_emu_cli_test.cc
 target_compile_definitions(loihi_emu_cli_test PRIVATE LOIHI_EMU_PATH="$<TARGET_FILE:loihi-emu>")
 add_dependencies(loihi_emu_cli_test loihi-emu)
 
+sddpg_add_test(loihi_emu_scale_test SOURCES loihi_emu_scale_test.cc DEPS sddpg_loihi::base)
+target_compile_definitions(loihi_emu_scale_test PRIVATE LOIHI_EMU_PATH="$<TARGET_FILE:loihi-emu>"
+                           SDDPGC_PATH="$<TARGET_FILE:sddpgc>")
+if(SDDPG_HAVE_MPI)
+  target_compile_definitions(loihi_emu_scale_test PRIVATE SDDPG_TEST_HAVE_MPI=1
+                             MPIRUN_PATH="${MPIEXEC_EXECUTABLE}")
+else()
+  target_compile_definitions(loihi_emu_scale_test PRIVATE SDDPG_TEST_HAVE_MPI=0
+                             MPIRUN_PATH="mpirun")
+endif()
+add_dependencies(loihi_emu_scale_test loihi-emu sddpgc)
+
 sddpg_add_test(nav_test SOURCES nav_world_test.cc nav_lidar_test.cc nav_robot_test.cc
                DEPS sddpg_loihi::nav)
 sddpg_add_test(nav_eval_test SOURCES nav_eval_test.cc

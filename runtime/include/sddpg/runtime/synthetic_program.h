@@ -58,6 +58,23 @@ struct SyntheticProgramSpec {
 // exceed a hardware limit (ValidateProgram's message).
 StatusOr<formats::Program> MakeSyntheticProgram(const SyntheticProgramSpec& spec);
 
+// A system of whole chips for scaling runs (bench/scaling_bench,
+// `loihi-emu synthetic`): the relay core, then 128 * chips - 2 layers of
+// neurons_per_core neurons, one core each, so chip c holds cores
+// 128 c .. 128 c + 127, and a last core with 2 outputs. Each neuron reaches
+// synapses_per_list random neurons of the next layer (weights -30..30) and
+// its bias drives it: with the defaults about 10 % of the compartments fire
+// per step once the first wave has passed (measured with
+// bench/scaling_bench's firing_fraction).
+struct MultiChipShape {
+  std::uint32_t chips = 1;
+  std::uint32_t neurons_per_core = 1000;
+  std::uint32_t synapses_per_list = 32;
+  int bias_mant = 2750;
+  std::uint64_t seed = 1;
+};
+SyntheticProgramSpec MultiChipSpec(const MultiChipShape& shape);
+
 }  // namespace sddpg::runtime
 
 #endif  // SDDPG_RUNTIME_SYNTHETIC_PROGRAM_H_
