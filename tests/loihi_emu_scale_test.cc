@@ -45,11 +45,11 @@ void WriteStates(const std::string& path, int rows) {
 
 std::string CompileSddpg(const std::string& dir, const std::string& placement) {
   const std::string out = dir + "/sddpg_" + placement + ".lnet";
-  const auto r =
-      testing::RunTool(kSddpgc,
-                       "compile " + kReference + "/sddpg_bw_5_weights.p " + kReference +
-                           "/sddpg_bw_5_bias.p --placement " + placement + " -q -o " + out,
-                       dir);
+  const auto r = testing::RunTool(kSddpgc,
+                                  "compile " + testing::ReferencePath("sddpg_bw_5_weights.p") +
+                                      " " + testing::ReferencePath("sddpg_bw_5_bias.p") +
+                                      " --placement " + placement + " -q -o " + out,
+                                  dir);
   EXPECT_EQ(r.exit_code, 0) << r.err;
   return out;
 }
