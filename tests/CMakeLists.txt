@@ -96,6 +96,27 @@ sddpg_add_test(nav_eval_test SOURCES nav_eval_test.cc
                DEPS sddpg_loihi::nav sddpg_loihi::compiler nlohmann_json::nlohmann_json)
 target_compile_definitions(nav_eval_test PRIVATE NAV_EVAL_PATH="$<TARGET_FILE:nav-eval>")
 add_dependencies(nav_eval_test nav-eval)
+# nav-eval --threads 2 against --threads 1: a short default and the 200
+# episodes of issue 16 (slow).
+foreach(variant IN ITEMS default slow)
+  if(variant STREQUAL "default")
+    set(target nav_eval_threads_test)
+    set(episodes 12)
+    set(max_steps 150)
+    set(labels unit)
+  else()
+    set(target nav_eval_threads_slow_test)
+    set(episodes 200)
+    set(max_steps 1000)
+    set(labels slow)
+  endif()
+  sddpg_add_test(${target} SOURCES nav_eval_threads_test.cc
+                 DEPS sddpg_loihi::formats sddpg_loihi::compiler LABELS ${labels})
+  target_compile_definitions(${target} PRIVATE NAV_EVAL_PATH="$<TARGET_FILE:nav-eval>"
+                             NAV_EVAL_THREADS_EPISODES=${episodes}
+                             NAV_EVAL_THREADS_MAX_STEPS=${max_steps})
+  add_dependencies(${target} nav-eval)
+endforeach()
 
 sddpg_add_test(ann_executor_test SOURCES ann_executor_test.cc DEPS sddpg_loihi::runtime)
 sddpg_add_test(nir_test SOURCES nir_test.cc DEPS sddpg_loihi::compiler hdf5::hdf5)

@@ -6,5 +6,6 @@ sddpg_add_library(nav
   PUBLIC_DEPS sddpg_loihi::base sddpg_loihi::formats sddpg_loihi::runtime sddpg_loihi::x86_host
   PRIVATE_DEPS tinyxml2::tinyxml2 nlohmann_json::nlohmann_json)
 
-sddpg_add_tool(nav-eval SOURCES nav_eval_main.cc
+sddpg_add_tool(nav-eval SOURCES nav_eval_main.cc parallel_episodes.cc
                DEPS sddpg_loihi::nav sddpg_loihi::compiler CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_include_directories(nav-eval PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

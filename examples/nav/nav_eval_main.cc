@@ -13,6 +13,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "parallel_episodes.h"
 #include "sddpg/base/file_util.h"
 #include "sddpg/formats/checkpoint.h"
 #include "sddpg/formats/lnet.h"
@@ -46,6 +47,7 @@ struct Args {
   std::string generate;  // env1..env4, all, or 1..4
   int count = 50;
   bool quiet = false;
+  int threads = 1;  // --threads: episodes in parallel, results identical
 };
 
 StatusOr<std::vector<int>> ParseEnvList(const std::string& text) {
@@ -91,18 +93,11 @@ void Progress(int done, int total, const nav::EvalSummary& s) {
   std::fflush(stderr);
 }
 
-Status Evaluate(const Args& args) {
-  ASSIGN_OR_RETURN(const nav::BackendKind kind, nav::ParseBackendName(args.backend));
-  if (args.episodes.empty()) return sddpg::InvalidArgumentError("--episodes is required");
-  if (args.out.empty()) return sddpg::InvalidArgumentError("--out DIR is required");
-  if (args.max_steps < 1) {
-    return sddpg::InvalidArgumentError("--max-steps must be >= 1, got " +
-                                       std::to_string(args.max_steps));
-  }
-  ASSIGN_OR_RETURN(const nav::World world, nav::ReadWorldFile(args.world));
-  ASSIGN_OR_RETURN(const std::vector<nav::EpisodeSpec> episodes,
-                   nav::ReadEpisodesCsv(args.episodes));
-
+// One controller with its own backend (and, for the emulator, its own
+// engine): one per --threads thread.
+StatusOr<std::unique_ptr<nav::SanNavController>> MakeController(const Args& args,
+                                                                nav::BackendKind kind,
+                                                                bool* energy_modelled) {
   nav::BackendOptions options;
   options.seed = args.seed;
   options.action_noise = args.action_noise;
@@ -141,9 +136,40 @@ Status Evaluate(const Args& args) {
     }
     ASSIGN_OR_RETURN(backend, nav::MakeFloatBackend(std::get<formats::SanModel>(actor), options));
   }
-  const bool energy_modelled = backend->models_energy();
-  nav::SanNavController controller;
-  RETURN_IF_ERROR(controller.configure(std::move(backend)));
+  *energy_modelled = backend->models_energy();
+  auto controller = std::make_unique<nav::SanNavController>();
+  RETURN_IF_ERROR(controller->configure(std::move(backend)));
+  return controller;
+}
+
+Status Evaluate(const Args& args) {
+  ASSIGN_OR_RETURN(const nav::BackendKind kind, nav::ParseBackendName(args.backend));
+  if (args.episodes.empty()) return sddpg::InvalidArgumentError("--episodes is required");
+  if (args.out.empty()) return sddpg::InvalidArgumentError("--out DIR is required");
+  if (args.max_steps < 1) {
+    return sddpg::InvalidArgumentError("--max-steps must be >= 1, got " +
+                                       std::to_string(args.max_steps));
+  }
+  ASSIGN_OR_RETURN(const nav::World world, nav::ReadWorldFile(args.world));
+  ASSIGN_OR_RETURN(const std::vector<nav::EpisodeSpec> episodes,
+                   nav::ReadEpisodesCsv(args.episodes));
+
+  if (args.threads < 1) {
+    return sddpg::InvalidArgumentError("--threads must be >= 1, got " +
+                                       std::to_string(args.threads));
+  }
+  if (args.threads > 1 && !args.record_states.empty()) {
+    return sddpg::InvalidArgumentError(
+        "--record-states needs --threads 1 (states are recorded "
+        "in the order the serial run visits them)");
+  }
+  bool energy_modelled = false;
+  std::vector<std::unique_ptr<nav::SanNavController>> controllers;
+  for (int t = 0; t < args.threads; ++t) {
+    ASSIGN_OR_RETURN(auto controller, MakeController(args, kind, &energy_modelled));
+    controllers.push_back(std::move(controller));
+  }
+  nav::SanNavController& controller = *controllers[0];
 
   nav::SimConfig sim_config;
   sim_config.lidar.noise_sd_m = args.lidar_noise;
@@ -164,7 +190,14 @@ Status Evaluate(const Args& args) {
   std::vector<nav::EpisodeResult> results;
   results.reserve(episodes.size());
   const auto t0 = std::chrono::steady_clock::now();
-  for (std::size_t n = 0; n < episodes.size(); ++n) {
+  if (args.threads > 1) {
+    ASSIGN_OR_RETURN(results, nav::RunEpisodesInParallel(
+                                  sim, episodes, controllers, args.seed, [&](int done, int total) {
+                                    if (tty) std::fprintf(stderr, "\r%d/%d episodes", done, total);
+                                    if (tty && done == total) std::fputc('\n', stderr);
+                                  }));
+  }
+  for (std::size_t n = results.size(); args.threads == 1 && n < episodes.size(); ++n) {
     ASSIGN_OR_RETURN(nav::EpisodeResult r,
                      sim.RunEpisode(episodes[n], controller,
                                     nav::EpisodeSeed(args.seed, static_cast<int>(n)), states_ptr));
@@ -283,6 +316,12 @@ int main(int argc, char** argv) {
   app.add_option("--env", env, "Environment for --generate-episodes: 1..4 or all");
   gen->excludes(gen_n);
   app.add_flag("-q,--quiet", args.quiet, "Print nothing on success");
+  app.add_option("--threads", args.threads,
+                 "Run episodes on this many threads, one controller (and emulator) each; every "
+                 "episode is seeded from --seed and its index, so the outputs are identical to "
+                 "--threads 1")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
   try {
     app.parse(argc, argv);
     if (generate_n > 0) {
