@@ -239,8 +239,8 @@ SyntheticProgramSpec MultiChipSpec(const MultiChipShape& shape) {
   spec.compartments_per_core = shape.neurons_per_core;
   spec.synapses_per_list = shape.synapses_per_list;
   spec.bias_mant = shape.bias_mant;
-  spec.weight_min = -30;
-  spec.weight_max = 30;
+  spec.weight_min = shape.weight_min;
+  spec.weight_max = shape.weight_max;
   spec.seed = shape.seed;
   return spec;
 }

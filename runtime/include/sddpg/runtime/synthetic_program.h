@@ -62,15 +62,19 @@ StatusOr<formats::Program> MakeSyntheticProgram(const SyntheticProgramSpec& spec
 // `loihi-emu synthetic`): the relay core, then 128 * chips - 2 layers of
 // neurons_per_core neurons, one core each, so chip c holds cores
 // 128 c .. 128 c + 127, and a last core with 2 outputs. Each neuron reaches
-// synapses_per_list random neurons of the next layer (weights -30..30) and
-// its bias drives it: with the defaults about 10 % of the compartments fire
-// per step once the first wave has passed (measured with
-// bench/scaling_bench's firing_fraction).
+// synapses_per_list random neurons of the next layer (even weights in
+// weight_min..weight_max) and its bias (just above what it takes to fire on
+// its own) drives it from the first step, on every chip at once: with the
+// defaults 10.8 % of the compartments fire per step (bench/scaling_bench's
+// firing_fraction, 1 and 2 chips; the slight excess of inhibition holds it
+// there, -30..30 gives 14 %).
 struct MultiChipShape {
   std::uint32_t chips = 1;
   std::uint32_t neurons_per_core = 1000;
   std::uint32_t synapses_per_list = 32;
-  int bias_mant = 2750;
+  int bias_mant = 2806;
+  int weight_min = -32;
+  int weight_max = 30;
   std::uint64_t seed = 1;
 };
 SyntheticProgramSpec MultiChipSpec(const MultiChipShape& shape);

@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Strong scaling matrix of issue 16 (docs/PERFORMANCE.md "Scaling"): the
+# full-chip and the 8-chip synthetic programs at ~10 % activity, on 1 and 2
+# threads and 1 and 2 MPI ranks. Run on an idle machine (timings are
+# measured wall clock); about 4 minutes on 2 idle cores.
+#   bench/scaling/run.sh [BUILD_DIR]    -> bench/scaling/results.jsonl + a table
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+BUILD=${1:-build}
+BENCH=$BUILD/bench/scaling_bench
+OUT=bench/scaling/results.jsonl
+MPIRUN=(mpirun --oversubscribe --allow-run-as-root)
+: >"$OUT"
+for chips in 1 8; do
+  steps=$([ "$chips" = 1 ] && echo 400 || echo 100)
+  for timing in functional cycle; do
+    "$BENCH" --chips "$chips" --threads 1 --steps "$steps" --timing "$timing" >>"$OUT"
+    "$BENCH" --chips "$chips" --threads 2 --steps "$steps" --timing "$timing" >>"$OUT"
+    if command -v mpirun >/dev/null; then
+      "${MPIRUN[@]}" -np 2 "$BENCH" --chips "$chips" --threads 1 --steps "$steps" \
+        --timing "$timing" >>"$OUT"
+    fi
+  done
+done
+python3 - "$OUT" <<'PY'
+import json, sys
+rows = [json.loads(l) for l in open(sys.argv[1])]
+base = {(r["chips"], r["timing"]): r["steps_per_s_measured"]
+        for r in rows if r["threads"] == 1 and r["ranks"] == 1}
+print("| chips | timing | threads x ranks | steps/s (measured) | speed-up | efficiency "
+      "| exchanged B/step | gathered B/step | engine MiB/rank | peak RSS MiB/rank |")
+print("|---|---|---|---|---|---|---|---|---|---|")
+for r in rows:
+    n = r["threads"] * r["ranks"]
+    s = r["steps_per_s_measured"] / base[(r["chips"], r["timing"])]
+    pr = r["per_rank"]
+    print(f'| {r["chips"]} | {r["timing"]} | {r["threads"]} x {r["ranks"]} | '
+          f'{r["steps_per_s_measured"]:.1f} | {s:.2f} | {s / n:.2f} | '
+          f'{r["exchange_bytes_per_step"]:.0f} | {r["gather_bytes_per_step"]:.0f} | '
+          f'{max(p["engine_MiB"] for p in pr):.1f} | {max(p["peak_rss_MiB"] for p in pr):.1f} |')
+PY
