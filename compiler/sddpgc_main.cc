@@ -227,6 +227,13 @@ int main(int argc, char** argv) {
       ->add_option("--limit", verify_args.options.max_inferences,
                    "Use at most this many states (0: all)")
       ->check(CLI::NonNegativeNumber);
+  verify
+      ->add_option("--threads", verify_args.options.threads,
+                   "Run inferences on this many threads (each its own emulator and float "
+                   "executors); the input spikes are drawn and the results summed in order, so "
+                   "the report is identical for every value (needs --reset staggered or epoch)")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
   verify->add_option("--worst", verify_args.options.worst, "Worst inferences to list")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();

@@ -1,10 +1,13 @@
 #include "sddpg/runtime/verify.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
+#include <memory>
 #include <span>
+#include <thread>
 #include <unordered_map>
 
 #include <nlohmann/json.hpp>
@@ -142,6 +145,103 @@ struct Accumulator {
 
 std::string Percent(double fraction) { return FormatFixed(100.0 * fraction, 2) + " %"; }
 
+// One inference's spike counts per layer and neuron, in the three networks.
+struct InferenceCounts {
+  std::vector<std::vector<int>> emulator, dequantized, floating;
+};
+
+// What one thread needs to run inferences: an engine (with the chip that
+// counts per neuron) and the two float executors.
+class InferenceRunner {
+ public:
+  static StatusOr<std::unique_ptr<InferenceRunner>> Create(const formats::Program& program,
+                                                           const formats::SanModel& checkpoint,
+                                                           const formats::SanModel& dequantized) {
+    ASSIGN_OR_RETURN(Engine engine, Engine::Create(program));
+    ASSIGN_OR_RETURN(FloatReferenceExecutor float_run, FloatReferenceExecutor::Create(checkpoint));
+    ASSIGN_OR_RETURN(FloatReferenceExecutor dequantized_run,
+                     FloatReferenceExecutor::Create(dequantized));
+    return std::unique_ptr<InferenceRunner>(new InferenceRunner(
+        program, checkpoint, std::move(engine), std::move(float_run), std::move(dequantized_run)));
+  }
+
+  Status Run(const x86_host::EpochPlan& plan, std::span<const std::uint8_t> spikes, int timesteps,
+             InferenceCounts* out) {
+    for (auto& layer : emulator_counts_) std::fill(layer.begin(), layer.end(), 0);
+    RETURN_IF_ERROR(plan.Run(chip_, spikes, output_counts_, &work_));
+    RETURN_IF_ERROR(float_run_.Run(spikes, timesteps, &float_out_));
+    RETURN_IF_ERROR(dequantized_run_.Run(spikes, timesteps, &dequantized_out_));
+    out->emulator = emulator_counts_;
+    out->floating = float_out_.neuron_spike_counts;
+    out->dequantized = dequantized_out_.neuron_spike_counts;
+    return OkStatus();
+  }
+
+ private:
+  InferenceRunner(const formats::Program& program, const formats::SanModel& checkpoint,
+                  Engine engine, FloatReferenceExecutor float_run,
+                  FloatReferenceExecutor dequantized_run)
+      : engine_(std::move(engine)),
+        float_run_(std::move(float_run)),
+        dequantized_run_(std::move(dequantized_run)),
+        output_counts_(checkpoint.num_outputs()) {
+    // Global compartment -> (layer, neuron) for the Neuron slices.
+    layer_of_.assign(engine_.num_compartments(), -1);
+    neuron_of_.assign(engine_.num_compartments(), -1);
+    std::unordered_map<std::uint32_t, const lnet::CoreT*> cores;
+    for (const auto& core : program.cores) cores[core->id] = core.get();
+    for (std::uint32_t g = 0; g < engine_.num_compartments(); ++g) {
+      const CompartmentAddress at = engine_.Address(g);
+      for (const auto& slice : cores.at(at.core_id)->slices) {
+        if (slice->role == lnet::SliceRole::Neuron && at.compartment >= slice->first_compartment &&
+            at.compartment < slice->first_compartment + slice->count) {
+          layer_of_[g] = static_cast<std::int32_t>(slice->layer);
+          neuron_of_[g] = static_cast<std::int32_t>(slice->first_neuron + at.compartment -
+                                                    slice->first_compartment);
+        }
+      }
+    }
+    emulator_counts_.resize(checkpoint.layers.size());
+    for (std::size_t k = 0; k < checkpoint.layers.size(); ++k) {
+      emulator_counts_[k].assign(checkpoint.layers[k].dense.outputs, 0);
+    }
+  }
+
+  Engine engine_;
+  FloatReferenceExecutor float_run_, dequantized_run_;
+  std::vector<std::int32_t> layer_of_, neuron_of_;
+  std::vector<std::vector<int>> emulator_counts_;
+  CountingChip chip_{engine_, layer_of_, neuron_of_, emulator_counts_};
+  std::vector<int> output_counts_;
+  x86_host::HostWork work_;
+  FloatInference float_out_, dequantized_out_;
+};
+
+// Runs inferences [0, count) of `spikes` on the runners' threads (the
+// caller's is the first); results[i] receives inference i. The first error
+// in inference order is returned.
+Status RunInferences(const std::vector<std::unique_ptr<InferenceRunner>>& runners,
+                     const x86_host::EpochPlan& plan, std::span<const std::uint8_t> spikes,
+                     std::size_t per_inference, int timesteps, int count,
+                     std::vector<InferenceCounts>& results) {
+  std::vector<Status> status(static_cast<std::size_t>(count));
+  std::atomic<int> next{0};
+  auto work = [&](InferenceRunner& runner) {
+    for (int i = next.fetch_add(1); i < count; i = next.fetch_add(1)) {
+      status[static_cast<std::size_t>(i)] = runner.Run(
+          plan, spikes.subspan(static_cast<std::size_t>(i) * per_inference, per_inference),
+          timesteps, &results[static_cast<std::size_t>(i)]);
+    }
+  };
+  std::vector<std::thread> threads;
+  for (std::size_t t = 1; t < runners.size(); ++t)
+    threads.emplace_back(work, std::ref(*runners[t]));
+  work(*runners[0]);
+  for (std::thread& t : threads) t.join();
+  for (const Status& s : status) RETURN_IF_ERROR(s);
+  return OkStatus();
+}
+
 }  // namespace
 
 StatusOr<VerifyReport> Verify(const formats::Program& program, const formats::SanModel& checkpoint,
@@ -161,48 +261,41 @@ StatusOr<VerifyReport> Verify(const formats::Program& program, const formats::Sa
   }
   ASSIGN_OR_RETURN(const formats::SanModel dequantized,
                    DequantizeModel(checkpoint, integers, DequantizeUnits::kBinary));
-  ASSIGN_OR_RETURN(FloatReferenceExecutor float_run, FloatReferenceExecutor::Create(checkpoint));
-  ASSIGN_OR_RETURN(FloatReferenceExecutor dequantized_run,
-                   FloatReferenceExecutor::Create(dequantized));
-  ASSIGN_OR_RETURN(Engine engine, Engine::Create(program));
+  if (options.threads < 1 || options.threads > 256) {
+    return InvalidArgumentError("verify threads must be 1..256, got " +
+                                std::to_string(options.threads));
+  }
+  if (options.threads > 1 && options.reset == x86_host::ResetPolicy::kNone) {
+    return InvalidArgumentError(
+        "verify on several threads needs a reset policy that clears the state between "
+        "inferences (staggered or epoch); with reset none each inference starts where the "
+        "previous one ended");
+  }
   ASSIGN_OR_RETURN(const x86_host::EpochPlan plan,
                    x86_host::EpochPlan::FromProgram(program, options.reset));
-
-  // Global compartment -> (layer, neuron) for the Neuron slices.
-  std::vector<std::int32_t> layer_of(engine.num_compartments(), -1);
-  std::vector<std::int32_t> neuron_of(engine.num_compartments(), -1);
-  {
-    std::unordered_map<std::uint32_t, const lnet::CoreT*> cores;
-    for (const auto& core : program.cores) cores[core->id] = core.get();
-    for (std::uint32_t g = 0; g < engine.num_compartments(); ++g) {
-      const CompartmentAddress at = engine.Address(g);
-      for (const auto& slice : cores.at(at.core_id)->slices) {
-        if (slice->role == lnet::SliceRole::Neuron && at.compartment >= slice->first_compartment &&
-            at.compartment < slice->first_compartment + slice->count) {
-          layer_of[g] = static_cast<std::int32_t>(slice->layer);
-          neuron_of[g] = static_cast<std::int32_t>(slice->first_neuron + at.compartment -
-                                                   slice->first_compartment);
-        }
-      }
-    }
-  }
-
   const int timesteps = static_cast<int>(plan.timesteps());
   const int inputs = checkpoint.num_inputs;
   const int inferences = options.max_inferences > 0
                              ? std::min(options.max_inferences, states.num_rows())
                              : states.num_rows();
   const std::size_t layers = checkpoint.layers.size();
-  std::vector<std::vector<int>> emulator_counts(layers);
-  for (std::size_t k = 0; k < layers; ++k) {
-    emulator_counts[k].assign(checkpoint.layers[k].dense.outputs, 0);
+
+  // One runner per thread: its own engine, chip and float executors.
+  std::vector<std::unique_ptr<InferenceRunner>> runners;
+  for (int t = 0; t < options.threads; ++t) {
+    ASSIGN_OR_RETURN(std::unique_ptr<InferenceRunner> runner,
+                     InferenceRunner::Create(program, checkpoint, dequantized));
+    runners.push_back(std::move(runner));
   }
-  CountingChip chip(engine, layer_of, neuron_of, emulator_counts);
+
   x86_host::PoissonEncoder encoder(options.seed, options.rates);
-  std::vector<std::uint8_t> spikes(static_cast<std::size_t>(timesteps) * inputs);
-  std::vector<int> output_counts(checkpoint.num_outputs());
-  x86_host::HostWork work;
-  FloatInference float_out, dequantized_out;
+  const std::size_t per_inference = static_cast<std::size_t>(timesteps) * inputs;
+  // Inferences go in chunks: the spikes of a chunk are drawn in order (one
+  // encoder stream, as serially), its inferences run on the threads, and
+  // their counts are summed in order.
+  constexpr int kChunk = 256;
+  std::vector<std::uint8_t> spikes(per_inference * kChunk);
+  std::vector<InferenceCounts> results(kChunk);
   Accumulator emu_float(layers), emu_deq(layers), deq_float(layers);
 
   VerifyReport report;
@@ -214,29 +307,34 @@ StatusOr<VerifyReport> Verify(const formats::Program& program, const formats::Sa
   report.reset = std::string(x86_host::ResetPolicyName(options.reset));
   report.criteria = options;
   std::vector<WorstInference> worst;
-  for (int n = 0; n < inferences; ++n) {
-    encoder.EncodeWindow(states.Row(n), timesteps, spikes);
-    for (auto& layer : emulator_counts) std::fill(layer.begin(), layer.end(), 0);
-    RETURN_IF_ERROR(plan.Run(chip, spikes, output_counts, &work));
-    RETURN_IF_ERROR(float_run.Run(spikes, timesteps, &float_out));
-    RETURN_IF_ERROR(dequantized_run.Run(spikes, timesteps, &dequantized_out));
-    const double error = emu_float.Add(emulator_counts, float_out.neuron_spike_counts, timesteps);
-    emu_deq.Add(emulator_counts, dequantized_out.neuron_spike_counts, timesteps);
-    deq_float.Add(dequantized_out.neuron_spike_counts, float_out.neuron_spike_counts, timesteps);
-    if (options.worst > 0 && error > 0 &&
-        (static_cast<int>(worst.size()) < options.worst || error > worst.back().action_error)) {
-      WorstInference w;
-      w.inference = n;
-      w.action_error = error;
-      w.emulator_counts = emulator_counts.back();
-      w.dequantized_counts = dequantized_out.neuron_spike_counts.back();
-      w.float_counts = float_out.neuron_spike_counts.back();
-      // Stable: among equal errors the earliest inference stays first.
-      const auto at = std::upper_bound(
-          worst.begin(), worst.end(), error,
-          [](double e, const WorstInference& other) { return e > other.action_error; });
-      worst.insert(at, std::move(w));
-      if (static_cast<int>(worst.size()) > options.worst) worst.pop_back();
+  for (int first = 0; first < inferences; first += kChunk) {
+    const int count = std::min(kChunk, inferences - first);
+    for (int i = 0; i < count; ++i) {
+      encoder.EncodeWindow(states.Row(first + i), timesteps,
+                           std::span(spikes).subspan(i * per_inference, per_inference));
+    }
+    RETURN_IF_ERROR(RunInferences(runners, plan, spikes, per_inference, timesteps, count, results));
+    for (int i = 0; i < count; ++i) {
+      const int n = first + i;
+      const InferenceCounts& r = results[static_cast<std::size_t>(i)];
+      const double error = emu_float.Add(r.emulator, r.floating, timesteps);
+      emu_deq.Add(r.emulator, r.dequantized, timesteps);
+      deq_float.Add(r.dequantized, r.floating, timesteps);
+      if (options.worst > 0 && error > 0 &&
+          (static_cast<int>(worst.size()) < options.worst || error > worst.back().action_error)) {
+        WorstInference w;
+        w.inference = n;
+        w.action_error = error;
+        w.emulator_counts = r.emulator.back();
+        w.dequantized_counts = r.dequantized.back();
+        w.float_counts = r.floating.back();
+        // Stable: among equal errors the earliest inference stays first.
+        const auto at = std::upper_bound(
+            worst.begin(), worst.end(), error,
+            [](double e, const WorstInference& other) { return e > other.action_error; });
+        worst.insert(at, std::move(w));
+        if (static_cast<int>(worst.size()) > options.worst) worst.pop_back();
+      }
     }
   }
   report.emulator_vs_float = emu_float.Finish("emulator vs float", checkpoint, inferences);

@@ -137,6 +137,8 @@ sddpg_add_test(verify_slow_test SOURCES verify_test.cc
 target_compile_definitions(verify_slow_test PRIVATE SDDPG_VERIFY_SLOW SDDPGC_PATH="$<TARGET_FILE:sddpgc>"
                            NAV_EVAL_PATH="$<TARGET_FILE:nav-eval>")
 add_dependencies(verify_slow_test sddpgc nav-eval)
+sddpg_add_test(verify_threads_test SOURCES verify_threads_test.cc
+               DEPS sddpg_loihi::runtime sddpg_loihi::compiler)
 sddpg_add_test(trainer_cli_test SOURCES trainer_cli_test.cc DEPS sddpg_loihi::formats)
 target_compile_definitions(trainer_cli_test PRIVATE SDDPG_TRAIN_PATH="$<TARGET_FILE:sddpg-train>")
 add_dependencies(trainer_cli_test sddpg-train)

@@ -35,6 +35,11 @@ struct VerifyOptions {
   x86_host::ResetPolicy reset = x86_host::ResetPolicy::kStaggered;
   int max_inferences = 0;  // 0: every state
   int worst = 5;           // worst inferences listed
+  // Threads running inferences (each its own engine and float executors);
+  // the input spikes are drawn in order first and the results summed in
+  // order, so the report is identical for every value. More than 1 needs a
+  // reset policy that clears the state between inferences (not kNone).
+  int threads = 1;
   // Pass criteria, emulator vs float checkpoint.
   double max_mean_action_error = 0.03;  // [0, 1] action scale
   double min_identical_outputs = 0.75;
