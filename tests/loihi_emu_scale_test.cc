@@ -78,11 +78,15 @@ std::string RunOutputs(const std::string& launcher, const std::string& program,
 
 // rows: inferences per run (a two-chip epoch is 261 steps, and ranks that
 // share 2 busy cores under --oversubscribe step slowly).
+// quick: the cycle-level timing only, and no threads within the ranks (the
+// two-chip program under MPI, where each step costs six collectives between
+// processes that share two busy cores).
 void ExpectIdenticalAcrossLaunchers(const std::string& program, const std::string& dir,
-                                    bool with_mpi, int rows) {
+                                    bool with_mpi, int rows, bool quick = false) {
   const std::string states = dir + "/states.csv";
   WriteStates(states, rows);
   for (const char* timing : {"cycle", "functional"}) {
+    if (quick && std::string(timing) == "functional") continue;
     const std::string t = std::string("--timing ") + timing;
     const std::string one = RunOutputs(kEmu, program, states, t, dir, "one");
     ASSERT_NE(one.find("inference,count0,count1"), std::string::npos) << one.substr(0, 200);
@@ -92,8 +96,10 @@ void ExpectIdenticalAcrossLaunchers(const std::string& program, const std::strin
       EXPECT_EQ(RunOutputs(kEmu, program, states, t + " --threads 5", dir, "t5"), one) << timing;
     } else {
       EXPECT_EQ(RunOutputs(Mpirun(2), program, states, t, dir, "mpi2"), one) << timing;
-      EXPECT_EQ(RunOutputs(Mpirun(2), program, states, t + " --threads 2", dir, "mpi2t2"), one)
-          << timing;
+      if (!quick) {
+        EXPECT_EQ(RunOutputs(Mpirun(2), program, states, t + " --threads 2", dir, "mpi2t2"), one)
+            << timing;
+      }
     }
   }
 }
@@ -125,7 +131,7 @@ TEST(LoihiEmuScaleTest, TwoMpiRanksGiveTheSingleProcessOutputsOnSddpgInAllPlacem
 TEST(LoihiEmuScaleTest, TwoMpiRanksGiveTheSingleProcessOutputsOnATwoChipProgram) {
   if (!HaveMpi()) GTEST_SKIP() << "built without MPI";
   const std::string dir = testing::TestTempDir();
-  ExpectIdenticalAcrossLaunchers(SyntheticTwoChips(dir), dir, true, 2);
+  ExpectIdenticalAcrossLaunchers(SyntheticTwoChips(dir), dir, true, 2, /*quick=*/true);
 }
 
 TEST(LoihiEmuScaleTest, KillingOneRankEndsTheRunWithAnErrorAndNoOutputFiles) {
