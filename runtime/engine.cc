@@ -25,7 +25,11 @@ StatusOr<Engine> Engine::Create(const formats::Program& program, const EngineOpt
 }
 
 Engine::Impl::~Impl() {
-  if (ranks > 1 && rank == 0 && !finished) BroadcastCommand(engine_internal::Command::kFinish);
+  // command is empty when Create failed before the exchange was planned:
+  // the other ranks then fail their own Create the same way.
+  if (ranks > 1 && rank == 0 && !finished && !command.empty()) {
+    BroadcastCommand(engine_internal::Command::kFinish);
+  }
 }
 
 void Engine::Impl::ResetLocalState() {

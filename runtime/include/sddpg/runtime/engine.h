@@ -11,7 +11,15 @@
 // virtual calls, and touches only flat structure-of-arrays state: all cores'
 // compartments (u, v, refractory, q, profile) and input axons are flattened
 // into global arrays with a per-core slice table (nengo-loihi style). Each
-// Engine is independent; use one per thread.
+// Engine is independent (call one engine's methods from one thread at a
+// time); EngineOptions.threads makes one engine step its cores on several
+// threads, and EngineOptions.context spreads them over MPI ranks, with
+// results identical to one thread (partition.h, distributed_context.h).
+//
+// Source layout: engine.cc (this API), delivery_planner.cc (Create's
+// tables), engine_step.cc (the step), engine_distribution.cc (threads and
+// ranks), kernels/ (the delivery kernels per ISA), engine_state.h (the
+// state they share).
 //
 // ---------------------------------------------------------------- timesteps
 //
