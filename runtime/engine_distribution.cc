@@ -85,6 +85,23 @@ Status Engine::Impl::PlanShares(const formats::Program& program) {
   for (std::uint32_t w = 0; w < num_shares; ++w) {
     for (std::uint32_t k = share_begin[w]; k < share_begin[w + 1]; ++k) core_share[k] = w;
   }
+  // A dense row is padded to whole vectors past its core's last
+  // compartment, and the kernel adds the padding's zeros to the next core's
+  // q. Within one thread that changes nothing; across threads it is a
+  // read-modify-write of q the next core's thread may be updating. So a
+  // group whose padding reaches a core of another share is cut back to its
+  // own core (the kernels take any length; the cut entries are zeros).
+  for (engine_internal::DeliveryGroup& g : groups) {
+    const CoreSlice& own = cores[g.core];
+    const std::uint32_t end = g.base + g.len;
+    if (end <= own.comp_end) continue;
+    for (std::size_t k = g.core + 1; k < n_cores && cores[k].comp_begin < end; ++k) {
+      if (core_share[k] != core_share[g.core]) {
+        g.len = own.comp_end - g.base;
+        break;
+      }
+    }
+  }
   if (num_shares > 1) {
     vm_share.resize(vms.size());
     for (std::size_t i = 0; i < vms.size(); ++i) vm_share[i] = core_share[vms[i].core];

@@ -52,11 +52,12 @@ TEST(PartitionTest, HeavyCoreTakesAShareOfItsOwn) {
 
 // Two chips: 24 relays, then ten layers of 200 neurons on cores of 16
 // compartments (13 cores each, 131 cores in all), sparse lists, a bias that
-// keeps about a tenth of the neurons firing.
-formats::Program TwoChipProgram() {
+// keeps about a tenth of the neurons firing. With 24 compartments a core
+// (9 cores a layer), dense rows are padded past their core into the next.
+formats::Program TwoChipProgram(std::uint32_t compartments_per_core = 16) {
   SyntheticProgramSpec spec;
-  spec.layer_sizes.assign(10, 200);
-  spec.compartments_per_core = 16;
+  spec.layer_sizes.assign(compartments_per_core == 16 ? 10 : 15, 200);
+  spec.compartments_per_core = compartments_per_core;
   spec.synapses_per_list = 8;
   spec.bias_mant = 2806;
   spec.weight_min = -30;
@@ -118,6 +119,24 @@ TEST(EngineThreadsTest, EveryThreadCountGivesTheSingleThreadRun) {
     EXPECT_EQ(many.layers, one.layers) << threads;
     for (std::size_t k = 0; k < one.counters.size(); ++k) {
       EXPECT_EQ(many.counters[k].value, one.counters[k].value) << threads << " threads, core " << k;
+    }
+  }
+}
+
+// Rows padded into the next core (24 compartments, rows of 32) must not let
+// one thread's delivery overwrite the next core's q while another thread
+// updates it. A race shows up only sometimes, so the run repeats.
+TEST(EngineThreadsTest, PaddedRowsAtShareBoundariesGiveTheSingleThreadRun) {
+  const formats::Program program = TwoChipProgram(24);
+  const Trace one = RunSteps(program, 1);
+  for (int repeat = 0; repeat < 15; ++repeat) {
+    for (std::uint32_t threads : {5u, 9u}) {
+      const Trace many = RunSteps(program, threads);
+      ASSERT_EQ(many.spikes, one.spikes) << threads << " threads, repeat " << repeat;
+      for (std::size_t k = 0; k < one.counters.size(); ++k) {
+        ASSERT_EQ(many.counters[k].value, one.counters[k].value)
+            << threads << " threads, core " << k;
+      }
     }
   }
 }
