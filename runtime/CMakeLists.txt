@@ -22,8 +22,33 @@ foreach(asset IN ITEMS report.css:kReportCss report_body.html:kReportBody report
 endforeach()
 
 sddpg_add_library(runtime
-  SOURCES engine.cc energy_report.cc synthetic_program.cc controller.cc report.cc timing_model.cc
-          run_trace.cc html_report.cc ${html_assets}
+  SOURCES engine.cc engine_step.cc delivery_planner.cc engine_distribution.cc partition.cc
+          thread_team.cc kernels/block_add_portable.cc kernels/block_add_avx2.cc
+          kernels/block_add_avx512.cc kernels/block_add_select.cc energy_report.cc
+          synthetic_program.cc controller.cc report.cc timing_model.cc run_trace.cc html_report.cc
+          ${html_assets}
   PUBLIC_DEPS sddpg_loihi::ir sddpg_loihi::loihi_model sddpg_loihi::x86_host
   PRIVATE_DEPS sddpg_loihi::lnet_io nlohmann_json::nlohmann_json)
-target_include_directories(sddpg_runtime PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/html)
+# The engine's internal headers (engine_state.h, kernels/) are private.
+target_include_directories(sddpg_runtime PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
+                                                 ${CMAKE_CURRENT_SOURCE_DIR}/html)
+
+# `loihi-emu run`'s threads/ranks setup and `loihi-emu synthetic`. Not
+# installed (it may link MPI): the exported package stays free of an MPI
+# dependency.
+add_library(sddpg_runtime_cli STATIC emu_scale_cli.cc synthetic_cli.cc)
+add_library(sddpg_loihi::runtime_cli ALIAS sddpg_runtime_cli)
+target_compile_options(sddpg_runtime_cli PRIVATE ${SDDPG_WARNINGS})
+target_link_libraries(sddpg_runtime_cli PUBLIC sddpg_loihi::runtime sddpg_loihi::lnet_io
+                                               CLI11::CLI11)
+
+# MPI is optional at configure time (SDDPG_HAVE_MPI): without it loihi-emu
+# runs threads only and refuses an mpirun launch with a clear message.
+if(SDDPG_HAVE_MPI)
+  add_library(sddpg_runtime_mpi STATIC mpi_context.cc)
+  add_library(sddpg_loihi::runtime_mpi ALIAS sddpg_runtime_mpi)
+  target_compile_options(sddpg_runtime_mpi PRIVATE ${SDDPG_WARNINGS})
+  target_link_libraries(sddpg_runtime_mpi PUBLIC sddpg_loihi::runtime MPI::MPI_CXX)
+  target_link_libraries(sddpg_runtime_cli PRIVATE sddpg_loihi::runtime_mpi)
+  target_compile_definitions(sddpg_runtime_cli PRIVATE SDDPG_HAVE_MPI=1)
+endif()

@@ -72,6 +72,8 @@ sddpg_add_test(golden_vectors_test SOURCES golden_vectors_test.cc DEPS sddpg_loi
 sddpg_add_test(compiler_test SOURCES compiler_test.cc DEPS sddpg_loihi::compiler sddpg_loihi::formats)
 
 sddpg_add_test(engine_test SOURCES engine_test.cc energy_report_test.cc alloc_counter.cc DEPS sddpg_loihi::fidelity sddpg_loihi::formats)
+sddpg_add_test(engine_parallel_test SOURCES engine_parallel_test.cc alloc_counter.cc
+               DEPS sddpg_loihi::runtime)
 
 sddpg_add_test(x86_host_test SOURCES x86_host_test.cc host_model_test.cc DEPS sddpg_loihi::x86_host)
 
@@ -82,6 +84,7 @@ sddpg_add_test(controller_test SOURCES controller_test.cc alloc_counter.cc
 # positive: both sides are the replaced functions).
 target_compile_options(controller_test PRIVATE -Wno-mismatched-new-delete)
 target_compile_options(engine_test PRIVATE -Wno-mismatched-new-delete)
+target_compile_options(engine_parallel_test PRIVATE -Wno-mismatched-new-delete)
 
 sddpg_add_test(fidelity_test SOURCES fidelity_test.cc
                DEPS sddpg_loihi::fidelity sddpg_loihi::formats sddpg_loihi::compiler sddpg_loihi::formats sddpg_loihi::x86_host)
@@ -96,12 +99,49 @@ sddpg_add_test(loihi_emu_cli_test SOURCES loihi_emu_cli_test.cc
 target_compile_definitions(loihi_emu_cli_test PRIVATE LOIHI_EMU_PATH="$<TARGET_FILE:loihi-emu>")
 add_dependencies(loihi_emu_cli_test loihi-emu)
 
+# loihi-emu --threads (default suite) and, with MPI, mpirun -np 2 (labels
+# slow and mpi: the CI step `mpi` runs them, the step `slow` leaves them out).
+sddpg_add_test(loihi_emu_scale_test SOURCES loihi_emu_scale_test.cc DEPS sddpg_loihi::base)
+target_compile_definitions(loihi_emu_scale_test PRIVATE LOIHI_EMU_PATH="$<TARGET_FILE:loihi-emu>"
+                           SDDPGC_PATH="$<TARGET_FILE:sddpgc>" SDDPG_SCALE_TEST_MPI=0
+                           MPIRUN_PATH="mpirun")
+add_dependencies(loihi_emu_scale_test loihi-emu sddpgc)
+if(SDDPG_HAVE_MPI)
+  sddpg_add_test(loihi_emu_mpi_test SOURCES loihi_emu_scale_test.cc DEPS sddpg_loihi::base
+                 LABELS slow mpi)
+  target_compile_definitions(loihi_emu_mpi_test PRIVATE LOIHI_EMU_PATH="$<TARGET_FILE:loihi-emu>"
+                             SDDPGC_PATH="$<TARGET_FILE:sddpgc>" SDDPG_SCALE_TEST_MPI=1
+                             MPIRUN_PATH="${MPIEXEC_EXECUTABLE}")
+  add_dependencies(loihi_emu_mpi_test loihi-emu sddpgc)
+endif()
+
 sddpg_add_test(nav_test SOURCES nav_world_test.cc nav_lidar_test.cc nav_robot_test.cc
                DEPS sddpg_loihi::nav sddpg_loihi::formats)
 sddpg_add_test(nav_eval_test SOURCES nav_eval_test.cc
                DEPS sddpg_loihi::nav sddpg_loihi::compiler sddpg_loihi::formats nlohmann_json::nlohmann_json)
 target_compile_definitions(nav_eval_test PRIVATE NAV_EVAL_PATH="$<TARGET_FILE:nav-eval>")
 add_dependencies(nav_eval_test nav-eval)
+# nav-eval --threads 2 against --threads 1: a short default and the 200
+# episodes of issue 16 (slow).
+foreach(variant IN ITEMS default slow)
+  if(variant STREQUAL "default")
+    set(target nav_eval_threads_test)
+    set(episodes 12)
+    set(max_steps 150)
+    set(labels unit)
+  else()
+    set(target nav_eval_threads_slow_test)
+    set(episodes 200)
+    set(max_steps 1000)
+    set(labels slow)
+  endif()
+  sddpg_add_test(${target} SOURCES nav_eval_threads_test.cc
+                 DEPS sddpg_loihi::formats sddpg_loihi::compiler LABELS ${labels})
+  target_compile_definitions(${target} PRIVATE NAV_EVAL_PATH="$<TARGET_FILE:nav-eval>"
+                             NAV_EVAL_THREADS_EPISODES=${episodes}
+                             NAV_EVAL_THREADS_MAX_STEPS=${max_steps})
+  add_dependencies(${target} nav-eval)
+endforeach()
 
 sddpg_add_test(ann_executor_test SOURCES ann_executor_test.cc DEPS sddpg_loihi::fidelity sddpg_loihi::formats)
 sddpg_add_test(nir_test SOURCES nir_test.cc DEPS sddpg_loihi::compiler sddpg_loihi::formats hdf5::hdf5)
@@ -122,6 +162,8 @@ sddpg_add_test(verify_slow_test SOURCES verify_test.cc
 target_compile_definitions(verify_slow_test PRIVATE SDDPG_VERIFY_SLOW SDDPGC_PATH="$<TARGET_FILE:sddpgc>"
                            NAV_EVAL_PATH="$<TARGET_FILE:nav-eval>")
 add_dependencies(verify_slow_test sddpgc nav-eval)
+sddpg_add_test(verify_threads_test SOURCES verify_threads_test.cc
+               DEPS sddpg_loihi::fidelity sddpg_loihi::formats sddpg_loihi::compiler)
 sddpg_add_test(trainer_cli_test SOURCES trainer_cli_test.cc DEPS sddpg_loihi::formats)
 target_compile_definitions(trainer_cli_test PRIVATE SDDPG_TRAIN_PATH="$<TARGET_FILE:sddpg-train>")
 add_dependencies(trainer_cli_test sddpg-train)

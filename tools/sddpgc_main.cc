@@ -17,6 +17,7 @@
 #include "sddpg/formats/checkpoint.h"
 #include "sddpg/formats/export_nir_cli.h"
 #include "sddpg/formats/lnet.h"
+#include "sddpg/loihi_model/energy_profile.h"
 
 namespace {
 
@@ -37,9 +38,15 @@ struct CompileArgs {
   std::string verify_states;  // --verify STATES.csv
   int verify_limit = 1000;
   double nir_dt_s = sddpg::formats::kDefaultNirDtSeconds;  // --nir-dt for a .nir input
+  std::string board;                                       // --board: its chips become --chips
 };
 
-Status RunCompile(const CompileArgs& args, bool* verify_failed) {
+Status RunCompile(CompileArgs args, bool* verify_failed) {
+  if (!args.board.empty()) {
+    ASSIGN_OR_RETURN(const sddpg::loihi::BoardProfile* board,
+                     sddpg::loihi::FindBoardProfile(args.board));
+    args.options.max_chips = board->chips;
+  }
   ASSIGN_OR_RETURN(
       const ir::SanModel model,
       formats::LoadSpikingModel(args.inputs, args.format, args.options.timesteps, args.nir_dt_s));
@@ -156,6 +163,11 @@ int main(int argc, char** argv) {
                    "Most chips the program may use (Kapoho Bay has 2)")
       ->check(CLI::Range(1, 65535))
       ->capture_default_str();
+  compile
+      ->add_option("--board", compile_args.board,
+                   "Place on a board preset instead of --chips: kapoho_bay (2 chips) or nahuku32 "
+                   "(32 chips); programs larger than a chip continue on the next chip")
+      ->excludes("--chips");
   compile->add_option("--report", compile_args.report_path,
                       "Also write the resource report as JSON to this file");
   compile->add_flag("-q,--quiet", compile_args.quiet, "Print nothing on success");
@@ -220,6 +232,13 @@ int main(int argc, char** argv) {
       ->add_option("--limit", verify_args.options.max_inferences,
                    "Use at most this many states (0: all)")
       ->check(CLI::NonNegativeNumber);
+  verify
+      ->add_option("--threads", verify_args.options.threads,
+                   "Run inferences on this many threads (each its own emulator and float "
+                   "executors); the input spikes are drawn and the results summed in order, so "
+                   "the report is identical for every value (needs --reset staggered or epoch)")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
   verify->add_option("--worst", verify_args.options.worst, "Worst inferences to list")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
