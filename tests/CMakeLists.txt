@@ -107,12 +107,22 @@ target_compile_definitions(loihi_emu_scale_test PRIVATE LOIHI_EMU_PATH="$<TARGET
                            MPIRUN_PATH="mpirun")
 add_dependencies(loihi_emu_scale_test loihi-emu sddpgc)
 if(SDDPG_HAVE_MPI)
-  sddpg_add_test(loihi_emu_mpi_test SOURCES loihi_emu_scale_test.cc DEPS sddpg_loihi::base
-                 LABELS slow mpi)
-  target_compile_definitions(loihi_emu_mpi_test PRIVATE LOIHI_EMU_PATH="$<TARGET_FILE:loihi-emu>"
-                             SDDPGC_PATH="$<TARGET_FILE:sddpgc>" SDDPG_SCALE_TEST_MPI=1
-                             MPIRUN_PATH="${MPIEXEC_EXECUTABLE}")
+  # One CTest test for the three cases (gtest_discover_tests would split the
+  # two labels): a failure names the case in its output.
+  add_executable(loihi_emu_mpi_test loihi_emu_scale_test.cc)
+  target_compile_options(loihi_emu_mpi_test PRIVATE ${SDDPG_WARNINGS})
+  target_link_libraries(loihi_emu_mpi_test PRIVATE sddpg_loihi::base GTest::gtest GTest::gtest_main)
+  target_include_directories(loihi_emu_mpi_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(loihi_emu_mpi_test PRIVATE
+    SDDPG_REFERENCE_DIR="${SDDPG_REFERENCE_DIR}"
+    SDDPG_SHARED_REFERENCE_DIR="${SDDPG_SHARED_REFERENCE_DIR}"
+    SDDPG_TEST_TMPDIR="${CMAKE_CURRENT_BINARY_DIR}/tmp"
+    LOIHI_EMU_PATH="$<TARGET_FILE:loihi-emu>" SDDPGC_PATH="$<TARGET_FILE:sddpgc>"
+    SDDPG_SCALE_TEST_MPI=1 MPIRUN_PATH="${MPIEXEC_EXECUTABLE}")
   add_dependencies(loihi_emu_mpi_test loihi-emu sddpgc)
+  add_test(NAME loihi_emu_mpi_test COMMAND loihi_emu_mpi_test)
+  set_tests_properties(loihi_emu_mpi_test PROPERTIES LABELS "slow;mpi" TIMEOUT 600
+                       WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 endif()
 
 sddpg_add_test(nav_test SOURCES nav_world_test.cc nav_lidar_test.cc nav_robot_test.cc

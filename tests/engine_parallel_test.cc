@@ -74,9 +74,11 @@ struct Trace {
   std::vector<CoreCounters> counters;
 };
 
-Trace RunSteps(const ir::Program& program, std::uint32_t threads) {
+Trace RunSteps(const ir::Program& program, std::uint32_t threads,
+               loihi::ArithmeticMode mode = loihi::ArithmeticMode::kNengoLoihi) {
   EngineOptions o;
   o.threads = threads;
+  o.arithmetic_mode = mode;
   auto e = Engine::Create(program, o);
   EXPECT_TRUE(e.ok()) << e.status().ToString();
   Trace t;
@@ -116,6 +118,33 @@ TEST(EngineThreadsTest, EveryThreadCountGivesTheSingleThreadRun) {
       ASSERT_EQ(many.spikes[s], one.spikes[s]) << threads << " threads, step " << s + 1;
       ASSERT_EQ(many.outputs[s], one.outputs[s]) << threads << " threads, step " << s + 1;
     }
+    EXPECT_EQ(many.layers, one.layers) << threads;
+    for (std::size_t k = 0; k < one.counters.size(); ++k) {
+      EXPECT_EQ(many.counters[k].value, one.counters[k].value) << threads << " threads, core " << k;
+    }
+  }
+}
+
+// Lava's arithmetic (its own update loop) and the sparse-op counter, on
+// threads: the same spikes and counters as one thread.
+TEST(EngineThreadsTest, LavaArithmeticAndSparseOpsGiveTheSingleThreadRun) {
+  const ir::Program program = TwoChipProgram();
+  const Trace one = RunSteps(program, 1, loihi::ArithmeticMode::kLava);
+  std::uint64_t total_spikes = 0;
+  for (const auto& s : one.spikes) total_spikes += s.size();
+  ASSERT_GT(total_spikes, 1000u);
+  std::uint64_t sparse_ops = 0;
+  std::uint64_t ops = 0;
+  for (const CoreCounters& c : one.counters) {
+    sparse_ops += c[Counter::kSynapticOpsSparse];
+    ops += c[Counter::kSynapticOps];
+  }
+  // 8-entry sparse lists into every neuron core: most reads are sparse.
+  ASSERT_GT(sparse_ops, 0u);
+  ASSERT_LE(sparse_ops, ops);
+  for (std::uint32_t threads : {2u, 5u}) {
+    const Trace many = RunSteps(program, threads, loihi::ArithmeticMode::kLava);
+    ASSERT_EQ(many.spikes, one.spikes) << threads << " threads";
     EXPECT_EQ(many.layers, one.layers) << threads;
     for (std::size_t k = 0; k < one.counters.size(); ++k) {
       EXPECT_EQ(many.counters[k].value, one.counters[k].value) << threads << " threads, core " << k;

@@ -12,7 +12,7 @@
 #include "sddpg/formats/sddpg_checkpoint.h"
 #include "test_util.h"
 
-namespace sddpg::runtime {
+namespace sddpg::fidelity {
 namespace {
 
 TEST(VerifyThreadsTest, ThreadsGiveTheSerialReport) {
@@ -50,4 +50,4 @@ TEST(VerifyThreadsTest, ThreadsGiveTheSerialReport) {
 }
 
 }  // namespace
-}  // namespace sddpg::runtime
+}  // namespace sddpg::fidelity
