@@ -15,7 +15,7 @@ sddpg_add_bench(engine_bench DEPS benchmark::benchmark sddpg_loihi::fidelity sdd
 sddpg_add_bench(timing_bench DEPS benchmark::benchmark sddpg_loihi::fidelity sddpg_loihi::formats)
 sddpg_add_bench(full_chip_bench DEPS benchmark::benchmark sddpg_loihi::fidelity sddpg_loihi::formats)
 # A plain program (it runs under mpirun): bench/scaling/run.sh drives it.
-sddpg_add_bench(scaling_bench DEPS sddpg_loihi::runtime sddpg_loihi::formats)
+sddpg_add_bench(scaling_bench DEPS sddpg_loihi::runtime)
 if(SDDPG_HAVE_MPI)
   target_link_libraries(scaling_bench PRIVATE sddpg_loihi::runtime_mpi)
   target_compile_definitions(scaling_bench PRIVATE SDDPG_HAVE_MPI=1)
