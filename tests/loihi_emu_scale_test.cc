@@ -13,6 +13,7 @@
 #include <fstream>
 #include <string>
 #include <thread>
+#include <utility>
 
 #include <gtest/gtest.h>
 
@@ -118,6 +119,42 @@ TEST(LoihiEmuScaleTest, ThreadsGiveTheSingleThreadOutputsOnSddpgInAllPlacements)
 TEST(LoihiEmuScaleTest, ThreadsGiveTheSingleThreadOutputsOnATwoChipProgram) {
   const std::string dir = testing::TestTempDir();
   ExpectIdenticalAcrossLaunchers(SyntheticTwoChips(dir), dir, false, 4);
+}
+
+// sddpgc compile --board: the preset's chips, as --chips would give them.
+TEST(LoihiEmuScaleTest, CompileBoardPresetIsItsChipCount) {
+  SDDPG_REQUIRE_REFERENCE(testing::ReferencePath("sddpg_bw_5_weights.p"));
+  const std::string dir = testing::TestTempDir();
+  const std::string pair = testing::ReferencePath("sddpg_bw_5_weights.p") + " " +
+                           testing::ReferencePath("sddpg_bw_5_bias.p");
+  const auto compile = [&](const std::string& placement_args, const std::string& name) {
+    return testing::RunTool(kSddpgc,
+                            "compile " + pair + " --no-source-provenance -q " + placement_args +
+                                " -o " + dir + "/" + name + ".lnet --report " + dir + "/" + name +
+                                ".json",
+                            dir);
+  };
+  for (const auto& [board, chips] : {std::pair{"nahuku32", 32}, std::pair{"kapoho_bay", 2}}) {
+    ASSERT_EQ(compile(std::string("--board ") + board, board).exit_code, 0) << board;
+    const std::string by_chips = "chips" + std::to_string(chips);
+    ASSERT_EQ(compile("--chips " + std::to_string(chips), by_chips).exit_code, 0);
+    EXPECT_EQ(testing::Slurp(dir + "/" + board + ".lnet"),
+              testing::Slurp(dir + "/" + by_chips + ".lnet"))
+        << board;
+    EXPECT_NE(
+        testing::Slurp(dir + "/" + board + ".json").find("\"chips\": " + std::to_string(chips)),
+        std::string::npos)
+        << board;
+  }
+  const auto unknown = compile("--board nahuku64", "unknown");
+  EXPECT_NE(unknown.exit_code, 0);
+  EXPECT_NE(unknown.err.find("unknown board profile 'nahuku64'"), std::string::npos) << unknown.err;
+  EXPECT_NE(unknown.err.find("nahuku32"), std::string::npos) << unknown.err;  // the known ones
+  const auto both = compile("--board nahuku32 --chips 2", "both");
+  EXPECT_NE(both.exit_code, 0);
+  EXPECT_NE(both.err.find("excludes"), std::string::npos) << both.err;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/unknown.lnet"));
+  EXPECT_FALSE(std::filesystem::exists(dir + "/both.lnet"));
 }
 
 #else

@@ -38,15 +38,9 @@ struct CompileArgs {
   std::string verify_states;  // --verify STATES.csv
   int verify_limit = 1000;
   double nir_dt_s = sddpg::formats::kDefaultNirDtSeconds;  // --nir-dt for a .nir input
-  std::string board;                                       // --board: its chips become --chips
 };
 
-Status RunCompile(CompileArgs args, bool* verify_failed) {
-  if (!args.board.empty()) {
-    ASSIGN_OR_RETURN(const sddpg::loihi::BoardProfile* board,
-                     sddpg::loihi::FindBoardProfile(args.board));
-    args.options.max_chips = board->chips;
-  }
+Status RunCompile(const CompileArgs& args, bool* verify_failed) {
   ASSIGN_OR_RETURN(
       const ir::SanModel model,
       formats::LoadSpikingModel(args.inputs, args.format, args.options.timesteps, args.nir_dt_s));
@@ -163,10 +157,17 @@ int main(int argc, char** argv) {
                    "Most chips the program may use (Kapoho Bay has 2)")
       ->check(CLI::Range(1, 65535))
       ->capture_default_str();
+  // --board: the preset's chip count becomes --chips.
   compile
-      ->add_option("--board", compile_args.board,
-                   "Place on a board preset instead of --chips: kapoho_bay (2 chips) or nahuku32 "
-                   "(32 chips); programs larger than a chip continue on the next chip")
+      ->add_option_function<std::string>(
+          "--board",
+          [&compile_args](const std::string& name) {
+            const auto board = sddpg::loihi::FindBoardProfile(name);
+            if (!board.ok()) throw CLI::ValidationError("--board", board.status().message());
+            compile_args.options.max_chips = (*board)->chips;
+          },
+          "Place on a board preset instead of --chips: kapoho_bay (2 chips) or nahuku32 "
+          "(32 chips); programs larger than a chip continue on the next chip")
       ->excludes("--chips");
   compile->add_option("--report", compile_args.report_path,
                       "Also write the resource report as JSON to this file");
