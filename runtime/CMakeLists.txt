@@ -22,16 +22,19 @@ foreach(asset IN ITEMS report.css:kReportCss report_body.html:kReportBody report
 endforeach()
 
 sddpg_add_library(runtime
-  SOURCES engine.cc engine_step.cc delivery_planner.cc engine_distribution.cc partition.cc
-          thread_team.cc kernels/block_add_portable.cc kernels/block_add_avx2.cc
-          kernels/block_add_avx512.cc kernels/block_add_select.cc energy_report.cc
-          synthetic_program.cc controller.cc report.cc timing_model.cc run_trace.cc html_report.cc
-          ${html_assets}
+  SOURCES engine.cc energy_report.cc synthetic_program.cc controller.cc report.cc timing_model.cc
+          run_trace.cc html_report.cc ${html_assets}
   PUBLIC_DEPS sddpg_loihi::ir sddpg_loihi::loihi_model sddpg_loihi::x86_host
   PRIVATE_DEPS sddpg_loihi::lnet_io nlohmann_json::nlohmann_json)
-# The engine's internal headers (engine_state.h, kernels/) are private.
-target_include_directories(sddpg_runtime PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
-                                                 ${CMAKE_CURRENT_SOURCE_DIR}/html)
+target_include_directories(sddpg_runtime PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/html)
+# The engine beyond its API (engine.cc): the planner, the step, threads and
+# ranks, the delivery kernels per ISA; their headers (engine_state.h,
+# kernels/) are private.
+target_sources(sddpg_runtime PRIVATE engine_step.cc delivery_planner.cc engine_distribution.cc
+                                     partition.cc thread_team.cc kernels/block_add_portable.cc
+                                     kernels/block_add_avx2.cc kernels/block_add_avx512.cc
+                                     kernels/block_add_select.cc)
+target_include_directories(sddpg_runtime PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 
 # `loihi-emu run`'s threads/ranks setup and `loihi-emu synthetic`. Not
 # installed (it may link MPI): the exported package stays free of an MPI
