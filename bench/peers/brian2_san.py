@@ -173,7 +173,8 @@ def main():
     counts = np.zeros((inferences, weights[-1].shape[0]), np.int64)
     np.add.at(counts, (steps // epoch, np.asarray(monitor.i)), 1)
     sc.write_counts(a.out, counts)
-    info = {"simulator": f"Brian2 {b2.__version__} ({a.target} target, float32)", **info}
+    kind = "C++ standalone, one thread" if standalone else f"{a.target} target"
+    info = {"simulator": f"Brian2 {b2.__version__} ({kind}, float32)", **info}
     print(json.dumps(info))
 
 
