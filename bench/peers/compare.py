@@ -75,14 +75,18 @@ def main():
     p.add_argument("--out", default=None, help="default BUILD/peers")
     p.add_argument("--inferences", type=int, default=20000,
                    help="robot states (about 100 per generated episode) to simulate")
-    p.add_argument("--brian2-inferences", type=int, default=1000,
-                   help="Brian2's numpy target is slow; it runs the first N of the same spikes")
+    p.add_argument("--brian2-inferences", type=int, default=None,
+                   help="Brian2's numpy target is slow; it runs the first N of the same spikes\n"
+                        "(default 1000, or all --inferences if fewer)")
     p.add_argument("--standalone-inferences", type=int, default=None,
                    help="Brian2 C++ standalone runs the first N (default: all --inferences)")
     p.add_argument("--seed", type=int, default=1)
     a = p.parse_args()
+    if a.inferences < 1:
+        p.error(f"--inferences must be at least 1, got {a.inferences}")
+    brian2_n = min(1000, a.inferences) if a.brian2_inferences is None else a.brian2_inferences
     standalone_n = a.inferences if a.standalone_inferences is None else a.standalone_inferences
-    for name, n in [("--inferences", a.inferences), ("--brian2-inferences", a.brian2_inferences),
+    for name, n in [("--brian2-inferences", brian2_n),
                     ("--standalone-inferences", standalone_n)]:
         if not 1 <= n <= a.inferences:
             p.error(f"{name} must be between 1 and --inferences ({a.inferences}), got {n}")
@@ -121,7 +125,7 @@ def main():
     spikes_path = os.path.join(out, "spikes.csv")
     sc.write_spikes(spikes_path, spikes)
     small_path = os.path.join(out, "spikes_brian2.csv")
-    sc.write_spikes(small_path, spikes[: a.brian2_inferences])
+    sc.write_spikes(small_path, spikes[: brian2_n])
     standalone_path = os.path.join(out, "spikes_brian2_standalone.csv")
     sc.write_spikes(standalone_path, spikes[:standalone_n])
 
@@ -184,7 +188,7 @@ def main():
     functional = rows[1]["inferences_per_second"]
     lines = [f"Measured on {platform.node()} ({platform.processor() or platform.machine()}, "
              f"{os.cpu_count()} cores) in one run of `bench/peers/run`, single-thread simulation, "
-             f"{len(reference)} inferences (Brian2 numpy target: the first {a.brian2_inferences}; "
+             f"{len(reference)} inferences (Brian2 numpy target: the first {brian2_n}; "
              f"Brian2 C++ standalone: the first {standalone_n}) of T = 5 explicit input spikes from "
              "closed-loop robot states. inferences/s: measured, simulation only (wall time; Brian2 "
              "C++ standalone: its binary's own Network::run timer, std::clock() CPU time of its "
