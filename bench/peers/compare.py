@@ -111,8 +111,9 @@ def main():
     lnet = os.path.join(out, "net.lnet")
     run([sddpgc, "compile", weights, bias, "-o", lnet, "-q"])
     episodes = os.path.join(out, "episodes.csv")
-    run([nav, "--world", world, "--generate", "all", "--count", str(max(10, -(-a.inferences // 350))), "--seed", str(a.seed),
-         "--episodes", episodes, "-q"])
+    per_world = max(10, -(-a.inferences // 350))  # 4 worlds x ~100 states, with a margin
+    run([nav, "--world", world, "--generate", "all", "--count", str(per_world), "--seed",
+         str(a.seed), "--episodes", episodes, "-q"])
     states_path = os.path.join(out, "states.csv")
     run([nav, "--world", world, "--episodes", episodes, "--backend", "float", "--checkpoint",
          weights, bias, "--out", os.path.join(out, "nav"), "--record-states", states_path, "-q"])
