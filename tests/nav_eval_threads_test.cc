@@ -75,7 +75,7 @@ TEST(NavEvalThreadsTest, TwoThreadsGiveTheSerialEpisodesByteForByte) {
   EXPECT_EQ(Slurp(dir + "/two/routes.svg"), Slurp(dir + "/serial/routes.svg"));
 }
 
-TEST(NavEvalThreadsTest, RecordStatesNeedsOneThread) {
+TEST(NavEvalThreadsTest, RecordStatesAndHtmlNeedOneThread) {
   const std::string world = ReferencePath("training_worlds.world");
   if (!fs::exists(world)) GTEST_SKIP() << "reference data not found at " << world;
   const std::string dir = sddpg::testing::TestTempDir();
@@ -89,6 +89,14 @@ TEST(NavEvalThreadsTest, RecordStatesNeedsOneThread) {
   EXPECT_NE(Slurp(dir + "/log").find("--record-states needs --threads 1"), std::string::npos)
       << Slurp(dir + "/log");
   EXPECT_FALSE(fs::exists(dir + "/s.csv"));
+  // The HTML page records inferences step by step in the serial order.
+  EXPECT_NE(RunNavEval("--world " + world + " --episodes " + dir + "/e.csv --model " + dir +
+                           "/net.lnet --out " + dir + "/o --threads 2 --html " + dir + "/r.html",
+                       dir + "/log"),
+            0);
+  EXPECT_NE(Slurp(dir + "/log").find("--html needs --threads 1"), std::string::npos)
+      << Slurp(dir + "/log");
+  EXPECT_FALSE(fs::exists(dir + "/r.html"));
 }
 
 }  // namespace
