@@ -9,6 +9,6 @@ sddpg_add_tool(sddpgc SOURCES sddpgc_main.cc
 set_target_properties(sddpgc PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/compiler)
 
 sddpg_add_tool(loihi-emu SOURCES loihi_emu_main.cc
-               DEPS sddpg_loihi::runtime sddpg_loihi::fidelity sddpg_loihi::formats CLI11::CLI11
-                    nlohmann_json::nlohmann_json)
+               DEPS sddpg_loihi::runtime sddpg_loihi::runtime_cli sddpg_loihi::fidelity
+                    sddpg_loihi::formats CLI11::CLI11 nlohmann_json::nlohmann_json)
 set_target_properties(loihi-emu PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/runtime)

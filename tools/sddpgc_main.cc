@@ -17,6 +17,7 @@
 #include "sddpg/formats/checkpoint.h"
 #include "sddpg/formats/export_nir_cli.h"
 #include "sddpg/formats/lnet.h"
+#include "sddpg/loihi_model/energy_profile.h"
 
 namespace {
 
@@ -186,6 +187,18 @@ int main(int argc, char** argv) {
                    "Most chips the program may use (Kapoho Bay has 2)")
       ->check(CLI::Range(1, 65535))
       ->capture_default_str();
+  // --board: the preset's chip count becomes --chips.
+  compile
+      ->add_option_function<std::string>(
+          "--board",
+          [&compile_args](const std::string& name) {
+            const auto board = sddpg::loihi::FindBoardProfile(name);
+            if (!board.ok()) throw CLI::ValidationError("--board", board.status().message());
+            compile_args.options.max_chips = (*board)->chips;
+          },
+          "Place on a board preset instead of --chips: kapoho_bay (2 chips) or nahuku32 "
+          "(32 chips); programs larger than a chip continue on the next chip")
+      ->excludes("--chips");
   compile->add_option("--report", compile_args.report_path,
                       "Also write the resource report as JSON to this file");
   compile->add_flag("-q,--quiet", compile_args.quiet, "Print nothing on success");
@@ -276,6 +289,13 @@ int main(int argc, char** argv) {
       ->add_option("--limit", verify_args.options.max_inferences,
                    "Use at most this many states (0: all)")
       ->check(CLI::NonNegativeNumber);
+  verify
+      ->add_option("--threads", verify_args.options.threads,
+                   "Run inferences on this many threads (each its own emulator and float "
+                   "executors); the input spikes are drawn and the results summed in order, so "
+                   "the report is identical for every value (needs --reset staggered or epoch)")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
   verify->add_option("--worst", verify_args.options.worst, "Worst inferences to list")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();

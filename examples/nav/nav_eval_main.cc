@@ -7,12 +7,14 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "parallel_episodes.h"
 #include "sddpg/base/file_util.h"
 #include "sddpg/formats/checkpoint.h"
 #include "sddpg/formats/lnet.h"
@@ -54,6 +56,7 @@ struct Args {
   std::string generate;  // env1..env4, all, or 1..4
   int count = 50;
   bool quiet = false;
+  int threads = 1;  // --threads: episodes in parallel, results identical
 };
 
 StatusOr<std::vector<int>> ParseEnvList(const std::string& text) {
@@ -160,27 +163,12 @@ struct NavHtml {
   }
 };
 
-Status Evaluate(const Args& args) {
-  ASSIGN_OR_RETURN(const nav::BackendKind kind, nav::ParseBackendName(args.backend));
-  if (args.episodes.empty()) return sddpg::InvalidArgumentError("--episodes is required");
-  if (args.out.empty()) return sddpg::InvalidArgumentError("--out DIR is required");
-  if (args.max_steps < 1) {
-    return sddpg::InvalidArgumentError("--max-steps must be >= 1, got " +
-                                       std::to_string(args.max_steps));
-  }
-  ASSIGN_OR_RETURN(const sim::World world, sim::ReadWorldFile(args.world));
-  ASSIGN_OR_RETURN(const std::vector<sim::EpisodeSpec> episodes,
-                   sim::ReadEpisodesCsv(args.episodes));
-
-  nav::BackendOptions options;
-  options.seed = args.seed;
-  options.action_noise = args.action_noise;
-  options.energy_profile = args.energy_profile;
-  if (!args.html.empty() && kind != nav::BackendKind::kEmulator) {
-    return sddpg::InvalidArgumentError(
-        "--html reports the emulated chip: it needs --backend emulator");
-  }
-  ASSIGN_OR_RETURN(const NavHtml html, NavHtml::Start(args, &options));
+// One controller with its own backend (and, for the emulator, its own
+// engine): one per --threads thread.
+StatusOr<std::unique_ptr<nav::SanNavController>> MakeController(const Args& args,
+                                                                nav::BackendKind kind,
+                                                                const nav::BackendOptions& options,
+                                                                bool* energy_modelled) {
   std::unique_ptr<nav::ActorBackend> backend;
   if (kind == nav::BackendKind::kEmulator) {
     if (args.model.empty()) {
@@ -215,9 +203,54 @@ Status Evaluate(const Args& args) {
     }
     ASSIGN_OR_RETURN(backend, nav::MakeFloatBackend(std::get<ir::SanModel>(actor), options));
   }
-  const bool energy_modelled = backend->models_energy();
-  nav::SanNavController controller;
-  RETURN_IF_ERROR(controller.configure(std::move(backend)));
+  *energy_modelled = backend->models_energy();
+  auto controller = std::make_unique<nav::SanNavController>();
+  RETURN_IF_ERROR(controller->configure(std::move(backend)));
+  return controller;
+}
+
+Status Evaluate(const Args& args) {
+  ASSIGN_OR_RETURN(const nav::BackendKind kind, nav::ParseBackendName(args.backend));
+  if (args.episodes.empty()) return sddpg::InvalidArgumentError("--episodes is required");
+  if (args.out.empty()) return sddpg::InvalidArgumentError("--out DIR is required");
+  if (args.max_steps < 1) {
+    return sddpg::InvalidArgumentError("--max-steps must be >= 1, got " +
+                                       std::to_string(args.max_steps));
+  }
+  ASSIGN_OR_RETURN(const sim::World world, sim::ReadWorldFile(args.world));
+  ASSIGN_OR_RETURN(const std::vector<sim::EpisodeSpec> episodes,
+                   sim::ReadEpisodesCsv(args.episodes));
+
+  if (args.threads < 1) {
+    return sddpg::InvalidArgumentError("--threads must be >= 1, got " +
+                                       std::to_string(args.threads));
+  }
+  if (args.threads > 1 && !args.record_states.empty()) {
+    return sddpg::InvalidArgumentError(
+        "--record-states needs --threads 1 (states are recorded "
+        "in the order the serial run visits them)");
+  }
+  if (args.threads > 1 && !args.html.empty()) {
+    return sddpg::InvalidArgumentError(
+        "--html needs --threads 1 (the page records the inferences step by step in the order "
+        "the serial run makes them)");
+  }
+  nav::BackendOptions options;
+  options.seed = args.seed;
+  options.action_noise = args.action_noise;
+  options.energy_profile = args.energy_profile;
+  if (!args.html.empty() && kind != nav::BackendKind::kEmulator) {
+    return sddpg::InvalidArgumentError(
+        "--html reports the emulated chip: it needs --backend emulator");
+  }
+  ASSIGN_OR_RETURN(const NavHtml html, NavHtml::Start(args, &options));
+  bool energy_modelled = false;
+  std::vector<std::unique_ptr<nav::SanNavController>> controllers;
+  for (int t = 0; t < args.threads; ++t) {
+    ASSIGN_OR_RETURN(auto made, MakeController(args, kind, options, &energy_modelled));
+    controllers.push_back(std::move(made));
+  }
+  nav::SanNavController& controller = *controllers[0];
 
   sim::SimConfig sim_config;
   sim_config.lidar.noise_sd_m = args.lidar_noise;
@@ -238,7 +271,14 @@ Status Evaluate(const Args& args) {
   std::vector<sim::EpisodeResult> results;
   results.reserve(episodes.size());
   const auto t0 = std::chrono::steady_clock::now();
-  for (std::size_t n = 0; n < episodes.size(); ++n) {
+  if (args.threads > 1) {
+    ASSIGN_OR_RETURN(results, nav::RunEpisodesInParallel(
+                                  sim, episodes, controllers, args.seed, [&](int done, int total) {
+                                    if (tty) std::fprintf(stderr, "\r%d/%d episodes", done, total);
+                                    if (tty && done == total) std::fputc('\n', stderr);
+                                  }));
+  }
+  for (std::size_t n = results.size(); args.threads == 1 && n < episodes.size(); ++n) {
     ASSIGN_OR_RETURN(sim::EpisodeResult r,
                      sim.RunEpisode(episodes[n], controller,
                                     sim::EpisodeSeed(args.seed, static_cast<int>(n)), states_ptr));
@@ -370,6 +410,12 @@ int main(int argc, char** argv) {
   app.add_option("--env", env, "Environment for --generate-episodes: 1..4 or all");
   gen->excludes(gen_n);
   app.add_flag("-q,--quiet", args.quiet, "Print nothing on success");
+  app.add_option("--threads", args.threads,
+                 "Run episodes on this many threads, one controller (and emulator) each; every "
+                 "episode is seeded from --seed and its index, so the outputs are identical to "
+                 "--threads 1 (not with --record-states or --html)")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
   try {
     app.parse(argc, argv);
     if (generate_n > 0) {
