@@ -22,20 +22,30 @@ set(SDDPG_REFERENCE_DIR "${SDDPG_SHARED_REFERENCE_DIR}/sddpg"
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
+# SDDPG_RUNTIME_ONLY: only base, loihi_model, ir, lnet_io, traces_io, x86_host
+# and runtime with their tests, none of which needs HDF5, libzip, Eigen or
+# pickle code: the arm64 cross build (cmake/toolchain-aarch64.cmake,
+# docs/RELIABILITY.md "arm64") and any embedded target like it.
+option(SDDPG_RUNTIME_ONLY "Build only the runtime and the libraries below it, with their tests" OFF)
+
 # Every dependency is a Debian 12 package (see scripts/setup); nothing is vendored.
-find_package(FlatBuffers 2.0 REQUIRED CONFIG)
-# libzip through pkg-config: Debian's libzip CMake config names the zipcmp/
-# zipmerge/ziptool programs, which live in other packages and break find_package.
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET GLOBAL libzip)
-find_package(Eigen3 3.4 REQUIRED NO_MODULE)
-find_package(CLI11 2.1 REQUIRED CONFIG)
-find_package(nlohmann_json 3.11 REQUIRED CONFIG)
-find_package(tinyxml2 REQUIRED CONFIG)
-find_package(HDF5 1.10 REQUIRED COMPONENTS C)
-find_package(hwy REQUIRED CONFIG)
-if(NOT TARGET flatbuffers::flatc)
-  message(FATAL_ERROR "flatc not found: install the Debian package flatbuffers-compiler")
+if(SDDPG_RUNTIME_ONLY)
+  include(cmake/runtime_only_deps.cmake)
+else()
+  find_package(FlatBuffers 2.0 REQUIRED CONFIG)
+  # libzip through pkg-config: Debian's libzip CMake config names the zipcmp/
+  # zipmerge/ziptool programs, which live in other packages and break find_package.
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET GLOBAL libzip)
+  find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+  find_package(CLI11 2.1 REQUIRED CONFIG)
+  find_package(nlohmann_json 3.11 REQUIRED CONFIG)
+  find_package(tinyxml2 REQUIRED CONFIG)
+  find_package(HDF5 1.10 REQUIRED COMPONENTS C)
+  find_package(hwy REQUIRED CONFIG)
+  if(NOT TARGET flatbuffers::flatc)
+    message(FATAL_ERROR "flatc not found: install the Debian package flatbuffers-compiler")
+  endif()
 endif()
 
 if(SANITIZE)
@@ -90,6 +100,13 @@ add_subdirectory(ir)
 add_subdirectory(formats)
 add_subdirectory(x86_host)
 add_subdirectory(runtime)
+if(SDDPG_RUNTIME_ONLY)
+  if(SDDPG_BUILD_TESTS)
+    enable_testing()
+    add_subdirectory(tests)
+  endif()
+  return()
+endif()
 add_subdirectory(compiler)
 add_subdirectory(fidelity)
 add_subdirectory(converter)

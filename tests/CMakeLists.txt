@@ -1,4 +1,14 @@
-find_package(GTest REQUIRED)
+# SDDPG_GTEST_SOURCE_DIR (the arm64 cross build sets it: the host's
+# libgtest.a is x86-64) builds GoogleTest from source, here Debian's
+# /usr/src/googletest, instead of using the installed libraries.
+set(SDDPG_GTEST_SOURCE_DIR "" CACHE PATH "Build GoogleTest from these sources (e.g. /usr/src/googletest)")
+if(SDDPG_GTEST_SOURCE_DIR)
+  set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
+  set(BUILD_GMOCK OFF CACHE BOOL "" FORCE)
+  add_subdirectory(${SDDPG_GTEST_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/googletest EXCLUDE_FROM_ALL)
+else()
+  find_package(GTest REQUIRED)
+endif()
 include(GoogleTest)
 
 # sddpg_add_test(name SOURCES ... DEPS ... [LABELS ...])
@@ -24,7 +34,47 @@ function(sddpg_add_test name)
 endfunction()
 file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
 
+# The tests of the libraries without HDF5, libzip or pickle code, linked
+# against those libraries alone: they are also the suite of the runtime-only
+# (arm64) build, which stops after them.
 sddpg_add_test(status_test SOURCES status_test.cc file_util_test.cc reference_data_test.cc DEPS sddpg_loihi::base)
+sddpg_add_test(loihi_model_test SOURCES loihi_arithmetic_test.cc synapse_memory_test.cc
+               energy_profile_test.cc DEPS sddpg_loihi::loihi_model)
+# Every row of ../shared/reference/golden (nengo-loihi and Lava models).
+sddpg_add_test(golden_vectors_test SOURCES golden_vectors_test.cc DEPS sddpg_loihi::loihi_model)
+sddpg_add_test(lnet_test SOURCES lnet_test.cc DEPS sddpg_loihi::lnet_io)
+sddpg_add_test(traces_test SOURCES traces_test.cc DEPS sddpg_loihi::traces_io)
+sddpg_add_test(x86_host_test SOURCES x86_host_test.cc host_model_test.cc DEPS sddpg_loihi::x86_host)
+sddpg_add_test(engine_test SOURCES engine_test.cc energy_report_test.cc alloc_counter.cc DEPS sddpg_loihi::runtime)
+sddpg_add_test(timing_model_test SOURCES timing_model_test.cc alloc_counter.cc DEPS sddpg_loihi::runtime)
+# These tests replace the global operator new to count allocations; GCC 12
+# then flags the library's own new/delete pairs as mismatched (a false
+# positive: both sides are the replaced functions).
+target_compile_options(engine_test PRIVATE -Wno-mismatched-new-delete)
+target_compile_options(timing_model_test PRIVATE -Wno-mismatched-new-delete)
+# `loihi-emu run`'s inference loop on the runtime alone (no CLI11, no file
+# reader but lnet and CSV): tests/arm64_identical_test.sh compares its arm64
+# outputs byte for byte with the x86 loihi-emu's.
+add_executable(runtime_replay runtime_replay.cc)
+target_compile_options(runtime_replay PRIVATE ${SDDPG_WARNINGS})
+target_link_libraries(runtime_replay PRIVATE sddpg_loihi::runtime sddpg_loihi::lnet_io
+                                             sddpg_loihi::traces_io)
+if(SDDPG_RUNTIME_ONLY)
+  # The x86 build to compare with (SDDPG_X86_BUILD_DIR: its sddpgc, nav-eval
+  # and loihi-emu make the inputs and the expected outputs); the replay runs
+  # through CMAKE_CROSSCOMPILING_EMULATOR (qemu-aarch64) when cross-compiling.
+  set(SDDPG_X86_BUILD_DIR "" CACHE PATH "A native build of the whole project, for arm64_identical")
+  if(SDDPG_X86_BUILD_DIR)
+    add_test(NAME arm64_identical
+             COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/arm64_identical_test.sh ${SDDPG_X86_BUILD_DIR}
+                     ${CMAKE_CURRENT_BINARY_DIR}/arm64_identical ${CMAKE_CROSSCOMPILING_EMULATOR}
+                     $<TARGET_FILE:runtime_replay>)
+    set_tests_properties(arm64_identical PROPERTIES LABELS unit TIMEOUT 900 SKIP_RETURN_CODE 77
+                         ENVIRONMENT "SDDPG_REFERENCE_DIR=${SDDPG_REFERENCE_DIR}")
+  endif()
+  return()
+endif()
+
 sddpg_add_test(pickle_test SOURCES pickle_test.cc pickle_numpy_test.cc pickle_torch_test.cc
                DEPS sddpg_loihi::formats)
 # In CI (CI=true) a missing reference directory fails the run, naming the
@@ -39,8 +89,6 @@ set_tests_properties(reference_missing_fails_in_ci shared_reference_missing_fail
                      PROPERTIES LABELS unit TIMEOUT 60)
 sddpg_add_test(checkpoint_test SOURCES sddpg_checkpoint_test.cc torch_pt_test.cc san_model_test.cc
                DEPS sddpg_loihi::formats PkgConfig::LIBZIP)
-sddpg_add_test(lnet_test SOURCES lnet_test.cc DEPS sddpg_loihi::formats)
-sddpg_add_test(traces_test SOURCES traces_test.cc DEPS sddpg_loihi::formats)
 sddpg_add_test(float_reference_test SOURCES float_reference_test.cc DEPS sddpg_loihi::fidelity sddpg_loihi::formats)
 
 # The installed package works for an out-of-tree CMake project. Only
@@ -54,6 +102,14 @@ if(NOT SANITIZE AND NOT FUZZ)
   set_tests_properties(install_consumer PROPERTIES LABELS "install" TIMEOUT 300)
 endif()
 
+# runtime_replay (the arm64 build's stand-in for `loihi-emu run`) writes the
+# same bytes as loihi-emu natively, so that arm64_identical compares like with like.
+add_test(NAME runtime_replay_matches_loihi_emu
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/arm64_identical_test.sh ${CMAKE_BINARY_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/runtime_replay_matches $<TARGET_FILE:runtime_replay>)
+set_tests_properties(runtime_replay_matches_loihi_emu PROPERTIES LABELS unit TIMEOUT 300
+                     SKIP_RETURN_CODE 77 ENVIRONMENT "SDDPG_REFERENCE_DIR=${SDDPG_REFERENCE_DIR}")
+
 # The folder graph of docs/ARCHITECTURE.md, declared in tests/layering.txt.
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_test(NAME layering COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/check_layering.py
@@ -64,32 +120,18 @@ sddpg_add_test(sddpgc_cli_test SOURCES sddpgc_cli_test.cc DEPS sddpg_loihi::base
 target_compile_definitions(sddpgc_cli_test PRIVATE SDDPGC_PATH="$<TARGET_FILE:sddpgc>")
 add_dependencies(sddpgc_cli_test sddpgc)
 
-sddpg_add_test(loihi_model_test SOURCES loihi_arithmetic_test.cc synapse_memory_test.cc
-               energy_profile_test.cc DEPS sddpg_loihi::loihi_model)
-# Every row of ../shared/reference/golden (nengo-loihi and Lava models).
-sddpg_add_test(golden_vectors_test SOURCES golden_vectors_test.cc DEPS sddpg_loihi::loihi_model)
-
 sddpg_add_test(compiler_test SOURCES compiler_test.cc DEPS sddpg_loihi::compiler sddpg_loihi::formats)
-
-sddpg_add_test(engine_test SOURCES engine_test.cc energy_report_test.cc alloc_counter.cc DEPS sddpg_loihi::fidelity sddpg_loihi::formats)
-
-sddpg_add_test(x86_host_test SOURCES x86_host_test.cc host_model_test.cc DEPS sddpg_loihi::x86_host)
 
 sddpg_add_test(controller_test SOURCES controller_test.cc alloc_counter.cc
                DEPS sddpg_loihi::fidelity sddpg_loihi::formats sddpg_loihi::compiler sddpg_loihi::formats)
-# These tests replace the global operator new to count allocations; GCC 12
-# then flags the library's own new/delete pairs as mismatched (a false
-# positive: both sides are the replaced functions).
+# Counts allocations too (see engine_test above).
 target_compile_options(controller_test PRIVATE -Wno-mismatched-new-delete)
-target_compile_options(engine_test PRIVATE -Wno-mismatched-new-delete)
 
 sddpg_add_test(fidelity_test SOURCES fidelity_test.cc
                DEPS sddpg_loihi::fidelity sddpg_loihi::formats sddpg_loihi::compiler sddpg_loihi::formats sddpg_loihi::x86_host)
 sddpg_add_test(fidelity_slow_test SOURCES fidelity_test.cc
                DEPS sddpg_loihi::fidelity sddpg_loihi::formats sddpg_loihi::compiler sddpg_loihi::formats sddpg_loihi::x86_host LABELS slow)
 target_compile_definitions(fidelity_slow_test PRIVATE SDDPG_FIDELITY_SLOW=1)
-sddpg_add_test(timing_model_test SOURCES timing_model_test.cc alloc_counter.cc DEPS sddpg_loihi::fidelity sddpg_loihi::formats)
-target_compile_options(timing_model_test PRIVATE -Wno-mismatched-new-delete)
 
 sddpg_add_test(loihi_emu_cli_test SOURCES loihi_emu_cli_test.cc
                DEPS sddpg_loihi::fidelity sddpg_loihi::formats sddpg_loihi::compiler sddpg_loihi::formats nlohmann_json::nlohmann_json)
