@@ -48,6 +48,14 @@ else()
   endif()
 endif()
 
+# No fused multiply-add contraction: GCC contracts a * b + c into one FMA by
+# default wherever the target has it (every arm64, x86-64 only in the
+# x86-64-v4 clones), which rounds once instead of twice and changes the last
+# bit of the energy and wheel-speed doubles. Off, every architecture and
+# every SIMD clone gives the same bits (tests/arm64_identical_test.sh).
+add_compile_options($<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-ffp-contract=off>
+                    $<$<COMPILE_LANG_AND_ID:C,GNU,Clang>:-ffp-contract=off>)
+
 if(SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)

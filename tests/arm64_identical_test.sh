@@ -49,7 +49,7 @@ cd "$work"
 "$nav" --world "$ref/training_worlds.world" --generate all --count 2 --seed 7 \
   --episodes episodes.csv -q
 "$nav" --world "$ref/training_worlds.world" --episodes episodes.csv --backend emulator \
-  --model own.lnet --seed 3 --record-states recorded.csv -q
+  --model own.lnet --seed 3 --out nav --record-states recorded.csv -q
 head -n 301 recorded.csv >states.csv
 # Explicit spikes: 40 inferences x T = 5 steps x 24 inputs, a fixed LCG.
 awk 'BEGIN {
