@@ -6,6 +6,8 @@ if(SDDPG_GTEST_SOURCE_DIR)
   set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
   set(BUILD_GMOCK OFF CACHE BOOL "" FORCE)
   add_subdirectory(${SDDPG_GTEST_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/googletest EXCLUDE_FROM_ALL)
+  # GCC 12 bug 105329 (see SDDPG_WARNINGS) in gtest.cc itself.
+  target_compile_options(gtest PRIVATE $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_LESS:$<CXX_COMPILER_VERSION>,13>>:-Wno-restrict>)
 else()
   find_package(GTest REQUIRED)
 endif()
