@@ -22,32 +22,50 @@ set(SDDPG_REFERENCE_DIR "${SDDPG_SHARED_REFERENCE_DIR}/sddpg"
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
+# SDDPG_RUNTIME_ONLY: only base, loihi_model, ir, lnet_io, traces_io, x86_host
+# and runtime with their tests, none of which needs HDF5, libzip, Eigen or
+# pickle code: the arm64 cross build (cmake/toolchain-aarch64.cmake,
+# docs/RELIABILITY.md "arm64") and any embedded target like it.
+option(SDDPG_RUNTIME_ONLY "Build only the runtime and the libraries below it, with their tests" OFF)
+
 # Every dependency is a Debian 12 package (see scripts/setup); nothing is vendored.
-find_package(FlatBuffers 2.0 REQUIRED CONFIG)
-# libzip through pkg-config: Debian's libzip CMake config names the zipcmp/
-# zipmerge/ziptool programs, which live in other packages and break find_package.
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET GLOBAL libzip)
-find_package(Eigen3 3.4 REQUIRED NO_MODULE)
-find_package(CLI11 2.1 REQUIRED CONFIG)
-find_package(nlohmann_json 3.11 REQUIRED CONFIG)
-find_package(tinyxml2 REQUIRED CONFIG)
-find_package(HDF5 1.10 REQUIRED COMPONENTS C)
-find_package(hwy REQUIRED CONFIG)
-# Open MPI (Debian libopenmpi-dev) is optional: without it the tools run
-# threads only. -DSDDPG_WITH_MPI=OFF builds without it even when installed.
-option(SDDPG_WITH_MPI "Build the MPI distribution context when MPI is found" ON)
-set(SDDPG_HAVE_MPI OFF)
-if(SDDPG_WITH_MPI)
-  find_package(MPI COMPONENTS CXX QUIET)
-  if(MPI_CXX_FOUND)
-    set(SDDPG_HAVE_MPI ON)
+if(SDDPG_RUNTIME_ONLY)
+  include(cmake/runtime_only_deps.cmake)
+else()
+  find_package(FlatBuffers 2.0 REQUIRED CONFIG)
+  # libzip through pkg-config: Debian's libzip CMake config names the zipcmp/
+  # zipmerge/ziptool programs, which live in other packages and break find_package.
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET GLOBAL libzip)
+  find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+  find_package(CLI11 2.1 REQUIRED CONFIG)
+  find_package(nlohmann_json 3.11 REQUIRED CONFIG)
+  find_package(tinyxml2 REQUIRED CONFIG)
+  find_package(HDF5 1.10 REQUIRED COMPONENTS C)
+  find_package(hwy REQUIRED CONFIG)
+  # Open MPI (Debian libopenmpi-dev) is optional: without it the tools run
+  # threads only. -DSDDPG_WITH_MPI=OFF builds without it even when installed.
+  option(SDDPG_WITH_MPI "Build the MPI distribution context when MPI is found" ON)
+  set(SDDPG_HAVE_MPI OFF)
+  if(SDDPG_WITH_MPI)
+    find_package(MPI COMPONENTS CXX QUIET)
+    if(MPI_CXX_FOUND)
+      set(SDDPG_HAVE_MPI ON)
+    endif()
+  endif()
+  message(STATUS "sddpg: MPI distribution ${SDDPG_HAVE_MPI}")
+  if(NOT TARGET flatbuffers::flatc)
+    message(FATAL_ERROR "flatc not found: install the Debian package flatbuffers-compiler")
   endif()
 endif()
-message(STATUS "sddpg: MPI distribution ${SDDPG_HAVE_MPI}")
-if(NOT TARGET flatbuffers::flatc)
-  message(FATAL_ERROR "flatc not found: install the Debian package flatbuffers-compiler")
-endif()
+
+# No fused multiply-add contraction: GCC contracts a * b + c into one FMA by
+# default wherever the target has it (every arm64, x86-64 only in the
+# x86-64-v4 clones), which rounds once instead of twice and changes the last
+# bit of the energy and wheel-speed doubles. Off, every architecture and
+# every SIMD clone gives the same bits (tests/arm64_identical_test.sh).
+add_compile_options($<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-ffp-contract=off>
+                    $<$<COMPILE_LANG_AND_ID:C,GNU,Clang>:-ffp-contract=off>)
 
 if(SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
@@ -101,6 +119,13 @@ add_subdirectory(ir)
 add_subdirectory(formats)
 add_subdirectory(x86_host)
 add_subdirectory(runtime)
+if(SDDPG_RUNTIME_ONLY)
+  if(SDDPG_BUILD_TESTS)
+    enable_testing()
+    add_subdirectory(tests)
+  endif()
+  return()
+endif()
 add_subdirectory(compiler)
 add_subdirectory(fidelity)
 add_subdirectory(converter)

@@ -38,7 +38,11 @@ target_include_directories(sddpg_runtime PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 
 # `loihi-emu run`'s threads/ranks setup and `loihi-emu synthetic`. Not
 # installed (it may link MPI): the exported package stays free of an MPI
-# dependency.
+# dependency. Not in the runtime-only build (it needs CLI11, and loihi-emu
+# is not built there).
+if(SDDPG_RUNTIME_ONLY)
+  return()
+endif()
 add_library(sddpg_runtime_cli STATIC emu_scale_cli.cc synthetic_cli.cc)
 add_library(sddpg_loihi::runtime_cli ALIAS sddpg_runtime_cli)
 target_compile_options(sddpg_runtime_cli PRIVATE ${SDDPG_WARNINGS})
