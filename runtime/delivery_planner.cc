@@ -19,7 +19,6 @@
 
 namespace sddpg::runtime {
 
-using engine_internal::Cat;
 using engine_internal::kMaxRowWidthPerSynapse;
 using engine_internal::kNoGroup;
 using engine_internal::kQUnitShift;

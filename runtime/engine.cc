@@ -15,7 +15,6 @@
 
 namespace sddpg::runtime {
 
-using engine_internal::Cat;
 using engine_internal::CoreSlice;
 
 StatusOr<Engine> Engine::Create(const ir::Program& program, const EngineOptions& options) {

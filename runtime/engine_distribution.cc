@@ -16,7 +16,6 @@
 
 namespace sddpg::runtime {
 
-using engine_internal::Cat;
 using engine_internal::Command;
 using engine_internal::Idx;
 using engine_internal::WorkerState;

@@ -16,6 +16,7 @@
 
 #include "kernels/block_add.h"
 #include "sddpg/base/status.h"
+#include "sddpg/base/text_format.h"
 #include "sddpg/formats/lnet.h"
 #include "sddpg/loihi_model/arithmetic.h"
 #include "sddpg/runtime/counters.h"
@@ -24,13 +25,6 @@
 
 namespace sddpg::runtime {
 namespace engine_internal {
-
-template <typename... Args>
-std::string Cat(const Args&... args) {
-  std::ostringstream os;
-  (os << ... << args);
-  return os.str();
-}
 
 constexpr std::size_t Idx(Counter c) { return static_cast<std::size_t>(c); }
 
@@ -265,13 +259,11 @@ struct Engine::Impl {
   Status QueueHost(std::uint32_t core_id, std::uint32_t axon, const char* what) {
     const CoreSlice* core = FindCore(core_id);
     if (core == nullptr) {
-      return InvalidArgumentError(
-          engine_internal::Cat(what, ": core ", core_id, " does not exist"));
+      return InvalidArgumentError(Cat(what, ": core ", core_id, " does not exist"));
     }
     if (axon >= core->num_axons) {
-      return InvalidArgumentError(engine_internal::Cat(what, ": axon ", axon, " >= core ", core_id,
-                                                       "'s num_input_axons (", core->num_axons,
-                                                       ")"));
+      return InvalidArgumentError(Cat(what, ": axon ", axon, " >= core ", core_id,
+                                      "'s num_input_axons (", core->num_axons, ")"));
     }
     if (host_size >= host.size()) return HostFull(1);
     host[host_size++] = core->axon_begin + axon;
@@ -280,9 +272,9 @@ struct Engine::Impl {
   }
 
   Status HostFull(std::size_t wanted) const {
-    return ResourceExhaustedError(engine_internal::Cat(
-        "host spikes for step ", step + 1, ": ", host_size, " + ", wanted, " exceeded max (",
-        host.size(), ") per step. Raise EngineOptions.max_host_spikes_per_step."));
+    return ResourceExhaustedError(Cat("host spikes for step ", step + 1, ": ", host_size, " + ",
+                                      wanted, " exceeded max (", host.size(),
+                                      ") per step. Raise EngineOptions.max_host_spikes_per_step."));
   }
 
   // The delivery planner (delivery_planner.cc): validates `program` and
