@@ -104,6 +104,13 @@ int main(int argc, char** argv) {
     if (cycle) {
       sddpg::runtime::TimingOptions t;
       t.profile = sddpg::loihi::kSanafeProfile;
+      // Kapoho Bay holds 2 chips; the 8-chip program is timed on a Nahuku 32
+      // board (the timing model refuses a board smaller than the program).
+      if (program->geometry && program->geometry->num_chips > 2) {
+        auto board = sddpg::loihi::FindBoardProfile("nahuku32");
+        if (!board.ok()) return Fail(board.status().message());
+        t.board = **board;
+      }
       auto created = sddpg::runtime::TimingModel::Create(*program, t);
       if (!created.ok()) return Fail(created.status().message());
       timing = std::make_unique<sddpg::runtime::TimingModel>(std::move(*created));
