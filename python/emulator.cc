@@ -287,18 +287,11 @@ class Emulator {
     if (counts_.size() == 2) {
       act.command = wheel_decoder_.Decode(counts_, static_cast<int>(plan_->timesteps()));
     }
-    loihi::Picojoules chip_energy{0};
-    const auto after = engine_->counters();
-    for (std::size_t c = 0; c < after.size(); ++c) {
-      runtime::CoreCounters delta = after[c];
-      for (std::size_t k = 0; k < runtime::kNumCounters; ++k) {
-        delta.value[k] -= counters_before_[c].value[k];
-      }
-      chip_energy = chip_energy + runtime::ComputeCoreEnergy(delta, *profile_, *board_).total_pj();
-      act.synaptic_ops += delta[runtime::Counter::kSynapticOps];
-      act.spikes += delta[runtime::Counter::kSpikesOut];
-    }
-    act.chip_energy_uj = runtime::ToMicrojoules(chip_energy);
+    const runtime::CounterInterval interval =
+        runtime::ComputeIntervalEnergy(counters_before_, engine_->counters(), *profile_, *board_);
+    act.synaptic_ops = interval.synaptic_ops;
+    act.spikes = interval.spikes;
+    act.chip_energy_uj = runtime::ToMicrojoules(interval.energy);
     act.chip_time_us = sample_chip_us;
     const x86_host::HostCost host = x86_host::HostCostPerInference(*host_, sample_work, 1);
     act.host_energy_uj = host.energy_uj;

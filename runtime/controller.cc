@@ -151,16 +151,11 @@ ControllerStatus Controller::ActOnSpikes(std::span<const std::uint8_t> spikes, A
   result->counts[0] = s.counts[0];
   result->counts[1] = s.counts[1];
   result->command = s.decoder.Decode(s.counts, static_cast<int>(s.plan.timesteps()));
-  loihi::Picojoules chip_energy{0};
-  const auto after = s.engine.counters();
-  for (std::size_t c = 0; c < after.size(); ++c) {
-    CoreCounters delta = after[c];
-    for (std::size_t k = 0; k < kNumCounters; ++k) delta.value[k] -= s.before[c].value[k];
-    chip_energy = chip_energy + ComputeCoreEnergy(delta, *s.profile, *s.board).total_pj();
-    result->synaptic_ops += delta[Counter::kSynapticOps];
-    result->spikes += delta[Counter::kSpikesOut];
-  }
-  result->chip_energy_uj = ToMicrojoules(chip_energy);
+  const CounterInterval interval =
+      ComputeIntervalEnergy(s.before, s.engine.counters(), *s.profile, *s.board);
+  result->synaptic_ops = interval.synaptic_ops;
+  result->spikes = interval.spikes;
+  result->chip_energy_uj = ToMicrojoules(interval.energy);
   if (s.timing)
     result->chip_time_us = (s.timing->totals().latency_ns.value - chip_ns_before) * 1e-3;
   const x86_host::HostCost host = x86_host::HostCostPerInference(*s.host, work, 1);

@@ -83,4 +83,19 @@ std::string FormatEnergyReport(const EnergyReport& r) {
   return out;
 }
 
+CounterInterval ComputeIntervalEnergy(std::span<const CoreCounters> before,
+                                      std::span<const CoreCounters> after,
+                                      const loihi::EnergyProfile& profile,
+                                      const loihi::BoardProfile& board) {
+  CounterInterval interval;
+  for (std::size_t c = 0; c < after.size(); ++c) {
+    CoreCounters delta = after[c];
+    for (std::size_t k = 0; k < kNumCounters; ++k) delta.value[k] -= before[c].value[k];
+    interval.energy = interval.energy + ComputeCoreEnergy(delta, profile, board).total_pj();
+    interval.synaptic_ops += delta[Counter::kSynapticOps];
+    interval.spikes += delta[Counter::kSpikesOut];
+  }
+  return interval;
+}
+
 }  // namespace sddpg::runtime

@@ -73,6 +73,20 @@ EnergyReport ComputeEnergyReport(std::span<const CoreCounters> counters,
 EnergyBreakdown ComputeCoreEnergy(const CoreCounters& counters, const loihi::EnergyProfile& profile,
                                   const loihi::BoardProfile& board);
 
+// What happened on the chip between two snapshots of the per-core counters
+// (Engine::counters() before and after an inference): the dynamic energy of
+// the events in between and their synaptic ops and spikes, as ActResult
+// reports them per inference. The two spans have one entry per core.
+struct CounterInterval {
+  loihi::Picojoules energy{0};
+  std::uint64_t synaptic_ops = 0;
+  std::uint64_t spikes = 0;
+};
+CounterInterval ComputeIntervalEnergy(std::span<const CoreCounters> before,
+                                      std::span<const CoreCounters> after,
+                                      const loihi::EnergyProfile& profile,
+                                      const loihi::BoardProfile& board);
+
 // Static energy of the board over `elapsed`: static_power x time. Reported
 // separately from the dynamic figures above, as the SDDPG paper does.
 constexpr loihi::Picojoules StaticEnergy(const loihi::BoardProfile& board,
