@@ -320,6 +320,7 @@ StatusOr<CompileResult> Compile(const ir::SanModel& model, const CompileOptions&
   net.relay_weight = options.relay_weight;
   net.relay_vth_mant = options.relay_vth_mant;
   ASSIGN_OR_RETURN(net.layers, Quantize(timed, options));
+  net.IndexBySource();
   if (!options.host_resets_between_inferences) RETURN_IF_ERROR(CheckRecurrentLayersSettle(net));
 
   // Partition and Place.

@@ -21,11 +21,11 @@ constexpr int kWeightBits = 8;
 
 ListEncoding EncodeList(std::int64_t entries, int span, SynapseEncodingChoice choice) {
   // Targets of one core span at most 1024 compartments, so both encodings
-  // exist (sparse indices reach 4095).
-  const std::int64_t sparse =
-      *loihi::SynapseListBits(entries, kWeightBits, loihi::SynapseEncoding::kSparse, span);
-  const std::int64_t dense =
-      *loihi::SynapseListBits(span + 1, kWeightBits, loihi::SynapseEncoding::kDense, 0);
+  // exist (sparse indices reach 4095). Called for every weight while the
+  // partitioner grows a slice, hence the unchecked forms of
+  // loihi::SynapseListBits (same arithmetic; tests/synapse_memory_test).
+  const std::int64_t sparse = loihi::ListBitsOf(entries, kWeightBits + loihi::IndexBitsOf(span));
+  const std::int64_t dense = loihi::ListBitsOf(span + 1, kWeightBits);
   switch (choice) {
     case SynapseEncodingChoice::kSparse:
       return {sparse, false};
@@ -52,25 +52,68 @@ std::int32_t Network::Weight(int layer, int target, int source) const {
                              (source - inputs - 1)];
 }
 
+void Network::IndexBySource() {
+  by_source.assign(layers.size(), {});
+  for (std::size_t k = 0; k < layers.size(); ++k) {
+    const int layer = static_cast<int>(k);
+    const int outputs = layers[k].report.outputs;
+    const int sources = SourceCount(layer);
+    std::vector<std::int16_t>& column = by_source[k];
+    column.resize(static_cast<std::size_t>(sources) * outputs);
+    for (int t = 0; t < outputs; ++t) {
+      for (int src = 0; src < sources; ++src) {
+        column[static_cast<std::size_t>(src) * outputs + t] =
+            static_cast<std::int16_t>(Weight(layer, t, src));
+      }
+    }
+  }
+}
+
+std::span<const std::int16_t> Network::SourceWeights(int layer, int source) const {
+  const int outputs = layers[layer].report.outputs;
+  return std::span<const std::int16_t>(by_source[layer])
+      .subspan(static_cast<std::size_t>(source) * outputs, outputs);
+}
+
 // The synapse lists that source `source` of layer `layer` needs on a core that
 // holds targets first..first+count-1: one per sign group (split) or one
-// signed list (mixed); targets with a zero weight get no entry.
+// signed list (mixed); targets with a zero weight get no entry. Reuses the
+// storage of `lists` (called for every source of every slice).
 void Network::ListsInto(int layer, int source, int first, int count,
                         std::vector<TargetList>* lists) const {
-  lists->clear();
-  TargetList positive{loihi::SignMode::kExcitatory, {}, {}};
-  TargetList negative{loihi::SignMode::kInhibitory, {}, {}};
-  TargetList mixed{loihi::SignMode::kMixed, {}, {}};
+  const bool mixed = sign == SignHandling::kMixed;
+  lists->resize(mixed ? 1 : 2);
+  if (mixed) {
+    (*lists)[0].sign = loihi::SignMode::kMixed;
+  } else {
+    (*lists)[0].sign = loihi::SignMode::kExcitatory;
+    (*lists)[1].sign = loihi::SignMode::kInhibitory;
+  }
+  for (TargetList& list : *lists) {
+    list.targets.clear();
+    list.weights.clear();
+  }
+  const std::span<const std::int16_t> weights = SourceWeights(layer, source).subspan(first, count);
   for (int t = 0; t < count; ++t) {
-    const std::int32_t w = Weight(layer, first + t, source);
+    const std::int32_t w = weights[t];
     if (w == 0) continue;
-    TargetList& list = sign == SignHandling::kMixed ? mixed : (w > 0 ? positive : negative);
+    TargetList& list = (*lists)[mixed || w > 0 ? 0 : 1];
     list.targets.push_back(t);
     list.weights.push_back(w);
   }
-  for (TargetList* list : {&positive, &negative, &mixed}) {
-    if (!list->targets.empty()) lists->push_back(std::move(*list));
+  // Positive before negative, empty lists dropped.
+  if (!mixed && (*lists)[1].targets.empty()) lists->pop_back();
+  if (!lists->empty() && (*lists)[0].targets.empty()) lists->erase(lists->begin());
+}
+
+int Network::ListCount(int layer, int source, int first, int count) const {
+  bool positive = false, negative = false;
+  for (const std::int16_t w : SourceWeights(layer, source).subspan(first, count)) {
+    positive |= w > 0;
+    negative |= w < 0;
   }
+  if (sign == SignHandling::kMixed) return positive || negative ? 1 : 0;
+  return (positive ? 1 : 0) + (negative ? 1 : 0);
 }
 
 SliceCost Network::CostOf(int population, int first, int count) const {
@@ -282,14 +325,12 @@ StatusOr<std::vector<CoreBuild>> PartitionPack(const Network& net, const std::ve
 // group), as the router makes them.
 std::int64_t OutputAxonsOf(const Network& net, const std::vector<CoreBuild>& cores, int id) {
   std::int64_t axons = 0;
-  std::vector<TargetList> lists;
   const int layers = static_cast<int>(net.layers.size());
   auto add = [&](int layer, int source) {
     for (const CoreBuild& target : cores) {
       for (const SliceOnCore& s : target.slices) {
         if (s.population != kFirstLayerPopulation + layer) continue;
-        net.ListsInto(layer, source, s.first, s.count, &lists);
-        axons += static_cast<std::int64_t>(lists.size());
+        axons += net.ListCount(layer, source, s.first, s.count);
       }
     }
   };

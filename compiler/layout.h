@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <set>
+#include <span>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -66,6 +67,20 @@ struct Network {
   // neuron `target` of `layer`.
   std::int32_t Weight(int layer, int target, int source) const;
   void ListsInto(int layer, int source, int first, int count, std::vector<TargetList>* lists) const;
+  // How many lists ListsInto would give, without building them.
+  int ListCount(int layer, int source, int first, int count) const;
+  // Builds by_source from layers; call once after quantizing, before
+  // ListsInto, ListCount or SourceWeights.
+  void IndexBySource();
+  // Source `source`'s integer weights to every neuron of `layer`, in target
+  // order (Weight(layer, t, source) for t = 0..outputs-1).
+  std::span<const std::int16_t> SourceWeights(int layer, int source) const;
+
+  // Per layer, the weights source-major (source * outputs + target): the
+  // router and the partitioner walk one source's targets at a time, which
+  // the target-major QuantizedLayer would make a strided walk. Integer
+  // weights are at most 255 in magnitude.
+  std::vector<std::vector<std::int16_t>> by_source;
   // Core resources a slice of `count` neurons from `first` needs on its own.
   SliceCost CostOf(int population, int first, int count) const;
   std::set<ProfileKey> ProfilesOf(int population, int first, int count) const;

@@ -20,13 +20,25 @@ int MaxWeightMagnitude(SignHandling sign) {
 
 // Scaled value -> integer weight, and whether the rounded value was outside
 // the representable range (split: an 8-bit magnitude on the axon of its sign).
-loihi::QuantizedWeight QuantizeValue(double scaled, const CompileOptions& options) {
-  const loihi::SignMode mode =
-      options.sign_handling == SignHandling::kMixed
-          ? loihi::SignMode::kMixed
-          : (scaled < 0 ? loihi::SignMode::kInhibitory : loihi::SignMode::kExcitatory);
-  return loihi::QuantizeWeight(scaled, 8, mode, options.weight_rounding);
-}
+class ValueQuantizer {
+ public:
+  explicit ValueQuantizer(const CompileOptions& options)
+      : split_(options.sign_handling != SignHandling::kMixed),
+        mixed_(8, loihi::SignMode::kMixed, options.weight_rounding),
+        excitatory_(8, loihi::SignMode::kExcitatory, options.weight_rounding),
+        inhibitory_(8, loihi::SignMode::kInhibitory, options.weight_rounding) {}
+
+  loihi::QuantizedWeight operator()(double scaled) const {
+    if (!split_) return mixed_(scaled);
+    return scaled < 0 ? inhibitory_(scaled) : excitatory_(scaled);
+  }
+
+ private:
+  bool split_;
+  loihi::WeightQuantizer mixed_;
+  loihi::WeightQuantizer excitatory_;
+  loihi::WeightQuantizer inhibitory_;
+};
 
 // Sorts neurons by their own best scale and cuts them into `groups` runs of
 // (nearly) equal size; each group takes its smallest member's scale so that
@@ -92,6 +104,7 @@ StatusOr<std::vector<QuantizedLayer>> Quantize(const ir::SanModel& model,
                                 " (a core holds 8 threshold configurations)");
   }
   const double w_max = MaxWeightMagnitude(options.sign_handling);
+  const ValueQuantizer quantize_value(options);
   std::vector<QuantizedLayer> out;
   for (std::size_t k = 0; k < model.layers.size(); ++k) {
     const ir::SanLayer& layer = model.layers[k];
@@ -138,7 +151,7 @@ StatusOr<std::vector<QuantizedLayer>> Quantize(const ir::SanModel& model,
       const double s = q.neuron_scale[n];
       std::int64_t positive = 0, negative = 0;
       auto quantize = [&](float w) {
-        const loihi::QuantizedWeight quantized = QuantizeValue(s * w, options);
+        const loihi::QuantizedWeight quantized = quantize_value(s * w);
         const std::int32_t wi = quantized.value;
         r.values_clipped += quantized.clipped ? 1 : 0;
         r.weights_rounded_to_zero += (w != 0 && wi == 0) ? 1 : 0;

@@ -31,16 +31,6 @@ int NearestNumerator(double factor, int lo, int hi) {
   return static_cast<int>(n < lo ? lo : (n > hi ? hi : n));
 }
 
-// Rounds to the nearest integer with ties to even, independent of the
-// floating-point environment. |x| must be well inside the int64 range.
-double RoundHalfEven(double x) {
-  const double f = std::floor(x);
-  const double diff = x - f;
-  if (diff > 0.5) return f + 1.0;
-  if (diff < 0.5) return f;
-  return std::fmod(f, 2.0) == 0.0 ? f : f + 1.0;
-}
-
 }  // namespace
 
 StatusOr<int> DecayUFromFactor(double retained_factor) {
@@ -87,31 +77,7 @@ const char* WeightRoundingName(WeightRounding rounding) {
 
 QuantizedWeight QuantizeWeight(double w, int real_bits, SignMode mode, WeightRounding rounding) {
   assert(IsValidWeightBits(real_bits));
-  if (std::isnan(w)) return {};
-  const std::int32_t step = WeightQuantStep(real_bits, mode);
-  const WeightRange range = RepresentableWeights(real_bits, mode);
-  // Clip first so the conversion to an integer below is always in range. A
-  // margin of one step keeps every value that rounds outside the range
-  // outside it, so `clipped` is what rounding the unclipped value would say.
-  const double lo = static_cast<double>(range.min) - step;
-  const double hi = static_cast<double>(range.max) + step;
-  const double x = (w < lo ? lo : (w > hi ? hi : w)) / step;
-  double k = 0.0;
-  switch (rounding) {
-    case WeightRounding::kNearestEven:
-      k = RoundHalfEven(x);
-      break;
-    case WeightRounding::kTowardZero:
-      k = std::trunc(x);
-      break;
-    case WeightRounding::kFloor:
-      k = std::floor(x);
-      break;
-  }
-  const std::int32_t q = static_cast<std::int32_t>(k) * step;
-  if (q < range.min) return {range.min, true};
-  if (q > range.max) return {range.max, true};
-  return {q, false};
+  return WeightQuantizer(real_bits, mode, rounding)(w);
 }
 
 std::int64_t QuantizeMantissa(double x, WeightRounding rounding) {

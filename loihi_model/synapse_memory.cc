@@ -17,13 +17,7 @@ StatusOr<int> IndexBits(int max_index) {
                            std::to_string(kIndexBitsMap.back()) + " index bits (max index " +
                            std::to_string(kMaxSynapseIndex) + "); split the target list");
   }
-  // ceil(log2(max_index + 1)) without floating point: bits to write max_index.
-  int needed = 0;
-  while ((1 << needed) <= max_index) ++needed;
-  for (int b : kIndexBitsMap) {
-    if (b >= needed) return b;
-  }
-  return InternalError("index bits map does not cover " + std::to_string(needed) + " bits");
+  return IndexBitsOf(max_index);
 }
 
 StatusOr<std::int64_t> SynapseListBits(std::int64_t num_synapses, int real_weight_bits,
@@ -57,11 +51,7 @@ StatusOr<std::int64_t> SynapseListBits(std::int64_t num_synapses, int real_weigh
       return InvalidArgumentError("synapse encoding " + std::to_string(static_cast<int>(encoding)) +
                                   " is neither dense (0) nor sparse (1)");
   }
-  const std::int64_t full_chunks = num_synapses / kSynapsesPerChunk;
-  const std::int64_t rest = num_synapses % kSynapsesPerChunk;
-  std::int64_t bits = full_chunks * ChunkBits(kSynapsesPerChunk, entry_bits);
-  if (rest > 0) bits += ChunkBits(rest, entry_bits);
-  return bits;
+  return ListBitsOf(num_synapses, entry_bits);
 }
 
 StatusOr<EncodingChoice> ChooseSynapseEncoding(std::span<const std::int32_t> targets,

@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cfenv>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -232,6 +234,38 @@ TEST(WeightQuantizeTest, ClipsToFormatAndSaysSo) {
   EXPECT_EQ(q(255.9, 8, SignMode::kExcitatory, R::kTowardZero), (QuantizedWeight{255, false}));
   EXPECT_EQ(q(254.9, 8, SignMode::kMixed, R::kNearestEven), (QuantizedWeight{254, false}));
   EXPECT_EQ(q(255, 8, SignMode::kMixed, R::kNearestEven), (QuantizedWeight{254, true}));
+}
+
+// The compiler's hoisted quantizer against libm's rounding (std::nearbyint
+// in the default ties-to-even mode, std::trunc, std::floor) on a sweep that
+// covers every tie, both signs, the clipping edges and every format.
+TEST(WeightQuantizeTest, QuantizerMatchesLibmRoundingOnEveryFormat) {
+  ASSERT_EQ(std::fegetround(), FE_TONEAREST);
+  using R = WeightRounding;
+  for (const int bits : {1, 2, 3, 4, 5, 6, 8}) {
+    for (const SignMode mode : {SignMode::kExcitatory, SignMode::kInhibitory, SignMode::kMixed}) {
+      const WeightRange range = RepresentableWeights(bits, mode);
+      const double step = WeightQuantStep(bits, mode);
+      for (const R rounding : {R::kNearestEven, R::kTowardZero, R::kFloor}) {
+        const WeightQuantizer quantize(bits, mode, rounding);
+        for (int i = -1200; i <= 1200; ++i) {
+          const double w = i * 0.25;  // quarter steps of 1: every x.5 tie of step 1 and 2
+          const double x = w / step;
+          const double k = rounding == R::kNearestEven  ? std::nearbyint(x)
+                           : rounding == R::kTowardZero ? std::trunc(x)
+                                                        : std::floor(x);
+          const double expected_unclipped = k * step;
+          const std::int32_t expected = static_cast<std::int32_t>(
+              std::clamp<double>(expected_unclipped, range.min, range.max));
+          const QuantizedWeight got = quantize(w);
+          ASSERT_EQ(got.value, expected) << "w " << w << " bits " << bits;
+          ASSERT_EQ(got.clipped, expected_unclipped < range.min || expected_unclipped > range.max)
+              << "w " << w << " bits " << bits;
+          ASSERT_EQ(QuantizeWeight(w, bits, mode, rounding), got);
+        }
+      }
+    }
+  }
 }
 
 TEST(WeightQuantizeTest, MantissaRounding) {

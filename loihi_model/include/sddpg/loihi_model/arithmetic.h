@@ -22,6 +22,7 @@
 
 #include <array>
 #include <cassert>
+#include <cmath>
 #include <cstdint>
 
 #include "sddpg/base/status.h"
@@ -305,6 +306,60 @@ struct QuantizedWeight {
 // std::nearbyint's current mode). NaN maps to 0, not clipped. Not for the hot
 // loop (it uses doubles).
 QuantizedWeight QuantizeWeight(double w, int real_bits, SignMode mode, WeightRounding rounding);
+
+// QuantizeWeight with the format's constants worked out once, for the
+// compiler's pass over every weight of a network: the same results (it is
+// what QuantizeWeight calls), without re-deriving step and range per value.
+class WeightQuantizer {
+ public:
+  WeightQuantizer(int real_bits, SignMode mode, WeightRounding rounding)
+      : step_(WeightQuantStep(real_bits, mode)),
+        range_(RepresentableWeights(real_bits, mode)),
+        rounding_(rounding),
+        // Clip first so the conversion to an integer below is always in
+        // range. A margin of one step keeps every value that rounds outside
+        // the range outside it, so `clipped` is what rounding the unclipped
+        // value would say.
+        lo_(static_cast<double>(range_.min) - step_),
+        hi_(static_cast<double>(range_.max) + step_) {}
+
+  QuantizedWeight operator()(double w) const {
+    if (std::isnan(w)) return {};
+    const double x = (w < lo_ ? lo_ : (w > hi_ ? hi_ : w)) / step_;
+    // |x| <= 257 here, so the integer conversions below are exact; floor by
+    // truncation (x86-64's baseline has no rounding instruction, and
+    // std::floor would be a library call per weight).
+    const auto truncated = static_cast<std::int64_t>(x);
+    const double f =
+        static_cast<double>(x < static_cast<double>(truncated) ? truncated - 1 : truncated);
+    double k = f;
+    switch (rounding_) {
+      case WeightRounding::kNearestEven: {
+        // Ties to even by comparison, independent of the rounding mode.
+        const double diff = x - f;
+        const bool odd = (static_cast<std::int64_t>(f) & 1) != 0;  // two's complement: -3 is odd
+        k = (diff > 0.5 || (diff == 0.5 && odd)) ? f + 1.0 : f;
+        break;
+      }
+      case WeightRounding::kTowardZero:
+        k = x < 0 && x != f ? f + 1.0 : f;
+        break;
+      case WeightRounding::kFloor:
+        break;
+    }
+    const std::int32_t q = static_cast<std::int32_t>(k) * step_;
+    if (q < range_.min) return {range_.min, true};
+    if (q > range_.max) return {range_.max, true};
+    return {q, false};
+  }
+
+ private:
+  std::int32_t step_;
+  WeightRange range_;
+  WeightRounding rounding_;
+  double lo_;
+  double hi_;
+};
 
 // A threshold (or any non-negative register mantissa) from a real value:
 // nearest with ties away from zero (std::lround, the compiler's historical

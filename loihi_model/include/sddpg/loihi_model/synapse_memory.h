@@ -23,6 +23,7 @@
 #define SDDPG_LOIHI_MODEL_SYNAPSE_MEMORY_H_
 
 #include <array>
+#include <bit>
 #include <cstdint>
 #include <optional>
 #include <span>
@@ -57,6 +58,24 @@ StatusOr<int> IndexBits(int max_index);
 constexpr std::int64_t ChunkBits(std::int64_t n, int entry_bits) {
   const std::int64_t raw = n * entry_bits + kChunkHeaderBits;
   return (raw + kSynapseWordBits - 1) / kSynapseWordBits * kSynapseWordBits;
+}
+
+// IndexBits without the range check, for callers that bound max_index to
+// 0..kMaxSynapseIndex themselves (the compiler's per-weight cost updates):
+// ceil(log2(max_index + 1)) bits, rounded up to the map's smallest entry
+// above it, 6.
+constexpr int IndexBitsOf(int max_index) {
+  const int needed = std::bit_width(static_cast<unsigned>(max_index));
+  return needed == 0 ? 0 : (needed < kIndexBitsMap[1] ? kIndexBitsMap[1] : needed);
+}
+
+// SynapseListBits without the argument checks, from the per-entry bits
+// (weight + delay + tag, + index bits when sparse): full 64-entry chunks plus
+// one partial chunk.
+constexpr std::int64_t ListBitsOf(std::int64_t num_synapses, int entry_bits) {
+  const std::int64_t rest = num_synapses % kSynapsesPerChunk;
+  return num_synapses / kSynapsesPerChunk * ChunkBits(kSynapsesPerChunk, entry_bits) +
+         (rest > 0 ? ChunkBits(rest, entry_bits) : 0);
 }
 
 // Total bits of one input axon's list of num_synapses entries: full 64-entry
