@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <span>
 #include <thread>
 #include <unordered_map>
@@ -16,6 +17,7 @@
 #include "sddpg/fidelity/dequantize.h"
 #include "sddpg/fidelity/float_reference.h"
 #include "sddpg/fidelity/program_layers.h"
+#include "sddpg/runtime/distributed_words.h"
 #include "sddpg/runtime/engine.h"
 
 namespace sddpg::fidelity {
@@ -217,18 +219,18 @@ class InferenceRunner {
   FloatInference float_out_, dequantized_out_;
 };
 
-// Runs inferences [0, count) of `spikes` on the runners' threads (the
+// Runs inferences [first, end) of `spikes` on the runners' threads (the
 // caller's is the first); results[i] receives inference i. The first error
 // in inference order is returned.
 Status RunInferences(const std::vector<std::unique_ptr<InferenceRunner>>& runners,
                      const x86_host::EpochPlan& plan, std::span<const std::uint8_t> spikes,
-                     std::size_t per_inference, int timesteps, int count,
+                     std::size_t per_inference, int timesteps, int first, int end,
                      std::vector<InferenceCounts>& results) {
-  std::vector<Status> status(static_cast<std::size_t>(count));
-  std::atomic<int> next{0};
+  std::vector<Status> status(static_cast<std::size_t>(std::max(0, end - first)));
+  std::atomic<int> next{first};
   auto work = [&](InferenceRunner& runner) {
-    for (int i = next.fetch_add(1); i < count; i = next.fetch_add(1)) {
-      status[static_cast<std::size_t>(i)] = runner.Run(
+    for (int i = next.fetch_add(1); i < end; i = next.fetch_add(1)) {
+      status[static_cast<std::size_t>(i - first)] = runner.Run(
           plan, spikes.subspan(static_cast<std::size_t>(i) * per_inference, per_inference),
           timesteps, &results[static_cast<std::size_t>(i)]);
     }
@@ -242,10 +244,51 @@ Status RunInferences(const std::vector<std::unique_ptr<InferenceRunner>>& runner
   return OkStatus();
 }
 
-}  // namespace
+// Inferences [first, end) of a chunk's results as words: their status,
+// then, when it is OK, every count of the three networks.
+void PackCounts(const Status& status, const std::vector<InferenceCounts>& results, int first,
+                int end, runtime::WordWriter& out) {
+  runtime::WriteStatus(out, status);
+  if (!status.ok()) return;
+  for (int i = first; i < end; ++i) {
+    const InferenceCounts& r = results[static_cast<std::size_t>(i)];
+    for (const auto* net : {&r.emulator, &r.dequantized, &r.floating}) {
+      for (const std::vector<int>& layer : *net) {
+        for (const int c : layer) out.I32(c);
+      }
+    }
+  }
+}
 
-StatusOr<VerifyReport> Verify(const ir::Program& program, const ir::SanModel& checkpoint,
-                              const ir::StatesTrace& states, const VerifyOptions& options) {
+// The inverse of PackCounts into results[first, end), shaped as `shape`.
+Status UnpackCounts(std::span<const std::uint32_t> words, const InferenceCounts& shape, int first,
+                    int end, std::vector<InferenceCounts>& results) {
+  runtime::WordReader in(words);
+  RETURN_IF_ERROR(runtime::ReadStatus(in));
+  for (int i = first; i < end; ++i) {
+    InferenceCounts& r = results[static_cast<std::size_t>(i)];
+    r = shape;
+    for (auto* net : {&r.emulator, &r.dequantized, &r.floating}) {
+      for (std::vector<int>& layer : *net) {
+        for (int& c : layer) c = in.I32();
+      }
+    }
+  }
+  RETURN_IF_ERROR(in.status());
+  if (!in.at_end()) return InternalError("a rank sent more verify counts than its inferences");
+  return OkStatus();
+}
+
+// Everything Verify needs before the inferences run; an error here is
+// agreed on by the ranks before any of them starts the chunks.
+struct Prepared {
+  ir::SanModel dequantized;
+  std::optional<x86_host::EpochPlan> plan;
+  std::vector<std::unique_ptr<InferenceRunner>> runners;
+};
+
+Status Prepare(const ir::Program& program, const ir::SanModel& checkpoint,
+               const ir::StatesTrace& states, const VerifyOptions& options, Prepared* p) {
   RETURN_IF_ERROR(CheckCompatible(program, checkpoint, states));
   if (options.max_inferences < 0 || options.worst < 0) {
     return InvalidArgumentError("max_inferences and worst must be >= 0");
@@ -259,43 +302,60 @@ StatusOr<VerifyReport> Verify(const ir::Program& program, const ir::SanModel& ch
       integers[k].recurrent_weights.assign(outputs * outputs, 0);
     }
   }
-  ASSIGN_OR_RETURN(const ir::SanModel dequantized,
-                   DequantizeModel(checkpoint, integers, DequantizeUnits::kBinary));
+  ASSIGN_OR_RETURN(p->dequantized, DequantizeModel(checkpoint, integers, DequantizeUnits::kBinary));
   if (options.threads < 1 || options.threads > 256) {
     return InvalidArgumentError("verify threads must be 1..256, got " +
                                 std::to_string(options.threads));
   }
-  if (options.threads > 1 && options.reset == x86_host::ResetPolicy::kNone) {
+  const bool several = options.threads > 1 || (options.context && options.context->size() > 1);
+  if (several && options.reset == x86_host::ResetPolicy::kNone) {
     return InvalidArgumentError(
-        "verify on several threads needs a reset policy that clears the state between "
-        "inferences (staggered or epoch); with reset none each inference starts where the "
-        "previous one ended");
+        "verify on several threads or MPI ranks needs a reset policy that clears the state "
+        "between inferences (staggered or epoch); with reset none each inference starts where "
+        "the previous one ended");
   }
-  ASSIGN_OR_RETURN(const x86_host::EpochPlan plan,
-                   x86_host::EpochPlan::FromProgram(program, options.reset));
+  ASSIGN_OR_RETURN(p->plan, x86_host::EpochPlan::FromProgram(program, options.reset));
+  // One runner per thread: its own engine, chip and float executors.
+  for (int t = 0; t < options.threads; ++t) {
+    ASSIGN_OR_RETURN(std::unique_ptr<InferenceRunner> runner,
+                     InferenceRunner::Create(program, checkpoint, p->dequantized));
+    p->runners.push_back(std::move(runner));
+  }
+  return OkStatus();
+}
+
+}  // namespace
+
+StatusOr<VerifyReport> Verify(const ir::Program& program, const ir::SanModel& checkpoint,
+                              const ir::StatesTrace& states, const VerifyOptions& options) {
+  runtime::DistributedContext* const context = options.context.get();
+  const int ranks = context != nullptr ? context->size() : 1;
+  const int rank = context != nullptr ? context->rank() : 0;
+  Prepared prepared;
+  Status ready = Prepare(program, checkpoint, states, options, &prepared);
+  if (ranks > 1) ready = runtime::AgreeOnStatus(*context, ready);
+  RETURN_IF_ERROR(ready);
+  const x86_host::EpochPlan& plan = *prepared.plan;
+  const std::vector<std::unique_ptr<InferenceRunner>>& runners = prepared.runners;
   const int timesteps = static_cast<int>(plan.timesteps());
   const int inputs = checkpoint.num_inputs;
   const int inferences = options.max_inferences > 0
                              ? std::min(options.max_inferences, states.num_rows())
                              : states.num_rows();
   const std::size_t layers = checkpoint.layers.size();
-
-  // One runner per thread: its own engine, chip and float executors.
-  std::vector<std::unique_ptr<InferenceRunner>> runners;
-  for (int t = 0; t < options.threads; ++t) {
-    ASSIGN_OR_RETURN(std::unique_ptr<InferenceRunner> runner,
-                     InferenceRunner::Create(program, checkpoint, dequantized));
-    runners.push_back(std::move(runner));
-  }
+  InferenceCounts shape;  // the per-neuron counts of one inference, zeros
+  for (const auto& layer : checkpoint.layers) shape.emulator.emplace_back(layer.dense.outputs, 0);
+  shape.dequantized = shape.floating = shape.emulator;
 
   x86_host::PoissonEncoder encoder(options.seed, options.rates);
   const std::size_t per_inference = static_cast<std::size_t>(timesteps) * inputs;
   // Inferences go in chunks: the spikes of a chunk are drawn in order (one
-  // encoder stream, as serially), its inferences run on the threads, and
-  // their counts are summed in order.
-  constexpr int kChunk = 256;
-  std::vector<std::uint8_t> spikes(per_inference * kChunk);
-  std::vector<InferenceCounts> results(kChunk);
+  // encoder stream, as serially; every rank draws them all), its inferences
+  // run on the ranks (a block each) and their threads, and rank 0 sums their
+  // counts in order.
+  const int chunk = 256 * ranks;
+  std::vector<std::uint8_t> spikes(per_inference * static_cast<std::size_t>(chunk));
+  std::vector<InferenceCounts> results(static_cast<std::size_t>(chunk));
   Accumulator emu_float(layers), emu_deq(layers), deq_float(layers);
 
   VerifyReport report;
@@ -307,13 +367,29 @@ StatusOr<VerifyReport> Verify(const ir::Program& program, const ir::SanModel& ch
   report.reset = std::string(x86_host::ResetPolicyName(options.reset));
   report.criteria = options;
   std::vector<WorstInference> worst;
-  for (int first = 0; first < inferences; first += kChunk) {
-    const int count = std::min(kChunk, inferences - first);
+  auto block = [&](int r, int count) { return static_cast<int>(std::int64_t{count} * r / ranks); };
+  for (int first = 0; first < inferences; first += chunk) {
+    const int count = std::min(chunk, inferences - first);
     for (int i = 0; i < count; ++i) {
       encoder.EncodeWindow(states.Row(first + i), timesteps,
                            std::span(spikes).subspan(i * per_inference, per_inference));
     }
-    RETURN_IF_ERROR(RunInferences(runners, plan, spikes, per_inference, timesteps, count, results));
+    Status ran = RunInferences(runners, plan, spikes, per_inference, timesteps, block(rank, count),
+                               block(rank + 1, count), results);
+    if (ranks > 1) {
+      runtime::WordWriter mine;
+      PackCounts(ran, results, block(rank, count), block(rank + 1, count), mine);
+      const std::vector<std::vector<std::uint32_t>> all =
+          runtime::GatherWords(*context, mine.words());
+      for (int r = 1; rank == 0 && r < ranks && ran.ok(); ++r) {  // `all`: rank 0's only
+        ran = UnpackCounts(all[static_cast<std::size_t>(r)], shape, block(r, count),
+                           block(r + 1, count), results)
+                  .WithContext(Cat("MPI rank ", r));
+      }
+      ran = runtime::AgreeOnStatus(*context, ran);
+    }
+    RETURN_IF_ERROR(ran);
+    if (rank != 0) continue;  // the counts are summed on rank 0 alone
     for (int i = 0; i < count; ++i) {
       const int n = first + i;
       const InferenceCounts& r = results[static_cast<std::size_t>(i)];
@@ -337,6 +413,7 @@ StatusOr<VerifyReport> Verify(const ir::Program& program, const ir::SanModel& ch
       }
     }
   }
+  if (rank != 0) return report;  // the other ranks' report stays empty
   report.emulator_vs_float = emu_float.Finish("emulator vs float", checkpoint, inferences);
   report.emulator_vs_dequantized =
       emu_deq.Finish("emulator vs dequantized", checkpoint, inferences);

@@ -2,8 +2,11 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <csignal>
+#include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <utility>
 
 #include "sddpg/formats/lnet.h"
@@ -15,14 +18,16 @@ namespace sddpg::runtime {
 namespace {
 
 #if SDDPG_HAVE_MPI
+// What rank 0 prints when it is stopped, made before the handler is set
+// (a signal handler may only write).
+char g_stopped_message[256];
+std::size_t g_stopped_length = 0;
+
 // mpirun ends the other ranks with SIGTERM when one dies; rank 0 then says
 // why before it goes. Outputs are only written (temp file + rename) after a
 // whole run succeeded, so none is left half-written.
 void OnTerminate(int) {
-  static const char kMessage[] =
-      "loihi-emu run: error: the run was stopped before it finished (another MPI rank ended or "
-      "was killed); no output file was written\n";
-  [[maybe_unused]] const ssize_t n = write(STDERR_FILENO, kMessage, sizeof(kMessage) - 1);
+  [[maybe_unused]] const ssize_t n = write(STDERR_FILENO, g_stopped_message, g_stopped_length);
   _exit(1);
 }
 #endif
@@ -38,10 +43,18 @@ void AddScaleOptions(CLI::App* run, ScaleArgs* args) {
       ->capture_default_str();
 }
 
-StatusOr<std::unique_ptr<ScaleSession>> ScaleSession::Start(int* argc, char*** argv) {
+StatusOr<std::unique_ptr<ScaleSession>> ScaleSession::Start(int* argc, char*** argv,
+                                                            const std::string& tool) {
 #if SDDPG_HAVE_MPI
   if (LaunchedByMpiLauncher()) {
     ASSIGN_OR_RETURN(std::shared_ptr<DistributedContext> context, InitMpiContext(argc, argv));
+    const int written = std::snprintf(
+        g_stopped_message, sizeof(g_stopped_message),
+        "%s: error: the run was stopped before it finished (another MPI rank ended or was "
+        "killed); no output file was written\n",
+        tool.c_str());
+    g_stopped_length = std::min<std::size_t>(written > 0 ? static_cast<std::size_t>(written) : 0,
+                                             sizeof(g_stopped_message) - 1);
     if (context->rank() == 0) std::signal(SIGTERM, OnTerminate);
     return std::unique_ptr<ScaleSession>(new ScaleSession(std::move(context), true));
   }
@@ -50,9 +63,9 @@ StatusOr<std::unique_ptr<ScaleSession>> ScaleSession::Start(int* argc, char*** a
   (void)argv;
   if (std::getenv("OMPI_COMM_WORLD_SIZE") != nullptr &&
       std::atoi(std::getenv("OMPI_COMM_WORLD_SIZE")) > 1) {
-    return InvalidArgumentError(
-        "started by mpirun, but this loihi-emu was built without MPI (configure with Open MPI "
-        "installed: libopenmpi-dev)");
+    return InvalidArgumentError("started by mpirun, but this " + tool +
+                                " was built without MPI (configure with Open MPI installed: "
+                                "libopenmpi-dev)");
   }
 #endif
   return std::unique_ptr<ScaleSession>(new ScaleSession(MakeLocalContext(), false));

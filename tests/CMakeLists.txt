@@ -168,6 +168,22 @@ if(SDDPG_HAVE_MPI)
   add_test(NAME loihi_emu_mpi_test COMMAND loihi_emu_mpi_test)
   set_tests_properties(loihi_emu_mpi_test PROPERTIES LABELS "slow;mpi" TIMEOUT 600
                        WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  # nav-eval and sddpgc verify under mpirun -np 2 (issue 16 item 4).
+  add_executable(nav_verify_mpi_test nav_verify_mpi_test.cc)
+  target_compile_options(nav_verify_mpi_test PRIVATE ${SDDPG_WARNINGS})
+  target_link_libraries(nav_verify_mpi_test PRIVATE sddpg_loihi::base GTest::gtest
+                                                    GTest::gtest_main)
+  target_include_directories(nav_verify_mpi_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(nav_verify_mpi_test PRIVATE
+    SDDPG_REFERENCE_DIR="${SDDPG_REFERENCE_DIR}"
+    SDDPG_SHARED_REFERENCE_DIR="${SDDPG_SHARED_REFERENCE_DIR}"
+    SDDPG_TEST_TMPDIR="${CMAKE_CURRENT_BINARY_DIR}/tmp"
+    NAV_EVAL_PATH="$<TARGET_FILE:nav-eval>" SDDPGC_PATH="$<TARGET_FILE:sddpgc>"
+    MPIRUN_PATH="${MPIEXEC_EXECUTABLE}")
+  add_dependencies(nav_verify_mpi_test nav-eval sddpgc)
+  add_test(NAME nav_verify_mpi_test COMMAND nav_verify_mpi_test)
+  set_tests_properties(nav_verify_mpi_test PROPERTIES LABELS "slow;mpi" TIMEOUT 600
+                       WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 endif()
 
 sddpg_add_test(nav_test SOURCES nav_world_test.cc nav_lidar_test.cc nav_robot_test.cc

@@ -18,6 +18,7 @@
 #include "sddpg/formats/export_nir_cli.h"
 #include "sddpg/formats/lnet.h"
 #include "sddpg/loihi_model/energy_profile.h"
+#include "sddpg/runtime/emu_scale_cli.h"
 
 namespace {
 
@@ -119,6 +120,14 @@ CLI::Option* AddEnum(CLI::App* app, const std::string& name, Enum& value,
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Under mpirun, `verify` spreads its inferences over the ranks; every other
+  // subcommand runs on rank 0 alone.
+  auto session = sddpg::runtime::ScaleSession::Start(&argc, &argv, "sddpgc verify");
+  if (!session.ok()) {
+    std::cerr << "sddpgc: error: " << session.status().message() << "\n";
+    return 1;
+  }
+  const sddpg::runtime::ScaleSession& where = **session;
   CLI::App app{
       "sddpgc: compiles a trained spiking actor network (SDDPG pickles, PyTorch .pt, NIR) into a\n"
       "Loihi-style program of cores, axons and synapses (.lnet), and inspects both."};
@@ -293,7 +302,10 @@ int main(int argc, char** argv) {
       ->add_option("--threads", verify_args.options.threads,
                    "Run inferences on this many threads (each its own emulator and float "
                    "executors); the input spikes are drawn and the results summed in order, so "
-                   "the report is identical for every value (needs --reset staggered or epoch)")
+                   "the report is identical for every value (needs --reset staggered or epoch). "
+                   "Under `mpirun -np N sddpgc verify ...` the inferences are also spread over "
+                   "the N ranks (each running this many threads) and rank 0 alone prints and "
+                   "writes the same report; --events runs on rank 0 alone")
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
   verify->add_option("--worst", verify_args.options.worst, "Worst inferences to list")
@@ -349,8 +361,9 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    return where.rank() == 0 ? app.exit(e) : 1;
   }
+  if (where.rank() != 0 && !verify->parsed()) return 0;
 
   if (compile->parsed()) {
     bool verify_failed = false;
@@ -366,12 +379,16 @@ int main(int argc, char** argv) {
   if (verify->parsed()) {
     bool passed = false;
     if (verify_args.states_path.empty() && verify_args.events_path.empty()) {
-      std::cerr << "sddpgc verify: error: one of --states or --events is required\n";
+      if (where.rank() == 0) {
+        std::cerr << "sddpgc verify: error: one of --states or --events is required\n";
+      }
       return 1;
     }
+    if (where.ranks() > 1) verify_args.options.context = where.context();
     const Status status = fidelity::RunVerify(verify_args, std::cout, &passed);
     if (!status.ok()) {
-      std::cerr << "sddpgc verify: error: " << status.message() << "\n";
+      // Every rank has the same (agreed) error; rank 0 says it.
+      if (where.rank() == 0) std::cerr << "sddpgc verify: error: " << status.message() << "\n";
       return 1;
     }
     if (!passed) return fidelity::kVerifyFailedExitCode;

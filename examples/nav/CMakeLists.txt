@@ -8,6 +8,6 @@ sddpg_add_library(nav
   PRIVATE_DEPS nlohmann_json::nlohmann_json)
 
 sddpg_add_tool(nav-eval SOURCES nav_eval_main.cc parallel_episodes.cc
-               DEPS sddpg_loihi::nav sddpg_loihi::compiler sddpg_loihi::formats CLI11::CLI11
-                    nlohmann_json::nlohmann_json)
+               DEPS sddpg_loihi::nav sddpg_loihi::compiler sddpg_loihi::formats
+                    sddpg_loihi::runtime_cli CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_include_directories(nav-eval PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

@@ -21,6 +21,8 @@
 #include "sddpg/formats/traces.h"
 #include "sddpg/nav/evaluation.h"
 #include "sddpg/nav/nav_controller.h"
+#include "sddpg/runtime/distributed_words.h"
+#include "sddpg/runtime/emu_scale_cli.h"
 #include "sddpg/runtime/html_report.h"
 #include "sddpg/runtime/report.h"
 #include "sddpg/runtime/run_trace.h"
@@ -209,21 +211,37 @@ StatusOr<std::unique_ptr<nav::SanNavController>> MakeController(const Args& args
   return controller;
 }
 
-Status Evaluate(const Args& args) {
-  ASSIGN_OR_RETURN(const nav::BackendKind kind, nav::ParseBackendName(args.backend));
+// What an evaluation needs before the first episode; under mpirun every
+// rank prepares alike and the ranks agree on its status before any runs.
+struct Prepared {
+  nav::BackendKind kind = nav::BackendKind::kEmulator;
+  sim::World world;
+  std::vector<sim::EpisodeSpec> episodes;
+  NavHtml html;
+  bool energy_modelled = false;
+  std::vector<std::unique_ptr<nav::SanNavController>> controllers;
+};
+
+Status Prepare(const Args& args, int ranks, bool leader, Prepared* p) {
+  ASSIGN_OR_RETURN(p->kind, nav::ParseBackendName(args.backend));
   if (args.episodes.empty()) return sddpg::InvalidArgumentError("--episodes is required");
   if (args.out.empty()) return sddpg::InvalidArgumentError("--out DIR is required");
   if (args.max_steps < 1) {
     return sddpg::InvalidArgumentError("--max-steps must be >= 1, got " +
                                        std::to_string(args.max_steps));
   }
-  ASSIGN_OR_RETURN(const sim::World world, sim::ReadWorldFile(args.world));
-  ASSIGN_OR_RETURN(const std::vector<sim::EpisodeSpec> episodes,
-                   sim::ReadEpisodesCsv(args.episodes));
+  ASSIGN_OR_RETURN(p->world, sim::ReadWorldFile(args.world));
+  ASSIGN_OR_RETURN(p->episodes, sim::ReadEpisodesCsv(args.episodes));
 
   if (args.threads < 1) {
     return sddpg::InvalidArgumentError("--threads must be >= 1, got " +
                                        std::to_string(args.threads));
+  }
+  if (ranks > 1 && (!args.record_states.empty() || !args.html.empty())) {
+    return sddpg::InvalidArgumentError(
+        std::string(args.html.empty() ? "--record-states" : "--html") +
+        " needs one process (not mpirun -np " + std::to_string(ranks) +
+        "): it records the inferences in the order the serial run makes them");
   }
   if (args.threads > 1 && !args.record_states.empty()) {
     return sddpg::InvalidArgumentError(
@@ -239,17 +257,38 @@ Status Evaluate(const Args& args) {
   options.seed = args.seed;
   options.action_noise = args.action_noise;
   options.energy_profile = args.energy_profile;
-  if (!args.html.empty() && kind != nav::BackendKind::kEmulator) {
+  if (!args.html.empty() && p->kind != nav::BackendKind::kEmulator) {
     return sddpg::InvalidArgumentError(
         "--html reports the emulated chip: it needs --backend emulator");
   }
-  ASSIGN_OR_RETURN(const NavHtml html, NavHtml::Start(args, &options));
-  bool energy_modelled = false;
-  std::vector<std::unique_ptr<nav::SanNavController>> controllers;
+  ASSIGN_OR_RETURN(p->html, NavHtml::Start(args, &options));
   for (int t = 0; t < args.threads; ++t) {
-    ASSIGN_OR_RETURN(auto made, MakeController(args, kind, options, &energy_modelled));
-    controllers.push_back(std::move(made));
+    ASSIGN_OR_RETURN(auto made, MakeController(args, p->kind, options, &p->energy_modelled));
+    p->controllers.push_back(std::move(made));
   }
+  if (!leader) return sddpg::OkStatus();  // rank 0 alone writes the outputs
+  std::error_code ec;
+  std::filesystem::create_directories(args.out, ec);
+  if (ec || !std::filesystem::is_directory(args.out)) {
+    return sddpg::InvalidArgumentError("--out " + args.out + ": cannot create directory (" +
+                                       ec.message() + ")");
+  }
+  return sddpg::OkStatus();
+}
+
+Status Evaluate(const Args& args, const sddpg::runtime::ScaleSession& where) {
+  const int ranks = where.ranks();
+  const bool leader = where.rank() == 0;
+  Prepared prepared;
+  Status ready = Prepare(args, ranks, leader, &prepared);
+  if (ranks > 1) ready = sddpg::runtime::AgreeOnStatus(*where.context(), ready);
+  RETURN_IF_ERROR(ready);
+  const nav::BackendKind kind = prepared.kind;
+  const sim::World& world = prepared.world;
+  const std::vector<sim::EpisodeSpec>& episodes = prepared.episodes;
+  const NavHtml& html = prepared.html;
+  const bool energy_modelled = prepared.energy_modelled;
+  const auto& controllers = prepared.controllers;
   nav::SanNavController& controller = *controllers[0];
 
   sim::SimConfig sim_config;
@@ -258,27 +297,33 @@ Status Evaluate(const Args& args) {
   sim_config.max_steps = args.max_steps;
   const sim::Simulator sim(world, sim_config);
 
-  std::error_code ec;
-  std::filesystem::create_directories(args.out, ec);
-  if (ec || !std::filesystem::is_directory(args.out)) {
-    return sddpg::InvalidArgumentError("--out " + args.out + ": cannot create directory (" +
-                                       ec.message() + ")");
-  }
-
-  const bool tty = isatty(STDERR_FILENO) != 0 && !args.quiet;
+  const bool tty = isatty(STDERR_FILENO) != 0 && !args.quiet && leader;
   std::vector<float> states;
   std::vector<float>* states_ptr = args.record_states.empty() ? nullptr : &states;
   std::vector<sim::EpisodeResult> results;
   results.reserve(episodes.size());
+  const int count = static_cast<int>(episodes.size());
   const auto t0 = std::chrono::steady_clock::now();
-  if (args.threads > 1) {
-    ASSIGN_OR_RETURN(results, nav::RunEpisodesInParallel(
-                                  sim, episodes, controllers, args.seed, [&](int done, int total) {
-                                    if (tty) std::fprintf(stderr, "\r%d/%d episodes", done, total);
-                                    if (tty && done == total) std::fputc('\n', stderr);
-                                  }));
+  if (ranks > 1 || args.threads > 1) {
+    const std::vector<int> mine = nav::EpisodesOfRank(count, where.rank(), ranks);
+    nav::EpisodeBatch batch = nav::RunEpisodesInParallel(
+        sim, episodes, mine, controllers, args.seed, [&](int done, int total) {
+          if (!tty) return;
+          std::fprintf(stderr, "\r%d/%d episodes%s", done, total, ranks > 1 ? " on rank 0" : "");
+          if (done == total) std::fputc('\n', stderr);
+        });
+    if (ranks > 1) {
+      sddpg::runtime::WordWriter packed;
+      nav::PackEpisodes(batch, packed);
+      const auto gathered = sddpg::runtime::GatherWords(*where.context(), packed.words());
+      if (!leader) return sddpg::OkStatus();  // rank 0 alone writes the outputs
+      batch = nav::UnpackEpisodes(gathered, count);
+    }
+    RETURN_IF_ERROR(batch.status);  // the serial run's error: the first in episode order
+    results = std::move(batch.results);
   }
-  for (std::size_t n = results.size(); args.threads == 1 && n < episodes.size(); ++n) {
+  for (std::size_t n = results.size(); ranks == 1 && args.threads == 1 && n < episodes.size();
+       ++n) {
     ASSIGN_OR_RETURN(sim::EpisodeResult r,
                      sim.RunEpisode(episodes[n], controller,
                                     sim::EpisodeSeed(args.seed, static_cast<int>(n)), states_ptr));
@@ -340,6 +385,13 @@ Status Evaluate(const Args& args) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Under mpirun the episodes are spread over the ranks (rank 0 writes).
+  auto session = sddpg::runtime::ScaleSession::Start(&argc, &argv, "nav-eval");
+  if (!session.ok()) {
+    std::cerr << "nav-eval: error: " << session.status().message() << "\n";
+    return 1;
+  }
+  const sddpg::runtime::ScaleSession& where = **session;
   CLI::App app{
       "nav-eval: drives a simulated TurtleBot (2-D, differential drive, 720-beam lidar) with the\n"
       "spiking actor in closed loop, episode by episode, in a Gazebo SDF world. The emulator\n"
@@ -413,7 +465,9 @@ int main(int argc, char** argv) {
   app.add_option("--threads", args.threads,
                  "Run episodes on this many threads, one controller (and emulator) each; every "
                  "episode is seeded from --seed and its index, so the outputs are identical to "
-                 "--threads 1 (not with --record-states or --html)")
+                 "--threads 1 (not with --record-states or --html). Under `mpirun -np N "
+                 "nav-eval ...` the episodes are also spread over the N ranks (each running "
+                 "this many threads) and rank 0 alone writes the same outputs")
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
   try {
@@ -424,11 +478,13 @@ int main(int argc, char** argv) {
       args.count = generate_n;
     }
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    return where.rank() == 0 ? app.exit(e) : 1;
   }
-  const Status status = args.generate.empty() ? Evaluate(args) : Generate(args);
+  if (!args.generate.empty() && where.rank() != 0) return 0;  // --generate: rank 0 alone
+  const Status status = args.generate.empty() ? Evaluate(args, where) : Generate(args);
   if (!status.ok()) {
-    std::cerr << "nav-eval: error: " << status.message() << "\n";
+    // Under mpirun every rank has the same (agreed) error; rank 0 says it.
+    if (where.rank() == 0) std::cerr << "nav-eval: error: " << status.message() << "\n";
     return 1;
   }
   return 0;

@@ -17,6 +17,7 @@
 #define SDDPG_FIDELITY_VERIFY_H_
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -24,6 +25,7 @@
 #include "sddpg/ir/program.h"
 #include "sddpg/ir/san_model.h"
 #include "sddpg/ir/traces.h"
+#include "sddpg/runtime/distributed_context.h"
 #include "sddpg/x86_host/encoder.h"
 #include "sddpg/x86_host/epoch.h"
 
@@ -40,6 +42,14 @@ struct VerifyOptions {
   // order, so the report is identical for every value. More than 1 needs a
   // reset policy that clears the state between inferences (not kNone).
   int threads = 1;
+  // Ranks (null: this process alone). With more than one, every rank calls
+  // Verify with the same arguments; each runs a contiguous block of every
+  // chunk of inferences (on `threads` threads), rank 0 gathers the counts
+  // and sums them in inference order, so its report is identical to the
+  // single-process one. The other ranks return an empty report (no
+  // comparison, no criteria judged) and must write nothing. An error on any
+  // rank is returned on every rank.
+  std::shared_ptr<runtime::DistributedContext> context;
   // Pass criteria, emulator vs float checkpoint.
   double max_mean_action_error = 0.03;  // [0, 1] action scale
   double min_identical_outputs = 0.75;

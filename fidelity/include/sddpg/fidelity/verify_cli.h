@@ -36,7 +36,12 @@ struct VerifyArgs {
 };
 
 // Reads the program, checkpoint and states, verifies, prints the report to
-// `out`. The report's pass/fail is returned in *passed.
+// `out`. The report's pass/fail is returned in *passed. With
+// args.options.context over several ranks (mpirun), every rank calls it
+// alike: the --states inferences are spread over the ranks, rank 0 alone
+// prints and writes the report (identical to one process's), and an error on
+// any rank is returned on every rank (print it on rank 0 only). --events
+// runs on rank 0 alone.
 Status RunVerify(const VerifyArgs& args, std::ostream& out, bool* passed);
 
 // The quick verify of `sddpgc compile --verify`: the program just compiled,

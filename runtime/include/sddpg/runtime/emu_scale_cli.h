@@ -27,10 +27,14 @@ void AddScaleOptions(CLI::App* run, ScaleArgs* args);
 
 // The process's place in a run: rank 0 of 1 unless launched by mpirun in a
 // build with MPI. Create once at the top of main, before parsing (MPI_Init
-// may rewrite argv); its destructor finalises MPI.
+// may rewrite argv); its destructor finalises MPI. `tool` names the program
+// in the message rank 0 prints when the run is stopped from outside (a rank
+// was killed): "TOOL: error: the run was stopped ...". nav-eval and sddpgc
+// verify start one too, to spread their episodes / inferences over ranks.
 class ScaleSession {
  public:
-  static StatusOr<std::unique_ptr<ScaleSession>> Start(int* argc, char*** argv);
+  static StatusOr<std::unique_ptr<ScaleSession>> Start(int* argc, char*** argv,
+                                                       const std::string& tool = "loihi-emu run");
   ~ScaleSession();
 
   int rank() const { return context_->rank(); }
