@@ -34,6 +34,7 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
   e.num_inputs = program.num_inputs;
   e.num_outputs = program.num_outputs;
   e.num_layers = static_cast<std::uint32_t>(program.layers.size());
+  RETURN_IF_ERROR(e.PartitionShares(program));
 
   // Totals, checked to fit the 32-bit indices of the flat tables.
   std::uint64_t total_comp = 0;
@@ -115,8 +116,13 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
   std::vector<std::int16_t> units_scratch;
   std::vector<bool> seen_scratch;
   e.axon_core.reserve(total_axons);
-  e.weight.reserve(total_syn);
-  e.target.reserve(total_syn);
+  // This rank's cores' lists at most (the sparse ones are kept, below).
+  std::uint64_t own_syn = 0;
+  for (std::uint32_t k = e.rank_core_begin; k < e.rank_core_end; ++k) {
+    own_syn += program.cores[k]->synapses.size();
+  }
+  e.weight.reserve(own_syn);
+  e.target.reserve(own_syn);
 
   for (std::size_t k = 0; k < program.cores.size(); ++k) {
     const lnet::CoreT& c = *program.cores[k];
@@ -241,7 +247,9 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
       if (!as_row) {
         e.axon_group.push_back(kNoGroup);
         e.dense_row.push_back(0);
-        for (std::uint32_t j = first; j < end; ++j) {
+        // Only this rank delivers into its cores: another rank's sparse
+        // lists stay empty here (their lengths, axon_ops, are kept).
+        for (std::uint32_t j = first; j < end && e.owns_core(static_cast<std::uint32_t>(k)); ++j) {
           e.weight.push_back(units_scratch[j - first]);
           e.target.push_back(slice.comp_begin + c.synapses[j].compartment());
         }
@@ -343,7 +351,7 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
   e.bucket.assign(e.bucket_begin.back(), 0);
   for (std::size_t k = 0; k < e.cores.size(); ++k) e.counters[k].core_id = e.cores[k].id;
 
-  return PlanShares(program);
+  return PlanShares();
 }
 
 }  // namespace sddpg::runtime

@@ -54,7 +54,7 @@ std::size_t ResetCapacity(std::size_t cores) { return 4 * cores + 64; }
 
 std::shared_ptr<DistributedContext> MakeLocalContext() { return std::make_shared<LocalContext>(); }
 
-Status Engine::Impl::PlanShares(const ir::Program& program) {
+Status Engine::Impl::PartitionShares(const ir::Program& program) {
   context = options.context ? options.context : MakeLocalContext();
   rank = context->rank();
   ranks = context->size();
@@ -65,13 +65,15 @@ Status Engine::Impl::PlanShares(const ir::Program& program) {
   if (ranks < 1 || rank < 0 || rank >= ranks) {
     return InvalidArgumentError(Cat("distributed context: rank ", rank, " of ", ranks));
   }
-  const std::size_t n_cores = cores.size();
+  // From the program alone, before any table is built, so that the planner
+  // builds the synapse tables of this rank's cores only.
+  const std::size_t n_cores = program.cores.size();
   std::vector<std::uint64_t> cost(n_cores);
   std::vector<int> chip(n_cores);
   for (std::size_t k = 0; k < n_cores; ++k) {
-    cost[k] = std::uint64_t{cores[k].comp_end - cores[k].comp_begin} +
-              program.cores[k]->synapses.size() / 2 + 1;
-    chip[k] = cores[k].location.chip;
+    const lnet::CoreT& c = *program.cores[k];
+    cost[k] = std::uint64_t{c.num_compartments} + c.synapses.size() / 2 + 1;
+    chip[k] = c.location->chip();
   }
   const CorePartition part = PartitionCores(cost, chip, ranks, static_cast<int>(threads));
   whole_chips = part.whole_chips;
@@ -84,6 +86,51 @@ Status Engine::Impl::PlanShares(const ir::Program& program) {
   for (std::uint32_t w = 0; w < num_shares; ++w) {
     for (std::uint32_t k = share_begin[w]; k < share_begin[w + 1]; ++k) core_share[k] = w;
   }
+  return OkStatus();
+}
+
+void Engine::Impl::DropRemoteRows() {
+  if (ranks < 2) return;
+  // Only the owner of a group's core adds its rows (engine_step.cc), so the
+  // rows of other ranks' groups were needed only to plan the merged rows
+  // (every rank plans the same messages: their indices cross ranks).
+  constexpr std::uint32_t kNoRowMoved = 0xFFFFFFFFu;
+  std::vector<std::uint32_t> moved(dense_weight.size() + 1, kNoRowMoved);
+  std::vector<std::int16_t> kept;
+  auto keep = [&](std::uint32_t row, std::uint32_t len) {
+    if (moved[row] == kNoRowMoved) {
+      moved[row] = static_cast<std::uint32_t>(kept.size());
+      kept.insert(kept.end(), dense_weight.begin() + row, dense_weight.begin() + row + len);
+    }
+    return moved[row];
+  };
+  for (std::size_t a = 0; a < axon_group.size(); ++a) {
+    const std::uint32_t g = axon_group[a];
+    if (g == engine_internal::kNoGroup) continue;
+    dense_row[a] = owns_core(groups[g].core) ? keep(dense_row[a], groups[g].len) : 0;
+  }
+  for (EmittedMessage& vm : vms) {
+    if (vm.group == engine_internal::kNoGroup) continue;
+    vm.row = owns_core(groups[vm.group].core) ? keep(vm.row, groups[vm.group].len) : 0;
+  }
+  kept.resize(kept.size() + engine_internal::kRowPad, 0);  // row 0 stays readable
+  kept.shrink_to_fit();
+  dense_weight = std::move(kept);
+  // Buckets of other ranks' groups are never filed here.
+  std::uint32_t at = 0;
+  for (std::size_t g = 0; g < groups.size(); ++g) {
+    const std::uint32_t size = bucket_begin[g + 1] - bucket_begin[g];
+    bucket_begin[g] = at;
+    if (owns_core(groups[g].core)) at += size;
+  }
+  bucket_begin[groups.size()] = at;
+  std::vector<std::uint32_t>(at, 0).swap(bucket);
+}
+
+Status Engine::Impl::PlanShares() {
+  const std::uint32_t threads = options.threads;
+  const std::size_t n_cores = cores.size();
+  DropRemoteRows();
   // A dense row is padded to whole vectors past its core's last
   // compartment, and the kernel adds the padding's zeros to the next core's
   // q. Within one thread that changes nothing; across threads it is a

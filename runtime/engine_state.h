@@ -277,10 +277,16 @@ struct Engine::Impl {
                                       ") per step. Raise EngineOptions.max_host_spikes_per_step."));
   }
 
-  // The delivery planner (delivery_planner.cc): validates `program` and
-  // fills every table above; then shares the cores out (PlanShares).
+  // The delivery planner (delivery_planner.cc): validates `program`, shares
+  // the cores out over ranks and threads (PartitionShares), fills every
+  // table above, then sizes the shares' queues (PlanShares). With several
+  // ranks a rank holds the sparse synapse lists and dense rows of its own
+  // cores only (DropRemoteRows); the compartment state and the message
+  // tables (vms, out_target) stay whole.
   Status Build(const ir::Program& program, const EngineOptions& options);
-  Status PlanShares(const ir::Program& program);
+  Status PartitionShares(const ir::Program& program);
+  void DropRemoteRows();
+  Status PlanShares();
 
   bool owns_core(std::uint32_t k) const { return k >= rank_core_begin && k < rank_core_end; }
 

@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include "alloc_counter.h"
+#include "sddpg/runtime/distributed_context.h"
 #include "sddpg/runtime/engine.h"
 #include "sddpg/runtime/partition.h"
 #include "sddpg/runtime/synthetic_program.h"
@@ -191,6 +192,71 @@ TEST(EngineThreadsTest, MoreThreadsThanCoresAndResetStateWork) {
   e->Step();
   e->Step();
   EXPECT_TRUE(e->last_step_spikes().empty());  // the queued input went with the reset
+}
+
+// Rank `rank` of `ranks` for Engine::Create alone, which plans without a
+// collective (the destructor's finish command is the only broadcast).
+class CreateOnlyContext final : public DistributedContext {
+ public:
+  CreateOnlyContext(int rank, int ranks) : rank_(rank), ranks_(ranks) {}
+  int rank() const override { return rank_; }
+  int size() const override { return ranks_; }
+  std::string name() const override { return "create-only"; }
+  void Broadcast(std::span<std::uint32_t>) override {}
+  void AllToAll(std::span<const std::uint32_t>, std::span<std::uint32_t>) override { Fail(); }
+  void AllToAllV(std::span<const std::uint32_t>, std::span<const int>, std::span<const int>,
+                 std::span<std::uint32_t>, std::span<const int>, std::span<const int>) override {
+    Fail();
+  }
+  void Gather(std::span<const std::uint32_t>, std::span<std::uint32_t>, std::span<const int>,
+              std::span<const int>) override {
+    Fail();
+  }
+  void Gather64(std::span<const std::uint64_t>, std::span<std::uint64_t>, std::span<const int>,
+                std::span<const int>) override {
+    Fail();
+  }
+
+ private:
+  static void Fail() { ADD_FAILURE() << "Engine::Create called a collective"; }
+  int rank_, ranks_;
+};
+
+// With ranks, a rank keeps the sparse synapse lists (a 16-bit weight and a
+// 32-bit target each) of its own chip only: its engine is smaller than the
+// one-process engine by at least 6 bytes per synapse of the other chip,
+// less what the exchange adds (a few words per emitted message).
+TEST(EngineRanksTest, ARankHoldsTheSparseListsOfItsOwnChipOnly) {
+  MultiChipShape shape;
+  shape.chips = 2;
+  shape.neurons_per_core = 200;  // 8 targets among 200: sparse lists
+  shape.synapses_per_list = 8;
+  auto program = MakeSyntheticProgram(MultiChipSpec(shape));
+  ASSERT_TRUE(program.ok()) << program.status().ToString();
+  std::uint64_t synapses[2] = {0, 0};
+  std::uint64_t out_axons = 0;
+  for (const auto& core : program->cores) {
+    synapses[core->location->chip()] += core->synapses.size();
+    out_axons += core->out_axons.size();
+  }
+  ASSERT_GT(synapses[0], 100000u);
+  ASSERT_GT(synapses[1], 100000u);
+  auto single = Engine::Create(*program);
+  ASSERT_TRUE(single.ok()) << single.status().ToString();
+  for (int rank = 0; rank < 2; ++rank) {
+    SCOPED_TRACE(rank);
+    EngineOptions o;
+    o.context = std::make_shared<CreateOnlyContext>(rank, 2);
+    auto ranked = Engine::Create(*program, o);
+    ASSERT_TRUE(ranked.ok()) << ranked.status().ToString();
+    EXPECT_EQ(ranked->distribution().cores_on_this_rank, 128u);  // a whole chip
+    const std::uint64_t other_chip = synapses[1 - rank];
+    // The exchange's buffers: a send and a receive word per message, twice.
+    const std::uint64_t exchange = 4 * sizeof(std::uint32_t) * out_axons;
+    EXPECT_LE(ranked->memory_bytes() + 6 * other_chip, single->memory_bytes() + exchange)
+        << "one process " << single->memory_bytes() << " B, rank " << rank << " "
+        << ranked->memory_bytes() << " B";
+  }
 }
 
 TEST(EngineThreadsTest, ThreadCountIsChecked) {
