@@ -154,10 +154,12 @@ int main(int argc, char** argv) {
     std::printf(
         "{\"chips\":%u,\"cores\":%zu,\"threads\":%u,\"ranks\":%d,\"timing\":\"%s\","
         "\"steps\":%d,\"steps_per_s_measured\":%.2f,\"firing_fraction\":%.4f,"
+        "\"compartments\":%u,\"spikes_per_step\":%.1f,"
         "\"exchange_bytes_per_step\":%.0f,\"gather_bytes_per_step\":%.0f,\"per_rank\":[%s]}\n",
         shape.chips, program->cores.size(), threads, ranks, cycle ? "cycle" : "functional", steps,
         steps / wall_s, static_cast<double>(spikes) / (steps * engine->num_compartments()),
-        exchanged / total_steps, gathered / total_steps, per_rank.c_str());
+        engine->num_compartments(), static_cast<double>(spikes) / steps, exchanged / total_steps,
+        gathered / total_steps, per_rank.c_str());
   }
 #if SDDPG_HAVE_MPI
   engine = sddpg::StatusOr<sddpg::runtime::Engine>(sddpg::InternalError("released"));

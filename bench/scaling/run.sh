@@ -22,20 +22,30 @@ for chips in 1 8; do
     fi
   done
 done
+# The full chip at a lower activity on one thread, so that bench/scaling/model.py
+# can tell the per-compartment cost from the per-spike cost.
+for timing in functional cycle; do
+  "$BENCH" --chips 1 --threads 1 --steps 400 --timing "$timing" --weight-min -40 >>"$OUT"
+done
 python3 - "$OUT" <<'PY'
 import json, sys
 rows = [json.loads(l) for l in open(sys.argv[1])]
-base = {(r["chips"], r["timing"]): r["steps_per_s_measured"]
-        for r in rows if r["threads"] == 1 and r["ranks"] == 1}
-print("| chips | timing | threads x ranks | steps/s (measured) | speed-up | efficiency "
+base = {}
+for r in rows:  # the first 1 x 1 row of each program and timing (10.8 % activity)
+    if r["threads"] == 1 and r["ranks"] == 1:
+        base.setdefault((r["chips"], r["timing"]), r["steps_per_s_measured"])
+print("| chips | timing | threads x ranks | firing | steps/s (measured) | speed-up | efficiency "
       "| exchanged B/step | gathered B/step | engine MiB/rank | peak RSS MiB/rank |")
-print("|---|---|---|---|---|---|---|---|---|---|")
+print("|---|---|---|---|---|---|---|---|---|---|---|")
 for r in rows:
     n = r["threads"] * r["ranks"]
     s = r["steps_per_s_measured"] / base[(r["chips"], r["timing"])]
     pr = r["per_rank"]
     print(f'| {r["chips"]} | {r["timing"]} | {r["threads"]} x {r["ranks"]} | '
+          f'{100 * r["firing_fraction"]:.1f} % | '
           f'{r["steps_per_s_measured"]:.1f} | {s:.2f} | {s / n:.2f} | '
           f'{r["exchange_bytes_per_step"]:.0f} | {r["gather_bytes_per_step"]:.0f} | '
           f'{max(p["engine_MiB"] for p in pr):.1f} | {max(p["peak_rss_MiB"] for p in pr):.1f} |')
 PY
+echo
+python3 bench/scaling/model.py "$OUT"
