@@ -176,7 +176,9 @@ TEST(NavEvalMpiTest, KillingOneRankEndsTheRunWithAnErrorAndNoOutputFiles) {
   for (const char* file : {"episodes.csv", "summary.json", "routes.svg", "heatmap.svg"}) {
     EXPECT_FALSE(fs::exists(out + "/" + file)) << file;
   }
-  if (fs::exists(out)) EXPECT_TRUE(fs::is_empty(out)) << "left behind in " << out;
+  if (fs::exists(out)) {
+    EXPECT_TRUE(fs::is_empty(out)) << "left behind in " << out;
+  }
 }
 
 // STATES.csv of `rows` rows of 24 probabilities (a fixed LCG).
