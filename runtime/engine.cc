@@ -208,12 +208,12 @@ std::size_t Engine::memory_bytes() const {
                     b(w.dst_offset) + b(w.active) + b(w.rows) + b(w.layer_counts);
   }
   return sizeof(Impl) + b(e.cores) + b(e.id_to_index) + b(e.u) + b(e.v) + b(e.refractory) + b(e.q) +
-         b(e.spiked) + b(e.runs) + b(e.emit) + b(e.last_spike_step) + b(e.profiles) +
-         b(e.out_target) + b(e.syn_offset) + b(e.axon_group) + b(e.dense_row) + b(e.axon_ops) +
-         b(e.axon_sparse_ops) + b(e.axon_core) + b(e.weight) + b(e.target) + b(e.dense_weight) +
-         b(e.groups) + b(e.group_count) + b(e.bucket_begin) + b(e.vm_offset) + b(e.vms) +
-         b(e.bucket) + b(e.input_offset) + b(e.input_axon) + b(e.output_compartment) + b(e.host) +
-         b(e.host_pending) + b(e.spikes) + b(e.output_counts) + b(e.last_output) +
+         b(e.spiked) + b(e.runs) + b(e.emit) + b(e.layer_slot) + b(e.last_spike_step) +
+         b(e.profiles) + b(e.out_target) + b(e.syn_offset) + b(e.axon_group) + b(e.dense_row) +
+         b(e.axon_ops) + b(e.axon_sparse_ops) + b(e.axon_core) + b(e.weight) + b(e.target) +
+         b(e.dense_weight) + b(e.groups) + b(e.group_count) + b(e.bucket_begin) + b(e.vm_offset) +
+         b(e.vms) + b(e.bucket) + b(e.input_offset) + b(e.input_axon) + b(e.output_compartment) +
+         b(e.host) + b(e.host_pending) + b(e.spikes) + b(e.output_counts) + b(e.last_output) +
          b(e.layer_counts) + b(e.counters) + b(e.quiet) + b(e.touched) + distribution;
 }
 

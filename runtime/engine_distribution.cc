@@ -8,6 +8,7 @@
 #include <cstring>
 #include <memory>
 #include <numeric>
+#include <type_traits>
 #include <vector>
 
 #include "engine_state.h"
@@ -127,10 +128,38 @@ void Engine::Impl::DropRemoteRows() {
   std::vector<std::uint32_t>(at, 0).swap(bucket);
 }
 
+void Engine::Impl::TrimToOwnCores() {
+  if (ranks < 2) return;
+  const std::size_t n_cores = cores.size();
+  const auto axons = static_cast<std::uint32_t>(axon_core.size());
+  const auto comps = static_cast<std::uint32_t>(u.size());
+  auto axon_of = [&](std::uint32_t k) { return k < n_cores ? cores[k].axon_begin : axons; };
+  auto comp_of = [&](std::uint32_t k) { return k < n_cores ? cores[k].comp_begin : comps; };
+  auto keep = [](auto& table, std::size_t begin, std::size_t end) {
+    std::remove_reference_t<decltype(table)> kept(table.begin() + begin, table.begin() + end);
+    table.swap(kept);
+  };
+  const std::uint32_t a0 = axon_of(rank_core_begin), a1 = axon_of(rank_core_end);
+  keep(syn_offset, a0, a1 + 1);
+  keep(axon_group, a0, a1);
+  keep(dense_row, a0, a1);
+  keep(axon_ops, a0, a1);
+  keep(axon_sparse_ops, a0, a1);
+  axon_base = a0;
+  const std::uint32_t c0 = comp_of(rank_core_begin), c1 = comp_of(rank_core_end);
+  if (rank == 0) {
+    layer_slot.resize(emit.size());
+    for (std::size_t c = 0; c < emit.size(); ++c) layer_slot[c] = emit[c].layer_slot;
+  }
+  keep(emit, c0, c1);
+  emit_base = c0;
+}
+
 Status Engine::Impl::PlanShares() {
   const std::uint32_t threads = options.threads;
   const std::size_t n_cores = cores.size();
   DropRemoteRows();
+  TrimToOwnCores();
   // A dense row is padded to whole vectors past its core's last
   // compartment, and the kernel adds the padding's zeros to the next core's
   // q. Within one thread that changes nothing; across threads it is a
@@ -345,7 +374,7 @@ void Engine::Impl::GatherToLeader() {
       const std::uint32_t c = gather_spikes[static_cast<std::size_t>(offset[rr] + i)];
       spikes[n++] = c;
       last_spike_step[c] = step;
-      layer_counts[emit[c].layer_slot] += 1;
+      layer_counts[layer_slot[c]] += 1;
     }
   }
   spikes_size = n;

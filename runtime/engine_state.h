@@ -172,12 +172,19 @@ struct Engine::Impl {
   std::vector<std::uint8_t> quiet;
   std::vector<std::uint8_t> touched;
   std::vector<ProfileRun> runs;
-  std::vector<EmitInfo> emit;
+  std::vector<EmitInfo> emit;  // compartments emit_base.. (ranks > 1: this rank's)
+  std::uint32_t emit_base = 0;
+  // Ranks > 1, rank 0 only: every compartment's layer slot, which the
+  // gather needs for the other ranks' spikes (emit holds its own only).
+  std::vector<std::uint32_t> layer_slot;
   std::vector<std::uint32_t> last_spike_step;  // 0 = never
   std::vector<Profile> profiles;
   std::vector<std::uint32_t> out_target;  // global axon per output-axon entry
 
-  // Input axons and synapses, global index.
+  // Input axons and synapses. The per-axon tables but axon_core start at
+  // axon axon_base (ranks > 1: this rank's axons only; they are read only
+  // when delivering into its own cores).
+  std::uint32_t axon_base = 0;
   std::vector<std::uint32_t> syn_offset;       // +1
   std::vector<std::uint32_t> axon_group;       // kNoGroup for sparse lists
   std::vector<std::uint32_t> dense_row;        // offset into dense_weight
@@ -281,11 +288,13 @@ struct Engine::Impl {
   // the cores out over ranks and threads (PartitionShares), fills every
   // table above, then sizes the shares' queues (PlanShares). With several
   // ranks a rank holds the sparse synapse lists and dense rows of its own
-  // cores only (DropRemoteRows); the compartment state and the message
-  // tables (vms, out_target) stay whole.
+  // cores only (DropRemoteRows), and the per-axon tables and emit records
+  // of its own cores (TrimToOwnCores); the compartment state and the
+  // message tables (vms, out_target) stay whole.
   Status Build(const ir::Program& program, const EngineOptions& options);
   Status PartitionShares(const ir::Program& program);
   void DropRemoteRows();
+  void TrimToOwnCores();
   Status PlanShares();
 
   bool owns_core(std::uint32_t k) const { return k >= rank_core_begin && k < rank_core_end; }

@@ -33,13 +33,15 @@ using engine_internal::Profile;
 using engine_internal::ProfileRun;
 using engine_internal::RouteTotals;
 
+// The per-axon tables but axon_core start at axon axon_base (Impl).
 struct DeliveryTables {
-  const std::uint32_t* syn_offset;       // per global axon, +1 (sparse lists)
-  const std::uint32_t* axon_group;       // per global axon: group, or kNoGroup if sparse
-  const std::uint32_t* dense_row;        // per global axon: its row in dense_weight
+  std::uint32_t axon_base;
+  const std::uint32_t* syn_offset;       // per axon, +1 (sparse lists)
+  const std::uint32_t* axon_group;       // per axon: group, or kNoGroup if sparse
+  const std::uint32_t* dense_row;        // per axon: its row in dense_weight
   const std::uint32_t* axon_core;        // per global axon: core index
-  const std::uint32_t* axon_ops;         // per global axon: its list's length
-  const std::uint32_t* axon_sparse_ops;  // per global axon: its length if Sparse-encoded, else 0
+  const std::uint32_t* axon_ops;         // per axon: its list's length
+  const std::uint32_t* axon_sparse_ops;  // per axon: its length if Sparse-encoded, else 0
   const std::int16_t* weight;            // per synapse: SynapticInput / 2^6
   const std::uint32_t* target;           // per synapse: global compartment
   const std::int16_t* dense_weight;      // padded dense rows
@@ -56,19 +58,20 @@ struct DeliveryTables {
 inline void DeliverOne(std::uint32_t a, const DeliveryTables& t, std::uint32_t* __restrict q,
                        CoreCounters* __restrict counters) {
   const std::uint32_t core = t.axon_core[a];
+  const std::uint32_t la = a - t.axon_base;
   t.touched[core] = 1;
   CoreCounters& cc = counters[core];
-  cc.value[Idx(Counter::kSynapticOps)] += t.axon_ops[a];
-  cc.value[Idx(Counter::kSynapticOpsSparse)] += t.axon_sparse_ops[a];
+  cc.value[Idx(Counter::kSynapticOps)] += t.axon_ops[la];
+  cc.value[Idx(Counter::kSynapticOpsSparse)] += t.axon_sparse_ops[la];
   cc.value[Idx(Counter::kMessagesIn)] += 1;
-  const std::uint32_t g = t.axon_group[a];
+  const std::uint32_t g = t.axon_group[la];
   if (g != kNoGroup) {
     const DeliveryGroup& grp = t.groups[g];
-    t.block_add(t.dense_weight, t.dense_row + a, 1, grp.len, q + grp.base);
+    t.block_add(t.dense_weight, t.dense_row + la, 1, grp.len, q + grp.base);
     return;
   }
-  const std::uint32_t begin = t.syn_offset[a];
-  const std::uint32_t len = t.syn_offset[a + 1] - begin;
+  const std::uint32_t begin = t.syn_offset[la];
+  const std::uint32_t len = t.syn_offset[la + 1] - begin;
   const std::int16_t* __restrict w = t.weight + begin;
   const std::uint32_t* __restrict tg = t.target + begin;
   for (std::uint32_t i = 0; i < len; ++i) q[tg[i]] += static_cast<std::uint32_t>(w[i]);
@@ -231,10 +234,11 @@ void Engine::Impl::StepShare(std::uint32_t local) {
   // every share of this process, from the other ranks (received at the end
   // of step s-1), and from the host.
   const DeliveryTables tables{
-      syn_offset.data(),   axon_group.data(),      dense_row.data(),   axon_core.data(),
-      axon_ops.data(),     axon_sparse_ops.data(), weight.data(),      target.data(),
-      dense_weight.data(), groups.data(),          group_count.data(), vms.data(),
-      bucket_begin.data(), bucket.data(),          touched.data(),     block_add};
+      axon_base,        syn_offset.data(),   axon_group.data(),      dense_row.data(),
+      axon_core.data(), axon_ops.data(),     axon_sparse_ops.data(), weight.data(),
+      target.data(),    dense_weight.data(), groups.data(),          group_count.data(),
+      vms.data(),       bucket_begin.data(), bucket.data(),          touched.data(),
+      block_add};
   std::uint32_t* const qq = q.data();
   CoreCounters* const cnt = counters.data();
   std::size_t n_active = 0;
@@ -266,7 +270,8 @@ void Engine::Impl::StepShare(std::uint32_t local) {
   std::uint32_t* const out_size = w.out_size[next].data();
   const std::uint32_t* const dst_offset = w.dst_offset.data();
   const std::uint32_t* const to_share = vm_share.data();
-  const EmitInfo* const emits = emit.data();
+  const EmitInfo* const emits = emit.data();  // from compartment emit_first
+  const std::uint32_t emit_first = emit_base;
   const std::uint32_t* const vm_first = vm_offset.data();
   std::uint32_t* const last_spike = last_spike_step.data();
   std::uint64_t* const layer_count = w.layer_counts.data();
@@ -297,7 +302,7 @@ void Engine::Impl::StepShare(std::uint32_t local) {
     for (std::size_t i = first_spike; i < n_spikes; ++i) {
       const std::uint32_t c = sp[i];
       last_spike[c] = s;
-      const EmitInfo& info = emits[c];
+      const EmitInfo& info = emits[c - emit_first];
       layer_count[info.layer_slot] += 1;
       const std::uint32_t vb = vm_first[c];
       const std::uint32_t vn = vm_first[c + 1] - vb;
