@@ -223,20 +223,24 @@ class CreateOnlyContext final : public DistributedContext {
 };
 
 // With ranks, a rank keeps the sparse synapse lists (a 16-bit weight and a
-// 32-bit target each) of its own chip only: its engine is smaller than the
-// one-process engine by at least 6 bytes per synapse of the other chip,
-// less what the exchange adds (a few words per emitted message).
-TEST(EngineRanksTest, ARankHoldsTheSparseListsOfItsOwnChipOnly) {
+// 32-bit target each), the per-axon tables (five words: synapse offset,
+// group, dense row, ops, sparse ops) and the 32-byte emit records (rank 0
+// keeps a 4-byte layer slot of every compartment) of its own chip only: its
+// engine is smaller than the one-process engine by at least that for the
+// other chip, less what the exchange adds (a few words per emitted message).
+TEST(EngineRanksTest, ARankHoldsTheTablesOfItsOwnChipOnly) {
   MultiChipShape shape;
   shape.chips = 2;
   shape.neurons_per_core = 200;  // 8 targets among 200: sparse lists
   shape.synapses_per_list = 8;
   auto program = MakeSyntheticProgram(MultiChipSpec(shape));
   ASSERT_TRUE(program.ok()) << program.status().ToString();
-  std::uint64_t synapses[2] = {0, 0};
+  std::uint64_t synapses[2] = {0, 0}, axons[2] = {0, 0}, compartments[2] = {0, 0};
   std::uint64_t out_axons = 0;
   for (const auto& core : program->cores) {
     synapses[core->location->chip()] += core->synapses.size();
+    axons[core->location->chip()] += core->num_input_axons;
+    compartments[core->location->chip()] += core->num_compartments;
     out_axons += core->out_axons.size();
   }
   ASSERT_GT(synapses[0], 100000u);
@@ -250,10 +254,11 @@ TEST(EngineRanksTest, ARankHoldsTheSparseListsOfItsOwnChipOnly) {
     auto ranked = Engine::Create(*program, o);
     ASSERT_TRUE(ranked.ok()) << ranked.status().ToString();
     EXPECT_EQ(ranked->distribution().cores_on_this_rank, 128u);  // a whole chip
-    const std::uint64_t other_chip = synapses[1 - rank];
+    const std::uint64_t other_chip = 6 * synapses[1 - rank] + 5 * 4 * axons[1 - rank] +
+                                     (rank == 0 ? 28 : 32) * compartments[1 - rank];
     // The exchange's buffers: a send and a receive word per message, twice.
     const std::uint64_t exchange = 4 * sizeof(std::uint32_t) * out_axons;
-    EXPECT_LE(ranked->memory_bytes() + 6 * other_chip, single->memory_bytes() + exchange)
+    EXPECT_LE(ranked->memory_bytes() + other_chip, single->memory_bytes() + exchange)
         << "one process " << single->memory_bytes() << " B, rank " << rank << " "
         << ranked->memory_bytes() << " B";
   }
