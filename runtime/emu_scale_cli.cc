@@ -85,9 +85,14 @@ EngineOptions ScaleSession::Engine(const ScaleArgs& args) const {
 }
 
 Status ScaleSession::Follow(const std::string& program_path, const ScaleArgs& args) const {
-  ASSIGN_OR_RETURN(const ir::Program program, formats::ReadProgramFile(program_path));
-  ASSIGN_OR_RETURN(runtime::Engine engine, runtime::Engine::Create(program, Engine(args)));
-  return engine.Serve();
+  // The program is released once the engine is built: a follower serves
+  // with its engine's tables alone.
+  auto created = [&]() -> StatusOr<runtime::Engine> {
+    ASSIGN_OR_RETURN(const ir::Program program, formats::ReadProgramFile(program_path));
+    return runtime::Engine::Create(program, Engine(args));
+  }();
+  if (!created.ok()) return created.status();
+  return created->Serve();
 }
 
 void ScaleSession::AbortAll(int exit_code) const {
