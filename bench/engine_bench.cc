@@ -21,6 +21,7 @@
 #include <cstring>
 #include <vector>
 
+#include "sddpg/runtime/batch_engine.h"
 #include "sddpg/runtime/engine.h"
 #include "sddpg/runtime/synthetic_program.h"
 
@@ -98,6 +99,76 @@ void BM_SanLikeInference(benchmark::State& state) {
   state.counters["engine_bytes"] = static_cast<double>(engine.memory_bytes());
 }
 BENCHMARK(BM_SanLikeInference)->Arg(0)->Arg(1)->Arg(2);
+
+// The same inferences through the batched engine (batch_engine.h): B lanes
+// of the same program stepped together, each lane its own inference (its own
+// input pattern, the same epoch and reset as above). Arg 0: lanes; arg 1:
+// the SimdPath as above. inferences_per_s counts every lane's inference.
+void BM_SanBatchInference(benchmark::State& state) {
+  auto program = MakeSyntheticProgram(SyntheticProgramSpec{});
+  if (!program.ok()) {
+    state.SkipWithError(program.status().ToString().c_str());
+    return;
+  }
+  const auto lanes = static_cast<std::uint32_t>(state.range(0));
+  EngineOptions options;
+  options.simd_path = static_cast<SimdPath>(state.range(1));
+  auto created = BatchEngine::Create(*program, lanes, options);
+  if (!created.ok()) {
+    state.SkipWithError(created.status().ToString().c_str());
+    return;
+  }
+  BatchEngine engine = std::move(created).value();
+  const std::uint32_t inputs = engine.num_inputs();
+  std::vector<std::uint8_t> patterns(std::size_t{kPatterns} * kInputSteps * inputs);
+  std::uint64_t x = 1;
+  for (auto& b : patterns) b = (Lcg(x) & 1) != 0;
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> cores;
+  for (const auto& c : program->cores) cores.emplace_back(c->id, c->num_compartments);
+
+  std::int64_t inferences = 0;
+  for (auto _ : state) {
+    for (int s = 1; s <= kSteps; ++s) {
+      if (s <= kInputSteps) {
+        for (std::uint32_t b = 0; b < lanes; ++b) {
+          const std::uint8_t* row =
+              patterns.data() + std::size_t((inferences + b) % kPatterns) * kInputSteps * inputs +
+              std::size_t(s - 1) * inputs;
+          for (std::uint32_t i = 0; i < inputs; ++i) {
+            if (row[i]) (void)engine.SendInput(b, i);
+          }
+        }
+      }
+      engine.Step();
+    }
+    benchmark::DoNotOptimize(engine.output_spike_counts(0).data());
+    for (const auto& [id, n] : cores) (void)engine.ResetCompartmentsAllLanes(id, 0, n);
+    inferences += lanes;
+  }
+  CoreCounters total;
+  std::vector<CoreCounters> lane(engine.num_cores());
+  for (std::uint32_t b = 0; b < lanes; ++b) {
+    engine.LaneCounters(b, lane);
+    total += TotalCounters(lane);
+  }
+  const double inf = static_cast<double>(inferences);
+  state.SetItemsProcessed(inferences);
+  state.counters["inferences_per_s"] = benchmark::Counter(inf, benchmark::Counter::kIsRate);
+  state.counters["synaptic_ops_per_s"] = benchmark::Counter(
+      static_cast<double>(total[Counter::kSynapticOps]), benchmark::Counter::kIsRate);
+  state.counters["spikes_per_inference"] = static_cast<double>(total[Counter::kSpikesOut]) / inf;
+  state.counters["synaptic_ops_per_inference"] =
+      static_cast<double>(total[Counter::kSynapticOps]) / inf;
+  state.counters["engine_bytes"] = static_cast<double>(engine.memory_bytes());
+}
+BENCHMARK(BM_SanBatchInference)
+    ->ArgNames({"lanes", "simd"})
+    ->Args({16, 0})
+    ->Args({32, 0})
+    ->Args({64, 0})
+    ->Args({128, 0})
+    ->Args({64, 1})
+    ->Args({64, 2});
 
 constexpr int kRowWidth = 256;
 constexpr int kRows = 256;

@@ -57,6 +57,8 @@ sddpg_add_test(engine_parallel_test SOURCES engine_parallel_test.cc alloc_counte
 target_compile_options(engine_test PRIVATE -Wno-mismatched-new-delete)
 target_compile_options(timing_model_test PRIVATE -Wno-mismatched-new-delete)
 target_compile_options(engine_parallel_test PRIVATE -Wno-mismatched-new-delete)
+sddpg_add_test(batch_engine_test SOURCES batch_engine_test.cc alloc_counter.cc DEPS sddpg_loihi::runtime)
+target_compile_options(batch_engine_test PRIVATE -Wno-mismatched-new-delete)
 # `loihi-emu run`'s inference loop on the runtime alone (no CLI11, no file
 # reader but lnet and CSV): tests/arm64_identical_test.sh compares its arm64
 # outputs byte for byte with the x86 loihi-emu's.

@@ -267,6 +267,7 @@ class Engine {
   std::size_t memory_bytes() const;
 
  private:
+  friend class BatchEngine;  // builds its lanes from the same prepared tables
   struct Impl;
   explicit Engine(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;

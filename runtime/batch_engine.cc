@@ -1,0 +1,733 @@
+// The batched engine (batch_engine.h): the single-stream engine's prepared
+// tables (delivery_planner.cc builds them, unchanged), with lane-minor state
+// and a step that does each phase for all lanes at once. Phase order and
+// arithmetic are the single-stream step's (engine_step.cc); only the loops
+// run over lanes as well.
+#include "sddpg/runtime/batch_engine.h"
+
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
+#include <memory>
+#include <utility>
+#include <vector>
+
+#include "engine_state.h"
+#include "kernels/batch_add.h"
+#include "thread_team.h"
+
+// The vector helpers return vector types (ABI note under other -m flags);
+// they are internal and inlined.
+#pragma GCC diagnostic ignored "-Wpsabi"
+
+#if SDDPG_X86_DISPATCH
+#define SDDPG_BATCH_UPDATE_CLONES                                       \
+  __attribute__((optimize("tree-vectorize", "vect-cost-model=dynamic"), \
+                 target_clones("arch=x86-64-v4", "avx2", "default")))
+#else
+#define SDDPG_BATCH_UPDATE_CLONES
+#endif
+
+namespace sddpg::runtime {
+
+using engine_internal::CoreSlice;
+using engine_internal::EmitInfo;
+using engine_internal::EmittedMessage;
+using engine_internal::Idx;
+using engine_internal::kNoGroup;
+using engine_internal::kQUnitShift;
+using engine_internal::kRowPad;
+
+namespace {
+
+// Per compartment and lane, the update phase's flag byte: bit 0 spiked, bit 1
+// the update was active (engine.h "choices").
+constexpr std::uint32_t kSpiked = 1;
+constexpr std::uint32_t kActive = 2;
+
+// Phase (2) over n consecutive elements (compartments x lanes, lane-minor)
+// sharing one profile: StepCompartment per element exactly as UpdateRun in
+// engine_step.cc, one flat loop so it vectorises as that one does. Writes
+// each element's flag byte.
+SDDPG_BATCH_UPDATE_CLONES
+void UpdateLanes(std::size_t n, const loihi::StepParams& params, bool has_bias,
+                 std::uint32_t* __restrict q, std::int32_t* __restrict u,
+                 std::int32_t* __restrict v, std::uint8_t* __restrict refractory,
+                 std::uint32_t* __restrict flags) {
+  const loihi::StepParams p = params;
+  const std::uint32_t bias_active = has_bias ? kActive : 0;
+  if (p.mode == loihi::ArithmeticMode::kLava) {
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::int32_t qw = static_cast<std::int32_t>(q[i] << kQUnitShift);
+      q[i] = 0;
+      std::int32_t ui = u[i];
+      std::int32_t vi = v[i];
+      std::uint8_t ri = refractory[i];
+      const std::uint32_t act = ((qw | ui | vi | ri) != 0 ? kActive : 0) | bias_active;
+      const bool spiked = loihi::StepLava(qw, p, ui, vi, ri).spiked;
+      flags[i] = act | (spiked ? kSpiked : 0u);
+      u[i] = ui;
+      v[i] = vi;
+      refractory[i] = ri;
+    }
+    return;
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::int32_t qw = loihi::WrapQ(static_cast<std::int32_t>(q[i] << kQUnitShift));
+    q[i] = 0;
+    std::int32_t ui = u[i];
+    std::int32_t vi = v[i];
+    std::uint8_t ri = refractory[i];
+    const std::uint32_t act = ((qw | ui | vi | ri) != 0 ? kActive : 0) | bias_active;
+    const bool spiked = loihi::StepNengoLoihi(qw, p, ui, vi, ri).spiked;
+    flags[i] = act | (spiked ? kSpiked : 0u);
+    u[i] = ui;
+    v[i] = vi;
+    refractory[i] = ri;
+  }
+}
+
+// 16 lanes at a time, in explicit vectors (P is a multiple of 16, and the
+// vectoriser would not know it).
+typedef std::uint32_t U32x16 __attribute__((vector_size(64)));
+
+inline U32x16 LoadU32(const std::uint32_t* p) {
+  U32x16 x;
+  std::memcpy(&x, p, sizeof(x));
+  return x;
+}
+inline void StoreU32(std::uint32_t* p, U32x16 x) { std::memcpy(p, &x, sizeof(x)); }
+
+// counter[b] += value * n[b] for every lane.
+inline void AddScaled(std::uint64_t* __restrict counter, std::uint32_t value,
+                      const std::uint32_t* __restrict n, std::uint32_t lanes) {
+  for (std::uint32_t b = 0; b < lanes; ++b) counter[b] += std::uint64_t{value} * n[b];
+}
+
+// q[b] += w & mask[b] (one sparse synapse, every lane).
+inline void AddWeightMasked(std::uint32_t* __restrict q, std::int16_t w,
+                            const std::uint32_t* __restrict mask, std::uint32_t lanes) {
+  const auto x = static_cast<std::uint32_t>(std::int32_t{w});
+  for (std::uint32_t b = 0; b < lanes; ++b) q[b] += x & mask[b];
+}
+
+// q[b] += w * n[b]: n host spikes of lane b to one synapse (modulo 2^32, the
+// same as adding w n times).
+inline void AddWeightScaled(std::uint32_t* __restrict q, std::int16_t w,
+                            const std::uint32_t* __restrict n, std::uint32_t lanes) {
+  const auto x = static_cast<std::uint32_t>(std::int32_t{w});
+  for (std::uint32_t b = 0; b < lanes; ++b) q[b] += x * n[b];
+}
+
+// The emit phase's per-lane statistics of a compartment (spikes, messages,
+// hops, layer) are its spike indicator times constants of the compartment;
+// compartments of a core with the same constants form one emit class, so a
+// step counts spikes per class and lane and multiplies once per core.
+struct EmitClass {
+  std::uint32_t out_count = 0;
+  engine_internal::RouteTotals route;
+  std::uint32_t layer_slot = 0;
+  bool SameAs(const EmitClass& o) const {
+    return out_count == o.out_count && route.east_west == o.route.east_west &&
+           route.north_south == o.route.north_south && route.inter_chip == o.route.inter_chip &&
+           route.within_tile == o.route.within_tile && layer_slot == o.layer_slot;
+  }
+};
+
+// After the update of one core's n compartments (flags, P lanes each):
+// adds each lane's active updates to active[], each spiking compartment's
+// spikes to its class's row of class_count, and appends the compartments
+// that spiked in some lane and have messages to emitters (with their lane
+// masks, 0 / ~0 per lane). Returns the new number of emitters.
+SDDPG_BATCH_UPDATE_CLONES
+std::size_t ScanCore(const std::uint32_t* __restrict flags, std::uint32_t n, std::uint32_t P,
+                     std::uint32_t first, const std::uint32_t* __restrict emit_class,
+                     const std::uint8_t* __restrict has_messages,
+                     std::uint32_t* __restrict class_count, std::uint32_t* __restrict active,
+                     std::uint32_t* __restrict masks, std::uint32_t* __restrict emitters,
+                     std::size_t n_emitters) {
+  for (std::uint32_t c = 0; c < n; ++c) {
+    const std::uint32_t* f = flags + std::size_t{c} * P;
+    U32x16 any = {};
+    for (std::uint32_t b = 0; b < P; b += 16) {
+      const U32x16 x = LoadU32(f + b);
+      StoreU32(active + b, LoadU32(active + b) + (x >> 1));
+      any |= x;
+    }
+    std::uint64_t words[8];
+    std::memcpy(words, &any, sizeof(words));
+    const std::uint64_t all =
+        words[0] | words[1] | words[2] | words[3] | words[4] | words[5] | words[6] | words[7];
+    if ((all & 0x0000000100000001ull) == 0) continue;
+    std::uint32_t* cc = class_count + std::size_t{emit_class[c]} * P;
+    std::uint32_t* m = masks + n_emitters * P;
+    for (std::uint32_t b = 0; b < P; b += 16) {
+      const U32x16 spiked = LoadU32(f + b) & 1u;
+      StoreU32(cc + b, LoadU32(cc + b) + spiked);
+      StoreU32(m + b, 0u - spiked);
+    }
+    if (has_messages[c]) emitters[n_emitters++] = first + c;
+  }
+  return n_emitters;
+}
+
+// out[b] += coefficient * count[b].
+inline void AddCounts(std::uint64_t* __restrict out, const std::uint32_t* __restrict count,
+                      std::uint32_t coefficient, std::uint32_t P) {
+  if (coefficient == 0) return;
+  for (std::uint32_t b = 0; b < P; ++b) out[b] += std::uint64_t{coefficient} * count[b];
+}
+
+// counter[b] += value & mask[b] for every lane (mask 0 or ~0).
+inline void AddMasked32(std::uint32_t* __restrict counter, std::uint32_t value,
+                        const std::uint32_t* __restrict mask, std::uint32_t lanes) {
+  for (std::uint32_t b = 0; b < lanes; ++b) counter[b] += value & mask[b];
+}
+
+}  // namespace
+
+struct BatchEngine::State {
+  std::unique_ptr<Engine::Impl> plan;  // the prepared tables; its own state is unused
+  kernels::BatchAddFn batch_add = nullptr;
+  std::vector<std::int32_t> dense_weight32;  // the plan's dense rows, widened
+  std::uint32_t lanes = 0;
+  std::uint32_t P = 0;  // padded lanes
+  std::uint32_t total_comp = 0;
+  std::uint32_t total_axons = 0;
+  std::uint32_t step = 0;
+
+  // Lane-minor compartment state: index c * P + b.
+  std::vector<std::uint32_t> q;  // (total_comp + kRowPad) * P
+  std::vector<std::int32_t> u, v;
+  std::vector<std::uint8_t> refractory;
+  std::vector<std::uint32_t> flags;          // per element: kSpiked | kActive
+  std::vector<std::uint8_t> quiet, touched;  // per core, over all lanes
+  std::vector<std::uint32_t> active;         // P: one core's active updates per lane
+
+  // The compartments (with emitted messages) that spiked in the last step
+  // in at least one lane, and their lane masks (n x P, 0 or ~0).
+  std::vector<std::uint32_t> emitters;
+  std::vector<std::uint32_t> emit_mask;
+  std::vector<std::uint16_t> bits_scratch;  // the kernel's: one bucket's masks as bits
+  // Emit classes: per core [class_begin[k], class_begin[k + 1]) of classes;
+  // per compartment its class (local to its core) and whether it emits.
+  std::vector<EmitClass> classes;
+  std::vector<std::uint32_t> class_begin, emit_class;
+  std::vector<std::uint8_t> has_messages;
+  std::vector<std::uint32_t> class_count;  // one core's spikes per class and lane
+  std::vector<std::uint32_t> delivered;    // per core x 3 x P: this step's ops, sparse, msgs in
+  std::size_t n_emitters = 0;
+
+  // Host spikes per (axon, lane), counts, double-buffered: fill receives
+  // Send* calls (sent at the next step), the other is delivered next.
+  std::vector<std::uint32_t> host_count[2];
+  std::vector<std::uint32_t> host_axons[2];  // axons with a count in any lane
+  std::size_t n_host_axons[2] = {0, 0};
+  std::vector<std::uint32_t> host_lane_size;  // per lane: spikes queued in fill
+  std::uint32_t fill = 0;
+  std::uint32_t host_cap = 0;
+
+  // Delivery buckets (the plan's layout) of rows and their masks.
+  std::vector<std::uint32_t> bucket_row, bucket_mask, group_count, active_groups;
+
+  // Per lane (lane-major, so spans can be returned).
+  std::vector<std::uint64_t> output_counts;       // lanes x outputs
+  std::vector<std::uint8_t> last_output;          // lanes x outputs
+  std::vector<std::uint64_t> layer_counts;        // (num_layers + 1) x P, lane-minor
+  mutable std::vector<std::uint64_t> layer_view;  // lanes x num_layers
+  // Counters, lane-minor: ((core * kNumCounters) + counter) * P + lane.
+  std::vector<std::uint64_t> counters;
+
+  std::uint64_t* counter(std::uint32_t core, Counter c) {
+    return counters.data() + (std::size_t{core} * kNumCounters + Idx(c)) * P;
+  }
+  const std::uint64_t* counter(std::uint32_t core, Counter c) const {
+    return counters.data() + (std::size_t{core} * kNumCounters + Idx(c)) * P;
+  }
+
+  Status CheckLane(std::uint32_t lane, const char* what) const {
+    if (lane >= lanes) {
+      return InvalidArgumentError(Cat(what, ": lane ", lane, " >= lanes (", lanes, ")"));
+    }
+    return OkStatus();
+  }
+  Status QueueAxon(std::uint32_t lane, std::uint32_t global_axon) {
+    std::uint32_t* n = host_count[fill].data() + std::size_t{global_axon} * P;
+    bool listed = false;
+    for (std::uint32_t b = 0; b < P && !listed; ++b) listed = n[b] != 0;
+    if (!listed) host_axons[fill][n_host_axons[fill]++] = global_axon;
+    n[lane] += 1;
+    host_lane_size[lane] += 1;
+    counter(plan->axon_core[global_axon], Counter::kHostSpikesIn)[lane] += 1;
+    return OkStatus();
+  }
+  Status HostFull(std::uint32_t lane, std::size_t wanted) const {
+    return ResourceExhaustedError(Cat("host spikes for step ", step + 1, ": ", host_lane_size[lane],
+                                      " + ", wanted, " exceeded max (", host_cap,
+                                      ") per step. Raise EngineOptions.max_host_spikes_per_step."));
+  }
+  Status QueueHost(std::uint32_t lane, std::uint32_t core_id, std::uint32_t axon,
+                   const char* what) {
+    RETURN_IF_ERROR(CheckLane(lane, what));
+    const CoreSlice* core = plan->FindCore(core_id);
+    if (core == nullptr) {
+      return InvalidArgumentError(Cat(what, ": core ", core_id, " does not exist"));
+    }
+    if (axon >= core->num_axons) {
+      return InvalidArgumentError(Cat(what, ": axon ", axon, " >= core ", core_id,
+                                      "'s num_input_axons (", core->num_axons, ")"));
+    }
+    if (host_lane_size[lane] >= host_cap) return HostFull(lane, 1);
+    return QueueAxon(lane, core->axon_begin + axon);
+  }
+
+  void Deliver();
+  void DeliverHost();
+  void UpdateAndEmit();
+  void EndStep();
+};
+
+void BatchEngine::State::Deliver() {
+  const Engine::Impl& e = *plan;
+  std::size_t n_active = 0;
+  const std::uint32_t* const vm_first = e.vm_offset.data();
+  for (std::size_t i = 0; i < n_emitters; ++i) {
+    const std::uint32_t c = emitters[i];
+    const std::uint32_t mask_at = static_cast<std::uint32_t>(i * P);
+    const std::uint32_t* m = emit_mask.data() + mask_at;
+    for (std::uint32_t j = vm_first[c]; j < vm_first[c + 1]; ++j) {
+      const EmittedMessage& vm = e.vms[j];
+      touched[vm.core] = 1;
+      std::uint32_t* in = delivered.data() + std::size_t{vm.core} * 3 * P;
+      AddMasked32(in, vm.ops, m, P);
+      if (vm.sparse_ops != 0) AddMasked32(in + P, vm.sparse_ops, m, P);
+      AddMasked32(in + 2 * P, vm.messages, m, P);
+      if (vm.group != kNoGroup) {
+        const std::uint32_t k = group_count[vm.group]++;
+        if (k == 0) active_groups[n_active++] = vm.group;
+        const std::uint32_t slot = e.bucket_begin[vm.group] + k;
+        bucket_row[slot] = vm.row;
+        bucket_mask[slot] = mask_at;
+        continue;
+      }
+      const std::uint32_t a = vm.axon;
+      for (std::uint32_t s = e.syn_offset[a]; s < e.syn_offset[a + 1]; ++s) {
+        AddWeightMasked(q.data() + std::size_t{e.target[s]} * P, e.weight[s], m, P);
+      }
+    }
+  }
+  for (std::size_t i = 0; i < n_active; ++i) {
+    const std::uint32_t g = active_groups[i];
+    const engine_internal::DeliveryGroup& grp = e.groups[g];
+    const std::uint32_t b = e.bucket_begin[g];
+    batch_add(dense_weight32.data(), bucket_row.data() + b, bucket_mask.data() + b,
+              emit_mask.data(), bits_scratch.data(), group_count[g], grp.len, P,
+              q.data() + std::size_t{grp.base} * P);
+    group_count[g] = 0;
+  }
+}
+
+void BatchEngine::State::DeliverHost() {
+  const Engine::Impl& e = *plan;
+  const std::uint32_t pending = fill ^ 1;
+  std::uint32_t* const counts = host_count[pending].data();
+  for (std::size_t i = 0; i < n_host_axons[pending]; ++i) {
+    const std::uint32_t a = host_axons[pending][i];
+    std::uint32_t* n = counts + std::size_t{a} * P;
+    const std::uint32_t core = e.axon_core[a];
+    touched[core] = 1;
+    AddScaled(counter(core, Counter::kSynapticOps), e.axon_ops[a], n, P);
+    if (e.axon_sparse_ops[a] != 0) {
+      AddScaled(counter(core, Counter::kSynapticOpsSparse), e.axon_sparse_ops[a], n, P);
+    }
+    AddScaled(counter(core, Counter::kMessagesIn), 1, n, P);
+    const std::uint32_t g = e.axon_group[a];
+    if (g != kNoGroup) {
+      const engine_internal::DeliveryGroup& grp = e.groups[g];
+      const std::int16_t* row = e.dense_weight.data() + e.dense_row[a];
+      for (std::uint32_t j = 0; j < grp.len; ++j) {
+        if (row[j] != 0) AddWeightScaled(q.data() + std::size_t{grp.base + j} * P, row[j], n, P);
+      }
+    } else {
+      for (std::uint32_t s = e.syn_offset[a]; s < e.syn_offset[a + 1]; ++s) {
+        AddWeightScaled(q.data() + std::size_t{e.target[s]} * P, e.weight[s], n, P);
+      }
+    }
+    std::fill_n(n, P, 0);
+  }
+  n_host_axons[pending] = 0;
+  static constexpr Counter kIn[3] = {Counter::kSynapticOps, Counter::kSynapticOpsSparse,
+                                     Counter::kMessagesIn};
+  for (std::uint32_t k = 0; k < touched.size(); ++k) {
+    if (!touched[k]) continue;
+    std::uint32_t* in = delivered.data() + std::size_t{k} * 3 * P;
+    for (int i = 0; i < 3; ++i) {
+      std::uint64_t* __restrict out = counter(k, kIn[i]);
+      std::uint32_t* __restrict sum = in + std::size_t(i) * P;
+      for (std::uint32_t b = 0; b < P; ++b) out[b] += sum[b];
+      std::fill_n(sum, P, 0);
+    }
+  }
+}
+
+void BatchEngine::State::UpdateAndEmit() {
+  const Engine::Impl& e = *plan;
+  n_emitters = 0;
+  for (std::uint32_t k = 0; k < e.cores.size(); ++k) {
+    const CoreSlice& core = e.cores[k];
+    const std::uint32_t n_comp = core.comp_end - core.comp_begin;
+    std::uint64_t* barrier = counter(k, Counter::kBarrierSyncs);
+    std::uint64_t* inactive = counter(k, Counter::kCompartmentUpdatesInactive);
+    if (quiet[k] && !touched[k]) {
+      for (std::uint32_t b = 0; b < P; ++b) {
+        inactive[b] += n_comp;
+        barrier[b] += 1;
+      }
+      continue;
+    }
+    touched[k] = 0;
+    std::fill(active.begin(), active.end(), 0);
+    for (std::uint32_t r = core.run_begin; r < core.run_end; ++r) {
+      const engine_internal::ProfileRun& run = e.runs[r];
+      const engine_internal::Profile& p = e.profiles[run.profile];
+      const std::size_t o = std::size_t{run.begin} * P;
+      UpdateLanes(std::size_t{run.end - run.begin} * P, p.params, p.has_bias, q.data() + o,
+                  u.data() + o, v.data() + o, refractory.data() + o, flags.data() + o);
+    }
+    const std::uint32_t class_first = class_begin[k];
+    const std::uint32_t n_class = class_begin[k + 1] - class_first;
+    std::fill_n(class_count.begin(), std::size_t{n_class} * P, 0);
+    n_emitters =
+        ScanCore(flags.data() + std::size_t{core.comp_begin} * P, n_comp, P, core.comp_begin,
+                 emit_class.data() + core.comp_begin, has_messages.data() + core.comp_begin,
+                 class_count.data(), active.data(), emit_mask.data(), emitters.data(), n_emitters);
+    std::uint32_t any_active = 0;
+    std::uint64_t* act = counter(k, Counter::kCompartmentUpdatesActive);
+    for (std::uint32_t b = 0; b < P; ++b) {
+      any_active |= active[b];
+      act[b] += active[b];
+      inactive[b] += n_comp - active[b];
+      barrier[b] += 1;
+    }
+    quiet[k] = any_active == 0 ? 1 : 0;
+    for (std::uint32_t i = 0; i < n_class; ++i) {
+      const EmitClass& ec = classes[class_first + i];
+      const std::uint32_t* cnt = class_count.data() + std::size_t{i} * P;
+      AddCounts(counter(k, Counter::kSpikesOut), cnt, 1, P);
+      AddCounts(counter(k, Counter::kMessagesOut), cnt, ec.out_count, P);
+      AddCounts(counter(k, Counter::kHopsEastWest), cnt, ec.route.east_west, P);
+      AddCounts(counter(k, Counter::kHopsNorthSouth), cnt, ec.route.north_south, P);
+      AddCounts(counter(k, Counter::kHopsInterChip), cnt, ec.route.inter_chip, P);
+      AddCounts(counter(k, Counter::kMessagesWithinTile), cnt, ec.route.within_tile, P);
+      AddCounts(layer_counts.data() + std::size_t{ec.layer_slot} * P, cnt, 1, P);
+    }
+  }
+}
+
+void BatchEngine::State::EndStep() {
+  const Engine::Impl& e = *plan;
+  const std::size_t outputs = e.output_compartment.size();
+  for (std::size_t o = 0; o < outputs; ++o) {
+    const std::uint32_t* f = flags.data() + std::size_t{e.output_compartment[o]} * P;
+    for (std::uint32_t b = 0; b < lanes; ++b) {
+      const auto hit = static_cast<std::uint8_t>(f[b] & kSpiked);
+      last_output[b * outputs + o] = hit;
+      output_counts[b * outputs + o] += hit;
+    }
+  }
+  // Host spikes sent at this step are delivered at the next one.
+  fill ^= 1;
+  std::fill(host_lane_size.begin(), host_lane_size.end(), 0);
+}
+
+StatusOr<BatchEngine> BatchEngine::Create(const ir::Program& program, std::uint32_t lanes,
+                                          const EngineOptions& options) {
+  if (lanes == 0 || lanes > kMaxLanes) {
+    return InvalidArgumentError(Cat("BatchEngine: lanes is ", lanes, "; expected 1..", kMaxLanes));
+  }
+  if (options.threads != 1 || options.context != nullptr) {
+    return InvalidArgumentError(
+        "BatchEngine steps all lanes on the calling thread: EngineOptions.threads must be 1 and "
+        ".context null");
+  }
+  auto s = std::make_unique<State>();
+  s->plan = std::make_unique<Engine::Impl>();
+  RETURN_IF_ERROR(s->plan->Build(program, options));
+  const Engine::Impl& e = *s->plan;
+  s->batch_add = kernels::SelectBatchAdd(options.simd_path);
+  s->dense_weight32.assign(e.dense_weight.begin(), e.dense_weight.end());
+  s->lanes = lanes;
+  const std::uint32_t quantum = kernels::kBatchLaneQuantum;
+  s->P = (lanes + quantum - 1) / quantum * quantum;
+  const std::size_t P = s->P;
+  s->total_comp = static_cast<std::uint32_t>(e.u.size());
+  s->total_axons = static_cast<std::uint32_t>(e.axon_core.size());
+  const std::size_t comp = s->total_comp;
+  s->q.assign((comp + kRowPad) * P, 0);
+  s->u.assign(comp * P, 0);
+  s->v.assign(comp * P, 0);
+  s->refractory.assign(comp * P, 0);
+  s->flags.assign(comp * P, 0);
+  s->quiet.assign(e.cores.size(), 0);
+  s->touched.assign(e.cores.size(), 0);
+  s->active.assign(P, 0);
+  s->emitters.assign(comp, 0);
+  s->emit_mask.assign(comp * P, 0);
+  std::size_t widest_bucket = 0;
+  for (std::size_t g = 0; g < e.groups.size(); ++g) {
+    widest_bucket = std::max<std::size_t>(widest_bucket, e.bucket_begin[g + 1] - e.bucket_begin[g]);
+  }
+  s->bits_scratch.assign(widest_bucket * P / 16, 0);
+  s->class_begin.assign(e.cores.size() + 1, 0);
+  s->emit_class.assign(comp, 0);
+  s->has_messages.assign(comp, 0);
+  std::uint32_t widest_classes = 0;
+  for (std::size_t k = 0; k < e.cores.size(); ++k) {
+    const std::size_t first = s->classes.size();
+    for (std::uint32_t c = e.cores[k].comp_begin; c < e.cores[k].comp_end; ++c) {
+      const EmitInfo& info = e.emit[c];
+      const EmitClass ec{info.out_count, info.route, info.layer_slot};
+      std::size_t i = first;
+      while (i < s->classes.size() && !s->classes[i].SameAs(ec)) ++i;
+      if (i == s->classes.size()) s->classes.push_back(ec);
+      s->emit_class[c] = static_cast<std::uint32_t>(i - first);
+      s->has_messages[c] = e.vm_offset[c + 1] != e.vm_offset[c] ? 1 : 0;
+    }
+    s->class_begin[k + 1] = static_cast<std::uint32_t>(s->classes.size());
+    widest_classes =
+        std::max<std::uint32_t>(widest_classes, s->class_begin[k + 1] - s->class_begin[k]);
+  }
+  s->class_count.assign(std::size_t{widest_classes} * P, 0);
+  s->delivered.assign(e.cores.size() * 3 * P, 0);
+  for (auto& h : s->host_count) h.assign(std::size_t{s->total_axons} * P, 0);
+  for (auto& h : s->host_axons) h.assign(s->total_axons, 0);
+  s->host_lane_size.assign(lanes, 0);
+  s->host_cap = static_cast<std::uint32_t>(e.host.size());
+  s->bucket_row.assign(e.bucket.size(), 0);
+  s->bucket_mask.assign(e.bucket.size(), 0);
+  s->group_count.assign(e.groups.size(), 0);
+  s->active_groups.assign(e.groups.size(), 0);
+  s->output_counts.assign(std::size_t{lanes} * e.num_outputs, 0);
+  s->last_output.assign(std::size_t{lanes} * e.num_outputs, 0);
+  s->layer_counts.assign((std::size_t{e.num_layers} + 1) * P, 0);
+  s->layer_view.assign(std::size_t{lanes} * e.num_layers, 0);
+  s->counters.assign(e.cores.size() * kNumCounters * P, 0);
+  return BatchEngine(std::move(s));
+}
+
+BatchEngine::BatchEngine(std::unique_ptr<State> state) : state_(std::move(state)) {}
+BatchEngine::BatchEngine(BatchEngine&&) noexcept = default;
+BatchEngine& BatchEngine::operator=(BatchEngine&&) noexcept = default;
+BatchEngine::~BatchEngine() = default;
+
+std::uint32_t BatchEngine::lanes() const { return state_->lanes; }
+std::uint32_t BatchEngine::padded_lanes() const { return state_->P; }
+
+Status BatchEngine::SendInput(std::uint32_t lane, std::uint32_t input_index) {
+  State& s = *state_;
+  RETURN_IF_ERROR(s.CheckLane(lane, "SendInput"));
+  const Engine::Impl& e = *s.plan;
+  if (input_index >= e.num_inputs) {
+    return InvalidArgumentError(
+        Cat("SendInput: input ", input_index, " >= num_inputs (", e.num_inputs, ")"));
+  }
+  const std::uint32_t first = e.input_offset[input_index];
+  const std::uint32_t n = e.input_offset[input_index + 1] - first;
+  if (s.host_lane_size[lane] + n > s.host_cap) return s.HostFull(lane, n);
+  for (std::uint32_t i = 0; i < n; ++i) RETURN_IF_ERROR(s.QueueAxon(lane, e.input_axon[first + i]));
+  return OkStatus();
+}
+
+Status BatchEngine::SendHostSpike(std::uint32_t lane, std::uint32_t core_id, std::uint32_t axon) {
+  return state_->QueueHost(lane, core_id, axon, "SendHostSpike");
+}
+
+Status BatchEngine::SendToAxon(std::uint32_t lane, std::uint32_t chip, std::uint32_t core_id,
+                               std::uint32_t axon) {
+  const CoreSlice* core = state_->plan->FindCore(core_id);
+  if (core != nullptr && static_cast<int>(chip) != core->location.chip) {
+    return InvalidArgumentError(
+        Cat("SendToAxon: chip ", chip, " but core ", core_id, " is on chip ", core->location.chip));
+  }
+  return state_->QueueHost(lane, core_id, axon, "SendToAxon");
+}
+
+void BatchEngine::Step() {
+  State& s = *state_;
+  ++s.step;
+  s.Deliver();
+  s.DeliverHost();
+  s.UpdateAndEmit();
+  s.EndStep();
+}
+
+std::uint32_t BatchEngine::current_step() const { return state_->step; }
+
+std::span<const std::uint64_t> BatchEngine::output_spike_counts(std::uint32_t lane) const {
+  const std::size_t n = state_->plan->num_outputs;
+  return std::span<const std::uint64_t>(state_->output_counts).subspan(lane * n, n);
+}
+std::span<const std::uint8_t> BatchEngine::last_step_output_spikes(std::uint32_t lane) const {
+  const std::size_t n = state_->plan->num_outputs;
+  return std::span<const std::uint8_t>(state_->last_output).subspan(lane * n, n);
+}
+std::span<const std::uint64_t> BatchEngine::layer_spike_counts(std::uint32_t lane) const {
+  const State& s = *state_;
+  const std::size_t n = s.plan->num_layers;
+  std::uint64_t* view = s.layer_view.data() + lane * n;
+  for (std::size_t l = 0; l < n; ++l) view[l] = s.layer_counts[l * s.P + lane];
+  return std::span<const std::uint64_t>(view, n);
+}
+void BatchEngine::ClearOutputCounts() {
+  std::fill(state_->output_counts.begin(), state_->output_counts.end(), 0);
+}
+void BatchEngine::ClearLayerCounts() {
+  std::fill(state_->layer_counts.begin(), state_->layer_counts.end(), 0);
+}
+
+Status BatchEngine::ResetCompartments(std::uint32_t lane, std::uint32_t core_id,
+                                      std::uint32_t first, std::uint32_t count) {
+  State& s = *state_;
+  RETURN_IF_ERROR(s.CheckLane(lane, "ResetCompartments"));
+  const CoreSlice* core = s.plan->FindCore(core_id);
+  if (core == nullptr) {
+    return InvalidArgumentError(Cat("ResetCompartments: core ", core_id, " does not exist"));
+  }
+  const std::uint32_t n = core->comp_end - core->comp_begin;
+  if (std::uint64_t{first} + count > n) {
+    return InvalidArgumentError(Cat("ResetCompartments: compartments ", first, "+", count,
+                                    " not within core ", core_id, "'s ", n, " compartments"));
+  }
+  const std::size_t P = s.P;
+  for (std::uint32_t c = core->comp_begin + first; c < core->comp_begin + first + count; ++c) {
+    s.u[c * P + lane] = 0;
+    s.v[c * P + lane] = 0;
+    s.refractory[c * P + lane] = 0;
+  }
+  const auto k = static_cast<std::uint32_t>(core - s.plan->cores.data());
+  s.counter(k, Counter::kCompartmentsReset)[lane] += count;
+  return OkStatus();
+}
+
+Status BatchEngine::ResetCompartmentsAllLanes(std::uint32_t core_id, std::uint32_t first,
+                                              std::uint32_t count) {
+  State& s = *state_;
+  const CoreSlice* core = s.plan->FindCore(core_id);
+  if (core == nullptr) {
+    return InvalidArgumentError(Cat("ResetCompartments: core ", core_id, " does not exist"));
+  }
+  const std::uint32_t n = core->comp_end - core->comp_begin;
+  if (std::uint64_t{first} + count > n) {
+    return InvalidArgumentError(Cat("ResetCompartments: compartments ", first, "+", count,
+                                    " not within core ", core_id, "'s ", n, " compartments"));
+  }
+  const std::size_t P = s.P;
+  const std::size_t b = (std::size_t{core->comp_begin} + first) * P;
+  std::fill_n(s.u.begin() + b, std::size_t{count} * P, 0);
+  std::fill_n(s.v.begin() + b, std::size_t{count} * P, 0);
+  std::fill_n(s.refractory.begin() + b, std::size_t{count} * P, 0);
+  const auto k = static_cast<std::uint32_t>(core - s.plan->cores.data());
+  std::uint64_t* reset = s.counter(k, Counter::kCompartmentsReset);
+  for (std::uint32_t l = 0; l < s.lanes; ++l) reset[l] += count;
+  return OkStatus();
+}
+
+void BatchEngine::ResetState() {
+  State& s = *state_;
+  std::fill(s.q.begin(), s.q.end(), 0);
+  std::fill(s.u.begin(), s.u.end(), 0);
+  std::fill(s.v.begin(), s.v.end(), 0);
+  std::fill(s.refractory.begin(), s.refractory.end(), 0);
+  std::fill(s.flags.begin(), s.flags.end(), 0);
+  std::fill(s.quiet.begin(), s.quiet.end(), 0);
+  std::fill(s.touched.begin(), s.touched.end(), 0);
+  s.n_emitters = 0;
+  for (int i = 0; i < 2; ++i) {
+    std::fill(s.host_count[i].begin(), s.host_count[i].end(), 0);
+    s.n_host_axons[i] = 0;
+  }
+  std::fill(s.host_lane_size.begin(), s.host_lane_size.end(), 0);
+  std::fill(s.output_counts.begin(), s.output_counts.end(), 0);
+  std::fill(s.last_output.begin(), s.last_output.end(), 0);
+  std::fill(s.layer_counts.begin(), s.layer_counts.end(), 0);
+  std::fill(s.counters.begin(), s.counters.end(), 0);
+  s.step = 0;
+}
+
+bool BatchEngine::LaneAtRest(std::uint32_t lane) const {
+  const State& s = *state_;
+  if (lane >= s.lanes) return false;
+  const std::size_t P = s.P;
+  for (std::size_t c = 0; c < s.total_comp; ++c) {
+    const std::size_t i = c * P + lane;
+    if ((s.u[i] | s.v[i] | s.refractory[i] | static_cast<std::int32_t>(s.q[i])) != 0) return false;
+  }
+  for (std::size_t i = 0; i < s.n_emitters; ++i) {
+    if (s.emit_mask[i * P + lane] != 0) return false;
+  }
+  for (int h = 0; h < 2; ++h) {
+    for (std::size_t i = 0; i < s.n_host_axons[h]; ++i) {
+      if (s.host_count[h][std::size_t{s.host_axons[h][i]} * P + lane] != 0) return false;
+    }
+  }
+  return true;
+}
+
+StatusOr<loihi::CompartmentState> BatchEngine::compartment_state(std::uint32_t lane,
+                                                                 std::uint32_t core_id,
+                                                                 std::uint32_t compartment) const {
+  const State& s = *state_;
+  RETURN_IF_ERROR(s.CheckLane(lane, "compartment_state"));
+  const CoreSlice* core = s.plan->FindCore(core_id);
+  if (core == nullptr) {
+    return InvalidArgumentError(Cat("compartment_state: core ", core_id, " does not exist"));
+  }
+  if (compartment >= core->comp_end - core->comp_begin) {
+    return InvalidArgumentError(Cat("compartment_state: compartment ", compartment, " >= core ",
+                                    core_id, "'s ", core->comp_end - core->comp_begin,
+                                    " compartments"));
+  }
+  const std::size_t i = (std::size_t{core->comp_begin} + compartment) * s.P + lane;
+  return loihi::CompartmentState{s.u[i], s.v[i], s.refractory[i]};
+}
+
+void BatchEngine::LaneCounters(std::uint32_t lane, std::span<CoreCounters> out) const {
+  const State& s = *state_;
+  const std::size_t n = std::min(out.size(), s.plan->cores.size());
+  for (std::size_t k = 0; k < n; ++k) {
+    out[k].core_id = s.plan->cores[k].id;
+    for (std::size_t c = 0; c < kNumCounters; ++c) {
+      out[k].value[c] = s.counters[(k * kNumCounters + c) * s.P + lane];
+    }
+  }
+}
+
+void BatchEngine::ResetCounters() {
+  std::fill(state_->counters.begin(), state_->counters.end(), 0);
+}
+
+std::uint32_t BatchEngine::num_cores() const {
+  return static_cast<std::uint32_t>(state_->plan->cores.size());
+}
+std::uint32_t BatchEngine::num_compartments() const { return state_->total_comp; }
+std::uint32_t BatchEngine::num_inputs() const { return state_->plan->num_inputs; }
+std::uint32_t BatchEngine::num_outputs() const { return state_->plan->num_outputs; }
+std::uint32_t BatchEngine::num_layers() const { return state_->plan->num_layers; }
+
+std::size_t BatchEngine::memory_bytes() const {
+  const State& s = *state_;
+  const Engine::Impl& e = *s.plan;
+  auto b = [](const auto& vec) { return vec.capacity() * sizeof(vec[0]); };
+  return sizeof(State) + b(s.q) + b(s.u) + b(s.v) + b(s.refractory) + b(s.flags) + b(s.quiet) +
+         b(s.touched) + b(s.active) + b(s.emitters) + b(s.emit_mask) + b(s.dense_weight32) +
+         b(s.bits_scratch) + b(s.classes) + b(s.class_begin) + b(s.emit_class) + b(s.has_messages) +
+         b(s.class_count) + b(s.delivered) + b(s.host_count[0]) + b(s.host_count[1]) +
+         b(s.host_axons[0]) + b(s.host_axons[1]) + b(s.host_lane_size) + b(s.bucket_row) +
+         b(s.bucket_mask) + b(s.group_count) + b(s.active_groups) + b(s.output_counts) +
+         b(s.last_output) + b(s.layer_counts) + b(s.layer_view) + b(s.counters) +
+         b(e.dense_weight) + b(e.weight) + b(e.target) + b(e.syn_offset) + b(e.vms) +
+         b(e.vm_offset) + b(e.emit) + b(e.runs) + b(e.groups) + b(e.bucket_begin) + b(e.axon_core) +
+         b(e.axon_group) + b(e.dense_row) + b(e.axon_ops) + b(e.axon_sparse_ops);
+}
+
+}  // namespace sddpg::runtime

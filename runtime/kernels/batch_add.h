@@ -1,0 +1,49 @@
+// The batched engine's delivery kernel (batch_engine.h), once per
+// instruction set, behind one selector like block_add.h.
+//
+// The accumulators are lane-minor: target j of lane b at qq[j * lanes + b].
+// Row r (count of them, w + rows[r], len weights) is added to every
+// lane whose entry in its lane mask (masks + mask_offset[r], lanes values,
+// each 0 or 0xFFFFFFFF) is set: one weight, broadcast, serves all lanes.
+// Adds are modulo 2^32, as the single-stream kernels' are, so the order of
+// the rows cannot change a sum and every kernel gives identical results.
+// `lanes` is a multiple of 16.
+#ifndef SDDPG_RUNTIME_KERNELS_BATCH_ADD_H_
+#define SDDPG_RUNTIME_KERNELS_BATCH_ADD_H_
+
+#include <cstddef>
+#include <cstdint>
+
+#include "kernels/block_add.h"
+
+namespace sddpg::runtime::kernels {
+
+inline constexpr std::uint32_t kBatchLaneQuantum = 16;
+
+// w: the dense rows widened to int32 (so a weight broadcasts straight from
+// memory). masks: lane masks, 0 or 0xFFFFFFFF per lane. bits: scratch of
+// count x lanes / 16 words for a kernel that wants the masks as bits.
+using BatchAddFn = void (*)(const std::int32_t* __restrict w, const std::uint32_t* rows,
+                            const std::uint32_t* mask_offset, const std::uint32_t* masks,
+                            std::uint16_t* bits, std::size_t count, std::uint32_t len,
+                            std::uint32_t lanes, std::uint32_t* __restrict qq);
+
+void BatchAddPortable(const std::int32_t* __restrict w, const std::uint32_t* rows,
+                      const std::uint32_t* mask_offset, const std::uint32_t* masks,
+                      std::uint16_t* bits, std::size_t count, std::uint32_t len,
+                      std::uint32_t lanes, std::uint32_t* __restrict qq);
+#if SDDPG_X86_DISPATCH
+void BatchAddAvx512(const std::int32_t* __restrict w, const std::uint32_t* rows,
+                    const std::uint32_t* mask_offset, const std::uint32_t* masks,
+                    std::uint16_t* bits, std::size_t count, std::uint32_t len, std::uint32_t lanes,
+                    std::uint32_t* __restrict qq);
+#endif
+
+// kAuto: the AVX-512 kernel when the CPU has AVX-512F; otherwise (and for
+// kAvx2 / kPortable) the portable one, whose AVX2 clone runs where the CPU
+// has AVX2.
+BatchAddFn SelectBatchAdd(SimdPath path);
+
+}  // namespace sddpg::runtime::kernels
+
+#endif  // SDDPG_RUNTIME_KERNELS_BATCH_ADD_H_

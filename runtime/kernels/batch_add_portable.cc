@@ -1,0 +1,82 @@
+// The portable batched delivery kernel (batch_add.h): GCC vector types,
+// multi-versioned for AVX2 and the x86-64 baseline; and the selector.
+#include <cstring>
+
+#include "kernels/batch_add.h"
+
+#if defined(__GNUC__)
+#pragma GCC diagnostic ignored "-Wpsabi"
+#endif
+
+#if SDDPG_X86_DISPATCH
+#define SDDPG_BATCH_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define SDDPG_BATCH_CLONES
+#endif
+
+namespace sddpg::runtime::kernels {
+namespace {
+
+typedef std::uint32_t U32x16 __attribute__((vector_size(64)));
+
+__attribute__((always_inline)) inline U32x16 Load(const std::uint32_t* p) {
+  U32x16 x;
+  std::memcpy(&x, p, sizeof(x));
+  return x;
+}
+__attribute__((always_inline)) inline void Store(std::uint32_t* p, U32x16 x) {
+  std::memcpy(p, &x, sizeof(x));
+}
+
+}  // namespace
+
+// Four targets by 16 lanes of accumulators stay in registers over all rows.
+SDDPG_BATCH_CLONES
+void BatchAddPortable(const std::int32_t* __restrict w, const std::uint32_t* rows,
+                      const std::uint32_t* mask_offset, const std::uint32_t* masks,
+                      std::uint16_t* bits, std::size_t count, std::uint32_t len,
+                      std::uint32_t lanes, std::uint32_t* __restrict qq) {
+  (void)bits;
+  std::uint32_t j = 0;
+  for (; j + 4 <= len; j += 4) {
+    std::uint32_t* q0 = qq + std::size_t{j} * lanes;
+    for (std::uint32_t b = 0; b < lanes; b += kBatchLaneQuantum) {
+      U32x16 a0 = Load(q0 + b);
+      U32x16 a1 = Load(q0 + lanes + b);
+      U32x16 a2 = Load(q0 + 2 * lanes + b);
+      U32x16 a3 = Load(q0 + 3 * lanes + b);
+      for (std::size_t r = 0; r < count; ++r) {
+        const U32x16 m = Load(masks + mask_offset[r] + b);
+        const std::int32_t* row = w + rows[r] + j;
+        a0 += static_cast<std::uint32_t>(row[0]) & m;
+        a1 += static_cast<std::uint32_t>(row[1]) & m;
+        a2 += static_cast<std::uint32_t>(row[2]) & m;
+        a3 += static_cast<std::uint32_t>(row[3]) & m;
+      }
+      Store(q0 + b, a0);
+      Store(q0 + lanes + b, a1);
+      Store(q0 + 2 * lanes + b, a2);
+      Store(q0 + 3 * lanes + b, a3);
+    }
+  }
+  for (; j < len; ++j) {
+    std::uint32_t* q0 = qq + std::size_t{j} * lanes;
+    for (std::uint32_t b = 0; b < lanes; b += kBatchLaneQuantum) {
+      U32x16 a = Load(q0 + b);
+      for (std::size_t r = 0; r < count; ++r) {
+        a += static_cast<std::uint32_t>(w[rows[r] + j]) & Load(masks + mask_offset[r] + b);
+      }
+      Store(q0 + b, a);
+    }
+  }
+}
+
+BatchAddFn SelectBatchAdd(SimdPath path) {
+#if SDDPG_X86_DISPATCH
+  if (path == SimdPath::kAuto && __builtin_cpu_supports("avx512f")) return &BatchAddAvx512;
+#endif
+  (void)path;
+  return &BatchAddPortable;
+}
+
+}  // namespace sddpg::runtime::kernels
