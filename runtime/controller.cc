@@ -21,6 +21,17 @@ StatusOr<TimingMode> ParseTimingMode(std::string_view name) {
                               "', expected functional or cycle");
 }
 
+int ClampProbabilities(std::span<const float> in, std::span<float> out) {
+  int clamped = 0;
+  for (std::size_t i = 0; i < in.size(); ++i) {
+    const float p = in[i];
+    const float safe = std::isnan(p) ? 0.0f : std::fmin(std::fmax(p, 0.0f), 1.0f);
+    clamped += (safe != p || std::isnan(p)) ? 1 : 0;
+    out[i] = safe;
+  }
+  return clamped;
+}
+
 // The chip as the host's epoch loop sees it: the engine, with the timing
 // model observing every step when cycle timing is on.
 struct TimedChip {
@@ -120,13 +131,7 @@ Controller::~Controller() = default;
 ControllerStatus Controller::Act(std::span<const float> probabilities, ActResult* result) {
   State& s = *state_;
   if (probabilities.size() != s.clamped.size()) return ControllerStatus::kInvalidInput;
-  int clamped = 0;
-  for (std::size_t i = 0; i < probabilities.size(); ++i) {
-    const float p = probabilities[i];
-    const float safe = std::isnan(p) ? 0.0f : std::fmin(std::fmax(p, 0.0f), 1.0f);
-    clamped += (safe != p || std::isnan(p)) ? 1 : 0;
-    s.clamped[i] = safe;
-  }
+  const int clamped = ClampProbabilities(probabilities, s.clamped);
   s.encoder.EncodeWindow(s.clamped, static_cast<int>(s.plan.timesteps()), s.spikes);
   const ControllerStatus status = ActOnSpikes(s.spikes, result);
   result->inputs_clamped = clamped;

@@ -58,6 +58,7 @@ target_compile_options(engine_test PRIVATE -Wno-mismatched-new-delete)
 target_compile_options(timing_model_test PRIVATE -Wno-mismatched-new-delete)
 target_compile_options(engine_parallel_test PRIVATE -Wno-mismatched-new-delete)
 sddpg_add_test(batch_engine_test SOURCES batch_engine_test.cc alloc_counter.cc DEPS sddpg_loihi::runtime)
+sddpg_add_test(batch_controller_test SOURCES batch_controller_test.cc DEPS sddpg_loihi::runtime)
 target_compile_options(batch_engine_test PRIVATE -Wno-mismatched-new-delete)
 # `loihi-emu run`'s inference loop on the runtime alone (no CLI11, no file
 # reader but lnet and CSV): tests/arm64_identical_test.sh compares its arm64

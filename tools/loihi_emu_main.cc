@@ -22,6 +22,7 @@
 #include "sddpg/formats/lnet.h"
 #include "sddpg/formats/nir.h"
 #include "sddpg/formats/traces.h"
+#include "sddpg/runtime/batch_controller.h"
 #include "sddpg/runtime/controller.h"
 #include "sddpg/runtime/emu_scale_cli.h"
 #include "sddpg/runtime/energy_report.h"
@@ -60,6 +61,7 @@ struct RunArgs {
   bool full_precision_rates = false;
   double action_noise = 0.0;
   bool quiet = false;
+  int batch = 64;                 // --batch: lanes of the batched engine (1: one at a time)
   runtime::EngineOptions engine;  // threads and ranks (emu_scale_cli.h)
 };
 
@@ -137,6 +139,100 @@ Status RunEmuEvents(const RunArgs& args, const ir::Program& program) {
   return sddpg::OkStatus();
 }
 
+// Builds every output first and writes them only when all can be made.
+Status WriteRunOutputs(const RunArgs& args, const ir::ActionsTrace& actions,
+                       const runtime::RunSummary& summary, const std::string& html_text,
+                       int inferences, double wall_s, const std::string& how = "") {
+  std::string actions_text, report_text, svg_text;
+  if (!args.out.empty()) {
+    ASSIGN_OR_RETURN(actions_text, formats::FormatActionsCsv(actions));
+  }
+  if (!args.report.empty()) report_text = runtime::RunSummaryJson(summary);
+  if (!args.report_svg.empty()) svg_text = runtime::RunSummarySvg(summary);
+  if (!args.out.empty()) RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.out, actions_text));
+  if (!args.report.empty()) RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.report, report_text));
+  if (!args.report_svg.empty()) {
+    RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.report_svg, svg_text));
+  }
+  if (!args.html.empty()) RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.html, html_text));
+  if (!args.quiet) {
+    std::cout << runtime::FormatRunSummary(summary);
+    PrintWallTime("emulator (" + args.timing + " timing" + how + ")", inferences, wall_s);
+    if (!args.html.empty()) std::cout << "html report: " << args.html << "\n";
+  }
+  return sddpg::OkStatus();
+}
+
+// --batch: the inferences in lanes of the batched engine (batch_controller.h),
+// outputs identical to the one-at-a-time loop. Returns false (and has done
+// nothing) when the run cannot be batched.
+sddpg::StatusOr<bool> RunEmuBatched(const RunArgs& args, const ir::Program& program,
+                                    const runtime::ControllerConfig& config,
+                                    const std::optional<ir::StatesTrace>& states,
+                                    const std::optional<ir::SpikesTrace>& spikes) {
+  const int inferences = states ? states->num_rows() : spikes->num_inferences;
+  if (args.batch <= 1 || inferences < 2 || !args.html.empty() ||
+      !runtime::BatchIneligibility(config).empty()) {
+    return false;
+  }
+  const auto started = std::chrono::steady_clock::now();
+  runtime::BatchRunOptions options;
+  options.lanes = static_cast<std::uint32_t>(args.batch);
+  options.layer_spikes = args.trace_layers;
+  auto batched = runtime::RunControllerBatched(
+      program, config,
+      states ? std::span<const float>(states->probabilities) : std::span<const float>(),
+      spikes ? std::span<const std::uint8_t>(spikes->spikes) : std::span<const std::uint8_t>(),
+      options);
+  if (!batched.ok()) {
+    if (batched.status().code() == sddpg::StatusCode::kUnimplemented) return false;
+    return batched.status();
+  }
+  const runtime::BatchedRun& run = *batched;
+  ir::ActionsTrace actions;
+  actions.num_outputs = 2;
+  const std::size_t layers = program.layers.size();
+  actions.num_layers = args.trace_layers ? static_cast<int>(layers) : 0;
+  actions.rows.reserve(inferences);
+  for (int n = 0; n < inferences; ++n) {
+    const runtime::ActResult& result = run.results[n];
+    ir::ActionRow row;
+    row.inference = n;
+    row.counts = {result.counts[0], result.counts[1]};
+    row.left_mps = result.command.left_mps;
+    row.right_mps = result.command.right_mps;
+    if (args.trace_layers) {
+      const auto first = run.layer_spikes.begin() + static_cast<std::ptrdiff_t>(n * layers);
+      row.layer_spikes.assign(first, first + static_cast<std::ptrdiff_t>(layers));
+    }
+    actions.rows.push_back(std::move(row));
+  }
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  ASSIGN_OR_RETURN(const sddpg::loihi::EnergyProfile* profile,
+                   sddpg::loihi::FindEnergyProfile(config.energy_profile));
+  ASSIGN_OR_RETURN(const sddpg::loihi::BoardProfile* board,
+                   sddpg::loihi::FindBoardProfile(config.board));
+  runtime::RunTotals totals;
+  totals.program_path = args.program;
+  totals.inferences = inferences;
+  totals.timesteps = static_cast<int>(program.schedule->timesteps);
+  totals.epoch_steps = static_cast<int>(program.schedule->epoch_length);
+  totals.reset_policy = std::string(x86::ResetPolicyName(config.reset));
+  totals.timing = config.timing;
+  totals.counters = run.counters;
+  totals.host_model = &x86::CalibratedKapohoBayHost(profile->name);
+  totals.host = x86::HostCostPerInference(*totals.host_model, run.host_work,
+                                          static_cast<std::uint64_t>(inferences));
+  totals.profile = profile;
+  totals.board = board;
+  totals.sddpg_actor = runtime::IsSddpgActor(program);
+  RETURN_IF_ERROR(WriteRunOutputs(args, actions, runtime::SummarizeRun(totals), "", inferences,
+                                  wall_s,
+                                  ", batched in " + std::to_string(options.lanes) + " lanes"));
+  return true;
+}
+
 Status RunEmu(const RunArgs& args) {
   ASSIGN_OR_RETURN(const ir::Program program, formats::ReadProgramFile(args.program));
   if (!args.events.empty()) return RunEmuEvents(args, program);
@@ -174,6 +270,8 @@ Status RunEmu(const RunArgs& args) {
   } else {
     ASSIGN_OR_RETURN(spikes, formats::ReadSpikesCsv(args.spikes, inputs, timesteps));
   }
+  ASSIGN_OR_RETURN(const bool batched, RunEmuBatched(args, program, config, states, spikes));
+  if (batched) return sddpg::OkStatus();
   ASSIGN_OR_RETURN(runtime::Controller controller, runtime::Controller::Create(program, config));
   runtime::RunRecorder recorder(program, controller, config.timing);
   ASSIGN_OR_RETURN(const HtmlOutput html, HtmlOutput::Start(args, program, controller));
@@ -213,26 +311,8 @@ Status RunEmu(const RunArgs& args) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
 
   const runtime::RunSummary summary = recorder.Summarize(args.program);
-  // Build every output first; write them only when all can be made.
-  std::string actions_text, report_text, svg_text;
-  if (!args.out.empty()) {
-    ASSIGN_OR_RETURN(actions_text, formats::FormatActionsCsv(actions));
-  }
-  if (!args.report.empty()) report_text = runtime::RunSummaryJson(summary);
-  if (!args.report_svg.empty()) svg_text = runtime::RunSummarySvg(summary);
   ASSIGN_OR_RETURN(const std::string html_text, html.Render(args, program, summary, controller));
-  if (!args.out.empty()) RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.out, actions_text));
-  if (!args.report.empty()) RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.report, report_text));
-  if (!args.report_svg.empty()) {
-    RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.report_svg, svg_text));
-  }
-  if (!args.html.empty()) RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.html, html_text));
-  if (!args.quiet) {
-    std::cout << runtime::FormatRunSummary(summary);
-    PrintWallTime("emulator (" + args.timing + " timing)", inferences, wall_s);
-    if (!args.html.empty()) std::cout << "html report: " << args.html << "\n";
-  }
-  return sddpg::OkStatus();
+  return WriteRunOutputs(args, actions, summary, html_text, inferences, wall_s);
 }
 
 struct ReferenceArgs {
@@ -443,6 +523,12 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   run->add_flag("--trace-layers", args.trace_layers,
                 "Add per-layer spike counts per inference to ACTIONS.csv");
+  run->add_option("--batch", args.batch,
+                  "With --timing functional: inferences stepped together by the batched engine "
+                  "(identical outputs; 1: one at a time). Cycle timing, --html, --reset none "
+                  "and --threads/ranks run one at a time")
+      ->check(CLI::Range(1, 4096))
+      ->capture_default_str();
   run->add_flag("-q,--quiet", args.quiet, "Print nothing on success");
   runtime::ScaleArgs scale;
   runtime::AddScaleOptions(run, &scale);

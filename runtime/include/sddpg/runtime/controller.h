@@ -77,6 +77,10 @@ struct ActResult {
   std::uint64_t spikes = 0;
 };
 
+// What Act does to its inputs first: each value NaN -> 0, else clamped to
+// [0, 1], into out (in.size() values). Returns how many changed.
+int ClampProbabilities(std::span<const float> in, std::span<float> out);
+
 class Controller {
  public:
   static StatusOr<Controller> Create(const ir::Program& program,

@@ -81,6 +81,15 @@ class EpochPlan {
   Status Run(Chip& chip, std::span<const std::uint8_t> input_spikes, std::span<int> counts,
              HostWork* work) const;
 
+  // The same epoch for `lanes` independent inferences on a batched chip
+  // (runtime::BatchEngine: SendInput(lane, i), SendToAxon(lane, ...), Step,
+  // last_step_output_spikes(lane), ResetCompartmentsAllLanes): lane b reads
+  // input_spikes[b * T * num_inputs ..], writes counts[b * num_outputs ..]
+  // and adds to work[b]; each lane sees exactly the calls Run would make.
+  template <typename BatchChip>
+  Status RunLanes(BatchChip& chip, std::uint32_t lanes, std::span<const std::uint8_t> input_spikes,
+                  std::span<int> counts, std::span<HostWork> work) const;
+
  private:
   std::uint32_t timesteps_ = 0, epoch_length_ = 0, num_inputs_ = 0, num_outputs_ = 0;
   std::uint32_t input_first_ = 0, output_first_ = 0, output_last_ = 0;
@@ -128,6 +137,59 @@ Status EpochPlan::Run(Chip& chip, std::span<const std::uint8_t> input_spikes, st
   work->steps += epoch_length_;
   work->channel_words_in += channel_words_in_;
   work->channel_words_out += num_outputs_;
+  return OkStatus();
+}
+
+template <typename BatchChip>
+Status EpochPlan::RunLanes(BatchChip& chip, std::uint32_t lanes,
+                           std::span<const std::uint8_t> input_spikes, std::span<int> counts,
+                           std::span<HostWork> work) const {
+  const std::size_t window = static_cast<std::size_t>(timesteps_) * num_inputs_;
+  if (input_spikes.size() != lanes * window || counts.size() != lanes * num_outputs_ ||
+      work.size() < lanes) {
+    return InvalidArgumentError(
+        "epoch of " + std::to_string(lanes) + " lanes needs " + std::to_string(lanes) + " x " +
+        std::to_string(timesteps_) + " x " + std::to_string(num_inputs_) + " input spikes and " +
+        std::to_string(lanes) + " x " + std::to_string(num_outputs_) + " counts");
+  }
+  for (int& c : counts) c = 0;
+  for (std::uint32_t s = 1; s <= epoch_length_; ++s) {
+    for (std::uint32_t b = 0; b < lanes; ++b) {
+      if (s >= input_first_ && s < input_first_ + timesteps_) {
+        const std::uint8_t* row =
+            input_spikes.data() + b * window + (s - input_first_) * num_inputs_;
+        for (std::uint32_t i = 0; i < num_inputs_; ++i) {
+          if (row[i] == 0) continue;
+          RETURN_IF_ERROR(chip.SendInput(b, i));
+          ++work[b].input_spikes;
+        }
+      }
+      for (const HostSpike& h : bias_at_step_[s]) {
+        RETURN_IF_ERROR(chip.SendToAxon(b, h.chip, h.core, h.axon));
+        ++work[b].bias_spikes;
+      }
+    }
+    chip.Step();
+    if (s >= output_first_ && s <= output_last_) {
+      for (std::uint32_t b = 0; b < lanes; ++b) {
+        const auto spikes = chip.last_step_output_spikes(b);
+        int* out = counts.data() + std::size_t{b} * num_outputs_;
+        for (std::uint32_t j = 0; j < num_outputs_; ++j) out[j] += spikes[j];
+      }
+    }
+    for (const CompartmentRange& r : resets_at_step_[s]) {
+      RETURN_IF_ERROR(chip.ResetCompartmentsAllLanes(r.core, r.first, r.count));
+      for (std::uint32_t b = 0; b < lanes; ++b) {
+        ++work[b].reset_writes;
+        work[b].compartments_reset += r.count;
+      }
+    }
+  }
+  for (std::uint32_t b = 0; b < lanes; ++b) {
+    work[b].steps += epoch_length_;
+    work[b].channel_words_in += channel_words_in_;
+    work[b].channel_words_out += num_outputs_;
+  }
   return OkStatus();
 }
 
