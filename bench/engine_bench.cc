@@ -163,7 +163,6 @@ void BM_SanBatchInference(benchmark::State& state) {
 }
 BENCHMARK(BM_SanBatchInference)
     ->ArgNames({"lanes", "simd"})
-    ->Args({16, 0})
     ->Args({32, 0})
     ->Args({64, 0})
     ->Args({128, 0})

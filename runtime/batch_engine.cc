@@ -48,17 +48,21 @@ constexpr std::uint32_t kActive = 2;
 // Phase (2) over n consecutive elements (compartments x lanes, lane-minor)
 // sharing one profile: StepCompartment per element exactly as UpdateRun in
 // engine_step.cc, one flat loop so it vectorises as that one does. Writes
-// each element's flag byte.
-SDDPG_BATCH_UPDATE_CLONES
-void UpdateLanes(std::size_t n, const loihi::StepParams& params, bool has_bias,
-                 std::uint32_t* __restrict q, std::int32_t* __restrict u,
-                 std::int32_t* __restrict v, std::uint8_t* __restrict refractory,
-                 std::uint32_t* __restrict flags) {
+// each element's flag byte. Q is the accumulator type: uint32 (the sum
+// modulo 2^32, as the single-stream engine keeps it) or, for nengo-loihi
+// arithmetic only, uint16 (the sum modulo 2^16: WrapQ of q << 6 keeps 22
+// bits, so it depends on q modulo 2^16 alone and the result is identical).
+template <typename Q>
+__attribute__((always_inline)) inline void UpdateLanesBody(
+    std::size_t n, const loihi::StepParams& params, bool has_bias, Q* __restrict q,
+    std::int32_t* __restrict u, std::int32_t* __restrict v, std::uint8_t* __restrict refractory,
+    std::uint32_t* __restrict flags) {
   const loihi::StepParams p = params;
   const std::uint32_t bias_active = has_bias ? kActive : 0;
   if (p.mode == loihi::ArithmeticMode::kLava) {
     for (std::size_t i = 0; i < n; ++i) {
-      const std::int32_t qw = static_cast<std::int32_t>(q[i] << kQUnitShift);
+      const std::int32_t qw =
+          static_cast<std::int32_t>(static_cast<std::uint32_t>(q[i]) << kQUnitShift);
       q[i] = 0;
       std::int32_t ui = u[i];
       std::int32_t vi = v[i];
@@ -73,7 +77,8 @@ void UpdateLanes(std::size_t n, const loihi::StepParams& params, bool has_bias,
     return;
   }
   for (std::size_t i = 0; i < n; ++i) {
-    const std::int32_t qw = loihi::WrapQ(static_cast<std::int32_t>(q[i] << kQUnitShift));
+    const std::int32_t qw =
+        loihi::WrapQ(static_cast<std::int32_t>(static_cast<std::uint32_t>(q[i]) << kQUnitShift));
     q[i] = 0;
     std::int32_t ui = u[i];
     std::int32_t vi = v[i];
@@ -85,6 +90,22 @@ void UpdateLanes(std::size_t n, const loihi::StepParams& params, bool has_bias,
     v[i] = vi;
     refractory[i] = ri;
   }
+}
+
+SDDPG_BATCH_UPDATE_CLONES
+void UpdateLanes(std::size_t n, const loihi::StepParams& params, bool has_bias,
+                 std::uint32_t* __restrict q, std::int32_t* __restrict u,
+                 std::int32_t* __restrict v, std::uint8_t* __restrict refractory,
+                 std::uint32_t* __restrict flags) {
+  UpdateLanesBody(n, params, has_bias, q, u, v, refractory, flags);
+}
+
+SDDPG_BATCH_UPDATE_CLONES
+void UpdateLanes(std::size_t n, const loihi::StepParams& params, bool has_bias,
+                 std::uint16_t* __restrict q, std::int32_t* __restrict u,
+                 std::int32_t* __restrict v, std::uint8_t* __restrict refractory,
+                 std::uint32_t* __restrict flags) {
+  UpdateLanesBody(n, params, has_bias, q, u, v, refractory, flags);
 }
 
 // 16 lanes at a time, in explicit vectors (P is a multiple of 16, and the
@@ -105,18 +126,20 @@ inline void AddScaled(std::uint64_t* __restrict counter, std::uint32_t value,
 }
 
 // q[b] += w & mask[b] (one sparse synapse, every lane).
-inline void AddWeightMasked(std::uint32_t* __restrict q, std::int16_t w,
-                            const std::uint32_t* __restrict mask, std::uint32_t lanes) {
+template <typename Q>
+inline void AddWeightMasked(Q* __restrict q, std::int16_t w, const std::uint32_t* __restrict mask,
+                            std::uint32_t lanes) {
   const auto x = static_cast<std::uint32_t>(std::int32_t{w});
-  for (std::uint32_t b = 0; b < lanes; ++b) q[b] += x & mask[b];
+  for (std::uint32_t b = 0; b < lanes; ++b) q[b] = static_cast<Q>(q[b] + (x & mask[b]));
 }
 
 // q[b] += w * n[b]: n host spikes of lane b to one synapse (modulo 2^32, the
 // same as adding w n times).
-inline void AddWeightScaled(std::uint32_t* __restrict q, std::int16_t w,
-                            const std::uint32_t* __restrict n, std::uint32_t lanes) {
+template <typename Q>
+inline void AddWeightScaled(Q* __restrict q, std::int16_t w, const std::uint32_t* __restrict n,
+                            std::uint32_t lanes) {
   const auto x = static_cast<std::uint32_t>(std::int32_t{w});
-  for (std::uint32_t b = 0; b < lanes; ++b) q[b] += x * n[b];
+  for (std::uint32_t b = 0; b < lanes; ++b) q[b] = static_cast<Q>(q[b] + x * n[b]);
 }
 
 // The emit phase's per-lane statistics of a compartment (spikes, messages,
@@ -197,7 +220,13 @@ struct BatchEngine::State {
   std::uint32_t step = 0;
 
   // Lane-minor compartment state: index c * P + b.
-  std::vector<std::uint32_t> q;  // (total_comp + kRowPad) * P
+  // Accumulators, (total_comp + kRowPad) * P: 16-bit (q16) with nengo-loihi
+  // arithmetic (narrow), else 32-bit (q); the other stays empty.
+  bool narrow = false;
+  std::vector<std::uint32_t> q;
+  std::vector<std::uint16_t> q16;
+  kernels::BatchAdd16Fn batch_add16 = nullptr;
+  std::vector<std::uint32_t> bits_scratch32;  // the 16-bit kernel's
   std::vector<std::int32_t> u, v;
   std::vector<std::uint8_t> refractory;
   std::vector<std::uint32_t> flags;          // per element: kSpiked | kActive
@@ -281,13 +310,16 @@ struct BatchEngine::State {
     return QueueAxon(lane, core->axon_begin + axon);
   }
 
-  void Deliver();
-  void DeliverHost();
+  template <typename Q>
+  void Deliver(Q* qq);
+  template <typename Q>
+  void DeliverHost(Q* qq);
   void UpdateAndEmit();
   void EndStep();
 };
 
-void BatchEngine::State::Deliver() {
+template <typename Q>
+void BatchEngine::State::Deliver(Q* qq) {
   const Engine::Impl& e = *plan;
   std::size_t n_active = 0;
   const std::uint32_t* const vm_first = e.vm_offset.data();
@@ -312,7 +344,7 @@ void BatchEngine::State::Deliver() {
       }
       const std::uint32_t a = vm.axon;
       for (std::uint32_t s = e.syn_offset[a]; s < e.syn_offset[a + 1]; ++s) {
-        AddWeightMasked(q.data() + std::size_t{e.target[s]} * P, e.weight[s], m, P);
+        AddWeightMasked(qq + std::size_t{e.target[s]} * P, e.weight[s], m, P);
       }
     }
   }
@@ -320,14 +352,21 @@ void BatchEngine::State::Deliver() {
     const std::uint32_t g = active_groups[i];
     const engine_internal::DeliveryGroup& grp = e.groups[g];
     const std::uint32_t b = e.bucket_begin[g];
-    batch_add(dense_weight32.data(), bucket_row.data() + b, bucket_mask.data() + b,
-              emit_mask.data(), bits_scratch.data(), group_count[g], grp.len, P,
-              q.data() + std::size_t{grp.base} * P);
+    if constexpr (sizeof(Q) == 2) {
+      batch_add16(e.dense_weight.data(), bucket_row.data() + b, bucket_mask.data() + b,
+                  emit_mask.data(), bits_scratch32.data(), group_count[g], grp.len, P,
+                  qq + std::size_t{grp.base} * P);
+    } else {
+      batch_add(dense_weight32.data(), bucket_row.data() + b, bucket_mask.data() + b,
+                emit_mask.data(), bits_scratch.data(), group_count[g], grp.len, P,
+                qq + std::size_t{grp.base} * P);
+    }
     group_count[g] = 0;
   }
 }
 
-void BatchEngine::State::DeliverHost() {
+template <typename Q>
+void BatchEngine::State::DeliverHost(Q* qq) {
   const Engine::Impl& e = *plan;
   const std::uint32_t pending = fill ^ 1;
   std::uint32_t* const counts = host_count[pending].data();
@@ -346,11 +385,11 @@ void BatchEngine::State::DeliverHost() {
       const engine_internal::DeliveryGroup& grp = e.groups[g];
       const std::int16_t* row = e.dense_weight.data() + e.dense_row[a];
       for (std::uint32_t j = 0; j < grp.len; ++j) {
-        if (row[j] != 0) AddWeightScaled(q.data() + std::size_t{grp.base + j} * P, row[j], n, P);
+        if (row[j] != 0) AddWeightScaled(qq + std::size_t{grp.base + j} * P, row[j], n, P);
       }
     } else {
       for (std::uint32_t s = e.syn_offset[a]; s < e.syn_offset[a + 1]; ++s) {
-        AddWeightScaled(q.data() + std::size_t{e.target[s]} * P, e.weight[s], n, P);
+        AddWeightScaled(qq + std::size_t{e.target[s]} * P, e.weight[s], n, P);
       }
     }
     std::fill_n(n, P, 0);
@@ -391,8 +430,14 @@ void BatchEngine::State::UpdateAndEmit() {
       const engine_internal::ProfileRun& run = e.runs[r];
       const engine_internal::Profile& p = e.profiles[run.profile];
       const std::size_t o = std::size_t{run.begin} * P;
-      UpdateLanes(std::size_t{run.end - run.begin} * P, p.params, p.has_bias, q.data() + o,
-                  u.data() + o, v.data() + o, refractory.data() + o, flags.data() + o);
+      const std::size_t n = std::size_t{run.end - run.begin} * P;
+      if (narrow) {
+        UpdateLanes(n, p.params, p.has_bias, q16.data() + o, u.data() + o, v.data() + o,
+                    refractory.data() + o, flags.data() + o);
+      } else {
+        UpdateLanes(n, p.params, p.has_bias, q.data() + o, u.data() + o, v.data() + o,
+                    refractory.data() + o, flags.data() + o);
+      }
     }
     const std::uint32_t class_first = class_begin[k];
     const std::uint32_t n_class = class_begin[k + 1] - class_first;
@@ -455,7 +500,6 @@ StatusOr<BatchEngine> BatchEngine::Create(const ir::Program& program, std::uint3
   RETURN_IF_ERROR(s->plan->Build(program, options));
   const Engine::Impl& e = *s->plan;
   s->batch_add = kernels::SelectBatchAdd(options.simd_path);
-  s->dense_weight32.assign(e.dense_weight.begin(), e.dense_weight.end());
   s->lanes = lanes;
   const std::uint32_t quantum = kernels::kBatchLaneQuantum;
   s->P = (lanes + quantum - 1) / quantum * quantum;
@@ -463,7 +507,13 @@ StatusOr<BatchEngine> BatchEngine::Create(const ir::Program& program, std::uint3
   s->total_comp = static_cast<std::uint32_t>(e.u.size());
   s->total_axons = static_cast<std::uint32_t>(e.axon_core.size());
   const std::size_t comp = s->total_comp;
-  s->q.assign((comp + kRowPad) * P, 0);
+  s->narrow = options.arithmetic_mode == loihi::ArithmeticMode::kNengoLoihi;
+  if (s->narrow) {
+    s->q16.assign((comp + kRowPad) * P, 0);
+  } else {
+    s->q.assign((comp + kRowPad) * P, 0);
+  }
+  s->batch_add16 = kernels::SelectBatchAdd16(options.simd_path);
   s->u.assign(comp * P, 0);
   s->v.assign(comp * P, 0);
   s->refractory.assign(comp * P, 0);
@@ -477,7 +527,12 @@ StatusOr<BatchEngine> BatchEngine::Create(const ir::Program& program, std::uint3
   for (std::size_t g = 0; g < e.groups.size(); ++g) {
     widest_bucket = std::max<std::size_t>(widest_bucket, e.bucket_begin[g + 1] - e.bucket_begin[g]);
   }
-  s->bits_scratch.assign(widest_bucket * P / 16, 0);
+  if (s->narrow) {
+    s->bits_scratch32.assign(widest_bucket * P / 32, 0);
+  } else {
+    s->bits_scratch.assign(widest_bucket * P / 16, 0);
+    s->dense_weight32.assign(e.dense_weight.begin(), e.dense_weight.end());
+  }
   s->class_begin.assign(e.cores.size() + 1, 0);
   s->emit_class.assign(comp, 0);
   s->has_messages.assign(comp, 0);
@@ -555,8 +610,13 @@ Status BatchEngine::SendToAxon(std::uint32_t lane, std::uint32_t chip, std::uint
 void BatchEngine::Step() {
   State& s = *state_;
   ++s.step;
-  s.Deliver();
-  s.DeliverHost();
+  if (s.narrow) {
+    s.Deliver(s.q16.data());
+    s.DeliverHost(s.q16.data());
+  } else {
+    s.Deliver(s.q.data());
+    s.DeliverHost(s.q.data());
+  }
   s.UpdateAndEmit();
   s.EndStep();
 }
@@ -635,6 +695,7 @@ Status BatchEngine::ResetCompartmentsAllLanes(std::uint32_t core_id, std::uint32
 void BatchEngine::ResetState() {
   State& s = *state_;
   std::fill(s.q.begin(), s.q.end(), 0);
+  std::fill(s.q16.begin(), s.q16.end(), 0);
   std::fill(s.u.begin(), s.u.end(), 0);
   std::fill(s.v.begin(), s.v.end(), 0);
   std::fill(s.refractory.begin(), s.refractory.end(), 0);
@@ -660,7 +721,8 @@ bool BatchEngine::LaneAtRest(std::uint32_t lane) const {
   const std::size_t P = s.P;
   for (std::size_t c = 0; c < s.total_comp; ++c) {
     const std::size_t i = c * P + lane;
-    if ((s.u[i] | s.v[i] | s.refractory[i] | static_cast<std::int32_t>(s.q[i])) != 0) return false;
+    const std::uint32_t qi = s.narrow ? s.q16[i] : s.q[i];
+    if ((s.u[i] | s.v[i] | s.refractory[i]) != 0 || qi != 0) return false;
   }
   for (std::size_t i = 0; i < s.n_emitters; ++i) {
     if (s.emit_mask[i * P + lane] != 0) return false;
@@ -718,16 +780,17 @@ std::size_t BatchEngine::memory_bytes() const {
   const State& s = *state_;
   const Engine::Impl& e = *s.plan;
   auto b = [](const auto& vec) { return vec.capacity() * sizeof(vec[0]); };
-  return sizeof(State) + b(s.q) + b(s.u) + b(s.v) + b(s.refractory) + b(s.flags) + b(s.quiet) +
-         b(s.touched) + b(s.active) + b(s.emitters) + b(s.emit_mask) + b(s.dense_weight32) +
-         b(s.bits_scratch) + b(s.classes) + b(s.class_begin) + b(s.emit_class) + b(s.has_messages) +
-         b(s.class_count) + b(s.delivered) + b(s.host_count[0]) + b(s.host_count[1]) +
-         b(s.host_axons[0]) + b(s.host_axons[1]) + b(s.host_lane_size) + b(s.bucket_row) +
-         b(s.bucket_mask) + b(s.group_count) + b(s.active_groups) + b(s.output_counts) +
-         b(s.last_output) + b(s.layer_counts) + b(s.layer_view) + b(s.counters) +
-         b(e.dense_weight) + b(e.weight) + b(e.target) + b(e.syn_offset) + b(e.vms) +
-         b(e.vm_offset) + b(e.emit) + b(e.runs) + b(e.groups) + b(e.bucket_begin) + b(e.axon_core) +
-         b(e.axon_group) + b(e.dense_row) + b(e.axon_ops) + b(e.axon_sparse_ops);
+  return sizeof(State) + b(s.q) + b(s.q16) + b(s.bits_scratch32) + b(s.u) + b(s.v) +
+         b(s.refractory) + b(s.flags) + b(s.quiet) + b(s.touched) + b(s.active) + b(s.emitters) +
+         b(s.emit_mask) + b(s.dense_weight32) + b(s.bits_scratch) + b(s.classes) +
+         b(s.class_begin) + b(s.emit_class) + b(s.has_messages) + b(s.class_count) +
+         b(s.delivered) + b(s.host_count[0]) + b(s.host_count[1]) + b(s.host_axons[0]) +
+         b(s.host_axons[1]) + b(s.host_lane_size) + b(s.bucket_row) + b(s.bucket_mask) +
+         b(s.group_count) + b(s.active_groups) + b(s.output_counts) + b(s.last_output) +
+         b(s.layer_counts) + b(s.layer_view) + b(s.counters) + b(e.dense_weight) + b(e.weight) +
+         b(e.target) + b(e.syn_offset) + b(e.vms) + b(e.vm_offset) + b(e.emit) + b(e.runs) +
+         b(e.groups) + b(e.bucket_begin) + b(e.axon_core) + b(e.axon_group) + b(e.dense_row) +
+         b(e.axon_ops) + b(e.axon_sparse_ops);
 }
 
 }  // namespace sddpg::runtime

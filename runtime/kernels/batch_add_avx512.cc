@@ -92,6 +92,74 @@ __attribute__((target("avx512f"))) void BatchAddAvx512(
   }
 }
 
+namespace {
+
+constexpr int kTargets16 = 8;
+
+// 16-bit accumulators: targets j .. j + Targets - 1, lanes b .. b + 32 * Chunks - 1.
+template <int Chunks, int Targets>
+__attribute__((target("avx512f,avx512bw"), always_inline)) inline void Tile16(
+    const std::int16_t* __restrict w, const std::uint32_t* rows, const std::uint32_t* bits,
+    std::size_t count, std::uint32_t j, std::uint32_t lanes, std::uint32_t b,
+    std::uint16_t* __restrict qq) {
+  __m512i acc[Targets][Chunks];
+  for (int t = 0; t < Targets; ++t) {
+    for (int c = 0; c < Chunks; ++c) {
+      acc[t][c] = _mm512_loadu_si512(qq + std::size_t(j + t) * lanes + b + 32 * c);
+    }
+  }
+  const std::uint32_t words = lanes / 32;
+  for (std::size_t r = 0; r < count; ++r) {
+    const std::uint32_t* m = bits + r * words + b / 32;
+    __mmask32 k[Chunks];
+    for (int c = 0; c < Chunks; ++c) k[c] = m[c];
+    const std::int16_t* row = w + rows[r] + j;
+    for (int t = 0; t < Targets; ++t) {
+      const __m512i x = _mm512_set1_epi16(row[t]);
+      for (int c = 0; c < Chunks; ++c) {
+        acc[t][c] = _mm512_mask_add_epi16(acc[t][c], k[c], acc[t][c], x);
+      }
+    }
+  }
+  for (int t = 0; t < Targets; ++t) {
+    for (int c = 0; c < Chunks; ++c) {
+      _mm512_storeu_si512(qq + std::size_t(j + t) * lanes + b + 32 * c, acc[t][c]);
+    }
+  }
+}
+
+template <int Targets>
+__attribute__((target("avx512f,avx512bw"), always_inline)) inline void Targets16(
+    const std::int16_t* __restrict w, const std::uint32_t* rows, const std::uint32_t* bits,
+    std::size_t count, std::uint32_t j, std::uint32_t lanes, std::uint16_t* __restrict qq) {
+  std::uint32_t b = 0;
+  for (; b + 64 <= lanes; b += 64) Tile16<2, Targets>(w, rows, bits, count, j, lanes, b, qq);
+  if (b < lanes) Tile16<1, Targets>(w, rows, bits, count, j, lanes, b, qq);
+}
+
+}  // namespace
+
+__attribute__((target("avx512f,avx512bw"))) void BatchAdd16Avx512(
+    const std::int16_t* __restrict w, const std::uint32_t* rows, const std::uint32_t* mask_offset,
+    const std::uint32_t* masks, std::uint32_t* bits, std::size_t count, std::uint32_t len,
+    std::uint32_t lanes, std::uint16_t* __restrict qq) {
+  const std::uint32_t words = lanes / 32;
+  for (std::size_t r = 0; r < count; ++r) {
+    const std::uint32_t* m = masks + mask_offset[r];
+    for (std::uint32_t c = 0; c < words; ++c) {
+      const __m512i lo = _mm512_loadu_si512(m + 32 * c);
+      const __m512i hi = _mm512_loadu_si512(m + 32 * c + 16);
+      bits[r * words + c] = std::uint32_t{_mm512_test_epi32_mask(lo, lo)} |
+                            (std::uint32_t{_mm512_test_epi32_mask(hi, hi)} << 16);
+    }
+  }
+  std::uint32_t j = 0;
+  for (; j + kTargets16 <= len; j += kTargets16) {
+    Targets16<kTargets16>(w, rows, bits, count, j, lanes, qq);
+  }
+  for (; j < len; ++j) Targets16<1>(w, rows, bits, count, j, lanes, qq);
+}
+
 }  // namespace sddpg::runtime::kernels
 
 #endif  // SDDPG_X86_DISPATCH

@@ -18,6 +18,7 @@ namespace sddpg::runtime::kernels {
 namespace {
 
 typedef std::uint32_t U32x16 __attribute__((vector_size(64)));
+typedef std::uint16_t U16x32 __attribute__((vector_size(64)));
 
 __attribute__((always_inline)) inline U32x16 Load(const std::uint32_t* p) {
   U32x16 x;
@@ -69,6 +70,40 @@ void BatchAddPortable(const std::int32_t* __restrict w, const std::uint32_t* row
       Store(q0 + b, a);
     }
   }
+}
+
+// Row by row (each row's lane masks narrowed once), 32 lanes of 16-bit
+// accumulators a vector; q stays in L1 across the rows.
+SDDPG_BATCH_CLONES
+void BatchAdd16Portable(const std::int16_t* __restrict w, const std::uint32_t* rows,
+                        const std::uint32_t* mask_offset, const std::uint32_t* masks,
+                        std::uint32_t* bits, std::size_t count, std::uint32_t len,
+                        std::uint32_t lanes, std::uint16_t* __restrict qq) {
+  (void)bits;
+  for (std::size_t r = 0; r < count; ++r) {
+    const std::int16_t* row = w + rows[r];
+    for (std::uint32_t b = 0; b < lanes; b += 32) {
+      U16x32 m;
+      const std::uint32_t* m32 = masks + mask_offset[r] + b;
+      for (int i = 0; i < 32; ++i) m[i] = static_cast<std::uint16_t>(m32[i]);
+      for (std::uint32_t j = 0; j < len; ++j) {
+        if (row[j] == 0) continue;
+        std::uint16_t* q = qq + std::size_t{j} * lanes + b;
+        U16x32 a;
+        std::memcpy(&a, q, sizeof(a));
+        a += static_cast<std::uint16_t>(row[j]) & m;
+        std::memcpy(q, &a, sizeof(a));
+      }
+    }
+  }
+}
+
+BatchAdd16Fn SelectBatchAdd16(SimdPath path) {
+#if SDDPG_X86_DISPATCH
+  if (path == SimdPath::kAuto && __builtin_cpu_supports("avx512bw")) return &BatchAdd16Avx512;
+#endif
+  (void)path;
+  return &BatchAdd16Portable;
 }
 
 BatchAddFn SelectBatchAdd(SimdPath path) {
