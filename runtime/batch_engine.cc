@@ -201,10 +201,18 @@ inline void AddCounts(std::uint64_t* __restrict out, const std::uint32_t* __rest
   for (std::uint32_t b = 0; b < P; ++b) out[b] += std::uint64_t{coefficient} * count[b];
 }
 
-// counter[b] += value & mask[b] for every lane (mask 0 or ~0).
-inline void AddMasked32(std::uint32_t* __restrict counter, std::uint32_t value,
-                        const std::uint32_t* __restrict mask, std::uint32_t lanes) {
-  for (std::uint32_t b = 0; b < lanes; ++b) counter[b] += value & mask[b];
+// One message into a core, in the lanes of `mask` (0 or ~0 per lane): its
+// synaptic ops, sparse ops and merged messages onto the core's per-lane
+// sums of this step (in[0..P), in[P..2P), in[2P..3P)).
+SDDPG_BATCH_UPDATE_CLONES
+void CountMessage(std::uint32_t* __restrict in, std::uint32_t ops, std::uint32_t sparse_ops,
+                  std::uint32_t messages, const std::uint32_t* __restrict mask, std::uint32_t P) {
+  for (std::uint32_t b = 0; b < P; b += 16) {
+    const U32x16 m = LoadU32(mask + b);
+    StoreU32(in + b, LoadU32(in + b) + (m & ops));
+    StoreU32(in + P + b, LoadU32(in + P + b) + (m & sparse_ops));
+    StoreU32(in + 2 * P + b, LoadU32(in + 2 * P + b) + (m & messages));
+  }
 }
 
 }  // namespace
@@ -252,6 +260,7 @@ struct BatchEngine::State {
   std::vector<std::uint32_t> host_count[2];
   std::vector<std::uint32_t> host_axons[2];  // axons with a count in any lane
   std::size_t n_host_axons[2] = {0, 0};
+  std::vector<std::uint8_t> host_listed[2];  // per axon: in host_axons
   std::vector<std::uint32_t> host_lane_size;  // per lane: spikes queued in fill
   std::uint32_t fill = 0;
   std::uint32_t host_cap = 0;
@@ -282,9 +291,10 @@ struct BatchEngine::State {
   }
   Status QueueAxon(std::uint32_t lane, std::uint32_t global_axon) {
     std::uint32_t* n = host_count[fill].data() + std::size_t{global_axon} * P;
-    bool listed = false;
-    for (std::uint32_t b = 0; b < P && !listed; ++b) listed = n[b] != 0;
-    if (!listed) host_axons[fill][n_host_axons[fill]++] = global_axon;
+    if (!host_listed[fill][global_axon]) {
+      host_listed[fill][global_axon] = 1;
+      host_axons[fill][n_host_axons[fill]++] = global_axon;
+    }
     n[lane] += 1;
     host_lane_size[lane] += 1;
     counter(plan->axon_core[global_axon], Counter::kHostSpikesIn)[lane] += 1;
@@ -330,10 +340,8 @@ void BatchEngine::State::Deliver(Q* qq) {
     for (std::uint32_t j = vm_first[c]; j < vm_first[c + 1]; ++j) {
       const EmittedMessage& vm = e.vms[j];
       touched[vm.core] = 1;
-      std::uint32_t* in = delivered.data() + std::size_t{vm.core} * 3 * P;
-      AddMasked32(in, vm.ops, m, P);
-      if (vm.sparse_ops != 0) AddMasked32(in + P, vm.sparse_ops, m, P);
-      AddMasked32(in + 2 * P, vm.messages, m, P);
+      CountMessage(delivered.data() + std::size_t{vm.core} * 3 * P, vm.ops, vm.sparse_ops,
+                   vm.messages, m, P);
       if (vm.group != kNoGroup) {
         const std::uint32_t k = group_count[vm.group]++;
         if (k == 0) active_groups[n_active++] = vm.group;
@@ -393,6 +401,7 @@ void BatchEngine::State::DeliverHost(Q* qq) {
       }
     }
     std::fill_n(n, P, 0);
+    host_listed[pending][a] = 0;
   }
   n_host_axons[pending] = 0;
   static constexpr Counter kIn[3] = {Counter::kSynapticOps, Counter::kSynapticOpsSparse,
@@ -556,6 +565,7 @@ StatusOr<BatchEngine> BatchEngine::Create(const ir::Program& program, std::uint3
   s->delivered.assign(e.cores.size() * 3 * P, 0);
   for (auto& h : s->host_count) h.assign(std::size_t{s->total_axons} * P, 0);
   for (auto& h : s->host_axons) h.assign(s->total_axons, 0);
+  for (auto& h : s->host_listed) h.assign(s->total_axons, 0);
   s->host_lane_size.assign(lanes, 0);
   s->host_cap = static_cast<std::uint32_t>(e.host.size());
   s->bucket_row.assign(e.bucket.size(), 0);
@@ -706,6 +716,7 @@ void BatchEngine::ResetState() {
   for (int i = 0; i < 2; ++i) {
     std::fill(s.host_count[i].begin(), s.host_count[i].end(), 0);
     s.n_host_axons[i] = 0;
+    std::fill(s.host_listed[i].begin(), s.host_listed[i].end(), 0);
   }
   std::fill(s.host_lane_size.begin(), s.host_lane_size.end(), 0);
   std::fill(s.output_counts.begin(), s.output_counts.end(), 0);
@@ -785,7 +796,7 @@ std::size_t BatchEngine::memory_bytes() const {
          b(s.emit_mask) + b(s.dense_weight32) + b(s.bits_scratch) + b(s.classes) +
          b(s.class_begin) + b(s.emit_class) + b(s.has_messages) + b(s.class_count) +
          b(s.delivered) + b(s.host_count[0]) + b(s.host_count[1]) + b(s.host_axons[0]) +
-         b(s.host_axons[1]) + b(s.host_lane_size) + b(s.bucket_row) + b(s.bucket_mask) +
+         b(s.host_axons[1]) + b(s.host_listed[0]) + b(s.host_listed[1]) + b(s.host_lane_size) + b(s.bucket_row) + b(s.bucket_mask) +
          b(s.group_count) + b(s.active_groups) + b(s.output_counts) + b(s.last_output) +
          b(s.layer_counts) + b(s.layer_view) + b(s.counters) + b(e.dense_weight) + b(e.weight) +
          b(e.target) + b(e.syn_offset) + b(e.vms) + b(e.vm_offset) + b(e.emit) + b(e.runs) +
