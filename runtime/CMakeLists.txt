@@ -35,7 +35,8 @@ target_sources(sddpg_runtime PRIVATE engine_step.cc delivery_planner.cc engine_d
                                      partition.cc thread_team.cc kernels/block_add_portable.cc
                                      kernels/block_add_avx2.cc kernels/block_add_avx512.cc
                                      kernels/block_add_select.cc batch_engine.cc
-                                     kernels/batch_add_portable.cc kernels/batch_add_avx512.cc)
+                                     kernels/batch_add_portable.cc kernels/batch_add_avx2.cc
+                                     kernels/batch_add_avx512.cc)
 target_include_directories(sddpg_runtime PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 
 # `loihi-emu run`'s threads/ranks setup and `loihi-emu synthetic`. Not

@@ -537,7 +537,7 @@ StatusOr<BatchEngine> BatchEngine::Create(const ir::Program& program, std::uint3
     widest_bucket = std::max<std::size_t>(widest_bucket, e.bucket_begin[g + 1] - e.bucket_begin[g]);
   }
   if (s->narrow) {
-    s->bits_scratch32.assign(widest_bucket * P / 32, 0);
+    s->bits_scratch32.assign(widest_bucket * P / 2, 0);
   } else {
     s->bits_scratch.assign(widest_bucket * P / 16, 0);
     s->dense_weight32.assign(e.dense_weight.begin(), e.dense_weight.end());

@@ -42,8 +42,9 @@ void BatchAddAvx512(const std::int32_t* __restrict w, const std::uint32_t* rows,
 // The same with 16-bit accumulators (nengo-loihi arithmetic only: its
 // update wraps (q << 6) to 22 bits, which depends on q modulo 2^16 alone,
 // so summing modulo 2^16 gives the identical result with half the adds):
-// w the plan's int16 rows as they are, bits scratch of count x lanes / 32
-// words, lanes a multiple of 32.
+// w the plan's int16 rows as they are, bits scratch of count x lanes / 2
+// words (the AVX-512 kernel keeps the masks as bits there, the AVX2 one as
+// 16-bit masks), lanes a multiple of 32.
 using BatchAdd16Fn = void (*)(const std::int16_t* __restrict w, const std::uint32_t* rows,
                               const std::uint32_t* mask_offset, const std::uint32_t* masks,
                               std::uint32_t* bits, std::size_t count, std::uint32_t len,
@@ -57,11 +58,16 @@ void BatchAdd16Avx512(const std::int16_t* __restrict w, const std::uint32_t* row
                       const std::uint32_t* mask_offset, const std::uint32_t* masks,
                       std::uint32_t* bits, std::size_t count, std::uint32_t len,
                       std::uint32_t lanes, std::uint16_t* __restrict qq);
+void BatchAdd16Avx2(const std::int16_t* __restrict w, const std::uint32_t* rows,
+                    const std::uint32_t* mask_offset, const std::uint32_t* masks,
+                    std::uint32_t* bits, std::size_t count, std::uint32_t len, std::uint32_t lanes,
+                    std::uint16_t* __restrict qq);
 #endif
 
 // kAuto: the AVX-512 kernel when the CPU has AVX-512F (AVX-512BW for the
-// 16-bit one); otherwise (and for kAvx2 / kPortable) the portable one, whose
-// AVX2 clone runs where the CPU has AVX2.
+// 16-bit one). Otherwise, and for kAvx2: the 16-bit AVX2 kernel where the
+// CPU has AVX2, and for 32 bits the portable one (its AVX2 clone). kPortable:
+// the portable ones.
 BatchAddFn SelectBatchAdd(SimdPath path);
 BatchAdd16Fn SelectBatchAdd16(SimdPath path);
 

@@ -101,6 +101,7 @@ void BatchAdd16Portable(const std::int16_t* __restrict w, const std::uint32_t* r
 BatchAdd16Fn SelectBatchAdd16(SimdPath path) {
 #if SDDPG_X86_DISPATCH
   if (path == SimdPath::kAuto && __builtin_cpu_supports("avx512bw")) return &BatchAdd16Avx512;
+  if (path != SimdPath::kPortable && __builtin_cpu_supports("avx2")) return &BatchAdd16Avx2;
 #endif
   (void)path;
   return &BatchAdd16Portable;
