@@ -129,11 +129,18 @@ struct Router {
         static_cast<std::uint8_t>(loc.tile_y), static_cast<std::uint8_t>(loc.core_in_tile));
     core->num_compartments = static_cast<std::uint32_t>(build.cost.compartments);
     std::map<ProfileKey, std::uint8_t> profile_index;
+    // A read-out core (the partitioner gives read-outs cores of their own)
+    // clips v below the read-out threshold, so its compartments never spike.
+    bool readout_core = false;
+    for (const SliceOnCore& s : build.slices)
+      readout_core = readout_core || net.IsReadout(s.population);
     for (const ProfileKey& key : build.profiles) {
       profile_index[key] = static_cast<std::uint8_t>(core->profiles.size());
       const auto [du, dv, vth] = key;
-      core->profiles.emplace_back(static_cast<std::uint16_t>(du), static_cast<std::uint16_t>(dv),
-                                  vth, 0, 0, 1, loihi::kNegVmLimitDefault, loihi::kPosVmLimitMax);
+      core->profiles.emplace_back(
+          static_cast<std::uint16_t>(du), static_cast<std::uint16_t>(dv), vth, 0, 0, 1,
+          readout_core ? loihi::kReadoutNegVmLimit : loihi::kNegVmLimitDefault,
+          readout_core ? loihi::kReadoutPosVmLimit : loihi::kPosVmLimitMax);
     }
     core->compartment_profile.assign(core->num_compartments, 0);
     core->axon_synapse_offset.push_back(0);
@@ -391,6 +398,12 @@ StatusOr<CompileResult> Compile(const ir::SanModel& model, const CompileOptions&
     port->output = static_cast<std::uint32_t>(j);
     port->core = router.where[out_pop][j].core;
     port->compartment = router.where[out_pop][j].compartment;
+    const QuantizedLayer& last = net.layers.back();
+    if (last.readout) {
+      // v is in q units: a weight w_int adds w_int * 2^6 (weight_exp 0).
+      port->readout_scale = last.neuron_scale[static_cast<std::size_t>(j)] *
+                            static_cast<double>(std::int64_t{1} << loihi::kWeightAlignShift);
+    }
     program.output_ports.push_back(std::move(port));
   }
 

@@ -295,6 +295,9 @@ StatusOr<std::vector<CoreBuild>> PartitionPack(const Network& net, const std::ve
     const int size = net.PopulationSize(pop);
     int first = 0;
     int on_this_core = 0;
+    // A read-out needs its core's voltage limits (one pair per core) below
+    // its threshold, which would clip a spiking layer: it gets cores of its own.
+    if (net.IsReadout(pop) && !cores.back().slices.empty()) cores.emplace_back();
     while (first < size) {
       if (on_this_core >= caps[static_cast<std::size_t>(pop)]) {
         cores.emplace_back();

@@ -60,6 +60,11 @@ struct Network {
 
   int NumPopulations() const { return kFirstLayerPopulation + static_cast<int>(layers.size()); }
   int PopulationSize(int population) const;
+  // Whether `population` is a non-spiking read-out layer (QuantizedLayer::readout).
+  bool IsReadout(int population) const {
+    return population >= kFirstLayerPopulation &&
+           layers[static_cast<std::size_t>(population - kFirstLayerPopulation)].readout;
+  }
   std::string PopulationName(int population) const;
   int SourceCount(int layer) const;
   // Integer weight from source `source` (a previous-layer neuron, the bias

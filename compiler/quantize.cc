@@ -174,8 +174,11 @@ StatusOr<std::vector<QuantizedLayer>> Quantize(const ir::SanModel& model,
       }
       worst_q = std::max(worst_q, std::max(positive, negative) << loihi::kWeightAlignShift);
       // Rounded like the weights: the reference code's int() truncated both.
+      // A read-out's threshold is out of reach by construction instead.
       const std::int64_t vth =
-          loihi::QuantizeMantissa(s * layer.neuron.threshold, options.weight_rounding);
+          layer.neuron.readout
+              ? loihi::kReadoutVthMant
+              : loihi::QuantizeMantissa(s * layer.neuron.threshold, options.weight_rounding);
       if (vth < 0 || vth > loihi::kVthMantMax) {
         return InvalidArgumentError(r.name + ": neuron " + std::to_string(n) +
                                     " threshold mantissa " + std::to_string(vth) +
@@ -205,6 +208,7 @@ StatusOr<std::vector<QuantizedLayer>> Quantize(const ir::SanModel& model,
       r.decay_u = *du;
       r.decay_v = *dv;
     }
+    q.readout = layer.neuron.readout;
     r.effective_current_decay = loihi::EffectiveCurrentDecay(r.decay_u);
     r.effective_voltage_decay = loihi::EffectiveVoltageDecay(r.decay_v);
     out.push_back(std::move(q));

@@ -75,7 +75,12 @@ StatusOr<ir::SanModel> DequantizeModel(const ir::SanModel& source,
     // Per neuron: the factor that takes an integer to the dequantized value.
     std::vector<double> factor(static_cast<std::size_t>(outputs));
     double threshold = 0;
-    if (SharesOneThreshold(q)) {
+    if (source.layers[k].neuron.readout) {
+      // A read-out's output is v itself, so each neuron keeps its own scale
+      // (no threshold to rescale to): float units, v_int / (s_n 2^6).
+      for (int n = 0; n < outputs; ++n)
+        factor[n] = 1.0 / q.neuron_scale[static_cast<std::size_t>(n)];
+    } else if (SharesOneThreshold(q)) {
       const double scale = units == DequantizeUnits::kBinary
                                ? std::exp2(std::round(std::log2(q.neuron_scale[0])))
                                : q.neuron_scale[0];
@@ -164,6 +169,11 @@ StatusOr<QuantizedReferenceExecutor> QuantizedReferenceExecutor::Create(
       profile.decay_u = q.report.decay_u;
       profile.decay_v = q.report.decay_v;
       profile.vth_mant = q.neuron_vth_mant[n];
+      if (source.layers[k].neuron.readout) {
+        // The compiler's read-out cores (compile.cc): v saturates below vth.
+        profile.neg_vm_limit = loihi::kReadoutNegVmLimit;
+        profile.pos_vm_limit = loihi::kReadoutPosVmLimit;
+      }
       auto params = loihi::MakeStepParams(profile);
       if (!params.ok()) {
         return params.status().WithContext("quantized layer " + std::to_string(k) + " neuron " +

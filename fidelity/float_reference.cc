@@ -77,6 +77,7 @@ Status FloatReferenceExecutor::Run(std::span<const std::uint8_t> input_spikes, i
   }
   out->output_trace.resize(static_cast<std::size_t>(timesteps) *
                            static_cast<std::size_t>(s.layers.back().bias.size()));
+  out->output_voltage.resize(s.layers.back().neuron.readout ? out->output_trace.size() : 0);
   for (int t = 0; t < timesteps; ++t) {
     for (int i = 0; i < s.num_inputs; ++i) {
       const std::uint8_t spike = input_spikes[static_cast<std::size_t>(t) * s.num_inputs + i];
@@ -110,6 +111,15 @@ Status FloatReferenceExecutor::Run(std::span<const std::uint8_t> input_spikes, i
             layer.current;
       }
       std::vector<int>& counts = out->neuron_spike_counts[k];
+      if (layer.neuron.readout) {
+        // Never spikes (layer.spikes stays 0, so no reset): v is the output.
+        const std::size_t row = static_cast<std::size_t>(t) * layer.voltage.size();
+        for (Eigen::Index n = 0; n < layer.voltage.size(); ++n) {
+          out->output_voltage[row + static_cast<std::size_t>(n)] = layer.voltage[n];
+          out->output_trace[row + static_cast<std::size_t>(n)] = 0;
+        }
+        continue;
+      }
       for (Eigen::Index n = 0; n < layer.voltage.size(); ++n) {
         const bool fire = layer.voltage[n] > layer.neuron.threshold;
         layer.spikes[n] = fire ? 1.0f : 0.0f;

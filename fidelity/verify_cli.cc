@@ -56,6 +56,7 @@ Status RunEventsVerify(const VerifyArgs& args, std::ostream& out, bool* passed) 
   ASSIGN_OR_RETURN(const formats::NirImportOptions nir, args.nir.ImportOptions(timesteps));
   ASSIGN_OR_RETURN(const ir::SanModel model,
                    formats::LoadSpikingModel(args.checkpoint, args.format, timesteps, nir));
+  formats::PrintNirImportWarnings(model);
   ASSIGN_OR_RETURN(const ir::EventStreams events,
                    formats::ReadEvents(args.events_path, static_cast<int>(program.num_inputs)));
   runtime::EventRunOptions run;
@@ -66,6 +67,10 @@ Status RunEventsVerify(const VerifyArgs& args, std::ostream& out, bool* passed) 
       << runtime::FormatEventRunSummary(report.emulator, program);
   *passed = report.integer_class_agree == report.samples &&
             report.float_class_agreement() >= args.min_float_class_agreement;
+  if (report.readout) {
+    *passed = *passed && report.readout_integer_equal == report.samples &&
+              report.readout_relative_error() <= args.max_readout_relative_error;
+  }
   out << (*passed ? "PASS\n" : "FAIL\n");
   return OkStatus();
 }

@@ -2,6 +2,8 @@
 
 #include <bit>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 
 #include "sddpg/base/file_util.h"
@@ -77,6 +79,28 @@ Status WriteInt64Npy(const std::string& path, const std::vector<std::int64_t>& s
     for (int b = 0; b < 8; ++b) bytes += static_cast<char>((u >> (8 * b)) & 0xff);
   }
   return WriteFileAtomically(path, bytes);
+}
+
+Status WriteFloat64Npy(const std::string& path, const std::vector<std::int64_t>& shape,
+                       const std::vector<double>& values) {
+  std::string bytes = NpyHeader("<f8", shape);
+  for (double v : values) {
+    std::uint64_t u = 0;
+    std::memcpy(&u, &v, sizeof(u));
+    for (int b = 0; b < 8; ++b) bytes += static_cast<char>((u >> (8 * b)) & 0xff);
+  }
+  return WriteFileAtomically(path, bytes);
+}
+
+// A read-out value in CSV: the shortest form that reads back as the same
+// double (17 significant digits at most).
+std::string ReadoutText(double v) {
+  char buf[32];
+  for (int digits = 6; digits <= 17; ++digits) {
+    std::snprintf(buf, sizeof(buf), "%.*g", digits, v);
+    if (std::strtod(buf, nullptr) == v) break;
+  }
+  return buf;
 }
 
 StatusOr<ir::EventStreams> FromSpikes(const ir::SpikesTrace& trace) {
@@ -291,6 +315,9 @@ Status WriteEvents(const std::string& path, const ir::EventStreams& events) {
 }
 
 Status WriteOutputCounts(const std::string& path, const ir::OutputCounts& out) {
+  if (out.readout && EndsWith(path, ".npy")) {
+    return WriteFloat64Npy(path, {out.num_samples, out.num_outputs}, out.readout_values);
+  }
   if (EndsWith(path, ".npy")) {
     return WriteInt64Npy(path, {out.num_samples, out.num_outputs}, out.counts);
   }
@@ -300,13 +327,20 @@ Status WriteOutputCounts(const std::string& path, const ir::OutputCounts& out) {
   std::size_t k = 0;
   for (int s = 0; s < out.num_samples; ++s) {
     text += std::to_string(s);
-    for (int j = 0; j < out.num_outputs; ++j) text += ',' + std::to_string(out.counts[k++]);
+    for (int j = 0; j < out.num_outputs; ++j, ++k) {
+      text +=
+          ',' + (out.readout ? ReadoutText(out.readout_values[k]) : std::to_string(out.counts[k]));
+    }
     text += '\n';
   }
   return WriteFileAtomically(path, text);
 }
 
 Status WriteOutputTrace(const std::string& path, const ir::OutputTrace& trace) {
+  if (trace.readout && EndsWith(path, ".npy")) {
+    return WriteFloat64Npy(path, {trace.num_samples, trace.timesteps, trace.num_outputs},
+                           trace.readout_values);
+  }
   if (EndsWith(path, ".npy")) {
     return WriteInt64Npy(path, {trace.num_samples, trace.timesteps, trace.num_outputs},
                          trace.values);
@@ -318,7 +352,10 @@ Status WriteOutputTrace(const std::string& path, const ir::OutputTrace& trace) {
   for (int s = 0; s < trace.num_samples; ++s) {
     for (int t = 1; t <= trace.timesteps; ++t) {
       text += std::to_string(s) + ',' + std::to_string(t);
-      for (int j = 0; j < trace.num_outputs; ++j) text += ',' + std::to_string(trace.values[k++]);
+      for (int j = 0; j < trace.num_outputs; ++j, ++k) {
+        text += ',' + (trace.readout ? ReadoutText(trace.readout_values[k])
+                                     : std::to_string(trace.values[k]));
+      }
       text += '\n';
     }
   }

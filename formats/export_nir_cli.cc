@@ -18,15 +18,19 @@ void AddNirOptions(CLI::App* command, NirCliArgs* args) {
                        "and the NIR paper's graphs use 1e-4).")
           ->check(CLI::PositiveNumber)
           ->capture_default_str();
-  command
-      ->add_option("--nir-reset", args->reset,
-                   "How the NIR graph's neurons reset after a spike, which NIR files do not "
-                   "record: zero (NIR's v = v_reset = 0, the chip's reset) or subtract "
-                   "(snnTorch's default v -= v_threshold: verify and loihi-emu reference "
-                   "compute it; compile and export-nir refuse it, a Loihi 1 compartment "
-                   "resets v to 0). Recorded in the program's provenance.")
-      ->check(CLI::IsMember({"zero", "subtract"}))
-      ->capture_default_str();
+  args->reset_option =
+      command
+          ->add_option("--nir-reset", args->reset,
+                       "How the NIR graph's neurons reset after a spike, which NIR files do not "
+                       "record: zero (NIR's v = v_reset = 0, the chip's reset) or subtract "
+                       "(snnTorch's default v -= v_threshold: verify and loihi-emu reference "
+                       "compute it; compile and export-nir refuse it, a Loihi 1 compartment "
+                       "resets v to 0). Recorded in the program's provenance. Without this option "
+                       "a neuron whose file records reset_mechanism = 'subtract' (node or its "
+                       "metadata) is read as subtract; with it the option wins (a warning says so "
+                       "when they disagree).")
+          ->check(CLI::IsMember({"zero", "subtract"}))
+          ->capture_default_str();
 }
 
 StatusOr<formats::NirImportOptions> NirCliArgs::ImportOptions(int timesteps) const {
@@ -35,7 +39,14 @@ StatusOr<formats::NirImportOptions> NirCliArgs::ImportOptions(int timesteps) con
   nir.dt_explicit = dt_option != nullptr && dt_option->count() > 0;
   nir.timesteps = timesteps;
   ASSIGN_OR_RETURN(nir.reset, formats::ParseNirReset(reset));
+  nir.reset_explicit = reset_option != nullptr && reset_option->count() > 0;
   return nir;
+}
+
+void PrintNirImportWarnings(const ir::SanModel& model) {
+  for (const std::string& c : model.provenance.conversions) {
+    if (c.rfind("warning: ", 0) == 0) std::cerr << c << "\n";
+  }
 }
 
 CLI::App* AddExportNirCommand(CLI::App& app, ExportNirArgs* args) {

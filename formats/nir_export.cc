@@ -36,6 +36,11 @@ StatusOr<std::vector<std::uint8_t>> SerializeNirModel(const ir::SanModel& model,
           " resets by subtraction (--nir-reset subtract), which a NIR file cannot record (its "
           "neurons set v = v_reset); read the model with --nir-reset zero to export it");
     }
+    if (n.readout) {
+      return UnimplementedError("layer " + std::to_string(k) +
+                                " is a non-spiking read-out (LI / CubaLI); export-nir writes "
+                                "spiking layers only");
+    }
     if (IsIfLayer(model.layers[k])) continue;  // exported as IF
     if (n.current_decay >= 1.0f || n.voltage_decay >= 1.0f) {
       return InvalidArgumentError("layer " + std::to_string(k) + ": decay d_c = " +

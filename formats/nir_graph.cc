@@ -116,7 +116,7 @@ class GraphReader {
         return optional("w_in");
       }
       RETURN_IF_ERROR(optional("v_reset"));
-      return CheckResetMechanism(group, *node);
+      return FindResetMechanism(group, node);
     }
     return UnimplementedError(r_.file() + ": node '" + node->name + "' (" + where + ") has type '" +
                               type.substr(0, 64) +
@@ -126,8 +126,11 @@ class GraphReader {
 
  private:
   // NIR's neurons reset to v_reset; an exporter that reset by subtraction can
-  // only say so in an extra string field or in metadata. Read both places.
-  Status CheckResetMechanism(hid_t group, const RawNode& node) {
+  // only say so in an extra string field or in metadata. Read both places and
+  // record what was found: the importer maps it to --nir-reset subtract
+  // unless the user gave --nir-reset (nir_import.cc).
+  Status FindResetMechanism(hid_t group, RawNode* node_out) {
+    const RawNode& node = *node_out;
     for (const char* container : {"", "metadata"}) {
       Hid sub;
       hid_t where_id = group;
@@ -148,11 +151,8 @@ class GraphReader {
         for (const std::string& v : values) {
           const std::string lower = Lower(v);
           if (lower.find("sub") != std::string::npos || lower == "soft") {
-            return UnimplementedError(
-                r_.file() + ": node '" + node.name + "' (" + node.type + "): " + where + "/" + key +
-                " = '" + v.substr(0, 64) +
-                "': reset by subtraction is not representable; the SDDPG neuron resets v to 0 "
-                "after a spike (hard reset)");
+            node_out->reset_subtract_recorded = where + "/" + key + " = '" + v.substr(0, 64) + "'";
+            return OkStatus();
           }
         }
       }

@@ -22,6 +22,10 @@ struct RawNode {
   std::string type;
   std::map<std::string, Array> params;
   std::unique_ptr<RawGraph> graph;  // type NIRGraph
+  // Where the file says this neuron resets by subtraction ("<path>/metadata/
+  // reset_mechanism = 'subtract'", as snnTorch-style exporters write it);
+  // empty when it says nothing of the kind.
+  std::string reset_subtract_recorded;
 };
 struct RawGraph {
   std::vector<RawNode> nodes;

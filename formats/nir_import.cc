@@ -99,7 +99,7 @@ class ChainBuilder {
     if (input < 0) return Invalid("the graph has no Input node");
     if (output < 0) return Invalid("the graph has no Output node");
     if (neurons.empty()) {
-      return Unsupported("the graph has no neuron node (CubaLIF, LIF or IF)");
+      return Unsupported("the graph has no neuron node (CubaLIF, LIF, IF, LI or CubaLI)");
     }
     if (!preds_[input].empty())
       return Invalid("Input node '" + nodes_[input].name + "' has an incoming edge");
@@ -248,6 +248,7 @@ class ChainBuilder {
                                              " duplicate edge(s)");
     }
     int prev = input;
+    order_size_ = order.size();
     for (std::size_t k = 0; k < order.size(); ++k) {
       const int neuron = order[k];
       const Connection* forward = nullptr;
@@ -522,19 +523,16 @@ class ChainBuilder {
     double d_c = 0, d_v = 1;
     std::vector<double> gain(static_cast<std::size_t>(size), 1.0);
     const double dt = options_.dt_s;
-    if (type == "LI" || type == "CubaLI") {
-      return Unsupported("node '" + nodes_[neuron].name + "' (" + type +
-                         "): a non-spiking read-out (its output is the voltage); sddpgc does not "
-                         "lower voltage read-outs yet, a program's outputs are spike counts");
-    }
+    // LI and CubaLI never spike: their output is the voltage (a read-out).
+    const bool readout = type == "LI" || type == "CubaLI";
     // A Threshold node keeps no voltage (d_v = 0), so only the others reset.
-    const bool spiking_reset = type != "Threshold";
+    const bool spiking_reset = type != "Threshold" && !readout;
     RETURN_IF_ERROR(RequireZero(neuron, "v_reset", "the SDDPG neuron resets v to 0 after a spike"));
     if (type != "IF" && type != "Threshold") {
       RETURN_IF_ERROR(RequireZero(neuron, "v_leak", "the SDDPG neuron decays towards 0"));
     }
     std::string gain_formula;
-    if (type == "CubaLIF") {
+    if (type == "CubaLIF" || type == "CubaLI") {
       ASSIGN_OR_RETURN(d_c, Decay(neuron, "tau_syn"));
       ASSIGN_OR_RETURN(d_v, Decay(neuron, "tau_mem"));
       const double tau_syn = Param(neuron, "tau_syn").values[0];
@@ -545,7 +543,7 @@ class ChainBuilder {
         gain[n] = CubaLifGain(At(neuron, "r", n), tau_mem, w, tau_syn, dt);
       }
       gain_formula = kCubaLifGainFormula;
-    } else if (type == "LIF") {
+    } else if (type == "LIF" || type == "LI") {
       d_c = 0;
       ASSIGN_OR_RETURN(d_v, Decay(neuron, "tau"));
       const double tau = Param(neuron, "tau").values[0];
@@ -561,9 +559,12 @@ class ChainBuilder {
       d_v = 0;
       gain_formula = "1";
     }
-    ASSIGN_OR_RETURN(const double threshold,
-                     Uniform(neuron, type == "Threshold" ? "threshold" : "v_threshold"));
-    if (!(threshold > 0 && std::isfinite(threshold))) {
+    double threshold = 0;  // a read-out has none
+    if (!readout) {
+      ASSIGN_OR_RETURN(threshold,
+                       Uniform(neuron, type == "Threshold" ? "threshold" : "v_threshold"));
+    }
+    if (!readout && !(threshold > 0 && std::isfinite(threshold))) {
       return Unsupported("node '" + nodes_[neuron].name + "': v_threshold = " + Num(threshold) +
                          ", expected a finite value > 0");
     }
@@ -609,18 +610,43 @@ class ChainBuilder {
       }
       layer.recurrent = std::move(rec);
     }
-    RETURN_IF_ERROR(
-        CheckThresholdReachable(neuron, layer, threshold, gain_formula, gain_min, gain_max));
+    if (readout && k + 1 != order_size_) {
+      return Unsupported("node '" + nodes_[neuron].name + "' (" + type +
+                         "): a non-spiking read-out (its output is the voltage) feeds another "
+                         "layer; a read-out can only be the last layer, read by the Output");
+    }
+    if (!readout) {
+      RETURN_IF_ERROR(
+          CheckThresholdReachable(neuron, layer, threshold, gain_formula, gain_min, gain_max));
+    }
     layer.neuron.threshold = ToFloat(threshold);
     layer.neuron.current_decay = ToFloat(d_c);
     layer.neuron.voltage_decay = ToFloat(d_v);
     // The float reference follows it; the compiler refuses it (ir/san_model.h).
-    layer.neuron.reset_subtracts = spiking_reset && options_.reset == NirReset::kSubtract;
+    bool subtract = options_.reset == NirReset::kSubtract;
+    const std::string& recorded = nodes_[neuron].raw->reset_subtract_recorded;
+    if (spiking_reset && !recorded.empty()) {
+      if (!options_.reset_explicit) {
+        subtract = true;
+        provenance->conversions.push_back("layer " + std::to_string(k) + " ('" +
+                                          nodes_[neuron].name +
+                                          "'): reset by subtraction, as the file records (" +
+                                          recorded + "; --nir-reset overrides it)");
+      } else if (!subtract) {
+        provenance->conversions.push_back(
+            "warning: " + file_ + ": node '" + nodes_[neuron].name + "' records " + recorded +
+            " but --nir-reset zero was given; its neurons reset to zero as the option says");
+      }
+    }
+    layer.neuron.reset_subtracts = spiking_reset && subtract;
+    layer.neuron.readout = readout;
 
     std::string note = "layer " + std::to_string(k) + " ('" + last_synapse + "' -> '" +
                        nodes_[neuron].name + "', " + type + "): d_c = " + Num(d_c) +
-                       ", d_v = " + Num(d_v) + ", V_th = " + Num(threshold) + ", input gain " +
-                       gain_formula + " = ";
+                       ", d_v = " + Num(d_v) +
+                       (readout ? std::string(", non-spiking read-out (output: v)")
+                                : ", V_th = " + Num(threshold)) +
+                       ", input gain " + gain_formula + " = ";
     if (unit) {
       note += "1 (weights and bias unchanged)";
     } else {
@@ -655,13 +681,14 @@ class ChainBuilder {
   std::vector<std::int64_t> sizes_;
   std::vector<std::vector<std::int64_t>> shapes_;  // multi-dimensional neuron shapes, if known
   int deduplicated_ = 0;
+  std::size_t order_size_ = 0;  // layers in the chain
 };
 
 }  // namespace
 
 std::string_view NirSupportedNodeTypes() {
   return "Input, Output, Affine, Linear, Scale, Conv1d, Conv2d, SumPool2d, AvgPool2d, Flatten, "
-         "CubaLIF, LIF, IF, Threshold, NIRGraph (subgraphs)";
+         "CubaLIF, LIF, IF, Threshold, LI, CubaLI (non-spiking read-outs), NIRGraph (subgraphs)";
 }
 
 std::string_view NirResetName(NirReset reset) {

@@ -97,7 +97,7 @@ std::string Encode(const StatusOr<ir::SanModel>& result) {
     w.F32(l.neuron.threshold);
     w.F32(l.neuron.current_decay);
     w.F32(l.neuron.voltage_decay);
-    w.U64(l.neuron.reset_subtracts ? 1 : 0);
+    w.U64((l.neuron.reset_subtracts ? 1 : 0) | (l.neuron.readout ? 2 : 0));
     w.U64(l.recurrent.has_value());
     if (l.recurrent) w.Dense(*l.recurrent);
   }
@@ -128,10 +128,11 @@ StatusOr<ir::SanModel> Decode(const std::string& bytes, const std::string& name)
   m.layers.resize(count);
   for (ir::SanLayer& l : m.layers) {
     if (!r.Dense(&l.dense) || !r.F32(&l.neuron.threshold) || !r.F32(&l.neuron.current_decay) ||
-        !r.F32(&l.neuron.voltage_decay) || !r.U64(&flag) || flag > 1) {
+        !r.F32(&l.neuron.voltage_decay) || !r.U64(&flag) || flag > 3) {
       return corrupt;
     }
-    l.neuron.reset_subtracts = flag != 0;
+    l.neuron.reset_subtracts = (flag & 1) != 0;
+    l.neuron.readout = (flag & 2) != 0;
     if (!r.U64(&flag)) return corrupt;
     if (flag != 0) {
       l.recurrent.emplace();

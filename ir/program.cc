@@ -598,6 +598,27 @@ class Validator {
                                         port.core, "'s num_compartments (",
                                         it->second->num_compartments, ")"));
       }
+      if (!(std::isfinite(port.readout_scale) && port.readout_scale >= 0)) {
+        return InvalidArgumentError(Cat(where, ": readout_scale ", port.readout_scale,
+                                        " must be finite and >= 0 (0: a spiking output)"));
+      }
+      if (port.readout_scale > 0) {
+        // A read-out must never spike: a spike would reset v to 0 and the
+        // probe would read a corrupted voltage.
+        const lnet::CoreT& core = *it->second;
+        const lnet::CompartmentProfile& profile =
+            core.profiles[core.compartment_profile[port.compartment]];
+        const loihi::VoltageLimits limits = loihi::ComputeVoltageLimits(
+            profile.neg_vm_limit(), profile.pos_vm_limit(), loihi::ArithmeticMode::kNengoLoihi);
+        const std::int64_t vth = std::int64_t{profile.vth_mant()} << loihi::kVthExp;
+        if (limits.vmax >= vth) {
+          return InvalidArgumentError(
+              Cat(where, ": a read-out (readout_scale ", port.readout_scale, ") on core ",
+                  port.core, " compartment ", port.compartment, " could spike: vmax ", limits.vmax,
+                  " (pos_vm_limit ", static_cast<int>(profile.pos_vm_limit()),
+                  ") is not below vth ", vth, " (vth_mant ", profile.vth_mant(), ")"));
+        }
+      }
     }
     return OkStatus();
   }

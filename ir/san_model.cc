@@ -126,7 +126,12 @@ Status SanModel::Validate() const {
     const LifParams& n = layers[k].neuron;
     const std::string what = "layer " + std::to_string(k);
     RETURN_IF_ERROR(ValidateRecurrent(layers[k], what));
-    if (!(std::isfinite(n.threshold) && n.threshold > 0.0f)) {
+    if (n.readout && k + 1 != layers.size()) {
+      return InvalidArgumentError(what + " is a non-spiking read-out (LI, CubaLI) but layer " +
+                                  std::to_string(k + 1) +
+                                  " reads it; only the last layer can be a read-out");
+    }
+    if (!n.readout && !(std::isfinite(n.threshold) && n.threshold > 0.0f)) {
       return InvalidArgumentError(what + ": threshold " + std::to_string(n.threshold) +
                                   " must be finite and > 0");
     }

@@ -1,8 +1,10 @@
 #include "sddpg/runtime/event_runner.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <optional>
 #include <span>
+#include <utility>
 
 #include "sddpg/loihi_model/energy_profile.h"
 #include "sddpg/runtime/engine.h"
@@ -16,9 +18,13 @@ namespace {
 // so a step does not allocate.
 class RecordingChip {
  public:
-  RecordingChip(Engine& engine, TimingModel* timing, std::uint32_t outputs, std::uint32_t steps)
-      : engine_(engine), timing_(timing), outputs_(outputs) {
+  // `probes` (empty, or one per output): the (core, compartment) whose
+  // voltage is read after every step, for read-out outputs.
+  RecordingChip(Engine& engine, TimingModel* timing, std::uint32_t outputs, std::uint32_t steps,
+                std::vector<std::pair<std::uint32_t, std::uint32_t>> probes)
+      : engine_(engine), timing_(timing), outputs_(outputs), probes_(std::move(probes)) {
     per_step_.resize(static_cast<std::size_t>(outputs) * steps);
+    voltages_.resize(probes_.empty() ? 0 : per_step_.size());
   }
   Status SendInput(std::uint32_t i) { return engine_.SendInput(i); }
   Status SendToAxon(std::uint32_t chip, std::uint32_t core, std::uint32_t axon) {
@@ -31,6 +37,13 @@ class RecordingChip {
     const std::size_t at = static_cast<std::size_t>(engine_.current_step() - 1) * outputs_;
     if (at + outputs_ <= per_step_.size()) {
       std::copy(spikes.begin(), spikes.end(), per_step_.begin() + static_cast<std::ptrdiff_t>(at));
+      // The voltage probe: v after this step's update, before any reset the
+      // schedule applies at its end.
+      for (std::size_t j = 0; j < probes_.size(); ++j) {
+        const auto state = engine_.compartment_state(probes_[j].first, probes_[j].second);
+        voltages_[at + j] = state.ok() ? state->v : 0;
+        if (!state.ok() && probe_status_.ok()) probe_status_ = state.status();
+      }
     }
   }
   std::span<const std::uint8_t> last_step_output_spikes() const {
@@ -44,14 +57,23 @@ class RecordingChip {
     return std::span<const std::uint8_t>(per_step_).subspan(
         static_cast<std::size_t>(step - 1) * outputs_, outputs_);
   }
+  // Probed voltages (q units) of chip step `step` (1-based), one per output.
+  std::span<const std::int32_t> Voltages(std::uint32_t step) const {
+    return std::span<const std::int32_t>(voltages_).subspan(
+        static_cast<std::size_t>(step - 1) * outputs_, outputs_);
+  }
   const Status& timing_status() const { return timing_status_; }
+  const Status& probe_status() const { return probe_status_; }
 
  private:
   Engine& engine_;
   TimingModel* timing_;
   std::uint32_t outputs_;
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> probes_;
   std::vector<std::uint8_t> per_step_;
+  std::vector<std::int32_t> voltages_;
   Status timing_status_;
+  Status probe_status_;
 };
 
 std::string Fixed(double v, int digits) {
@@ -107,7 +129,35 @@ StatusOr<EventRunResult> RunEvents(const ir::Program& program, const ir::EventSt
   }
   result.counters.assign(engine.num_cores(), CoreCounters{});
   result.layer_spikes.assign(engine.num_layers(), 0);
-  RecordingChip chip(engine, timing ? &*timing : nullptr, outputs, plan.epoch_length());
+  // Read-out outputs (OutputPort.readout_scale > 0; the compiler makes all
+  // outputs of a program read-outs or none): probe their voltage.
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> probes;
+  std::vector<double> readout_scale(outputs, 0.0);
+  for (const auto& port : program.output_ports) {
+    if (port->readout_scale > 0) readout_scale[port->output] = port->readout_scale;
+  }
+  const bool readout = outputs > 0 && std::all_of(readout_scale.begin(), readout_scale.end(),
+                                                  [](double scale) { return scale > 0; });
+  if (!readout && std::any_of(readout_scale.begin(), readout_scale.end(),
+                              [](double scale) { return scale > 0; })) {
+    return UnimplementedError(
+        "the program mixes read-out and spiking outputs; RunEvents reports one kind");
+  }
+  if (readout) {
+    probes.resize(outputs);
+    for (const auto& port : program.output_ports) {
+      probes[port->output] = {port->core, port->compartment};
+    }
+    result.counts.readout = true;
+    result.counts.readout_values.assign(static_cast<std::size_t>(events.num_samples) * outputs,
+                                        0.0);
+    if (options.keep_trace) {
+      result.trace.readout = true;
+      result.trace.readout_values.assign(result.trace.values.size(), 0.0);
+    }
+  }
+  RecordingChip chip(engine, timing ? &*timing : nullptr, outputs, plan.epoch_length(),
+                     std::move(probes));
   std::vector<int> counts(outputs, 0);
   x86_host::HostWork work;
   for (int s = 0; s < events.num_samples; ++s) {
@@ -116,8 +166,18 @@ StatusOr<EventRunResult> RunEvents(const ir::Program& program, const ir::EventSt
     engine.ResetState();
     RETURN_IF_ERROR(plan.Run(chip, events.Sample(s), counts, &work));
     RETURN_IF_ERROR(chip.timing_status());
+    RETURN_IF_ERROR(chip.probe_status());
     for (std::uint32_t j = 0; j < outputs; ++j) {
       result.counts.counts[static_cast<std::size_t>(s) * outputs + j] = counts[j];
+    }
+    if (readout && events.timesteps > 0) {
+      // The final read-out: v at output step T, in float units.
+      const auto last =
+          chip.Voltages(first_output + static_cast<std::uint32_t>(events.timesteps) - 1);
+      for (std::uint32_t j = 0; j < outputs; ++j) {
+        result.counts.readout_values[static_cast<std::size_t>(s) * outputs + j] =
+            last[j] / readout_scale[j];
+      }
     }
     if (options.keep_trace) {
       for (int t = 1; t <= events.timesteps; ++t) {
@@ -126,6 +186,13 @@ StatusOr<EventRunResult> RunEvents(const ir::Program& program, const ir::EventSt
           result.trace
               .values[(static_cast<std::size_t>(s) * events.timesteps + (t - 1)) * outputs + j] =
               row[j];
+        }
+        if (!readout) continue;
+        const auto v = chip.Voltages(first_output + static_cast<std::uint32_t>(t) - 1);
+        for (std::uint32_t j = 0; j < outputs; ++j) {
+          result.trace
+              .readout_values[(static_cast<std::size_t>(s) * events.timesteps + (t - 1)) * outputs +
+                              j] = v[j] / readout_scale[j];
         }
       }
     }
@@ -146,6 +213,16 @@ int PredictedClass(std::span<const std::int64_t> counts) {
   int best = 0;
   for (std::size_t j = 1; j < counts.size(); ++j) {
     if (counts[j] > counts[static_cast<std::size_t>(best)]) best = static_cast<int>(j);
+  }
+  return best;
+}
+
+int PredictedClass(std::span<const double> readout_values) {
+  int best = 0;
+  for (std::size_t j = 1; j < readout_values.size(); ++j) {
+    if (readout_values[j] > readout_values[static_cast<std::size_t>(best)]) {
+      best = static_cast<int>(j);
+    }
   }
   return best;
 }

@@ -245,6 +245,8 @@ target_compile_definitions(converter_test PRIVATE SDDPGC_PATH="$<TARGET_FILE:sdd
 add_dependencies(converter_test sddpgc)
 
 sddpg_add_test(nir_isolated_test SOURCES nir_isolated_test.cc DEPS sddpg_loihi::formats)
+sddpg_add_test(nir_readout_test SOURCES nir_readout_test.cc
+               DEPS sddpg_loihi::fidelity sddpg_loihi::formats sddpg_loihi::compiler sddpg_loihi::x86_host hdf5::hdf5)
 
 # The HTML run report: the writer and the trace, then the page in headless
 # Chromium (skipped with a message where Chromium is absent, a failure when

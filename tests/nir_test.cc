@@ -311,15 +311,14 @@ TEST(NirImportErrorTest, NonZeroResetVoltage) {
                 "supported (the SDDPG neuron resets v to 0 after a spike)");
 }
 
-TEST(NirImportErrorTest, ResetBySubtraction) {
-  EXPECT_STATUS(ImportOneLayer("subtract",
-                               [](NirFile& f) {
-                                 f.CubaLif("/node", "lif1", 2, 2e-4, 4e-4, 4, 2, 0.5);
-                                 f.String("/node/nodes/lif1/metadata/reset_mechanism", "subtract");
-                               }),
-                StatusCode::kUnimplemented,
-                "node 'lif1' (CubaLIF): /node/nodes/lif1/metadata/reset_mechanism = 'subtract': "
-                "reset by subtraction is not representable");
+// A recorded subtractive reset is no longer refused at import: it maps to
+// --nir-reset subtract (tests/nir_readout_test.cc, NirResetMetadataTest),
+// which the compiler then refuses naming the option.
+TEST(NirImportErrorTest, ResetBySubtractionImportsAsSubtract) {
+  ASSERT_OK(ImportOneLayer("subtract", [](NirFile& f) {
+    f.CubaLif("/node", "lif1", 2, 2e-4, 4e-4, 4, 2, 0.5);
+    f.String("/node/nodes/lif1/metadata/reset_mechanism", "subtract");
+  }));
 }
 
 TEST(NirImportErrorTest, TimeConstantShorterThanDt) {

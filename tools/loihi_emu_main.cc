@@ -243,6 +243,7 @@ struct ReferenceArgs {
   std::string out_trace;
   double nir_dt_s = formats::kDefaultNirDtSeconds;
   CLI::Option* nir_dt_option = nullptr;
+  CLI::Option* nir_reset_option = nullptr;
   std::string nir_reset = "zero";
   int timesteps = 5;
   std::uint64_t seed = 1;
@@ -261,6 +262,8 @@ Status RunReferenceEvents(const ReferenceArgs& args, const ir::SanModel& model,
   const int m = model.num_outputs();
   ir::OutputCounts counts{m, events.num_samples, {}};
   ir::OutputTrace trace{m, events.num_samples, events.timesteps, {}};
+  // A read-out last layer (LI / CubaLI): its voltages, in float units.
+  counts.readout = trace.readout = model.layers.back().neuron.readout;
   fidelity::FloatInference out;
   const auto started = std::chrono::steady_clock::now();
   for (int s = 0; s < events.num_samples; ++s) {
@@ -268,6 +271,13 @@ Status RunReferenceEvents(const ReferenceArgs& args, const ir::SanModel& model,
     counts.counts.insert(counts.counts.end(), out.output_counts().begin(),
                          out.output_counts().end());
     trace.values.insert(trace.values.end(), out.output_trace.begin(), out.output_trace.end());
+    if (counts.readout && events.timesteps > 0) {
+      const std::size_t last = static_cast<std::size_t>(events.timesteps - 1) * m;
+      counts.readout_values.insert(counts.readout_values.end(), out.output_voltage.begin() + last,
+                                   out.output_voltage.begin() + last + m);
+      trace.readout_values.insert(trace.readout_values.end(), out.output_voltage.begin(),
+                                  out.output_voltage.end());
+    }
   }
   const double wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
@@ -290,10 +300,14 @@ Status RunReference(const ReferenceArgs& args) {
   load.nir.dt_s = args.nir_dt_s;
   load.nir.dt_explicit = args.nir_dt_option != nullptr && args.nir_dt_option->count() > 0;
   ASSIGN_OR_RETURN(load.nir.reset, formats::ParseNirReset(args.nir_reset));
+  load.nir.reset_explicit = args.nir_reset_option != nullptr && args.nir_reset_option->count() > 0;
   ASSIGN_OR_RETURN(const formats::ActorModel actor,
                    formats::LoadActorCheckpoint(args.checkpoint, load));
   const auto* model = std::get_if<ir::SanModel>(&actor);
   if (model == nullptr) return sddpg::InvalidArgumentError("checkpoint is not a spiking actor");
+  for (const std::string& c : model->provenance.conversions) {
+    if (c.rfind("warning: ", 0) == 0) std::cerr << c << "\n";
+  }
   ASSIGN_OR_RETURN(fidelity::FloatReferenceExecutor executor,
                    fidelity::FloatReferenceExecutor::Create(*model));
   if (!args.events.empty()) return RunReferenceEvents(args, *model, executor);
@@ -475,13 +489,15 @@ int main(int argc, char** argv) {
                        "/node/metadata/dt is used when present and this is not given)")
           ->check(CLI::PositiveNumber)
           ->capture_default_str();
-  reference
-      ->add_option(
-          "--nir-reset", ref.nir_reset,
-          "For a .nir checkpoint: how its neurons reset, zero (v = 0) or subtract (snnTorch's "
-          "v -= v_threshold, the float model a subtract-trained graph needs)")
-      ->check(CLI::IsMember({"zero", "subtract"}))
-      ->capture_default_str();
+  ref.nir_reset_option =
+      reference
+          ->add_option(
+              "--nir-reset", ref.nir_reset,
+              "For a .nir checkpoint: how its neurons reset, zero (v = 0) or subtract (snnTorch's "
+              "v -= v_threshold, the float model a subtract-trained graph needs). Without it a "
+              "neuron whose file records reset_mechanism = 'subtract' is read as subtract")
+          ->check(CLI::IsMember({"zero", "subtract"}))
+          ->capture_default_str();
   ref_states->excludes(ref_spikes);
   ref_spikes->excludes(ref_states);
   ref_events->excludes(ref_states);

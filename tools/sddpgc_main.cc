@@ -49,6 +49,7 @@ Status RunCompile(const CompileArgs& args, bool* verify_failed) {
   ASSIGN_OR_RETURN(
       const ir::SanModel model,
       formats::LoadSpikingModel(args.inputs, args.format, args.options.timesteps, nir));
+  formats::PrintNirImportWarnings(model);
   compiler::CompileOptions options = args.options;
   bool recurrent = false;
   for (const auto& layer : model.layers) recurrent = recurrent || layer.recurrent.has_value();
@@ -283,6 +284,13 @@ int main(int argc, char** argv) {
       ->add_option("--min-float-class-agreement", verify_args.min_float_class_agreement,
                    "With --events: the least fraction of samples whose emulated class equals "
                    "the float model's")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  verify
+      ->add_option("--max-readout-error", verify_args.max_readout_relative_error,
+                   "With --events on a program whose outputs are LI / CubaLI read-outs: the "
+                   "largest allowed relative error of the emulated read-out voltages against "
+                   "the float model, max |v_emu - v_float| / max |v_float| over every step")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   verify->add_option("--seed", verify_args.options.seed, "Seed of the Poisson encoder")

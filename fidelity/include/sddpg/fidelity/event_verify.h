@@ -18,7 +18,8 @@ namespace sddpg::fidelity {
 // imported SanModel) and against the program's own integers
 // (QuantizedReferenceExecutor, the chip's truncating arithmetic, on the
 // layers read back from the program) on the same streams. The class of a
-// sample is the arg-max of its output spike counts (the first maximum).
+// sample is the arg-max of its output spike counts (the first maximum), or
+// of its final read-out voltages for a read-out program.
 struct EventVerifyReport {
   int samples = 0;
   int float_class_agree = 0;
@@ -36,6 +37,20 @@ struct EventVerifyReport {
   runtime::EventRunResult emulator;
   ir::OutputCounts float_counts;
   ir::OutputCounts integer_counts;
+
+  // Read-out programs (LI / CubaLI outputs): the class is the arg-max of the
+  // final read-out voltage, the counts above stay zero and the voltages are
+  // compared at every step of every sample, in float units.
+  bool readout = false;
+  double readout_max_abs_error = 0;  // max |v_emulator - v_float| over samples, steps, outputs
+  double readout_max_abs_float = 0;  // max |v_float|, the scale of the relative error
+  // readout_max_abs_error / readout_max_abs_float (0 when the float read-out
+  // is identically 0 and the emulator's too).
+  double readout_relative_error() const {
+    return readout_max_abs_float > 0 ? readout_max_abs_error / readout_max_abs_float
+                                     : (readout_max_abs_error > 0 ? 1.0 : 0.0);
+  }
+  int readout_integer_equal = 0;  // samples whose every emulated voltage equals the integers'
 };
 StatusOr<EventVerifyReport> VerifyEvents(const ir::Program& program, const ir::SanModel& model,
                                          const ir::EventStreams& events,

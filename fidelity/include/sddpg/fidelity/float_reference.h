@@ -7,6 +7,9 @@
 //                                                          layers only)
 //   v(t) = d_v v(t-1) (1 - o(t-1)) + c(t)
 //   o(t) = v(t) > V_th
+// A non-spiking read-out (NIR LI / CubaLI, the last layer only) computes the
+// same c and v with o = 0 throughout: v(t) = d_v v(t-1) + c(t), the forward-
+// Euler LI / CubaLI of the exporters (current first), and reports v.
 #ifndef SDDPG_FIDELITY_FLOAT_REFERENCE_H_
 #define SDDPG_FIDELITY_FLOAT_REFERENCE_H_
 
@@ -25,6 +28,10 @@ struct FloatInference {
   std::vector<std::vector<int>> neuron_spike_counts;
   // The last layer's spikes per step: T x outputs, row t-1 for step t.
   std::vector<std::uint8_t> output_trace;
+  // A read-out last layer (ir::LifParams::readout): its voltage v(t) per
+  // step, T x outputs in float units (output_trace is then all zero);
+  // empty otherwise.
+  std::vector<float> output_voltage;
   std::span<const int> output_counts() const { return neuron_spike_counts.back(); }
 };
 

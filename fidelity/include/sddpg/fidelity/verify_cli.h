@@ -28,6 +28,9 @@ struct VerifyArgs {
   std::string states_path;
   std::string events_path;  // --events: the generic streams (any program)
   double min_float_class_agreement = 0.9;
+  // --max-readout-error: with --events on a read-out program (LI / CubaLI
+  // outputs), the largest allowed max |v_emulator - v_float| / max |v_float|.
+  double max_readout_relative_error = 0.05;
   std::string report_path;  // JSON copy of the report
   bool json = false;        // print JSON instead of tables
   bool full_precision_rates = false;

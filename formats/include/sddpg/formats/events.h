@@ -40,6 +40,9 @@ StatusOr<ir::EventStreams> ParseEventsNpy(std::span<const std::uint8_t> bytes,
 Status WriteEvents(const std::string& path, const ir::EventStreams& events);  // CSV or .npy by name
 
 // Output spike counts (S x M) and per-step output spikes (S x T x M).
+// Read-outs (OutputCounts/OutputTrace::readout) are written as their float
+// values instead of integers: CSV with the shortest text that reads back as
+// the same double, .npy as float64 ('<f8'); same headers and shapes.
 Status WriteOutputCounts(const std::string& path, const ir::OutputCounts& out);  // CSV or .npy
 Status WriteOutputTrace(const std::string& path, const ir::OutputTrace& trace);  // CSV or .npy
 

@@ -20,11 +20,15 @@ namespace sddpg::formats {
 struct NirCliArgs {
   double dt_s = formats::kDefaultNirDtSeconds;
   std::string reset = "zero";
-  CLI::Option* dt_option = nullptr;  // set by AddNirOptions; counts an explicit --nir-dt
+  CLI::Option* dt_option = nullptr;     // set by AddNirOptions; counts an explicit --nir-dt
+  CLI::Option* reset_option = nullptr;  // set by AddNirOptions; counts an explicit --nir-reset
   // The import options for T = `timesteps`; InvalidArgument for a bad --nir-reset.
   StatusOr<formats::NirImportOptions> ImportOptions(int timesteps) const;
 };
 void AddNirOptions(CLI::App* command, NirCliArgs* args);
+// Prints the import's warnings (provenance conversions that start with
+// "warning: ", e.g. an explicit --nir-reset that overrides the file) to stderr.
+void PrintNirImportWarnings(const ir::SanModel& model);
 
 struct ExportNirArgs {
   std::vector<std::string> inputs;  // WEIGHTS.p BIAS.p, MODEL.pt or MODEL.nir

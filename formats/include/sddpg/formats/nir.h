@@ -57,6 +57,11 @@ struct NirImportOptions {
   double dt_s = kDefaultNirDtSeconds;
   bool dt_explicit = false;
   NirReset reset = NirReset::kZero;
+  // The user stated the reset (--nir-reset). Otherwise a neuron whose file
+  // records a subtractive reset (metadata reset_mechanism = 'subtract', as
+  // snnTorch-style exporters write it) imports as kSubtract; with it the
+  // option wins and a disagreement is recorded as a provenance warning.
+  bool reset_explicit = false;
   int timesteps = 5;  // T: NIR does not store it either
   // ReadNirModel parses in a child process with these limits, because
   // Debian's libhdf5 1.10 can allocate without bound or loop forever on a

@@ -25,19 +25,27 @@ struct EventStreams {
   }
 };
 
-// Output spike counts per sample (S x M).
+// Output spike counts per sample (S x M). For a program whose outputs are
+// non-spiking read-outs (NIR LI / CubaLI) `readout` is set, `counts` stays
+// all zero and `readout_values` holds each sample's final read-out voltage
+// in float units.
 struct OutputCounts {
   int num_outputs = 0;
   int num_samples = 0;
   std::vector<std::int64_t> counts;  // [sample][output]
+  bool readout = false;
+  std::vector<double> readout_values;  // [sample][output], when readout
 };
 
-// Per-step output spikes (S x T x M).
+// Per-step output spikes (S x T x M); for read-outs (`readout` set) the
+// per-step voltages in float units in `readout_values` instead.
 struct OutputTrace {
   int num_outputs = 0;
   int num_samples = 0;
   int timesteps = 0;
   std::vector<std::int64_t> values;  // [sample][t-1][output]
+  bool readout = false;
+  std::vector<double> readout_values;  // [sample][t-1][output], when readout
 };
 
 }  // namespace sddpg::ir

@@ -41,6 +41,10 @@ struct QuantizedLayer {
   std::vector<std::int32_t> recurrent_weights;
   std::vector<double> neuron_scale;           // outputs: integer units per float unit
   std::vector<std::int32_t> neuron_vth_mant;  // outputs
+  // A non-spiking read-out (ir::LifParams::readout): every mantissa is
+  // loihi::kReadoutVthMant and the compartments use the read-out voltage
+  // limits, so they never spike; the output is v / (neuron_scale * 2^6).
+  bool readout = false;
   LayerReport report;
 };
 }  // namespace sddpg::ir

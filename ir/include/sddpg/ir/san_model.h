@@ -44,6 +44,11 @@ struct LifParams {
   // reference follows it; the compiler refuses it, since a Loihi 1
   // compartment can only reset v to 0.
   bool reset_subtracts = false;
+  // A non-spiking read-out (NIR's LI and CubaLI): the layer never spikes, its
+  // output is the voltage v(t) itself, in float units. The threshold and the
+  // reset are then unused. Only the last layer of a model may be a read-out
+  // (nothing reads its spikes).
+  bool readout = false;
 };
 
 struct SanLayer {

@@ -200,6 +200,25 @@ constexpr VoltageLimits ComputeVoltageLimits(int neg_vm_limit, int pos_vm_limit,
           (std::int32_t{1} << (9 + 2 * pos_vm_limit)) - 1};
 }
 
+// A non-spiking read-out compartment (NIR LI / CubaLI outputs, read by a
+// voltage probe): the threshold mantissa at its maximum and the voltage
+// limits +-(2^21 - 1), so vmax = 2^21 - 1 is below vth = (2^17 - 1) * 2^6 =
+// 2^23 - 64 and `v > vth` can never hold: the compartment never spikes and
+// never resets, whatever its input. Its voltage saturates at +-(2^21 - 1)
+// instead. (Lava's arithmetic clips v to +-(2^23 - 1) whatever the
+// exponents, so there a read-out above 2^23 - 64 would spike; the compiler
+// targets the nengo-loihi limits, which the validator checks.)
+inline constexpr int kReadoutVthMant = kVthMantMax;
+inline constexpr int kReadoutNegVmLimit = 21;
+inline constexpr int kReadoutPosVmLimit = 6;
+static_assert(
+    ComputeVoltageLimits(kReadoutNegVmLimit, kReadoutPosVmLimit, ArithmeticMode::kNengoLoihi).vmax <
+    std::int64_t{kReadoutVthMant} * (std::int64_t{1} << kVthExp));
+static_assert(
+    -ComputeVoltageLimits(kReadoutNegVmLimit, kReadoutPosVmLimit, ArithmeticMode::kNengoLoihi)
+         .vmin ==
+    ComputeVoltageLimits(kReadoutNegVmLimit, kReadoutPosVmLimit, ArithmeticMode::kNengoLoihi).vmax);
+
 // --------------------------------------------------------------- weights
 
 // Loihi's sign-mode codes (same numbering as Lava's SignMode and lnet.fbs).

@@ -51,6 +51,8 @@ StatusOr<EventRunResult> RunEvents(const ir::Program& program, const ir::EventSt
 
 // Arg-max of one sample's counts (the first maximum).
 int PredictedClass(std::span<const std::int64_t> counts);
+// Arg-max of one sample's final read-out voltages (the first maximum).
+int PredictedClass(std::span<const double> readout_values);
 
 // Human-readable summary: samples, steps, energy and time per sample, each
 // figure with its unit and basis.
