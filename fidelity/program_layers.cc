@@ -122,6 +122,11 @@ StatusOr<std::vector<ir::QuantizedLayer>> ExtractQuantizedLayers(const ir::Progr
     q.report.effective_current_decay = loihi::EffectiveCurrentDecay(q.report.decay_u);
     q.report.effective_voltage_decay = loihi::EffectiveVoltageDecay(q.report.decay_v);
   }
+  // Read-out outputs (OutputPort.readout_scale > 0) make the last layer a read-out.
+  if (num_layers > 0 && !program.output_ports.empty() &&
+      program.output_ports[0]->readout_scale > 0) {
+    layers[num_layers - 1].readout = true;
+  }
 
   // Walk every connection: source compartment -> output axon -> synapse list.
   for (std::size_t c = 0; c < program.cores.size(); ++c) {
