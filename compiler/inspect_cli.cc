@@ -79,6 +79,7 @@ ordered_json SanJson(const ir::SanModel& model, bool timesteps_assumed) {
     l["threshold"] = layer.neuron.threshold;
     l["current_decay"] = layer.neuron.current_decay;
     l["voltage_decay"] = layer.neuron.voltage_decay;
+    if (layer.neuron.readout) l["readout"] = true;  // LI / CubaLI: output is v, no threshold
     j["layers"].push_back(l);
   }
   return j;
@@ -106,10 +107,11 @@ void PrintSan(const ir::SanModel& model, bool timesteps_assumed, std::ostream& o
       << PadCell("bias max", 12) << "V_th  d_c   d_v\n";
   for (std::size_t k = 0; k < model.layers.size(); ++k) {
     const ir::LifParams& n = model.layers[k].neuron;
-    PrintLayerRow(model.layers[k].dense, k,
-                  FormatFixed(n.threshold, 3) + " " + FormatFixed(n.current_decay, 3) + " " +
-                      FormatFixed(n.voltage_decay, 3),
-                  out);
+    PrintLayerRow(
+        model.layers[k].dense, k,
+        (n.readout ? std::string("none (read-out: output is v)") : FormatFixed(n.threshold, 3)) +
+            " " + FormatFixed(n.current_decay, 3) + " " + FormatFixed(n.voltage_decay, 3),
+        out);
   }
 }
 

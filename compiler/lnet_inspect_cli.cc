@@ -100,13 +100,14 @@ Status PrintProgram(const std::string& path, std::ostream& out) {
       out << "  bias spikes for layer " << b->layer << " at steps " << Window(b->window.get())
           << " (core " << b->core << ", axon " << b->axon << ")\n";
     }
-    const bool readout = !program.output_ports.empty() && program.output_ports[0]->readout_scale > 0;
+    const bool readout =
+        !program.output_ports.empty() && ir::ReadoutScale(*program.output_ports[0]) > 0;
     if (readout) {
       // LI / CubaLI outputs: non-spiking compartments read by a voltage probe.
       out << "  read-out voltages probed at steps " << Window(s.output_window.get())
           << " (outputs are LI / CubaLI read-outs: float value = v / readout_scale, output 0's "
              "readout_scale "
-          << program.output_ports[0]->readout_scale << " q units per float unit)\n";
+          << ir::ReadoutScale(*program.output_ports[0]) << " q units per float unit)\n";
     } else {
       out << "  output spikes counted at steps " << Window(s.output_window.get()) << "\n";
     }

@@ -88,7 +88,8 @@ StatusOr<EventVerifyReport> VerifyEvents(const ir::Program& program, const ir::S
     c->counts.assign(static_cast<std::size_t>(events.num_samples) * m, 0);
   }
   std::vector<double> readout_scale(static_cast<std::size_t>(m), 0.0);
-  for (const auto& port : program.output_ports) readout_scale[port->output] = port->readout_scale;
+  for (const auto& port : program.output_ports)
+    readout_scale[port->output] = ir::ReadoutScale(*port);
   FloatInference f;
   QuantizedInference q;
   for (int s = 0; s < events.num_samples; ++s) {

@@ -124,7 +124,7 @@ StatusOr<std::vector<ir::QuantizedLayer>> ExtractQuantizedLayers(const ir::Progr
   }
   // Read-out outputs (OutputPort.readout_scale > 0) make the last layer a read-out.
   if (num_layers > 0 && !program.output_ports.empty() &&
-      program.output_ports[0]->readout_scale > 0) {
+      ir::ReadoutScale(*program.output_ports[0]) > 0) {
     layers[num_layers - 1].readout = true;
   }
 

@@ -598,11 +598,12 @@ class Validator {
                                         port.core, "'s num_compartments (",
                                         it->second->num_compartments, ")"));
       }
-      if (!(std::isfinite(port.readout_scale) && port.readout_scale >= 0)) {
-        return InvalidArgumentError(Cat(where, ": readout_scale ", port.readout_scale,
-                                        " must be finite and >= 0 (0: a spiking output)"));
+      const double readout_scale = ReadoutScale(port);
+      if (port.readout_scale.has_value() && !(std::isfinite(readout_scale) && readout_scale > 0)) {
+        return InvalidArgumentError(Cat(where, ": readout_scale ", readout_scale,
+                                        " must be finite and > 0 (absent: a spiking output)"));
       }
-      if (port.readout_scale > 0) {
+      if (port.readout_scale.has_value()) {
         // A read-out must never spike: a spike would reset v to 0 and the
         // probe would read a corrupted voltage.
         const lnet::CoreT& core = *it->second;
@@ -613,8 +614,8 @@ class Validator {
         const std::int64_t vth = std::int64_t{profile.vth_mant()} << loihi::kVthExp;
         if (limits.vmax >= vth) {
           return InvalidArgumentError(
-              Cat(where, ": a read-out (readout_scale ", port.readout_scale, ") on core ",
-                  port.core, " compartment ", port.compartment, " could spike: vmax ", limits.vmax,
+              Cat(where, ": a read-out (readout_scale ", readout_scale, ") on core ", port.core,
+                  " compartment ", port.compartment, " could spike: vmax ", limits.vmax,
                   " (pos_vm_limit ", static_cast<int>(profile.pos_vm_limit()),
                   ") is not below vth ", vth, " (vth_mant ", profile.vth_mant(), ")"));
         }

@@ -134,7 +134,7 @@ StatusOr<EventRunResult> RunEvents(const ir::Program& program, const ir::EventSt
   std::vector<std::pair<std::uint32_t, std::uint32_t>> probes;
   std::vector<double> readout_scale(outputs, 0.0);
   for (const auto& port : program.output_ports) {
-    if (port->readout_scale > 0) readout_scale[port->output] = port->readout_scale;
+    if (ir::ReadoutScale(*port) > 0) readout_scale[port->output] = ir::ReadoutScale(*port);
   }
   const bool readout = outputs > 0 && std::all_of(readout_scale.begin(), readout_scale.end(),
                                                   [](double scale) { return scale > 0; });

@@ -1,5 +1,8 @@
 // loihi-emu as a user runs it: the DESIGN.md contract, determinism and errors.
+#include <algorithm>
+#include <cstdlib>
 #include <filesystem>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -505,6 +508,72 @@ TEST(LoihiEmuReferenceTest, StatesAreSeededAndBadInputIsOneError) {
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.err.find("wide.csv"), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir + "/o.csv"));
+}
+
+// A read-out program (an LIF layer, then an LI read-out: the graph of
+// tests/nir_readout_test.cc built directly) through the CLI: --out holds the
+// final voltage and --out-trace every step's, in float units. The chip's
+// integers were worked by hand there: output 0's v = 9216, 3840, 8000, 7024,
+// 14484 and output 1's 0, 14272, 27024, 18220, 13665 q units, over the
+// readout scale 255 * 2^6 = 16320.
+TEST(LoihiEmuTest, EventsRunOfAReadoutWritesVoltagesInFloatUnits) {
+  const std::string dir = testing::TestTempDir();
+  ir::SanModel model;
+  model.num_inputs = 2;
+  model.timesteps = 5;
+  ir::SanLayer hidden;
+  hidden.dense = {"fc1", 2, 2, {1.5f, 0.0f, 0.6f, 0.6f}, {0.0f, 0.25f}};
+  hidden.neuron = {1.0f, 0.0f, 0.5f};
+  ir::SanLayer readout;
+  readout.dense = {"fc2", 2, 2, {0.5f, -0.25f, 0.125f, 1.0f}, {0.0625f, -0.125f}};
+  readout.neuron = {0.0f, 0.0f, 0.75f};
+  readout.neuron.readout = true;
+  model.layers = {hidden, readout};
+  compiler::CompileOptions options;
+  options.timesteps = 5;
+  auto compiled = compiler::Compile(model, options);
+  ASSERT_TRUE(compiled.ok()) << compiled.status().message();
+  ASSERT_TRUE(formats::WriteProgramFile(dir + "/li.lnet", compiled->program).ok());
+  ASSERT_TRUE(WriteFileAtomically(dir + "/ev.csv", std::string("sample,t,i0,i1\n0,1,1,0\n0,2,0,1\n"
+                                                               "0,3,1,1\n0,4,0,0\n0,5,1,0\n"))
+                  .ok());
+  const auto r = testing::RunTool(kEmu,
+                                  "run " + dir + "/li.lnet --events " + dir + "/ev.csv --out " +
+                                      dir + "/out.csv --out-trace " + dir + "/trace.csv",
+                                  dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto values = [](const std::string& line) {
+    std::vector<double> v;
+    std::size_t at = 0;
+    while (at <= line.size()) {
+      const std::size_t comma = std::min(line.find(',', at), line.size());
+      v.push_back(std::strtod(line.substr(at, comma - at).c_str(), nullptr));
+      at = comma + 1;
+    }
+    return v;
+  };
+  const auto lines = [](const std::string& text) {
+    std::vector<std::string> out;
+    std::size_t at = 0;
+    for (std::size_t nl; (nl = text.find('\n', at)) != std::string::npos; at = nl + 1) {
+      out.push_back(text.substr(at, nl - at));
+    }
+    return out;
+  };
+  const double scale = 255.0 * 64.0;
+  const auto out = lines(testing::Slurp(dir + "/out.csv"));
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[0], "sample,o0,o1");
+  EXPECT_EQ(values(out[1]), (std::vector<double>{0, 14484 / scale, 13665 / scale}));
+  const auto trace = lines(testing::Slurp(dir + "/trace.csv"));
+  ASSERT_EQ(trace.size(), 6u);
+  EXPECT_EQ(trace[0], "sample,t,o0,o1");
+  const double v[5][2] = {{9216, 0}, {3840, 14272}, {8000, 27024}, {7024, 18220}, {14484, 13665}};
+  for (int t = 1; t <= 5; ++t) {
+    EXPECT_EQ(values(trace[t]), (std::vector<double>{0, static_cast<double>(t), v[t - 1][0] / scale,
+                                                     v[t - 1][1] / scale}))
+        << trace[t];
+  }
 }
 
 }  // namespace

@@ -218,7 +218,8 @@ TEST(NirReadoutTest, CompilesToCompartmentsThatCannotSpike) {
   const ir::Program& p = compiled.program;
   ASSERT_EQ(p.output_ports.size(), 2u);
   for (const auto& port : p.output_ports) {
-    EXPECT_DOUBLE_EQ(port->readout_scale, kReadoutScale);
+    ASSERT_TRUE(port->readout_scale.has_value());
+    EXPECT_DOUBLE_EQ(*port->readout_scale, kReadoutScale);
     const lnet::CoreT& core = *p.cores[port->core];
     const lnet::CompartmentProfile& profile =
         core.profiles[core.compartment_profile[port->compartment]];

@@ -44,6 +44,11 @@ inline constexpr std::uint32_t kMaxEpochLength = std::uint32_t{1} << 20;
 // or any version up to kLnetSchemaVersion.
 Status ValidateProgram(const Program& program);
 
+// OutputPort.readout_scale, 0 when absent (a spiking output).
+inline double ReadoutScale(const lnet::OutputPortT& port) {
+  return port.readout_scale.value_or(0.0);
+}
+
 // The one conversion between the wire types and loihi_model's: every reader of
 // a program (the engine, the tests, the tools) goes through these.
 // A profile's register fields as loihi::MakeStepParams takes them.
