@@ -3,7 +3,7 @@
 # checkpoints and lnet files, are a separate target so the compiler library
 # itself reads no file.
 sddpg_add_library(compiler
-  SOURCES quantize.cc layout.cc compile.cc report.cc program_summary.cc
+  SOURCES quantize.cc layout.cc population_axons.cc compile.cc report.cc program_summary.cc
   PUBLIC_DEPS sddpg_loihi::ir sddpg_loihi::loihi_model sddpg_loihi::x86_host
   PRIVATE_DEPS nlohmann_json::nlohmann_json)
 

@@ -38,8 +38,13 @@ struct Router {
   ir::Program& program;
   // Per population, per neuron: where it lives.
   std::vector<std::vector<Endpoint>> where;
-  // Per population, per neuron: the input axons its spikes go to.
-  std::vector<std::vector<std::vector<lnet::AxonTarget>>> fanout;
+  // Per population, per neuron: the input axons its spikes go to, and the
+  // atom each spike carries (0 unless the axon is a population axon).
+  struct Fanout {
+    lnet::AxonTarget target;
+    std::uint16_t atom = 0;
+  };
+  std::vector<std::vector<std::vector<Fanout>>> fanout;
 
   Status Run(std::uint32_t timesteps) {
     where.resize(net.NumPopulations());
@@ -71,10 +76,18 @@ struct Router {
       for (std::uint32_t c = 0; c < core.num_compartments; ++c) {
         const auto [pop, n] = neuron_of[c];
         if (pop >= 0) {
-          const auto& targets = fanout[pop][n];
-          core.out_axons.insert(core.out_axons.end(), targets.begin(), targets.end());
+          for (const Fanout& f : fanout[pop][n]) {
+            core.out_axons.push_back(f.target);
+            core.out_axon_atom.push_back(f.atom);
+          }
         }
         core.out_axon_offset[c + 1] = static_cast<std::uint32_t>(core.out_axons.size());
+      }
+      // Atoms are written only where one is not 0 (lnet: empty means all 0),
+      // so a program without population spikes keeps its version-1 bytes.
+      if (std::all_of(core.out_axon_atom.begin(), core.out_axon_atom.end(),
+                      [](std::uint16_t a) { return a == 0; })) {
+        core.out_axon_atom.clear();
       }
       if (core.out_axons.size() > static_cast<std::size_t>(loihi::kCoreLimits.output_axons)) {
         return ResourceExhaustedError("core " + std::to_string(id) + " (" + Contents(id) +
@@ -119,6 +132,51 @@ struct Router {
     return axon;
   }
 
+  // A spike route into a population axon, waiting for the core's discrete
+  // axon count (population axons are numbered after them).
+  struct PendingSpike {
+    int population = 0;
+    int neuron = 0;
+    std::uint32_t pop_axon = 0;  // index into Core.pop_axons
+    std::uint16_t atom = 0;
+  };
+
+  // The population axons and shared tables of one slice of a shared layer.
+  void AddSharedSlice(lnet::CoreT& core, const SliceOnCore& s, int layer, int source_pop,
+                      std::uint64_t* bits, std::vector<PendingSpike>* pending) {
+    const SharedSlice shared = net.SharedSliceOf(layer, s.first, s.count, false);
+    const int atoms = net.shared_atoms[static_cast<std::size_t>(layer)];
+    const int positions = net.layers[static_cast<std::size_t>(layer)].report.inputs / atoms;
+    const auto first_table = static_cast<std::uint32_t>(core.pop_tables.size());
+    if (core.pop_row_offset.empty()) core.pop_row_offset.push_back(0);
+    for (const SharedTable& table : shared.tables) {
+      const auto first_row = static_cast<std::uint32_t>(core.pop_row_offset.size() - 1);
+      core.pop_tables.emplace_back(
+          first_row, static_cast<std::uint32_t>(atoms),
+          lnet::SynapseFormat(ToLnet(table.sign), 0, kWeightBits, lnet::SynapseEncoding::Sparse));
+      for (const SharedRow& row : table.rows) {
+        for (std::size_t e = 0; e < row.index.size(); ++e) {
+          core.pop_synapses.emplace_back(row.index[e], static_cast<std::int16_t>(row.weight[e]));
+        }
+        core.pop_row_offset.push_back(static_cast<std::uint32_t>(core.pop_synapses.size()));
+      }
+      *bits += static_cast<std::uint64_t>(table.bits);
+    }
+    for (const SharedAxon& axon : shared.axons) {
+      const auto pop_axon = static_cast<std::uint32_t>(core.pop_axons.size());
+      core.pop_axons.emplace_back(first_table + static_cast<std::uint32_t>(axon.table),
+                                  static_cast<std::uint32_t>(s.first_compartment + axon.base));
+      const SharedTable& table = shared.tables[static_cast<std::size_t>(axon.table)];
+      for (int a = 0; a < atoms; ++a) {
+        // A spike whose row is empty would deliver nothing: the discrete
+        // program has no list for it either, so it gets no route.
+        if (table.rows[static_cast<std::size_t>(a)].index.empty()) continue;
+        pending->push_back(
+            {source_pop, a * positions + axon.position, pop_axon, static_cast<std::uint16_t>(a)});
+      }
+    }
+  }
+
   Status BuildCore(std::uint32_t id, std::uint32_t timesteps) {
     const CoreBuild& build = builds[id];
     const loihi::CoreLocation loc = LocationOf(id);
@@ -140,6 +198,7 @@ struct Router {
     std::uint64_t bits = 0;
     std::vector<TargetList> lists;
     std::vector<std::pair<std::uint32_t, std::int32_t>> entries;
+    std::vector<PendingSpike> pending;
     for (const SliceOnCore& s : build.slices) {
       const auto keys = net.ProfilesOf(s.population, s.first, s.count);
       auto slice = std::make_unique<lnet::NeuronSliceT>();
@@ -190,7 +249,8 @@ struct Router {
       }
       const int inputs = q.report.inputs;
       const int source_pop = layer == 0 ? kRelayPopulation : s.population - 1;
-      for (int src = 0; src < net.SourceCount(layer); ++src) {
+      // A shared layer's inputs become population axons (AddSharedSlice).
+      for (int src = net.Shared(layer) ? inputs : 0; src < net.SourceCount(layer); ++src) {
         net.ListsInto(layer, src, s.first, s.count, &lists);
         for (const TargetList& list : lists) {
           const int span = list.targets.back() - list.targets.front();
@@ -217,9 +277,18 @@ struct Router {
           const bool is_recurrent = src > inputs;
           const int pop = is_bias ? kBiasPopulation : (is_recurrent ? s.population : source_pop);
           const int neuron = is_bias ? layer : (is_recurrent ? src - inputs - 1 : src);
-          fanout[pop][neuron].emplace_back(static_cast<std::uint16_t>(loc.chip), id, axon);
+          fanout[pop][neuron].push_back(
+              {lnet::AxonTarget(static_cast<std::uint16_t>(loc.chip), id, axon), 0});
         }
       }
+      if (net.Shared(layer)) AddSharedSlice(*core, s, layer, source_pop, &bits, &pending);
+    }
+    // Population axons are numbered after every discrete axon of the core.
+    for (const PendingSpike& p : pending) {
+      fanout[p.population][p.neuron].push_back(
+          {lnet::AxonTarget(static_cast<std::uint16_t>(loc.chip), id,
+                            core->num_input_axons + p.pop_axon),
+           p.atom});
     }
     core->synapse_bits = bits;
     if (bits != static_cast<std::uint64_t>(build.cost.synapse_bits)) {
@@ -264,6 +333,104 @@ Status CheckRecurrentLayersSettle(const Network& net) {
     }
   }
   return OkStatus();
+}
+
+// --conv shared: which convolution layers become population axons. A layer
+// stays discrete (and the report says why) when it is recurrent, has more
+// channels than a population axon has atoms, or when its tables would not
+// take fewer synapse bits than its discrete lists, judged on slices of one
+// core's worth of neurons.
+std::vector<ConvLayerReport> ChooseConvLowering(const ir::SanModel& model,
+                                                const CompileOptions& options, Network* net) {
+  std::vector<ConvLayerReport> reports;
+  net->shared_atoms.assign(model.layers.size(), 0);
+  net->source_index.resize(model.layers.size());
+  for (std::size_t k = 0; k < model.layers.size(); ++k) {
+    const ir::SanLayer& layer = model.layers[k];
+    if (layer.input_channels <= 0) continue;
+    ConvLayerReport r;
+    r.name = layer.dense.name;
+    r.atoms = layer.input_channels;
+    r.positions = layer.dense.inputs / layer.input_channels;
+    if (options.conv == ConvLowering::kDense) {
+      r.reason = "--conv dense";
+    } else if (layer.recurrent.has_value()) {
+      r.reason = "recurrent layer (population axons are lowered for feed-forward inputs only)";
+    } else if (r.atoms > loihi::kMaxPopulationAtoms) {
+      r.reason = std::to_string(r.atoms) + " channels, more than the " +
+                 std::to_string(loihi::kMaxPopulationAtoms) + " atoms of a population axon";
+    } else {
+      const int size = layer.dense.outputs;
+      net->source_index[k] = IndexSources(net->layers[k]);
+      net->shared_atoms[k] = r.atoms;
+      std::int64_t shared_bits = 0, discrete_bits = 0;
+      const int chunk = loihi::kCoreLimits.compartments;
+      for (int first = 0; first < size; first += chunk) {
+        const SharedSlice slice = net->SharedSliceOf(static_cast<int>(k), first,
+                                                     std::min(chunk, size - first), true);
+        shared_bits += slice.table_bits;
+        discrete_bits += slice.discrete_bits;
+      }
+      if (shared_bits >= discrete_bits) {
+        net->shared_atoms[k] = 0;
+        net->source_index[k] = {};
+        r.reason = "shared tables would take " + std::to_string(shared_bits) +
+                   " synapse bits, not fewer than the discrete lists' " +
+                   std::to_string(discrete_bits);
+      } else {
+        r.shared = true;
+      }
+    }
+    reports.push_back(std::move(r));
+  }
+  if (std::none_of(net->shared_atoms.begin(), net->shared_atoms.end(),
+                   [](int a) { return a > 0; })) {
+    net->shared_atoms.clear();
+    net->source_index.clear();
+  }
+  return reports;
+}
+
+// The layers' memory as placed: a shared layer's tables against the same
+// slices as discrete lists, a discrete layer's routed lists.
+void FillConvReports(const Network& net, const std::vector<CoreBuild>& builds,
+                     const ir::SanModel& model, std::vector<ConvLayerReport>* reports) {
+  std::size_t next = 0;
+  for (std::size_t k = 0; k < model.layers.size(); ++k) {
+    if (model.layers[k].input_channels <= 0) continue;
+    ConvLayerReport& r = (*reports)[next++];
+    const int pop = kFirstLayerPopulation + static_cast<int>(k);
+    for (const CoreBuild& b : builds) {
+      for (const SliceOnCore& s : b.slices) {
+        if (s.population != pop) continue;
+        if (r.shared) {
+          const SharedSlice slice = net.SharedSliceOf(static_cast<int>(k), s.first, s.count, true);
+          r.tables += slice.tables.size();
+          r.population_axons += slice.axons.size();
+          r.table_entries += static_cast<std::uint64_t>(slice.entries);
+          r.synapse_bits += static_cast<std::uint64_t>(slice.table_bits);
+          r.discrete_bits += static_cast<std::uint64_t>(slice.discrete_bits);
+          r.discrete_axons += static_cast<std::uint64_t>(slice.discrete_axons);
+        } else {
+          // Everything but the bias list: the layer's inputs as placed.
+          const SliceCost cost = net.CostOf(pop, s.first, s.count);
+          std::vector<TargetList> lists;
+          std::int64_t bias_bits = 0, bias_axons = 0;
+          net.ListsInto(static_cast<int>(k), net.layers[k].report.inputs, s.first, s.count,
+                        &lists);
+          for (const TargetList& list : lists) {
+            bias_axons += 1;
+            bias_bits += EncodeList(static_cast<std::int64_t>(list.targets.size()),
+                                    list.targets.back() - list.targets.front(), net.encoding)
+                             .bits;
+          }
+          r.synapse_bits += static_cast<std::uint64_t>(cost.synapse_bits - bias_bits);
+          r.discrete_bits += static_cast<std::uint64_t>(cost.synapse_bits - bias_bits);
+          r.discrete_axons += static_cast<std::uint64_t>(cost.input_axons - bias_axons);
+        }
+      }
+    }
+  }
 }
 
 std::vector<std::string> OptionStrings(const CompileOptions& o) {
@@ -322,6 +489,7 @@ StatusOr<CompileResult> Compile(const ir::SanModel& model, const CompileOptions&
   ASSIGN_OR_RETURN(net.layers, Quantize(timed, options));
   net.IndexBySource();
   if (!options.host_resets_between_inferences) RETURN_IF_ERROR(CheckRecurrentLayersSettle(net));
+  std::vector<ConvLayerReport> conv_layers = ChooseConvLowering(model, options, &net);
 
   // Partition and Place.
   ASSIGN_OR_RETURN(const std::vector<CoreBuild> builds, Partition(net, options));
@@ -397,6 +565,8 @@ StatusOr<CompileResult> Compile(const ir::SanModel& model, const CompileOptions&
   // Quantization metadata and provenance.
   CompileReport& report = result.report;
   report.options = options;
+  FillConvReports(net, builds, model, &conv_layers);
+  report.conv_layers = std::move(conv_layers);
   for (std::size_t k = 0; k < net.layers.size(); ++k) {
     const QuantizedLayer& q = net.layers[k];
     auto meta = std::make_unique<lnet::LayerQuantizationT>();
@@ -447,6 +617,9 @@ StatusOr<CompileResult> Compile(const ir::SanModel& model, const CompileOptions&
       std::string(SignHandlingName(options.sign_handling)) + " sign groups)");
   program.provenance->compiler = kCompilerName;
   program.provenance->compiler_options = OptionStrings(options);
+  if (options.conv == ConvLowering::kShared) {
+    program.provenance->compiler_options.push_back("conv=shared");
+  }
   if (options.host_resets_between_inferences) {
     program.provenance->compiler_options.push_back(kHostResetOption);
   }
@@ -469,9 +642,11 @@ StatusOr<CompileResult> Compile(const ir::SanModel& model, const CompileOptions&
     c.core_in_tile = core.location->core_in_tile();
     c.contents = router.Contents(id);
     c.compartments = core.num_compartments;
-    c.input_axons = core.num_input_axons;
+    // Axon-config slots: a population axon takes two.
+    c.input_axons = core.num_input_axons +
+                    static_cast<std::uint32_t>(loihi::kPop32AxonSlots * core.pop_axons.size());
     c.output_axons = static_cast<std::uint32_t>(core.out_axons.size());
-    c.synapses = core.synapses.size();
+    c.synapses = core.synapses.size() + core.pop_synapses.size();
     c.synapse_bits = core.synapse_bits;
     c.profiles = static_cast<std::uint32_t>(core.profiles.size());
     report.cores.push_back(std::move(c));

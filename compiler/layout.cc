@@ -129,7 +129,18 @@ SliceCost Network::CostOf(int population, int first, int count) const {
   }
   const int layer = population - kFirstLayerPopulation;
   std::vector<TargetList> lists;
-  for (int s = 0; s < SourceCount(layer); ++s) {
+  int first_source = 0;
+  if (Shared(layer)) {
+    // The layer's inputs as population axons (two slots each) and their
+    // tables; the bias (and nothing else: shared layers are feed-forward)
+    // stays discrete below.
+    const SharedSlice shared = SharedSliceOf(layer, first, count, false);
+    cost.input_axons += loihi::kPop32AxonSlots * static_cast<std::int64_t>(shared.axons.size());
+    cost.synapse_bits += shared.table_bits;
+    cost.synapses += shared.entries;
+    first_source = layers[layer].report.inputs;
+  }
+  for (int s = first_source; s < SourceCount(layer); ++s) {
     ListsInto(layer, s, first, count, &lists);
     for (const TargetList& list : lists) {
       const int span = list.targets.back() - list.targets.front();
@@ -142,6 +153,14 @@ SliceCost Network::CostOf(int population, int first, int count) const {
     }
   }
   return cost;
+}
+
+SharedSlice Network::SharedSliceOf(int layer, int first, int count, bool with_discrete) const {
+  return BuildSharedSlice(layers[static_cast<std::size_t>(layer)],
+                          source_index[static_cast<std::size_t>(layer)],
+                          shared_atoms[static_cast<std::size_t>(layer)],
+                          sign == SignHandling::kSplit, first, count,
+                          with_discrete ? &encoding : nullptr);
 }
 
 std::string Network::PopulationName(int population) const {
@@ -244,6 +263,24 @@ StatusOr<int> LargestFit(const CoreBuild& core, const Network& net, int populati
     return count;
   }
   const int layer = population - kFirstLayerPopulation;
+  if (net.Shared(layer)) {
+    // Shared tables do not grow one neuron at a time (a new neuron can make
+    // two positions' tables equal or different), so search the count: the
+    // cost rises with the slice, and the answer is checked to fit.
+    const auto fits = [&](int n) {
+      return Fits(core, net.CostOf(population, first, n), net.ProfilesOf(population, first, n));
+    };
+    int lo = 0, hi = limit;
+    while (lo < hi) {
+      const int mid = lo + (hi - lo + 1) / 2;
+      if (fits(mid)) {
+        lo = mid;
+      } else {
+        hi = mid - 1;
+      }
+    }
+    return lo;
+  }
   const QuantizedLayer& q = net.layers[layer];
   const int sources = net.SourceCount(layer);
   const int lists_per_source = net.sign == SignHandling::kMixed ? 1 : 2;

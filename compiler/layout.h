@@ -9,6 +9,7 @@
 #include <tuple>
 #include <vector>
 
+#include "population_axons.h"
 #include "sddpg/compiler/compile.h"
 #include "sddpg/loihi_model/arithmetic.h"
 #include "sddpg/loihi_model/chip.h"
@@ -57,6 +58,15 @@ struct Network {
   SynapseEncodingChoice encoding = SynapseEncodingChoice::kAuto;
   int relay_weight = 120;
   int relay_vth_mant = 60;
+  // Per layer: its input channels when its sources are stored as population
+  // axons with shared tables (population_axons.h), else 0 (discrete lists).
+  std::vector<int> shared_atoms;
+  std::vector<SourceIndex> source_index;  // per layer, filled for shared layers
+
+  bool Shared(int layer) const {
+    return !shared_atoms.empty() && shared_atoms[static_cast<std::size_t>(layer)] > 0;
+  }
+  SharedSlice SharedSliceOf(int layer, int first, int count, bool with_discrete) const;
 
   int NumPopulations() const { return kFirstLayerPopulation + static_cast<int>(layers.size()); }
   int PopulationSize(int population) const;

@@ -79,6 +79,10 @@ std::string_view SynapseEncodingChoiceName(SynapseEncodingChoice e) {
   return "unknown";
 }
 
+std::string_view ConvLoweringName(ConvLowering c) {
+  return c == ConvLowering::kShared ? "shared" : "dense";
+}
+
 std::string_view PlacementName(Placement p) {
   switch (p) {
     case Placement::kPack:

@@ -86,6 +86,32 @@ std::string FormatCompileReport(const CompileReport& r) {
   out += PadCell("total", 16) + PadCell(std::to_string(cx), 14) + PadCell(std::to_string(in), 14) +
          PadCell(std::to_string(outx), 14) + PadCell(std::to_string(bits), 18) +
          std::to_string(syn) + " synapses stored\n";
+  if (!r.conv_layers.empty()) {
+    out += "\nconvolutions (--conv " + std::string(ConvLoweringName(r.options.conv)) +
+           "): synapse memory as stored against the same layer as discrete lists "
+           "(dense-folded), modelled with nengo-loihi's bits_per_axon\n";
+    out += PadCell("layer", 10) + PadCell("atoms x pos", 13) + PadCell("stored as", 18) +
+           PadCell("synapse bits", 14) + PadCell("discrete bits", 15) + PadCell("ratio", 8) +
+           "axons (pop / discrete)\n";
+    for (const ConvLayerReport& c : r.conv_layers) {
+      out += PadCell(c.name, 10) +
+             PadCell(std::to_string(c.atoms) + "x" + std::to_string(c.positions), 13) +
+             PadCell(c.shared ? std::to_string(c.tables) + " shared tables" : "discrete lists",
+                     18) +
+             PadCell(std::to_string(c.synapse_bits), 14) +
+             PadCell(std::to_string(c.discrete_bits), 15) +
+             PadCell(c.synapse_bits == 0
+                         ? "-"
+                         : Format("%.1f", static_cast<double>(c.discrete_bits) /
+                                              static_cast<double>(c.synapse_bits)) +
+                               "x",
+                     8) +
+             (c.shared ? std::to_string(c.population_axons) + " pop32 (2 slots) / " +
+                             std::to_string(c.discrete_axons)
+                       : "- / " + std::to_string(c.discrete_axons)) +
+             (c.reason.empty() ? "" : "  (discrete: " + c.reason + ")") + "\n";
+    }
+  }
   for (const std::string& w : r.warnings) out += "warning: " + w + "\n";
   return out;
 }
@@ -144,6 +170,24 @@ std::string CompileReportJson(const CompileReport& r) {
                           {"synapses", c.synapses},
                           {"synapse_bits", c.synapse_bits},
                           {"profiles", c.profiles}});
+  }
+  if (!r.conv_layers.empty()) {
+    j["convolutions"] = ordered_json::array();
+    for (const ConvLayerReport& c : r.conv_layers) {
+      j["convolutions"].push_back({{"name", c.name},
+                                   {"conv", ConvLoweringName(r.options.conv)},
+                                   {"atoms", c.atoms},
+                                   {"positions", c.positions},
+                                   {"shared", c.shared},
+                                   {"reason_discrete", c.reason},
+                                   {"tables", c.tables},
+                                   {"population_axons", c.population_axons},
+                                   {"table_entries", c.table_entries},
+                                   {"synapse_bits", c.synapse_bits},
+                                   {"discrete_equivalent_synapse_bits", c.discrete_bits},
+                                   {"discrete_equivalent_input_axons", c.discrete_axons},
+                                   {"bits_unit", "bits, modelled (nengo-loihi bits_per_axon)"}});
+    }
   }
   j["warnings"] = r.warnings;
   return j.dump(2) + "\n";

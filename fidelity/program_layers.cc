@@ -133,11 +133,14 @@ StatusOr<std::vector<ir::QuantizedLayer>> ExtractQuantizedLayers(const ir::Progr
         const lnet::AxonTarget& target = core.out_axons[a];
         const std::size_t t = core_index.at(target.core());
         const lnet::CoreT& target_core = *program.cores[t];
-        const lnet::SynapseFormat& format = target_core.axon_format[target.axon()];
-        for (std::uint32_t s = target_core.axon_synapse_offset[target.axon()];
-             s < target_core.axon_synapse_offset[target.axon() + 1]; ++s) {
-          const lnet::Synapse& synapse = target_core.synapses[s];
-          const Role to = roles[t][synapse.compartment()];
+        // A discrete list, or a population axon's row for the spike's atom.
+        const ir::ResolvedSynapses list = ir::ResolveAxon(
+            target_core, target.axon(), core.out_axon_atom.empty() ? 0 : core.out_axon_atom[a]);
+        const lnet::SynapseFormat& format = *list.format;
+        for (const lnet::Synapse* s = list.begin; s != list.end; ++s) {
+          const lnet::Synapse& synapse = *s;
+          const std::uint32_t compartment = list.compartment_base + synapse.compartment();
+          const Role to = roles[t][compartment];
           // The engine's arithmetic (per-synapse exponent rounding), back in
           // integer units: every SynapticInput is a multiple of 2^6.
           const std::int32_t weight = loihi::SynapticInput(synapse.weight(), format.weight_exp()) >>
@@ -148,7 +151,7 @@ StatusOr<std::vector<ir::QuantizedLayer>> ExtractQuantizedLayers(const ir::Progr
             return UnimplementedError(
                 "core " + std::to_string(core.id) + " compartment " + std::to_string(comp) +
                 " connects to core " + std::to_string(target_core.id) + " compartment " +
-                std::to_string(synapse.compartment()) + ", which is not a layer neuron");
+                std::to_string(compartment) + ", which is not a layer neuron");
           }
           ir::QuantizedLayer& q = layers[to.layer];
           switch (from.kind) {

@@ -110,7 +110,9 @@ class FootprintBound {
     Table();
     return Vec(c.profiles()) && Vec(c.compartment_profile()) && Vec(c.axon_synapse_offset()) &&
            Vec(c.axon_format()) && Vec(c.synapses()) && Vec(c.out_axon_offset()) &&
-           Vec(c.out_axons()) && Tables(c.slices());
+           Vec(c.out_axons()) && Tables(c.slices()) && Vec(c.pop_tables()) &&
+           Vec(c.pop_row_offset()) && Vec(c.pop_synapses()) && Vec(c.pop_axons()) &&
+           Vec(c.out_axon_atom());
   }
 
   std::uint64_t limit_;
@@ -161,7 +163,10 @@ std::uint64_t PackedSizeBound(const Program& p) {
          c->compartment_profile.size() + c->axon_synapse_offset.size() * 4 +
          c->axon_format.size() * sizeof(lnet::SynapseFormat) +
          c->synapses.size() * sizeof(lnet::Synapse) + c->out_axon_offset.size() * 4 +
-         c->out_axons.size() * sizeof(lnet::AxonTarget) + c->slices.size() * 64;
+         c->out_axons.size() * sizeof(lnet::AxonTarget) + c->slices.size() * 64 +
+         c->pop_tables.size() * sizeof(lnet::PopulationTable) + c->pop_row_offset.size() * 4 +
+         c->pop_synapses.size() * sizeof(lnet::Synapse) +
+         c->pop_axons.size() * sizeof(lnet::PopulationAxon) + c->out_axon_atom.size() * 2;
   }
   n += (p.input_ports.size() + p.output_ports.size()) * 64;
   if (p.schedule) n += (p.schedule->bias_trains.size() + p.schedule->resets.size()) * 64;
@@ -194,7 +199,8 @@ StatusOr<std::vector<std::uint8_t>> SerializeProgram(const Program& program) {
   lnet::FinishProgramBuffer(builder, root);
   std::uint8_t* buf = builder.GetBufferPointer();
   auto* table = fb::GetMutableRoot<fb::Table>(buf);
-  if (!table->SetField<std::uint32_t>(lnet::Program::VT_SCHEMA_VERSION, ir::kLnetSchemaVersion)) {
+  if (!table->SetField<std::uint32_t>(lnet::Program::VT_SCHEMA_VERSION,
+                                      ir::WrittenSchemaVersion(program))) {
     return InternalError("lnet writer: schema_version field missing from the packed program");
   }
   return std::vector<std::uint8_t>(buf, buf + builder.GetSize());

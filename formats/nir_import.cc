@@ -32,6 +32,9 @@ struct Connection {
   bool float32 = true;             // every value came from float32 data unchanged
   std::int64_t nonzero = 0;        // entries of the composed map (a convolution's synapses)
   std::vector<std::string> notes;  // convolutions and poolings folded in
+  // The source's (C, ...) shape when a convolution is in the chain, else
+  // empty: the compiler's hint for shared population tables.
+  std::vector<std::int64_t> conv_source_shape;
   std::string Describe(const std::vector<FlatNode>& nodes) const {
     std::string out = "'" + nodes[source].name + "'";
     for (int c : chain) out += " -> '" + nodes[c].name + "'";
@@ -432,6 +435,10 @@ class ChainBuilder {
     c.matrix = DenseMatrix(map);
     c.bias = map.bias;
     c.notes = map.notes;
+    for (int node : c.chain) {
+      const std::string& type = nodes_[node].raw->type;
+      if ((type == "Conv1d" || type == "Conv2d") && shape.size() >= 2) c.conv_source_shape = shape;
+    }
     c.float32 = map.float32_sources;
     for (double v : c.matrix)
       c.float32 = c.float32 && static_cast<double>(static_cast<float>(v)) == v;
@@ -583,6 +590,10 @@ class ChainBuilder {
     const std::string last_synapse =
         forward.chain.empty() ? nodes_[neuron].name : nodes_[forward.chain.back()].name;
     layer.dense.name = last_synapse;
+    if (!forward.conv_source_shape.empty() && forward.conv_source_shape[0] > 0 &&
+        forward.cols % forward.conv_source_shape[0] == 0) {
+      layer.input_channels = static_cast<int>(forward.conv_source_shape[0]);
+    }
     layer.dense.inputs = forward.cols;
     layer.dense.outputs = size;
     layer.dense.weights.resize(static_cast<std::size_t>(size) * forward.cols);

@@ -100,6 +100,7 @@ std::string Encode(const StatusOr<ir::SanModel>& result) {
     w.U64(l.neuron.reset_subtracts ? 1 : 0);
     w.U64(l.recurrent.has_value());
     if (l.recurrent) w.Dense(*l.recurrent);
+    w.U64(static_cast<std::uint64_t>(l.input_channels));
   }
   w.U64(m.provenance.source_files.size());
   for (const std::string& f : m.provenance.source_files) w.Str(f);
@@ -137,6 +138,8 @@ StatusOr<ir::SanModel> Decode(const std::string& bytes, const std::string& name)
       l.recurrent.emplace();
       if (!r.Dense(&*l.recurrent)) return corrupt;
     }
+    if (!r.U64(&flag) || flag > static_cast<std::uint64_t>(l.dense.inputs)) return corrupt;
+    l.input_channels = static_cast<int>(flag);
   }
   if (!r.U64(&count) || count > 4096) return corrupt;
   m.provenance.source_files.resize(count);

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <cstring>
 #include <memory>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <string>
@@ -285,9 +286,12 @@ class Validator {
   }
 
   // An input axon named by (chip, core id, axon) from a port, train or edge.
+  // Output axons may also name a population axon (numbered after the
+  // discrete ones) with an atom below its table's rows; host ports and bias
+  // trains carry no atom and name discrete axons only.
   template <typename Where>
   Status CheckAxonRef(const Where& where, std::uint32_t chip, std::uint32_t core_id,
-                      std::uint32_t axon) const {
+                      std::uint32_t axon, std::optional<std::uint32_t> atom = std::nullopt) const {
     const auto it = by_id_.find(core_id);
     if (it == by_id_.end()) {
       return InvalidArgumentError(Cat(WhereText(where), ": core ", core_id, " does not exist"));
@@ -297,9 +301,34 @@ class Validator {
       return InvalidArgumentError(Cat(WhereText(where), ": chip ", chip, " but core ", core_id,
                                       " is on chip ", target.location->chip()));
     }
-    if (axon >= target.num_input_axons) {
+    if (axon < target.num_input_axons) {
+      if (atom.value_or(0) != 0) {
+        return InvalidArgumentError(Cat(WhereText(where), ": atom ", *atom,
+                                        " on discrete axon ", axon, " of core ", core_id,
+                                        " (only a population axon takes an atom)"));
+      }
+      return OkStatus();
+    }
+    const std::uint64_t pop_end = std::uint64_t{target.num_input_axons} + target.pop_axons.size();
+    if (!atom.has_value() || axon >= pop_end) {
       return InvalidArgumentError(Cat(WhereText(where), ": axon ", axon, " >= core ", core_id,
-                                      "'s num_input_axons (", target.num_input_axons, ")"));
+                                      "'s num_input_axons (", target.num_input_axons, ")",
+                                      atom.has_value() ? Cat(" + population axons (",
+                                                             target.pop_axons.size(), ")")
+                                                       : std::string()));
+    }
+    // CheckCore(target) ran before for cores earlier in the list only, so
+    // the table index is checked here too.
+    const lnet::PopulationAxon& pa = target.pop_axons[axon - target.num_input_axons];
+    if (pa.table() >= target.pop_tables.size()) {
+      return InvalidArgumentError(Cat(WhereText(where), ": population axon ", axon, " of core ",
+                                      core_id, " names table ", pa.table(), " of ",
+                                      target.pop_tables.size()));
+    }
+    const std::uint32_t atoms = target.pop_tables[pa.table()].atoms();
+    if (*atom >= atoms) {
+      return InvalidArgumentError(Cat(WhereText(where), ": atom ", *atom, " >= the ", atoms,
+                                      " atoms of population axon ", axon, " of core ", core_id));
     }
     return OkStatus();
   }
@@ -311,6 +340,10 @@ class Validator {
                               lim.compartments, "Split the layer over more cores."));
     RETURN_IF_ERROR(CoreLimit(core, "Input axons", core.num_input_axons, lim.input_axons,
                               "Split the inputs over more cores."));
+    RETURN_IF_ERROR(CoreLimit(
+        core, "Input axon slots (discrete + 2 per population axon)",
+        std::uint64_t{core.num_input_axons} + loihi::kPop32AxonSlots * core.pop_axons.size(),
+        lim.input_axons, "Split the inputs over more cores."));
     RETURN_IF_ERROR(CoreLimit(core, "Output axons", core.out_axons.size(), lim.output_axons,
                               "Spread the targets over fewer cores or split the layer."));
     RETURN_IF_ERROR(CoreLimit(core, "Compartment profiles", core.profiles.size(),
@@ -344,14 +377,20 @@ class Validator {
       }
     }
 
+    RETURN_IF_ERROR(CheckPopulationAxons(core));
     RETURN_IF_ERROR(CheckSynapses(core));
 
+    if (!core.out_axon_atom.empty()) {
+      RETURN_IF_ERROR(VectorSize(name, "out_axon_atom", core.out_axon_atom.size(),
+                                 core.out_axons.size(), "one per output axon, or none"));
+    }
     for (std::uint32_t c = 0; c < core.num_compartments; ++c) {
       for (std::uint32_t e = core.out_axon_offset[c]; e < core.out_axon_offset[c + 1]; ++e) {
         const lnet::AxonTarget& t = core.out_axons[e];
+        const std::uint32_t atom = core.out_axon_atom.empty() ? 0 : core.out_axon_atom[e];
         RETURN_IF_ERROR(
             CheckAxonRef([&] { return Cat(name, ": compartment ", c, " output axon ", e); },
-                         t.chip(), t.core(), t.axon()));
+                         t.chip(), t.core(), t.axon(), atom));
       }
     }
     return CheckSlices(core);
@@ -393,6 +432,104 @@ class Validator {
                                loihi::kRefractDelayMax));
     RETURN_IF_ERROR(FieldRange(where, "neg_vm_limit", pr.neg_vm_limit(), 0, kNegVmLimitMax));
     RETURN_IF_ERROR(FieldRange(where, "pos_vm_limit", pr.pos_vm_limit(), 0, kPosVmLimitMax));
+    return OkStatus();
+  }
+
+  // Tables, their rows and the axons naming them; every target (base plus
+  // stored index) inside the core.
+  static Status CheckPopulationAxons(const lnet::CoreT& core) {
+    const std::string name = CoreName(core);
+    if (core.pop_tables.empty() && core.pop_axons.empty() && core.pop_synapses.empty() &&
+        core.pop_row_offset.empty()) {
+      return OkStatus();
+    }
+    std::uint64_t rows = 0;
+    std::vector<std::uint32_t> table_max(core.pop_tables.size(), 0);
+    for (std::size_t t = 0; t < core.pop_tables.size(); ++t) {
+      const lnet::PopulationTable& table = core.pop_tables[t];
+      const auto where = [&] { return Cat(name, ": pop_tables[", t, "]"); };
+      RETURN_IF_ERROR(FieldRange(where, "atoms", table.atoms(), 1, loihi::kMaxPopulationAtoms));
+      if (table.first_row() != rows) {
+        return InvalidArgumentError(Cat(where(), ": first_row ", table.first_row(),
+                                        ", expected ", rows, " (tables' rows in order)"));
+      }
+      rows += table.atoms();
+      if (table.format().encoding() != lnet::SynapseEncoding::Sparse) {
+        return InvalidArgumentError(
+            Cat(where(), ": encoding must be Sparse (indices relative to the axon's base)"));
+      }
+    }
+    RETURN_IF_ERROR(VectorSize(name, "pop_row_offset", core.pop_row_offset.size(), rows + 1,
+                               "the tables' atoms + 1"));
+    RETURN_IF_ERROR(CheckCsr(name, "pop_row_offset", core.pop_row_offset,
+                             core.pop_synapses.size(), "pop_synapses"));
+    for (std::size_t t = 0; t < core.pop_tables.size(); ++t) {
+      const lnet::PopulationTable& table = core.pop_tables[t];
+      const lnet::SynapseFormat& f = table.format();
+      RETURN_IF_ERROR(CheckFormat([&] { return Cat(name, ": pop_tables[", t, "]"); }, f));
+      const std::uint32_t begin = core.pop_row_offset[table.first_row()];
+      const std::uint32_t end = core.pop_row_offset[table.first_row() + table.atoms()];
+      for (std::uint32_t s = begin; s < end; ++s) {
+        const lnet::Synapse& syn = core.pop_synapses[s];
+        const auto at = [&] { return Cat(name, ": pop_tables[", t, "] synapse ", s); };
+        RETURN_IF_ERROR(CheckWeight(at, f, syn.weight()));
+        table_max[t] = std::max<std::uint32_t>(table_max[t], syn.compartment());
+      }
+    }
+    for (std::size_t i = 0; i < core.pop_axons.size(); ++i) {
+      const lnet::PopulationAxon& axon = core.pop_axons[i];
+      const auto where = [&] { return Cat(name, ": pop_axons[", i, "]"); };
+      if (axon.table() >= core.pop_tables.size()) {
+        return InvalidArgumentError(Cat(where(), ": table ", axon.table(), " >= pop_tables (",
+                                        core.pop_tables.size(), ")"));
+      }
+      if (std::uint64_t{axon.compartment_base()} + table_max[axon.table()] >=
+          core.num_compartments) {
+        return InvalidArgumentError(Cat(where(), ": compartment_base ", axon.compartment_base(),
+                                        " + table index ", table_max[axon.table()],
+                                        " >= num_compartments (", core.num_compartments, ")"));
+      }
+    }
+    return OkStatus();
+  }
+
+  template <typename Where>
+  static Status CheckFormat(const Where& where, const lnet::SynapseFormat& f) {
+    const int sign = static_cast<int>(f.sign_mode());
+    if (sign < static_cast<int>(lnet::SignMode::Mixed) ||
+        sign > static_cast<int>(lnet::SignMode::Inhibitory)) {
+      return InvalidArgumentError(
+          Cat(where(), ": sign_mode ", sign, " is not Mixed (1), Excitatory (2) or Inhibitory (3)"));
+    }
+    const int encoding = static_cast<int>(f.encoding());
+    if (encoding != static_cast<int>(lnet::SynapseEncoding::Dense) &&
+        encoding != static_cast<int>(lnet::SynapseEncoding::Sparse)) {
+      return InvalidArgumentError(
+          Cat(where(), ": encoding ", encoding, " is not Dense (0) or Sparse (1)"));
+    }
+    RETURN_IF_ERROR(FieldRange(where, "weight_exp", f.weight_exp(), loihi::kWeightExpMin,
+                               loihi::kWeightExpMax));
+    if (!IsValidWeightBits(f.weight_bits())) {
+      return InvalidArgumentError(
+          Cat(where(), ": weight_bits ", f.weight_bits(), " is not one of 0,1,2,3,4,5,6,8"));
+    }
+    return OkStatus();
+  }
+
+  template <typename Where>
+  static Status CheckWeight(const Where& at, const lnet::SynapseFormat& f, int w) {
+    RETURN_IF_ERROR(FieldRange(at, "weight", w, loihi::kWeightMin, loihi::kWeightMax));
+    if ((f.sign_mode() == lnet::SignMode::Excitatory && w < 0) ||
+        (f.sign_mode() == lnet::SignMode::Inhibitory && w > 0)) {
+      return InvalidArgumentError(Cat(at(), ": weight ", w, " has the wrong sign for an ",
+                                      SignModeName(f.sign_mode()), " axon"));
+    }
+    const int step = WeightStep(f);
+    if (w % step != 0) {
+      return InvalidArgumentError(Cat(at(), ": weight ", w, " is not a multiple of ", step, " (",
+                                      SignModeName(f.sign_mode()), ", ", f.weight_bits(),
+                                      " weight bits)"));
+    }
     return OkStatus();
   }
 
@@ -453,6 +590,11 @@ class Validator {
         }
       }
     }
+    for (const lnet::PopulationTable& table : core.pop_tables) {
+      const lnet::SynapseFormat& f = table.format();
+      formats.emplace(static_cast<int>(f.sign_mode()), f.weight_exp(), f.weight_bits(),
+                      static_cast<int>(f.encoding()));
+    }
     RETURN_IF_ERROR(
         CoreLimit(core, "Synapse formats", formats.size(),
                   static_cast<std::uint64_t>(loihi::kCoreLimits.synapse_formats),
@@ -481,6 +623,25 @@ class Validator {
             Cat(name, ": input axon ", a, ": ", list_bits.status().message()));
       }
       bits += static_cast<std::uint64_t>(*list_bits);
+    }
+    // A shared table is stored once, however many axons name it
+    // (CheckPopulationAxons has checked its layout).
+    for (const lnet::PopulationTable& table : core.pop_tables) {
+      for (std::uint32_t r = table.first_row(); r < table.first_row() + table.atoms(); ++r) {
+        const std::uint32_t first = core.pop_row_offset[r];
+        const std::uint32_t end = core.pop_row_offset[r + 1];
+        int highest = 0;
+        for (std::uint32_t s = first; s < end; ++s) {
+          highest = std::max<int>(highest, core.pop_synapses[s].compartment());
+        }
+        auto row_bits = loihi::SynapseListBits(end - first, table.format().weight_bits(),
+                                               loihi::SynapseEncoding::kSparse, highest);
+        if (!row_bits.ok()) {
+          return InvalidArgumentError(
+              Cat(name, ": population table row ", r, ": ", row_bits.status().message()));
+        }
+        bits += static_cast<std::uint64_t>(*row_bits);
+      }
     }
     if (bits != core.synapse_bits) {
       RETURN_IF_ERROR(CoreLimit(core, "Total synapse bits", bits,
@@ -647,6 +808,36 @@ class Validator {
 }  // namespace
 
 Status ValidateProgram(const Program& program) { return Validator(program).Run(); }
+
+bool UsesPopulationAxons(const Program& program) {
+  for (const auto& core : program.cores) {
+    if (core != nullptr && (!core->pop_axons.empty() || !core->pop_tables.empty())) return true;
+  }
+  return false;
+}
+
+std::uint32_t WrittenSchemaVersion(const Program& program) {
+  return UsesPopulationAxons(program) ? kLnetSchemaVersionPopulationAxons : 1;
+}
+
+ResolvedSynapses ResolveAxon(const lnet::CoreT& core, std::uint32_t axon, std::uint32_t atom) {
+  ResolvedSynapses r;
+  if (axon < core.num_input_axons) {
+    r.format = &core.axon_format[axon];
+    r.begin = core.synapses.data() + core.axon_synapse_offset[axon];
+    r.end = core.synapses.data() + core.axon_synapse_offset[axon + 1];
+    return r;
+  }
+  const lnet::PopulationAxon& pa = core.pop_axons[axon - core.num_input_axons];
+  const lnet::PopulationTable& table = core.pop_tables[pa.table()];
+  const std::uint32_t row = table.first_row() + atom;
+  r.format = &table.format();
+  r.begin = core.pop_synapses.data() + core.pop_row_offset[row];
+  r.end = core.pop_synapses.data() + core.pop_row_offset[row + 1];
+  r.compartment_base = pa.compartment_base();
+  r.population = true;
+  return r;
+}
 
 loihi::CompartmentProfile ToModelProfile(const lnet::CompartmentProfile& p) {
   loihi::CompartmentProfile cp;

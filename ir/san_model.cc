@@ -126,6 +126,12 @@ Status SanModel::Validate() const {
     const LifParams& n = layers[k].neuron;
     const std::string what = "layer " + std::to_string(k);
     RETURN_IF_ERROR(ValidateRecurrent(layers[k], what));
+    const int channels = layers[k].input_channels;
+    if (channels < 0 || (channels > 0 && layers[k].dense.inputs % channels != 0)) {
+      return InvalidArgumentError(what + ": input_channels " + std::to_string(channels) +
+                                  " does not divide its " +
+                                  std::to_string(layers[k].dense.inputs) + " inputs");
+    }
     if (!(std::isfinite(n.threshold) && n.threshold > 0.0f)) {
       return InvalidArgumentError(what + ": threshold " + std::to_string(n.threshold) +
                                   " must be finite and > 0");

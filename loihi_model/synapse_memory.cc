@@ -105,4 +105,16 @@ StatusOr<EncodingChoice> ChooseSynapseEncoding(std::span<const std::int32_t> tar
   return choice;
 }
 
+StatusOr<std::int64_t> PopulationTableBits(std::span<const PopulationRowShape> rows,
+                                           int real_weight_bits) {
+  std::int64_t bits = 0;
+  for (const PopulationRowShape& row : rows) {
+    ASSIGN_OR_RETURN(const std::int64_t row_bits,
+                     SynapseListBits(row.entries, real_weight_bits, SynapseEncoding::kSparse,
+                                     row.max_index));
+    bits += row_bits;
+  }
+  return bits;
+}
+
 }  // namespace sddpg::loihi

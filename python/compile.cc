@@ -176,7 +176,7 @@ py::object Compile(py::handle source, py::handle bias, int timesteps,
   }();
   if (!compiled.ok()) ThrowStatus(compiled.status().WithContext(name));
   // The version the writer stamps, so summary() says what save() writes.
-  compiled->program.schema_version = ir::kLnetSchemaVersion;
+  compiled->program.schema_version = ir::WrittenSchemaVersion(compiled->program);
   ProgramHandle handle;
   handle.compile_report_json = compiler::CompileReportJson(compiled->report);
   handle.program = std::make_shared<const ir::Program>(std::move(compiled->program));

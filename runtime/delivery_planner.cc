@@ -60,6 +60,15 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
 
   if (options.weight_exp_rounding == loihi::WeightExpRounding::kPerAccumulatedSum) {
     for (const auto& c : program.cores) {
+      for (const lnet::PopulationTable& t : c->pop_tables) {
+        if (t.format().weight_exp() < 0) {
+          return UnimplementedError(
+              Cat("core ", c->id, ": a population table has weight_exp ",
+                  static_cast<int>(t.format().weight_exp()),
+                  " < 0 with WeightExpRounding::kPerAccumulatedSum (Lava) is not implemented; "
+                  "use kPerSynapse (nengo-loihi)"));
+        }
+      }
       for (std::size_t a = 0; a < c->axon_format.size(); ++a) {
         if (c->axon_format[a].weight_exp() < 0) {
           return UnimplementedError(
@@ -70,6 +79,45 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
         }
       }
     }
+  }
+
+  // Population axons (lnet schema 2): every (population axon, atom) that
+  // some output axon names becomes one engine axon after the core's
+  // discrete ones, holding that atom's row of the shared table with the
+  // axon's compartment base added. Delivery then runs exactly as for a
+  // discrete list (the same rows, groups and counters), so a population
+  // spike costs the step nothing extra; the table's sharing is a property
+  // of the chip's synapse memory (Core.synapse_bits), not of this process.
+  // Key: population axon index (from 0) << 16 | atom, sorted per core.
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> core_of_id;
+  core_of_id.reserve(program.cores.size());
+  for (std::size_t k = 0; k < program.cores.size(); ++k) {
+    core_of_id.emplace_back(program.cores[k]->id, static_cast<std::uint32_t>(k));
+  }
+  std::sort(core_of_id.begin(), core_of_id.end());
+  std::vector<std::vector<std::uint64_t>> pop_keys(program.cores.size());
+  if (ir::UsesPopulationAxons(program)) {
+    for (const auto& c : program.cores) {
+      for (std::size_t j = 0; j < c->out_axons.size(); ++j) {
+        const lnet::AxonTarget& t = c->out_axons[j];
+        const auto it = std::lower_bound(core_of_id.begin(), core_of_id.end(),
+                                         std::make_pair(t.core(), std::uint32_t{0}));
+        const lnet::CoreT& dst = *program.cores[it->second];
+        if (t.axon() < dst.num_input_axons) continue;
+        const std::uint64_t atom = c->out_axon_atom.empty() ? 0 : c->out_axon_atom[j];
+        pop_keys[it->second].push_back(std::uint64_t{t.axon() - dst.num_input_axons} << 16 | atom);
+      }
+    }
+    for (auto& keys : pop_keys) {
+      std::sort(keys.begin(), keys.end());
+      keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+    }
+  }
+  std::uint64_t total_pop_axons = 0;
+  for (const auto& keys : pop_keys) total_pop_axons += keys.size();
+  if (total_axons + total_pop_axons > kMax32) {
+    return ResourceExhaustedError(Cat("program too large for the engine's 32-bit tables (",
+                                      total_axons + total_pop_axons, " input axons)"));
   }
 
   // Core slices and the id lookup.
@@ -87,12 +135,23 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
     s.axon_begin = axon;
     s.num_axons = c.num_input_axons;
     comp = s.comp_end;
-    axon += c.num_input_axons;
+    axon += c.num_input_axons + static_cast<std::uint32_t>(pop_keys[k].size());
     e.cores.push_back(s);
     e.id_to_index.emplace_back(c.id, static_cast<std::uint32_t>(k));
     tiles.emplace(s.location.chip, s.location.tile_x, s.location.tile_y);
   }
   std::sort(e.id_to_index.begin(), e.id_to_index.end());
+  // The engine axon an output axon entry (target core index, axon, atom) delivers to.
+  const auto engine_axon = [&](std::size_t dst_index, std::uint32_t dst_axon,
+                               std::uint32_t atom) -> std::uint32_t {
+    const CoreSlice& dst = e.cores[dst_index];
+    if (dst_axon < dst.num_axons) return dst.axon_begin + dst_axon;
+    const std::vector<std::uint64_t>& keys = pop_keys[dst_index];
+    const std::uint64_t key = std::uint64_t{dst_axon - dst.num_axons} << 16 | atom;
+    const auto it = std::lower_bound(keys.begin(), keys.end(), key);
+    assert(it != keys.end() && *it == key);
+    return dst.axon_begin + dst.num_axons + static_cast<std::uint32_t>(it - keys.begin());
+  };
   e.tiles_in_use = static_cast<std::uint32_t>(tiles.size());
 
   e.u.assign(total_comp, 0);
@@ -104,17 +163,17 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
   e.spiked.assign(total_comp, 0);
   e.out_target.reserve(total_out);
   e.profiles.reserve(total_profiles);
-  e.syn_offset.reserve(total_axons + 1);
+  e.syn_offset.reserve(total_axons + total_pop_axons + 1);
   e.syn_offset.push_back(0);
-  e.axon_group.reserve(total_axons);
-  e.dense_row.reserve(total_axons);
-  e.axon_ops.reserve(total_axons);
-  e.axon_sparse_ops.reserve(total_axons);
+  e.axon_group.reserve(total_axons + total_pop_axons);
+  e.dense_row.reserve(total_axons + total_pop_axons);
+  e.axon_ops.reserve(total_axons + total_pop_axons);
+  e.axon_sparse_ops.reserve(total_axons + total_pop_axons);
   // (base, padded length) -> group index.
   std::map<std::pair<std::uint32_t, std::uint32_t>, std::uint32_t> group_index;
   std::vector<std::int16_t> units_scratch;
   std::vector<bool> seen_scratch;
-  e.axon_core.reserve(total_axons);
+  e.axon_core.reserve(total_axons + total_pop_axons);
   e.weight.reserve(total_syn);
   e.target.reserve(total_syn);
 
@@ -147,7 +206,9 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
         const lnet::AxonTarget& t = c.out_axons[j];
         const CoreSlice* dst = e.FindCore(t.core());
         assert(dst != nullptr);  // ValidateProgram checked every reference
-        e.out_target.push_back(dst->axon_begin + t.axon());
+        e.out_target.push_back(engine_axon(static_cast<std::size_t>(dst - e.cores.data()),
+                                           t.axon(),
+                                           c.out_axon_atom.empty() ? 0 : c.out_axon_atom[j]));
         const int dx = std::abs(dst->location.tile_x - slice.location.tile_x);
         const int dy = std::abs(dst->location.tile_y - slice.location.tile_y);
         if (dst->location.chip != slice.location.chip) {
@@ -163,10 +224,24 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
     }
     e.cores[k].run_end = static_cast<std::uint32_t>(e.runs.size());
 
-    for (std::uint32_t a = 0; a < c.num_input_axons; ++a) {
-      const lnet::SynapseFormat& f = c.axon_format[a];
-      const std::uint32_t first = c.axon_synapse_offset[a];
-      const std::uint32_t end = c.axon_synapse_offset[a + 1];
+    const std::uint32_t num_engine_axons =
+        c.num_input_axons + static_cast<std::uint32_t>(pop_keys[k].size());
+    for (std::uint32_t a = 0; a < num_engine_axons; ++a) {
+      // a < num_input_axons: discrete axon a; else the (population axon,
+      // atom) pair pop_keys[k][a - num_input_axons], as one resolved list.
+      const ir::ResolvedSynapses list =
+          a < c.num_input_axons
+              ? ir::ResolveAxon(c, a, 0)
+              : ir::ResolveAxon(
+                    c,
+                    c.num_input_axons +
+                        static_cast<std::uint32_t>(pop_keys[k][a - c.num_input_axons] >> 16),
+                    static_cast<std::uint32_t>(pop_keys[k][a - c.num_input_axons] & 0xFFFF));
+      const lnet::SynapseFormat& f = *list.format;
+      const lnet::Synapse* const synapses = list.begin;
+      const std::uint32_t first = 0;
+      const auto end = static_cast<std::uint32_t>(list.end - list.begin);
+      const std::uint32_t list_base = list.compartment_base;
       e.axon_core.push_back(static_cast<std::uint32_t>(k));
       e.axon_ops.push_back(end - first);
       e.axon_sparse_ops.push_back(f.encoding() == lnet::SynapseEncoding::Sparse ? end - first : 0);
@@ -175,7 +250,7 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
       std::uint32_t hi = 0;
       units_scratch.clear();
       for (std::uint32_t j = first; j < end; ++j) {
-        const lnet::Synapse& syn = c.synapses[j];
+        const lnet::Synapse& syn = synapses[j];
         const std::int32_t input = loihi::SynapticInput(syn.weight(), f.weight_exp());
         const std::int32_t units = input / (std::int32_t{1} << kQUnitShift);
         if (units * (std::int32_t{1} << kQUnitShift) != input ||
@@ -185,8 +260,8 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
                                    " is not a 16-bit multiple of 2^", kQUnitShift));
         }
         units_scratch.push_back(static_cast<std::int16_t>(units));
-        lo = std::min<std::uint32_t>(lo, syn.compartment());
-        hi = std::max<std::uint32_t>(hi, syn.compartment());
+        lo = std::min<std::uint32_t>(lo, list_base + syn.compartment());
+        hi = std::max<std::uint32_t>(hi, list_base + syn.compartment());
       }
       // Dense rows cost one vector add per 16 targets and are summed as
       // blocks; sparse scatters cost a dependent scalar add each. So a list
@@ -222,7 +297,7 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
         std::vector<bool>& seen = seen_scratch;
         seen.assign(padded, false);
         for (std::uint32_t j = first; j < end && as_row; ++j) {
-          const std::uint32_t col = c.synapses[j].compartment() - row_lo;
+          const std::uint32_t col = list_base + synapses[j].compartment() - row_lo;
           if (seen[col]) as_row = false;
           seen[col] = true;
           e.dense_weight[row + col] = units_scratch[j - first];
@@ -243,7 +318,7 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
         e.dense_row.push_back(0);
         for (std::uint32_t j = first; j < end; ++j) {
           e.weight.push_back(units_scratch[j - first]);
-          e.target.push_back(slice.comp_begin + c.synapses[j].compartment());
+          e.target.push_back(slice.comp_begin + list_base + synapses[j].compartment());
         }
       }
       e.syn_offset.push_back(static_cast<std::uint32_t>(e.weight.size()));

@@ -254,3 +254,7 @@ sddpg_add_test(nir_networks_slow_test SOURCES nir_networks_test.cc
                DEPS sddpg_loihi::fidelity sddpg_loihi::formats sddpg_loihi::compiler sddpg_loihi::x86_host hdf5::hdf5
                LABELS slow)
 target_compile_definitions(nir_networks_slow_test PRIVATE SDDPG_NIR_SLOW=1)
+# Convolutions as population axons with shared tables (--conv shared) against
+# the folded dense program (issue 15).
+sddpg_add_test(conv_population_test SOURCES conv_population_test.cc alloc_counter.cc
+               DEPS sddpg_loihi::fidelity sddpg_loihi::formats sddpg_loihi::compiler hdf5::hdf5)

@@ -377,7 +377,7 @@ int main(int argc, char** argv) {
       "cycle-level timing model; host (embedded x86 + channel) costs are calibrated to the\n"
       "SDDPG paper's measured Table II."};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "loihi-emu 0.1.0 (lnet schema 1)");
+  app.set_version_flag("--version", "loihi-emu 0.1.0 (lnet schema 2)");
   RunArgs args;
   CLI::App* run = app.add_subcommand(
       "run", "Run NET.lnet on --states or --spikes (SDDPG actors) or --events (any program)");

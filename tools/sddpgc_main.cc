@@ -123,7 +123,7 @@ int main(int argc, char** argv) {
       "sddpgc: compiles a trained spiking actor network (SDDPG pickles, PyTorch .pt, NIR) into a\n"
       "Loihi-style program of cores, axons and synapses (.lnet), and inspects both."};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "sddpgc 0.1.0 (lnet schema 1)");
+  app.set_version_flag("--version", "sddpgc 0.1.0 (lnet schema 2)");
 
   CompileArgs compile_args;
   CLI::App* compile = app.add_subcommand("compile",
@@ -178,6 +178,13 @@ int main(int argc, char** argv) {
            {"dense", compiler::SynapseEncodingChoice::kDense}},
           "auto: fewest synapse-memory bits per list (dense lists store zero weights, which the "
           "chip reads as synaptic ops); sparse: only non-zero weights; dense: always dense");
+  AddEnum(compile, "--conv", compile_args.options.conv,
+          {{"dense", compiler::ConvLowering::kDense}, {"shared", compiler::ConvLowering::kShared}},
+          "How a NIR convolution is stored: dense (its folded weight matrix as one discrete "
+          "synapse list per source; memory grows with the image) or shared (population axons "
+          "whose spikes carry the channel as an atom into weight tables shared across "
+          "positions, as Loihi stores a convolution; memory grows with the kernel). Same "
+          "integer results; the report compares the memory with the dense equivalent");
   compile
       ->add_option("--spread-cores", compile_args.options.spread_cores,
                    "Cores to spread over with --placement spread (0: one per 64 neurons)")

@@ -44,11 +44,19 @@ enum class Placement { kPack, kSpread, kReference };
 // non-zero weights, with index bits (fewer synaptic ops, as SANA-FE
 // counts them); kDense: always dense.
 enum class SynapseEncodingChoice { kAuto, kSparse, kDense };
+// How a layer whose weights come from a convolution (SanLayer::input_channels
+// > 0) is stored. kDense: the folded weight matrix as discrete lists, one per
+// source (memory grows with the image). kShared: population axons whose
+// spikes carry the channel as an atom into tables shared across positions
+// (memory grows with the kernel; compiler/population_axons.h), where that
+// costs fewer synapse bits; the delivered integers are the same.
+enum class ConvLowering { kDense, kShared };
 
 std::string_view ScalingName(Scaling s);
 std::string_view SignHandlingName(SignHandling s);
 std::string_view PlacementName(Placement p);
 std::string_view SynapseEncodingChoiceName(SynapseEncodingChoice e);
+std::string_view ConvLoweringName(ConvLowering c);
 
 struct CompileOptions {
   int timesteps = 5;
@@ -88,6 +96,9 @@ struct CompileOptions {
   // recurrent layer only if its positive recurrent weights per neuron sum to
   // at most V_th. Recorded as compiler option "inference_reset=host".
   bool host_resets_between_inferences = false;
+  // Recorded as compiler option "conv=shared" when kShared (dense programs
+  // keep the option list they always had).
+  ConvLowering conv = ConvLowering::kDense;
 };
 
 // The compiler option string a host-reset program carries.
@@ -106,6 +117,21 @@ struct CoreReport {
   std::uint32_t profiles = 0;
 };
 
+// How one layer with a convolution's geometry was stored (--conv).
+struct ConvLayerReport {
+  std::string name;
+  int atoms = 0;       // input channels: a population spike's atom
+  int positions = 0;   // positions per channel
+  bool shared = false;  // population axons; false: discrete lists (reason says why)
+  std::string reason;
+  std::uint64_t tables = 0;            // shared tables over all its cores
+  std::uint64_t population_axons = 0;  // two axon-config slots each
+  std::uint64_t table_entries = 0;     // synapses stored in the tables
+  std::uint64_t synapse_bits = 0;      // what the layer uses (tables or lists), bits
+  std::uint64_t discrete_bits = 0;     // the same layer as discrete lists (dense-folded), bits
+  std::uint64_t discrete_axons = 0;    // and its discrete input axons
+};
+
 struct CompileReport {
   std::string source;  // "a.p + b.p (sddpg-pickle)"
   CompileOptions options;
@@ -115,6 +141,7 @@ struct CompileReport {
   std::uint32_t epoch_length = 0;
   std::uint32_t pipeline_depth = 0;
   std::vector<std::string> warnings;
+  std::vector<ConvLayerReport> conv_layers;  // empty unless a layer has input_channels
 };
 
 struct CompileResult {

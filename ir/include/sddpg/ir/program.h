@@ -23,7 +23,29 @@ using Program = sddpg::lnet::ProgramT;
 
 // The newest schema this code reads and the one it writes. Bump it for any
 // change an older reader cannot safely ignore (see lnet.fbs).
-inline constexpr std::uint32_t kLnetSchemaVersion = 1;
+inline constexpr std::uint32_t kLnetSchemaVersion = 2;
+// Version 2 added population axons; a program without them is written as
+// version 1, byte for byte what a version-1 writer produced.
+inline constexpr std::uint32_t kLnetSchemaVersionPopulationAxons = 2;
+
+// True when some core has population axons or tables.
+bool UsesPopulationAxons(const Program& program);
+// The version the writer stamps on `program`: the oldest that describes it.
+std::uint32_t WrittenSchemaVersion(const Program& program);
+
+// The synapses one output-axon entry delivers into `core`: a discrete axon's
+// list, or for a population axon (axon >= core.num_input_axons) row `atom`
+// of its shared table, each stored compartment plus `compartment_base`.
+// `core` must have passed ValidateProgram and (axon, atom) be a reference
+// it accepted.
+struct ResolvedSynapses {
+  const lnet::SynapseFormat* format = nullptr;
+  const lnet::Synapse* begin = nullptr;
+  const lnet::Synapse* end = nullptr;
+  std::uint32_t compartment_base = 0;  // 0 for a discrete axon
+  bool population = false;
+};
+ResolvedSynapses ResolveAxon(const lnet::CoreT& core, std::uint32_t axon, std::uint32_t atom);
 
 // "LNET", the flatbuffers file identifier (bytes 4..7 of every file).
 inline constexpr char kLnetFileIdentifier[] = "LNET";

@@ -55,6 +55,13 @@ struct SanLayer {
   //   c(t) = d_c c(t-1) + W o_prev(t) + W_rec o(t-1) + b.
   // The name is informational (importers record where the weights came from).
   std::optional<DenseLayer> recurrent;
+  // > 0 when the layer's weights come from a convolution (NIR Conv1d/Conv2d,
+  // pooling possibly folded in) over `input_channels` feature maps stored
+  // channel-major: input i is channel i / (inputs / input_channels) at
+  // position i % (inputs / input_channels). A hint only: the weights above
+  // are the whole truth (the float models never read it); the compiler may
+  // store such a layer as shared population tables (--conv shared).
+  int input_channels = 0;
 };
 
 // Actions are spike_count / T; wheel speed = action * (max - min) + min.

@@ -39,6 +39,16 @@ struct CoreLimits {
 };
 inline constexpr CoreLimits kCoreLimits{};
 
+// Population axons (LOIHI.md "Axon kinds"; nengo-loihi block.py
+// Axon.slots_per_axon): a pop32 axon takes two axon-config slots of the
+// core's kCoreLimits.input_axons, a discrete axon one. The compiler uses
+// pop32 only (nengo-loihi's note: pop16 in NxSDK was incomplete).
+inline constexpr int kPop32AxonSlots = 2;
+// Atoms (rows of a shared table) a population axon may select. The sources
+// give no hardware figure; 1024 (one per compartment of a core) is our
+// assumption and keeps the atom in the 16-bit field of lnet out_axon_atom.
+inline constexpr int kMaxPopulationAtoms = 1024;
+
 // Where a core sits: chip, tile (x, y) on that chip's mesh, core within tile.
 struct CoreLocation {
   int chip = 0;

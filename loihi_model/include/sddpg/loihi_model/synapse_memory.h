@@ -108,6 +108,23 @@ struct EncodingChoice {
 StatusOr<EncodingChoice> ChooseSynapseEncoding(std::span<const std::int32_t> targets,
                                                int real_weight_bits);
 
+// One row (atom) of a population axon's shared table: its entries and the
+// largest index stored, relative to the axon's compartment base.
+struct PopulationRowShape {
+  std::int64_t entries = 0;
+  int max_index = 0;
+};
+
+// Bits of one shared table of population axons (nengo-loihi
+// Synapse.axon_to_weight_map: every axon naming the table reads the same
+// weights, so a core stores it once however many axons use it). Each row is
+// costed as its own sparse list (SynapseListBits): a spike's atom selects
+// one row, whose chunks carry their own headers. This is one list per atom,
+// where nengo-loihi's Synapse.bits() costs a (atoms x targets) table as one
+// list of atoms * targets entries; ours never costs less. Empty rows cost 0.
+StatusOr<std::int64_t> PopulationTableBits(std::span<const PopulationRowShape> rows,
+                                           int real_weight_bits);
+
 }  // namespace sddpg::loihi
 
 #endif  // SDDPG_LOIHI_MODEL_SYNAPSE_MEMORY_H_
