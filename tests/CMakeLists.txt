@@ -258,3 +258,7 @@ target_compile_definitions(nir_networks_slow_test PRIVATE SDDPG_NIR_SLOW=1)
 # the folded dense program (issue 15).
 sddpg_add_test(conv_population_test SOURCES conv_population_test.cc alloc_counter.cc
                DEPS sddpg_loihi::fidelity sddpg_loihi::formats sddpg_loihi::compiler hdf5::hdf5)
+sddpg_add_test(conv_population_slow_test SOURCES conv_population_test.cc alloc_counter.cc
+               DEPS sddpg_loihi::fidelity sddpg_loihi::formats sddpg_loihi::compiler hdf5::hdf5
+               LABELS slow)
+target_compile_definitions(conv_population_slow_test PRIVATE SDDPG_CONV_SLOW=1)
