@@ -366,8 +366,8 @@ std::vector<ConvLayerReport> ChooseConvLowering(const ir::SanModel& model,
       std::int64_t shared_bits = 0, discrete_bits = 0;
       const int chunk = loihi::kCoreLimits.compartments;
       for (int first = 0; first < size; first += chunk) {
-        const SharedSlice slice = net->SharedSliceOf(static_cast<int>(k), first,
-                                                     std::min(chunk, size - first), true);
+        const SharedSlice slice =
+            net->SharedSliceOf(static_cast<int>(k), first, std::min(chunk, size - first), true);
         shared_bits += slice.table_bits;
         discrete_bits += slice.discrete_bits;
       }
@@ -416,8 +416,7 @@ void FillConvReports(const Network& net, const std::vector<CoreBuild>& builds,
           const SliceCost cost = net.CostOf(pop, s.first, s.count);
           std::vector<TargetList> lists;
           std::int64_t bias_bits = 0, bias_axons = 0;
-          net.ListsInto(static_cast<int>(k), net.layers[k].report.inputs, s.first, s.count,
-                        &lists);
+          net.ListsInto(static_cast<int>(k), net.layers[k].report.inputs, s.first, s.count, &lists);
           for (const TargetList& list : lists) {
             bias_axons += 1;
             bias_bits += EncodeList(static_cast<std::int64_t>(list.targets.size()),

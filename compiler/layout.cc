@@ -156,11 +156,10 @@ SliceCost Network::CostOf(int population, int first, int count) const {
 }
 
 SharedSlice Network::SharedSliceOf(int layer, int first, int count, bool with_discrete) const {
-  return BuildSharedSlice(layers[static_cast<std::size_t>(layer)],
-                          source_index[static_cast<std::size_t>(layer)],
-                          shared_atoms[static_cast<std::size_t>(layer)],
-                          sign == SignHandling::kSplit, first, count,
-                          with_discrete ? &encoding : nullptr);
+  return BuildSharedSlice(
+      layers[static_cast<std::size_t>(layer)], source_index[static_cast<std::size_t>(layer)],
+      shared_atoms[static_cast<std::size_t>(layer)], sign == SignHandling::kSplit, first, count,
+      with_discrete ? &encoding : nullptr);
 }
 
 std::string Network::PopulationName(int population) const {

@@ -72,24 +72,34 @@ Status PrintProgram(const std::string& path, std::ostream& out) {
   out << PadCell("core", 6) << PadCell("chip:x,y:c", 12) << PadCell("compartments", 16)
       << PadCell("input axons", 16) << PadCell("output axons", 16) << "synapse bits\n";
   std::uint64_t total_cx = 0, total_in = 0, total_out = 0, total_bits = 0;
+  std::uint64_t pop_axons = 0, pop_tables = 0;
   for (const auto& core : program.cores) {
     const lnet::CoreLocation& loc = *core->location;
+    // Axon-config slots: a population axon takes two.
+    const std::uint64_t slots =
+        core->num_input_axons + loihi::kPop32AxonSlots * std::uint64_t{core->pop_axons.size()};
+    pop_axons += core->pop_axons.size();
+    pop_tables += core->pop_tables.size();
     const std::string where = std::to_string(loc.chip()) + ":" + std::to_string(loc.tile_x()) +
                               "," + std::to_string(loc.tile_y()) + ":" +
                               std::to_string(loc.core_in_tile());
     out << PadCell(std::to_string(core->id), 6) << PadCell(where, 12)
         << PadCell(UsedOf(core->num_compartments, limits.compartments), 16)
-        << PadCell(UsedOf(core->num_input_axons, limits.input_axons), 16)
+        << PadCell(UsedOf(slots, limits.input_axons), 16)
         << PadCell(UsedOf(core->out_axons.size(), limits.output_axons), 16)
         << UsedOf(core->synapse_bits, limits.synapse_bits) << "\n";
     total_cx += core->num_compartments;
-    total_in += core->num_input_axons;
+    total_in += slots;
     total_out += core->out_axons.size();
     total_bits += core->synapse_bits;
   }
   out << PadCell("total", 18) << PadCell(std::to_string(total_cx), 16)
       << PadCell(std::to_string(total_in), 16) << PadCell(std::to_string(total_out), 16)
       << total_bits << "\n";
+  if (pop_axons > 0) {
+    out << "population axons: " << pop_axons << " (pop32, 2 input-axon slots each, counted above) "
+        << "over " << pop_tables << " shared weight tables (--conv shared)\n";
+  }
 
   if (program.schedule) {
     const auto& s = *program.schedule;

@@ -99,9 +99,9 @@ SharedSlice BuildSharedSlice(const ir::QuantizedLayer& layer, const SourceIndex&
       const auto [it, added] = table_of.try_emplace(key, static_cast<int>(slice.tables.size()));
       if (added) {
         SharedTable table;
-        table.sign = !sign_split ? loihi::SignMode::kMixed
-                                 : (g == 0 ? loihi::SignMode::kExcitatory
-                                           : loihi::SignMode::kInhibitory);
+        table.sign = !sign_split
+                         ? loihi::SignMode::kMixed
+                         : (g == 0 ? loihi::SignMode::kExcitatory : loihi::SignMode::kInhibitory);
         table.rows.resize(static_cast<std::size_t>(atoms));
         shapes.assign(static_cast<std::size_t>(atoms), {});
         for (int a = 0; a < atoms; ++a) {

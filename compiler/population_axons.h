@@ -53,8 +53,8 @@ struct SharedAxon {
 struct SharedSlice {
   std::vector<SharedTable> tables;
   std::vector<SharedAxon> axons;
-  std::int64_t table_bits = 0;    // the tables, once each
-  std::int64_t entries = 0;       // synapses stored in the tables
+  std::int64_t table_bits = 0;     // the tables, once each
+  std::int64_t entries = 0;        // synapses stored in the tables
   std::int64_t discrete_bits = 0;  // the same targets as discrete lists (the folded program)
   std::int64_t discrete_axons = 0;
 };

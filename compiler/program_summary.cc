@@ -59,7 +59,7 @@ ordered_json ProgramSummary(const ir::Program& program, const std::string& path)
   j["cores"] = ordered_json::array();
   for (const auto& core : program.cores) {
     const lnet::CoreLocation& loc = *core->location;
-    j["cores"].push_back({{"id", core->id},
+    ordered_json entry = {{"id", core->id},
                           {"chip", loc.chip()},
                           {"tile_x", loc.tile_x()},
                           {"tile_y", loc.tile_y()},
@@ -69,7 +69,16 @@ ordered_json ProgramSummary(const ir::Program& program, const std::string& path)
                           {"output_axons", core->out_axons.size()},
                           {"synapses", core->synapses.size()},
                           {"synapse_bits", core->synapse_bits},
-                          {"profiles", core->profiles.size()}});
+                          {"profiles", core->profiles.size()}};
+    if (!core->pop_axons.empty()) {
+      // Axon-config slots and stored synapses including the shared tables.
+      entry["input_axon_slots"] =
+          core->num_input_axons + loihi::kPop32AxonSlots * core->pop_axons.size();
+      entry["population_axons"] = core->pop_axons.size();
+      entry["population_tables"] = core->pop_tables.size();
+      entry["population_table_synapses"] = core->pop_synapses.size();
+    }
+    j["cores"].push_back(std::move(entry));
   }
   if (program.schedule) {
     const auto& s = *program.schedule;

@@ -94,22 +94,21 @@ std::string FormatCompileReport(const CompileReport& r) {
            PadCell("synapse bits", 14) + PadCell("discrete bits", 15) + PadCell("ratio", 8) +
            "axons (pop / discrete)\n";
     for (const ConvLayerReport& c : r.conv_layers) {
-      out += PadCell(c.name, 10) +
-             PadCell(std::to_string(c.atoms) + "x" + std::to_string(c.positions), 13) +
-             PadCell(c.shared ? std::to_string(c.tables) + " shared tables" : "discrete lists",
-                     18) +
-             PadCell(std::to_string(c.synapse_bits), 14) +
-             PadCell(std::to_string(c.discrete_bits), 15) +
-             PadCell(c.synapse_bits == 0
-                         ? "-"
-                         : Format("%.1f", static_cast<double>(c.discrete_bits) /
-                                              static_cast<double>(c.synapse_bits)) +
-                               "x",
-                     8) +
-             (c.shared ? std::to_string(c.population_axons) + " pop32 (2 slots) / " +
-                             std::to_string(c.discrete_axons)
-                       : "- / " + std::to_string(c.discrete_axons)) +
-             (c.reason.empty() ? "" : "  (discrete: " + c.reason + ")") + "\n";
+      out +=
+          PadCell(c.name, 10) +
+          PadCell(std::to_string(c.atoms) + "x" + std::to_string(c.positions), 13) +
+          PadCell(c.shared ? std::to_string(c.tables) + " shared tables" : "discrete lists", 18) +
+          PadCell(std::to_string(c.synapse_bits), 14) +
+          PadCell(std::to_string(c.discrete_bits), 15) +
+          PadCell(c.synapse_bits == 0 ? "-"
+                                      : Format("%.1f", static_cast<double>(c.discrete_bits) /
+                                                           static_cast<double>(c.synapse_bits)) +
+                                            "x",
+                  8) +
+          (c.shared ? std::to_string(c.population_axons) + " pop32 (2 slots) / " +
+                          std::to_string(c.discrete_axons)
+                    : "- / " + std::to_string(c.discrete_axons)) +
+          (c.reason.empty() ? "" : "  (discrete: " + c.reason + ")") + "\n";
     }
   }
   for (const std::string& w : r.warnings) out += "warning: " + w + "\n";

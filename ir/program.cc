@@ -303,19 +303,19 @@ class Validator {
     }
     if (axon < target.num_input_axons) {
       if (atom.value_or(0) != 0) {
-        return InvalidArgumentError(Cat(WhereText(where), ": atom ", *atom,
-                                        " on discrete axon ", axon, " of core ", core_id,
+        return InvalidArgumentError(Cat(WhereText(where), ": atom ", *atom, " on discrete axon ",
+                                        axon, " of core ", core_id,
                                         " (only a population axon takes an atom)"));
       }
       return OkStatus();
     }
     const std::uint64_t pop_end = std::uint64_t{target.num_input_axons} + target.pop_axons.size();
     if (!atom.has_value() || axon >= pop_end) {
-      return InvalidArgumentError(Cat(WhereText(where), ": axon ", axon, " >= core ", core_id,
-                                      "'s num_input_axons (", target.num_input_axons, ")",
-                                      atom.has_value() ? Cat(" + population axons (",
-                                                             target.pop_axons.size(), ")")
-                                                       : std::string()));
+      return InvalidArgumentError(
+          Cat(WhereText(where), ": axon ", axon, " >= core ", core_id, "'s num_input_axons (",
+              target.num_input_axons, ")",
+              atom.has_value() ? Cat(" + population axons (", target.pop_axons.size(), ")")
+                               : std::string()));
     }
     // CheckCore(target) ran before for cores earlier in the list only, so
     // the table index is checked here too.
@@ -450,8 +450,8 @@ class Validator {
       const auto where = [&] { return Cat(name, ": pop_tables[", t, "]"); };
       RETURN_IF_ERROR(FieldRange(where, "atoms", table.atoms(), 1, loihi::kMaxPopulationAtoms));
       if (table.first_row() != rows) {
-        return InvalidArgumentError(Cat(where(), ": first_row ", table.first_row(),
-                                        ", expected ", rows, " (tables' rows in order)"));
+        return InvalidArgumentError(Cat(where(), ": first_row ", table.first_row(), ", expected ",
+                                        rows, " (tables' rows in order)"));
       }
       rows += table.atoms();
       if (table.format().encoding() != lnet::SynapseEncoding::Sparse) {
@@ -461,8 +461,8 @@ class Validator {
     }
     RETURN_IF_ERROR(VectorSize(name, "pop_row_offset", core.pop_row_offset.size(), rows + 1,
                                "the tables' atoms + 1"));
-    RETURN_IF_ERROR(CheckCsr(name, "pop_row_offset", core.pop_row_offset,
-                             core.pop_synapses.size(), "pop_synapses"));
+    RETURN_IF_ERROR(CheckCsr(name, "pop_row_offset", core.pop_row_offset, core.pop_synapses.size(),
+                             "pop_synapses"));
     for (std::size_t t = 0; t < core.pop_tables.size(); ++t) {
       const lnet::PopulationTable& table = core.pop_tables[t];
       const lnet::SynapseFormat& f = table.format();
@@ -498,8 +498,8 @@ class Validator {
     const int sign = static_cast<int>(f.sign_mode());
     if (sign < static_cast<int>(lnet::SignMode::Mixed) ||
         sign > static_cast<int>(lnet::SignMode::Inhibitory)) {
-      return InvalidArgumentError(
-          Cat(where(), ": sign_mode ", sign, " is not Mixed (1), Excitatory (2) or Inhibitory (3)"));
+      return InvalidArgumentError(Cat(where(), ": sign_mode ", sign,
+                                      " is not Mixed (1), Excitatory (2) or Inhibitory (3)"));
     }
     const int encoding = static_cast<int>(f.encoding());
     if (encoding != static_cast<int>(lnet::SynapseEncoding::Dense) &&

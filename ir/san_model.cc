@@ -129,8 +129,8 @@ Status SanModel::Validate() const {
     const int channels = layers[k].input_channels;
     if (channels < 0 || (channels > 0 && layers[k].dense.inputs % channels != 0)) {
       return InvalidArgumentError(what + ": input_channels " + std::to_string(channels) +
-                                  " does not divide its " +
-                                  std::to_string(layers[k].dense.inputs) + " inputs");
+                                  " does not divide its " + std::to_string(layers[k].dense.inputs) +
+                                  " inputs");
     }
     if (!(std::isfinite(n.threshold) && n.threshold > 0.0f)) {
       return InvalidArgumentError(what + ": threshold " + std::to_string(n.threshold) +

@@ -109,9 +109,9 @@ StatusOr<std::int64_t> PopulationTableBits(std::span<const PopulationRowShape> r
                                            int real_weight_bits) {
   std::int64_t bits = 0;
   for (const PopulationRowShape& row : rows) {
-    ASSIGN_OR_RETURN(const std::int64_t row_bits,
-                     SynapseListBits(row.entries, real_weight_bits, SynapseEncoding::kSparse,
-                                     row.max_index));
+    ASSIGN_OR_RETURN(
+        const std::int64_t row_bits,
+        SynapseListBits(row.entries, real_weight_bits, SynapseEncoding::kSparse, row.max_index));
     bits += row_bits;
   }
   return bits;

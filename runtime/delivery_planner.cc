@@ -206,8 +206,7 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
         const lnet::AxonTarget& t = c.out_axons[j];
         const CoreSlice* dst = e.FindCore(t.core());
         assert(dst != nullptr);  // ValidateProgram checked every reference
-        e.out_target.push_back(engine_axon(static_cast<std::size_t>(dst - e.cores.data()),
-                                           t.axon(),
+        e.out_target.push_back(engine_axon(static_cast<std::size_t>(dst - e.cores.data()), t.axon(),
                                            c.out_axon_atom.empty() ? 0 : c.out_axon_atom[j]));
         const int dx = std::abs(dst->location.tile_x - slice.location.tile_x);
         const int dy = std::abs(dst->location.tile_y - slice.location.tile_y);

@@ -47,8 +47,7 @@ ir::SanModel ConvModel(int c_in, int c_out, int size, int kernel, int stride, in
   layer.dense.name = "conv";
   layer.dense.inputs = model.num_inputs;
   layer.dense.outputs = c_out * out * out;
-  layer.dense.weights.assign(static_cast<std::size_t>(layer.dense.inputs) * layer.dense.outputs,
-                             0);
+  layer.dense.weights.assign(static_cast<std::size_t>(layer.dense.inputs) * layer.dense.outputs, 0);
   layer.dense.bias.assign(static_cast<std::size_t>(layer.dense.outputs), bias);
   for (int co = 0; co < c_out; ++co) {
     for (int oy = 0; oy < out; ++oy) {
@@ -59,9 +58,8 @@ ir::SanModel ConvModel(int c_in, int c_out, int size, int kernel, int stride, in
             for (int kx = 0; kx < kernel; ++kx) {
               const int iy = oy * stride - pad + ky, ix = ox * stride - pad + kx;
               if (iy < 0 || iy >= size || ix < 0 || ix >= size) continue;
-              const float w = taps[static_cast<std::size_t>(((co * c_in + ci) * kernel + ky) *
-                                                                kernel +
-                                                            kx)];
+              const float w =
+                  taps[static_cast<std::size_t>(((co * c_in + ci) * kernel + ky) * kernel + kx)];
               layer.dense.weights[static_cast<std::size_t>(n) * layer.dense.inputs +
                                   (ci * size + iy) * size + ix] = w;
             }
@@ -77,11 +75,10 @@ ir::SanModel ConvModel(int c_in, int c_out, int size, int kernel, int stride, in
   return model;
 }
 
-CompileResult CompileAs(const ir::SanModel& model, ConvLowering conv,
-                        compiler::SynapseEncodingChoice encoding =
-                            compiler::SynapseEncodingChoice::kAuto,
-                        compiler::SignHandling sign = compiler::SignHandling::kSplit,
-                        int timesteps = 16) {
+CompileResult CompileAs(
+    const ir::SanModel& model, ConvLowering conv,
+    compiler::SynapseEncodingChoice encoding = compiler::SynapseEncodingChoice::kAuto,
+    compiler::SignHandling sign = compiler::SignHandling::kSplit, int timesteps = 16) {
   CompileOptions options;
   options.timesteps = timesteps;
   options.conv = conv;
@@ -156,7 +153,9 @@ const lnet::CoreT& CoreWithPopulationAxons(const ir::Program& p) {
   return *p.cores.front();
 }
 
-std::vector<float> PositiveKernel3x3() { return {0.1f, 0.2f, 0.3f, 0.4f, 0.5f, 0.6f, 0.7f, 0.8f, 0.9f}; }
+std::vector<float> PositiveKernel3x3() {
+  return {0.1f, 0.2f, 0.3f, 0.4f, 0.5f, 0.6f, 0.7f, 0.8f, 0.9f};
+}
 
 // 1 x 5 x 5, 3 x 3 kernel, stride 1, padding 1 -> 5 x 5. By hand, per input
 // pixel (iy, ix) the targets are the 3 x 3 (clipped) outputs around it, so
@@ -293,6 +292,51 @@ TEST(ConvPopulationTest, MultiChannelSignedIdenticalToFolded) {
   }
 }
 
+// The same convolution as a NIR file (Input (1, 5, 5) -> Conv2d -> IF):
+// the importer records the channels (also through the forked, isolated
+// reader), its folded weights equal the definition's, and --conv shared
+// stores it in the 1216 bits worked out above.
+TEST(ConvPopulationTest, NirConv2dImportsWithChannelsAndCompilesShared) {
+  const std::string path = testing::TestTempDir() + "/conv_shared.nir";
+  const std::vector<float> kernel = PositiveKernel3x3();
+  {
+    testing::NirFile f(path);
+    f.String("/node/nodes/input/type", "Input");
+    f.Ints("/node/nodes/input/shape", {1, 5, 5});
+    const std::string c = "/node/nodes/conv";
+    f.String(c + "/type", "Conv2d");
+    f.Floats(c + "/weight", kernel, {1, 1, 3, 3});
+    f.Floats(c + "/bias", {0.0f}, {1});
+    f.Ints(c + "/stride", {1, 1});
+    f.Ints(c + "/padding", {1, 1});
+    f.Ints(c + "/dilation", {1, 1});
+    f.Ints(c + "/groups", {1});
+    f.Ints(c + "/input_shape", {5, 5});
+    const std::string n = "/node/nodes/if1";
+    f.String(n + "/type", "IF");
+    f.Floats(n + "/r", std::vector<float>(25, 1.0f), {1, 5, 5});
+    f.Floats(n + "/v_threshold", std::vector<float>(25, 0.5f), {1, 5, 5});
+    f.Io("/node", "output", "Output", 25);
+    f.Edges("/node", {{"input", "conv"}, {"conv", "if1"}, {"if1", "output"}});
+  }
+  for (const bool isolate : {false, true}) {
+    SCOPED_TRACE(isolate ? "isolated reader" : "in-process reader");
+    formats::NirImportOptions options;
+    options.isolate = isolate;
+    options.timesteps = 16;
+    ASSERT_OK_AND_ASSIGN(const ir::SanModel model, formats::ReadNirModel(path, options));
+    ASSERT_EQ(model.layers.size(), 1u);
+    EXPECT_EQ(model.layers[0].input_channels, 1);
+    EXPECT_EQ(model.layers[0].dense.weights,
+              ConvModel(1, 1, 5, 3, 1, 1, kernel).layers[0].dense.weights);
+    const CompileResult shared = CompileAs(model, ConvLowering::kShared);
+    ASSERT_EQ(shared.report.conv_layers.size(), 1u);
+    EXPECT_TRUE(shared.report.conv_layers[0].shared);
+    EXPECT_EQ(shared.report.conv_layers[0].synapse_bits, 1216u);
+    EXPECT_EQ(shared.report.conv_layers[0].discrete_bits, 3200u);
+  }
+}
+
 // The lnet file: a program with population axons is stamped version 2 and
 // reads back equal; one without stays version 1. Corrupt references are
 // refused with the field and the limit.
@@ -376,9 +420,9 @@ TEST(ConvPopulationTest, CnnSinabsSharedMemory) {
   EXPECT_EQ(model.layers[1].input_channels, 16);
   EXPECT_EQ(model.layers[2].input_channels, 16);
   EXPECT_EQ(model.layers[3].input_channels, 0);  // pool + flatten + Affine: no convolution
-  const CompileResult shared = CompileAs(model, ConvLowering::kShared,
-                                         compiler::SynapseEncodingChoice::kAuto,
-                                         compiler::SignHandling::kMixed, 50);
+  const CompileResult shared =
+      CompileAs(model, ConvLowering::kShared, compiler::SynapseEncodingChoice::kAuto,
+                compiler::SignHandling::kMixed, 50);
   std::cout << compiler::FormatCompileReport(shared.report);
   ASSERT_EQ(shared.report.conv_layers.size(), 3u);
   for (const auto& c : shared.report.conv_layers) {
@@ -397,7 +441,7 @@ TEST(ConvPopulationTest, CnnSinabsSharedMemory) {
   EXPECT_EQ(conv3.population_axons, 256u);
   std::uint64_t stored = 0;
   for (const auto& c : shared.report.cores) stored += c.synapse_bits;
-  EXPECT_LT(stored, 3u * 1024 * 1024);  // the folded program stores 20.7 Mbit
+  EXPECT_LT(stored, 3u * 1024 * 1024);           // the folded program stores 20.7 Mbit
   EXPECT_LE(shared.program.cores.size(), 128u);  // one chip (the folded program needs 51 cores)
 }
 
@@ -413,12 +457,12 @@ TEST(ConvPopulationSlowTest, CnnSinabsSharedEqualsFolded) {
   formats::NirImportOptions nir;
   nir.timesteps = 50;
   ASSERT_OK_AND_ASSIGN(const ir::SanModel model, formats::ReadNirModel(path, nir));
-  const CompileResult shared = CompileAs(model, ConvLowering::kShared,
-                                         compiler::SynapseEncodingChoice::kAuto,
-                                         compiler::SignHandling::kMixed, 50);
-  const CompileResult folded = CompileAs(model, ConvLowering::kDense,
-                                         compiler::SynapseEncodingChoice::kAuto,
-                                         compiler::SignHandling::kMixed, 50);
+  const CompileResult shared =
+      CompileAs(model, ConvLowering::kShared, compiler::SynapseEncodingChoice::kAuto,
+                compiler::SignHandling::kMixed, 50);
+  const CompileResult folded =
+      CompileAs(model, ConvLowering::kDense, compiler::SynapseEncodingChoice::kAuto,
+                compiler::SignHandling::kMixed, 50);
   EXPECT_EQ(shared.program.cores.size(), 25u);
   EXPECT_EQ(folded.program.cores.size(), 51u);
   const ir::EventStreams events = RandomStreams(2 * 34 * 34, 50, 4, 0.08, 21);

@@ -120,8 +120,8 @@ struct CoreReport {
 // How one layer with a convolution's geometry was stored (--conv).
 struct ConvLayerReport {
   std::string name;
-  int atoms = 0;       // input channels: a population spike's atom
-  int positions = 0;   // positions per channel
+  int atoms = 0;        // input channels: a population spike's atom
+  int positions = 0;    // positions per channel
   bool shared = false;  // population axons; false: discrete lists (reason says why)
   std::string reason;
   std::uint64_t tables = 0;            // shared tables over all its cores
