@@ -142,6 +142,12 @@ void ExpectSameRun(const ir::Program& shared, const ir::Program& folded,
   } else {
     EXPECT_EQ(Total(a, Counter::kSynapticOps), Total(b, Counter::kSynapticOps));
     EXPECT_EQ(Total(a, Counter::kSynapticOpsSparse), Total(b, Counter::kSynapticOpsSparse));
+    if (same_placement) {
+      // Then the modelled chip time and energy are the same too: a
+      // population spike is charged as a discrete one (docs/NIR.md).
+      EXPECT_TRUE(a.timing.latency_ns == b.timing.latency_ns);
+      EXPECT_TRUE(a.energy.total.total_pj() == b.energy.total.total_pj());
+    }
   }
 }
 
