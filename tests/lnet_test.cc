@@ -433,12 +433,16 @@ TEST(LnetTest, WrongIdentifierIsNotAnLnetFile) {
 
 TEST(LnetTest, NewerSchemaVersionNamesBothVersions) {
   std::vector<std::uint8_t> bytes = SampleBytes();
-  PutLe32(bytes, SchemaVersionPosition(bytes), 2);
+  // This reader's newest is 2 (population axons).
+  PutLe32(bytes, SchemaVersionPosition(bytes), 3);
   EXPECT_STATUS(ParseProgram(bytes, "new.lnet").status(), StatusCode::kUnimplemented,
-                "new.lnet: schema version 2 is newer than this reader's 1");
+                "new.lnet: schema version 3 is newer than this reader's 2");
   PutLe32(bytes, SchemaVersionPosition(bytes), 7);
   EXPECT_STATUS(ParseProgram(bytes, "new.lnet").status(), StatusCode::kUnimplemented,
-                "schema version 7 is newer than this reader's 1");
+                "schema version 7 is newer than this reader's 2");
+  // A version-2 file without population axons still reads.
+  PutLe32(bytes, SchemaVersionPosition(bytes), 2);
+  EXPECT_TRUE(ParseProgram(bytes, "v2.lnet").ok());
 }
 
 TEST(LnetTest, MissingSchemaVersionIsDataLoss) {
@@ -450,9 +454,9 @@ TEST(LnetTest, MissingSchemaVersionIsDataLoss) {
 
 TEST(LnetTest, InMemoryNewerVersionIsRefused) {
   ir::Program p = SampleProgram();
-  p.schema_version = 2;
+  p.schema_version = 3;
   EXPECT_STATUS(ir::ValidateProgram(p), StatusCode::kUnimplemented,
-                "schema version 2 is newer than this reader's 1");
+                "schema version 3 is newer than this reader's 2");
 }
 
 TEST(LnetTest, MissingFileIsNotFound) {
