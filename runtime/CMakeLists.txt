@@ -22,8 +22,9 @@ foreach(asset IN ITEMS report.css:kReportCss report_body.html:kReportBody report
 endforeach()
 
 sddpg_add_library(runtime
-  SOURCES engine.cc energy_report.cc synthetic_program.cc controller.cc report.cc timing_model.cc
-          run_trace.cc html_report.cc event_runner.cc ${html_assets}
+  SOURCES engine.cc energy_report.cc synthetic_program.cc distributed_words.cc controller.cc
+          report.cc timing_model.cc run_trace.cc html_report.cc event_runner.cc
+          batch_controller.cc ${html_assets}
   PUBLIC_DEPS sddpg_loihi::ir sddpg_loihi::loihi_model sddpg_loihi::x86_host
   PRIVATE_DEPS sddpg_loihi::lnet_io nlohmann_json::nlohmann_json)
 target_include_directories(sddpg_runtime PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/html)
@@ -33,7 +34,9 @@ target_include_directories(sddpg_runtime PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/htm
 target_sources(sddpg_runtime PRIVATE engine_step.cc delivery_planner.cc engine_distribution.cc
                                      partition.cc thread_team.cc kernels/block_add_portable.cc
                                      kernels/block_add_avx2.cc kernels/block_add_avx512.cc
-                                     kernels/block_add_select.cc)
+                                     kernels/block_add_select.cc batch_engine.cc
+                                     kernels/batch_add_portable.cc kernels/batch_add_avx2.cc
+                                     kernels/batch_add_avx512.cc)
 target_include_directories(sddpg_runtime PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 
 # `loihi-emu run`'s threads/ranks setup and `loihi-emu synthetic`. Not
