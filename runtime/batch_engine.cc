@@ -260,7 +260,7 @@ struct BatchEngine::State {
   std::vector<std::uint32_t> host_count[2];
   std::vector<std::uint32_t> host_axons[2];  // axons with a count in any lane
   std::size_t n_host_axons[2] = {0, 0};
-  std::vector<std::uint8_t> host_listed[2];  // per axon: in host_axons
+  std::vector<std::uint8_t> host_listed[2];   // per axon: in host_axons
   std::vector<std::uint32_t> host_lane_size;  // per lane: spikes queued in fill
   std::uint32_t fill = 0;
   std::uint32_t host_cap = 0;
@@ -796,12 +796,12 @@ std::size_t BatchEngine::memory_bytes() const {
          b(s.emit_mask) + b(s.dense_weight32) + b(s.bits_scratch) + b(s.classes) +
          b(s.class_begin) + b(s.emit_class) + b(s.has_messages) + b(s.class_count) +
          b(s.delivered) + b(s.host_count[0]) + b(s.host_count[1]) + b(s.host_axons[0]) +
-         b(s.host_axons[1]) + b(s.host_listed[0]) + b(s.host_listed[1]) + b(s.host_lane_size) + b(s.bucket_row) + b(s.bucket_mask) +
-         b(s.group_count) + b(s.active_groups) + b(s.output_counts) + b(s.last_output) +
-         b(s.layer_counts) + b(s.layer_view) + b(s.counters) + b(e.dense_weight) + b(e.weight) +
-         b(e.target) + b(e.syn_offset) + b(e.vms) + b(e.vm_offset) + b(e.emit) + b(e.runs) +
-         b(e.groups) + b(e.bucket_begin) + b(e.axon_core) + b(e.axon_group) + b(e.dense_row) +
-         b(e.axon_ops) + b(e.axon_sparse_ops);
+         b(s.host_axons[1]) + b(s.host_listed[0]) + b(s.host_listed[1]) + b(s.host_lane_size) +
+         b(s.bucket_row) + b(s.bucket_mask) + b(s.group_count) + b(s.active_groups) +
+         b(s.output_counts) + b(s.last_output) + b(s.layer_counts) + b(s.layer_view) +
+         b(s.counters) + b(e.dense_weight) + b(e.weight) + b(e.target) + b(e.syn_offset) +
+         b(e.vms) + b(e.vm_offset) + b(e.emit) + b(e.runs) + b(e.groups) + b(e.bucket_begin) +
+         b(e.axon_core) + b(e.axon_group) + b(e.dense_row) + b(e.axon_ops) + b(e.axon_sparse_ops);
 }
 
 }  // namespace sddpg::runtime
