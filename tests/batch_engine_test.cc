@@ -164,10 +164,14 @@ INSTANTIATE_TEST_SUITE_P(
                        ::testing::Values(SimdPath::kAuto, SimdPath::kAvx2, SimdPath::kPortable)));
 
 TEST(BatchEngineTest, LavaArithmeticIsIdenticalToo) {
-  EngineOptions options;
-  options.arithmetic_mode = loihi::ArithmeticMode::kLava;
-  ExpectIdentical(Shape::kSan, 19, options);
-  ExpectIdentical(Shape::kSparseBiased, 5, options);
+  for (const SimdPath path : {SimdPath::kAuto, SimdPath::kAvx2, SimdPath::kPortable}) {
+    SCOPED_TRACE(static_cast<int>(path));
+    EngineOptions options;
+    options.arithmetic_mode = loihi::ArithmeticMode::kLava;
+    options.simd_path = path;
+    ExpectIdentical(Shape::kSan, 19, options);
+    ExpectIdentical(Shape::kSparseBiased, 5, options);
+  }
 }
 
 TEST(BatchEngineTest, LaneAtRestFollowsStateAndMessagesInFlight) {

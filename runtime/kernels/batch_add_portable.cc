@@ -18,6 +18,10 @@ namespace sddpg::runtime::kernels {
 namespace {
 
 typedef std::uint32_t U32x16 __attribute__((vector_size(64)));
+// Lanes one U32x16 holds: half of kBatchLaneQuantum, so each quantum of
+// lanes is two vectors (stepping by the quantum would skip lanes 16..31 of
+// every 32).
+constexpr std::uint32_t kLanesPerU32x16 = 16;
 typedef std::uint16_t U16x32 __attribute__((vector_size(64)));
 
 __attribute__((always_inline)) inline U32x16 Load(const std::uint32_t* p) {
@@ -41,7 +45,7 @@ void BatchAddPortable(const std::int32_t* __restrict w, const std::uint32_t* row
   std::uint32_t j = 0;
   for (; j + 4 <= len; j += 4) {
     std::uint32_t* q0 = qq + std::size_t{j} * lanes;
-    for (std::uint32_t b = 0; b < lanes; b += kBatchLaneQuantum) {
+    for (std::uint32_t b = 0; b < lanes; b += kLanesPerU32x16) {
       U32x16 a0 = Load(q0 + b);
       U32x16 a1 = Load(q0 + lanes + b);
       U32x16 a2 = Load(q0 + 2 * lanes + b);
@@ -62,7 +66,7 @@ void BatchAddPortable(const std::int32_t* __restrict w, const std::uint32_t* row
   }
   for (; j < len; ++j) {
     std::uint32_t* q0 = qq + std::size_t{j} * lanes;
-    for (std::uint32_t b = 0; b < lanes; b += kBatchLaneQuantum) {
+    for (std::uint32_t b = 0; b < lanes; b += kLanesPerU32x16) {
       U32x16 a = Load(q0 + b);
       for (std::size_t r = 0; r < count; ++r) {
         a += static_cast<std::uint32_t>(w[rows[r] + j]) & Load(masks + mask_offset[r] + b);
