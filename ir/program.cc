@@ -539,27 +539,11 @@ class Validator {
     for (std::uint32_t a = 0; a < core.num_input_axons; ++a) {
       const lnet::SynapseFormat& f = core.axon_format[a];
       const auto where = [&] { return Cat(name, ": input axon ", a); };
+      RETURN_IF_ERROR(CheckFormat(where, f));
       const int sign = static_cast<int>(f.sign_mode());
-      if (sign < static_cast<int>(lnet::SignMode::Mixed) ||
-          sign > static_cast<int>(lnet::SignMode::Inhibitory)) {
-        return InvalidArgumentError(Cat(where(), ": sign_mode ", sign,
-                                        " is not Mixed (1), Excitatory (2) or Inhibitory (3)"));
-      }
       const int encoding = static_cast<int>(f.encoding());
-      if (encoding != static_cast<int>(lnet::SynapseEncoding::Dense) &&
-          encoding != static_cast<int>(lnet::SynapseEncoding::Sparse)) {
-        return InvalidArgumentError(
-            Cat(where(), ": encoding ", encoding, " is not Dense (0) or Sparse (1)"));
-      }
-      RETURN_IF_ERROR(FieldRange(where, "weight_exp", f.weight_exp(), loihi::kWeightExpMin,
-                                 loihi::kWeightExpMax));
-      if (!IsValidWeightBits(f.weight_bits())) {
-        return InvalidArgumentError(
-            Cat(where(), ": weight_bits ", f.weight_bits(), " is not one of 0,1,2,3,4,5,6,8"));
-      }
       formats.emplace(sign, f.weight_exp(), f.weight_bits(), encoding);
 
-      const int step = WeightStep(f);
       const bool dense = f.encoding() == lnet::SynapseEncoding::Dense;
       const std::uint32_t first = core.axon_synapse_offset[a];
       const std::uint32_t end = core.axon_synapse_offset[a + 1];
@@ -576,18 +560,7 @@ class Validator {
                   core.synapses[s - 1].compartment(),
                   " (dense lists target consecutive compartments; use Sparse)"));
         }
-        const int w = syn.weight();
-        RETURN_IF_ERROR(FieldRange(at, "weight", w, loihi::kWeightMin, loihi::kWeightMax));
-        if ((f.sign_mode() == lnet::SignMode::Excitatory && w < 0) ||
-            (f.sign_mode() == lnet::SignMode::Inhibitory && w > 0)) {
-          return InvalidArgumentError(Cat(at(), ": weight ", w, " has the wrong sign for an ",
-                                          SignModeName(f.sign_mode()), " axon"));
-        }
-        if (w % step != 0) {
-          return InvalidArgumentError(Cat(at(), ": weight ", w, " is not a multiple of ", step,
-                                          " (", SignModeName(f.sign_mode()), ", ", f.weight_bits(),
-                                          " weight bits)"));
-        }
+        RETURN_IF_ERROR(CheckWeight(at, f, syn.weight()));
       }
     }
     for (const lnet::PopulationTable& table : core.pop_tables) {
