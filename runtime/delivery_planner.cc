@@ -459,8 +459,50 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
   for (std::size_t g = 0; g < e.groups.size(); ++g) e.bucket_begin[g + 1] += e.bucket_begin[g];
   e.bucket.assign(e.bucket_begin.back(), 0);
   for (std::size_t k = 0; k < e.cores.size(); ++k) e.counters[k].core_id = e.cores[k].id;
+  e.SummarizeCoreEmits();
 
   return PlanShares();
+}
+
+void Engine::Impl::SummarizeCoreEmits() {
+  const std::size_t n_cores = cores.size();
+  core_layer_slot.assign(n_cores, engine_internal::kMixedLayers);
+  core_group_begin.assign(n_cores, 0);
+  core_group_count.assign(n_cores, engine_internal::kNotUniform);
+  core_groups.clear();
+  for (std::size_t k = 0; k < n_cores; ++k) {
+    const CoreSlice& core = cores[k];
+    if (core.comp_begin == core.comp_end) continue;
+    const std::uint32_t first = core.comp_begin;
+    bool same_layer = true;
+    bool same_groups = true;
+    const std::uint32_t vb0 = vm_offset[first];
+    const std::uint32_t vn0 = vm_offset[first + 1] - vb0;
+    for (std::uint32_t j = vb0; j < vb0 + vn0; ++j) same_groups &= vms[j].group < kDelayedGroup;
+    for (std::uint32_t c = first; c < core.comp_end; ++c) {
+      same_layer &= emit[c].layer_slot == emit[first].layer_slot;
+      const std::uint32_t vb = vm_offset[c];
+      if (vm_offset[c + 1] - vb != vn0) {
+        same_groups = false;
+        continue;
+      }
+      for (std::uint32_t j = 0; j < vn0 && same_groups; ++j) {
+        const EmittedMessage& a = vms[vb + j];
+        const EmittedMessage& b = vms[vb0 + j];
+        same_groups = a.group == b.group && a.ops == b.ops && a.sparse_ops == b.sparse_ops &&
+                      a.messages == b.messages;
+      }
+    }
+    if (same_layer) core_layer_slot[k] = emit[first].layer_slot;
+    if (same_groups) {
+      core_group_begin[k] = static_cast<std::uint32_t>(core_groups.size());
+      core_group_count[k] = vn0;
+      for (std::uint32_t j = vb0; j < vb0 + vn0; ++j) {
+        core_groups.push_back({vms[j].group, vms[j].messages, vms[j].ops, vms[j].sparse_ops});
+      }
+    }
+  }
+  group_pending.assign(groups.size(), engine_internal::GroupCounts{});
 }
 
 }  // namespace sddpg::runtime

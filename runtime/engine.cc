@@ -44,6 +44,7 @@ void Engine::Impl::ResetLocalState() {
     for (auto& sizes : w.out_size) std::fill(sizes.begin(), sizes.end(), 0);
     std::fill(w.layer_counts.begin(), w.layer_counts.end(), 0);
     w.n_spikes = 0;
+    w.n_filed = 0;
   }
   std::fill(e.inbox_count.begin(), e.inbox_count.end(), 0);
   e.host_size = 0;
@@ -53,6 +54,9 @@ void Engine::Impl::ResetLocalState() {
   e.step = 0;
   std::fill(e.quiet.begin(), e.quiet.end(), 0);
   std::fill(e.touched.begin(), e.touched.end(), 0);
+  // Messages filed at the last emit phase, not yet delivered.
+  std::fill(e.group_count.begin(), e.group_count.end(), 0);
+  std::fill(e.group_pending.begin(), e.group_pending.end(), engine_internal::GroupCounts{});
   std::fill(e.delay_ring.begin(), e.delay_ring.end(), 0);
   std::fill(e.pending_until.begin(), e.pending_until.end(), 0);
   std::fill(e.output_counts.begin(), e.output_counts.end(), 0);

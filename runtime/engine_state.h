@@ -103,6 +103,9 @@ constexpr std::uint32_t kDelayedGroup = 0xFFFFFFFEu;
 // A sparse list becomes a dense row when the row is at most this many
 // targets per synapse of the list.
 constexpr std::uint32_t kMaxRowWidthPerSynapse = 4;
+// Impl::core_layer_slot / core_group_count for a core without the property.
+constexpr std::uint32_t kMixedLayers = 0xFFFFFFFFu;
+constexpr std::uint32_t kNotUniform = 0xFFFFFFFFu;
 
 // What a spike delivers into one group, or through one sparse axon. A
 // compartment's output axons into the same group (its excitatory and
@@ -116,6 +119,16 @@ struct EmittedMessage {
   std::uint32_t axon = 0;          // the first merged axon (the only one if sparse)
   std::uint32_t core = 0;          // target core index
   std::uint32_t sparse_ops = 0;    // of `ops`, those read from sparse-encoded lists
+};
+
+// Counts of messages into one delivery group: a uniform core's per-spike
+// counts (Impl::core_groups), or what has been filed for the next delivery
+// (Impl::group_pending).
+struct GroupCounts {
+  std::uint32_t group = 0;
+  std::uint32_t messages = 0;  // output axons
+  std::uint64_t ops = 0;
+  std::uint64_t sparse_ops = 0;
 };
 
 // One share of the cores (partition.h) that this process steps, by one
@@ -133,7 +146,10 @@ struct WorkerState {
   std::vector<std::uint32_t> out[2];
   std::vector<std::uint32_t> out_size[2];
   std::vector<std::uint32_t> dst_offset;
-  std::vector<std::uint32_t> active;        // delivery scratch: groups with messages
+  std::vector<std::uint32_t> active;  // delivery scratch: groups with messages
+  // One share only: the groups at active[0 .. n_filed) hold the messages the
+  // last emit phase filed straight into their buckets (delivered next step).
+  std::size_t n_filed = 0;
   std::vector<std::uint32_t> rows;          // delivery scratch: one group's rows
   std::vector<std::uint64_t> layer_counts;  // this step's (num_layers + 1)
   std::size_t n_spikes = 0;                 // this step's, at spikes[comp_begin ..]
@@ -217,6 +233,23 @@ struct Engine::Impl {
   std::vector<std::uint32_t> vm_offset;  // per compartment +1: its emitted messages
   std::vector<EmittedMessage> vms;
   std::vector<std::uint32_t> bucket;
+  // Per core, what the emit phase can do per core instead of per spike
+  // (SummarizeCoreEmits): the layer slot every compartment shares
+  // (kMixedLayers if they differ), and, when every compartment emits into
+  // the same dense groups in the same order with the same counts, those
+  // groups and counts at core_groups[core_group_begin[k] .. +
+  // core_group_count[k]) (count kNotUniform otherwise).
+  //
+  // One share (threads and ranks 1) files each emitted dense message's row
+  // straight into its group's bucket at the emit phase, and its counts into
+  // the group's group_pending, which the next step's delivery adds to the
+  // target core's counters (so counters still change at delivery). A
+  // uniform core does that per core and group, not per message.
+  std::vector<std::uint32_t> core_layer_slot;
+  std::vector<std::uint32_t> core_group_begin;
+  std::vector<std::uint32_t> core_group_count;
+  std::vector<engine_internal::GroupCounts> core_groups;
+  std::vector<engine_internal::GroupCounts> group_pending;  // per group
 
   // Ports.
   std::vector<std::uint32_t> input_offset;  // +1
@@ -313,6 +346,7 @@ struct Engine::Impl {
   void DropRemoteRows();
   void TrimToOwnCores();
   Status PlanShares();
+  void SummarizeCoreEmits();
 
   bool owns_core(std::uint32_t k) const { return k >= rank_core_begin && k < rank_core_end; }
 

@@ -2,6 +2,7 @@
 // planner's tables, the compartment update and the emit phase. Nothing here
 // allocates or checks: Create prepared and validated everything.
 #include <algorithm>
+#include <cstddef>
 #include <cstdint>
 #include <cstring>
 
@@ -33,6 +34,13 @@ using engine_internal::kQUnitShift;
 using engine_internal::Profile;
 using engine_internal::ProfileRun;
 using engine_internal::RouteTotals;
+
+// An EmitInfo's four route counts as one 128-bit vector (GCC vector
+// extension; one SSE2 add on every x86-64, one NEON add on arm64).
+using RouteSums = std::uint32_t __attribute__((vector_size(sizeof(RouteTotals))));
+static_assert(sizeof(RouteTotals) == 16 && offsetof(RouteTotals, east_west) == 0 &&
+              offsetof(RouteTotals, north_south) == 4 && offsetof(RouteTotals, inter_chip) == 8 &&
+              offsetof(RouteTotals, within_tile) == 12);
 
 // The per-axon tables but axon_core start at axon axon_base (Impl).
 struct DeliveryTables {
@@ -174,17 +182,48 @@ void FlushGroups(const DeliveryTables& t, const std::uint32_t* __restrict active
   }
 }
 
+// One share: sums the groups the last emit phase filed (their buckets hold
+// dense rows, their counts wait in pending), and clears them.
+void FlushFiled(const DeliveryTables& t, const std::uint32_t* __restrict filed, std::size_t n_filed,
+                engine_internal::GroupCounts* __restrict pending, std::uint32_t* __restrict q,
+                CoreCounters* __restrict counters) {
+  std::uint32_t* __restrict count = t.group_count;
+  for (std::size_t i = 0; i < n_filed; ++i) {
+    const std::uint32_t g = filed[i];
+    const DeliveryGroup& grp = t.groups[g];
+    const std::uint32_t c = count[g];
+    count[g] = 0;
+    t.touched[grp.core] = 1;
+    CoreCounters& cc = counters[grp.core];
+    engine_internal::GroupCounts& pg = pending[g];
+    cc.value[Idx(Counter::kSynapticOps)] += pg.ops;
+    cc.value[Idx(Counter::kSynapticOpsSparse)] += pg.sparse_ops;
+    cc.value[Idx(Counter::kMessagesIn)] += pg.messages;
+    pg = engine_internal::GroupCounts{};
+    t.block_add(t.dense_weight, t.bucket + t.bucket_begin[g], c, grp.len, q + grp.base);
+  }
+}
+
 // Phase (2) over a run of compartments sharing one profile, with the
 // profile's parameters loop-invariant so the loop vectorises. Inactive
 // compartments (see engine.h) go through StepCompartment too: it leaves their
 // all-zero state unchanged, and computing it is cheaper than a branch.
 // Writes 1 to spiked[i] for each compartment that spiked; returns the number
 // of active updates.
-SDDPG_UPDATE_CLONES
-std::uint32_t UpdateRun(std::uint32_t n, const loihi::StepParams& params, bool has_bias,
-                        std::uint32_t* __restrict q, std::int32_t* __restrict u,
-                        std::int32_t* __restrict v, std::uint8_t* __restrict refractory,
-                        std::uint8_t* __restrict spiked) {
+//
+// The step is taken in its 32-bit form (loihi_model/arithmetic.h, equal bit
+// for bit to the int64 one), so a vector holds 16 compartments instead of 8,
+// as the batched engine's update does. Without a refractory period
+// (refract_hold 0, always so in Lava arithmetic) a compartment's counter is 0
+// forever (it starts at 0, resets write 0, a spike sets refract_hold), so the
+// loop neither loads nor stores it (kRefractory false). kInRange: the
+// voltage sum cannot leave int32 (loihi::VoltageSumFitsInt32), so the step
+// needs no saturation; v is always 0 or a step's result, within [vmin, vmax].
+template <bool kRefractory, bool kInRange>
+__attribute__((always_inline)) inline std::uint32_t UpdateRunBody(
+    std::uint32_t n, const loihi::StepParams& params, bool has_bias, std::uint32_t* __restrict q,
+    std::int32_t* __restrict u, std::int32_t* __restrict v, std::uint8_t* __restrict refractory,
+    std::uint8_t* __restrict spiked) {
   const loihi::StepParams p = params;
   std::uint32_t active = 0;
   if (p.mode == loihi::ArithmeticMode::kLava) {
@@ -194,28 +233,45 @@ std::uint32_t UpdateRun(std::uint32_t n, const loihi::StepParams& params, bool h
       q[i] = 0;
       std::int32_t ui = u[i];
       std::int32_t vi = v[i];
-      std::uint8_t ri = refractory[i];
+      std::uint8_t ri = kRefractory ? refractory[i] : 0;
       active += ((qw | ui | vi | ri) != 0) | has_bias;
-      spiked[i] = loihi::StepLava(qw, p, ui, vi, ri).spiked ? 1 : 0;
+      spiked[i] = loihi::StepLava32(qw, p, ui, vi, ri).spiked ? 1 : 0;
       u[i] = ui;
       v[i] = vi;
-      refractory[i] = ri;
+      if (kRefractory) refractory[i] = ri;
     }
     return active;
   }
   for (std::uint32_t i = 0; i < n; ++i) {
-    const std::int32_t qw = loihi::WrapQ(static_cast<std::int32_t>(q[i] << kQUnitShift));
+    const std::int32_t qw = loihi::WrapSigned32(q[i] << kQUnitShift, loihi::kQMagnitudeBits);
     q[i] = 0;
     std::int32_t ui = u[i];
     std::int32_t vi = v[i];
-    std::uint8_t ri = refractory[i];
+    std::uint8_t ri = kRefractory ? refractory[i] : 0;
     active += ((qw | ui | vi | ri) != 0) | has_bias;
-    spiked[i] = loihi::StepNengoLoihi(qw, p, ui, vi, ri).spiked ? 1 : 0;
+    spiked[i] = (kInRange ? loihi::StepNengoLoihi32InRange(qw, p, ui, vi, ri).spiked
+                          : loihi::StepNengoLoihi32(qw, p, ui, vi, ri).spiked)
+                    ? 1
+                    : 0;
     u[i] = ui;
     v[i] = vi;
-    refractory[i] = ri;
+    if (kRefractory) refractory[i] = ri;
   }
   return active;
+}
+
+SDDPG_UPDATE_CLONES
+std::uint32_t UpdateRun(std::uint32_t n, const loihi::StepParams& params, bool has_bias,
+                        std::uint32_t* __restrict q, std::int32_t* __restrict u,
+                        std::int32_t* __restrict v, std::uint8_t* __restrict refractory,
+                        std::uint8_t* __restrict spiked) {
+  const bool in_range = loihi::VoltageSumFitsInt32(params);
+  if (params.refract_hold == 0) {
+    return in_range ? UpdateRunBody<false, true>(n, params, has_bias, q, u, v, refractory, spiked)
+                    : UpdateRunBody<false, false>(n, params, has_bias, q, u, v, refractory, spiked);
+  }
+  return in_range ? UpdateRunBody<true, true>(n, params, has_bias, q, u, v, refractory, spiked)
+                  : UpdateRunBody<true, false>(n, params, has_bias, q, u, v, refractory, spiked);
 }
 
 // Writes the indices c in [begin, end) with fired[c] != 0 to out, in order;
@@ -311,7 +367,13 @@ void Engine::Impl::StepShare(std::uint32_t local) {
                    w.active.data(), n_active);
     }
   }
-  FlushGroups(tables, w.active.data(), n_active, w.rows.data(), qq, cnt);
+  if (one_share) {
+    // The last emit phase filed the dense messages already (the outbox
+    // holds only sparse and delayed ones, which file nothing).
+    FlushFiled(tables, w.active.data(), w.n_filed, group_pending.data(), qq, cnt);
+  } else {
+    FlushGroups(tables, w.active.data(), n_active, w.rows.data(), qq, cnt);
+  }
   for (std::size_t m = 0; m < host_pending_size; ++m) {
     const std::uint32_t a = host_pending[m];
     if (one_share || core_share[axon_core[a]] == w.share) DeliverOne(a, tables, qq, cnt);
@@ -331,11 +393,18 @@ void Engine::Impl::StepShare(std::uint32_t local) {
   const EmitInfo* const emits = emit.data();  // from compartment emit_first
   const std::uint32_t emit_first = emit_base;
   const std::uint32_t* const vm_first = vm_offset.data();
+  const EmittedMessage* const vm_all = vms.data();
+  std::uint32_t* const group_filled = group_count.data();
+  std::uint32_t* const bucket_at = bucket.data();
+  const std::uint32_t* const bucket_first = bucket_begin.data();
+  std::uint32_t* const filed = w.active.data();
+  engine_internal::GroupCounts* const pending = group_pending.data();
   std::uint32_t* const last_spike = last_spike_step.data();
   std::uint64_t* const layer_count = w.layer_counts.data();
   std::fill(w.out_size[next].begin(), w.out_size[next].end(), 0);
   std::size_t n_spikes = 0;
   std::size_t n_out = 0;
+  std::size_t n_filed = 0;
   for (std::uint32_t k = w.core_begin; k < w.core_end; ++k) {
     const CoreSlice core = cores[k];
     CoreCounters& cc = counters[k];
@@ -366,31 +435,82 @@ void Engine::Impl::StepShare(std::uint32_t local) {
     }
     const std::size_t first_spike = n_spikes;
     n_spikes += CompactSpikes(fired, core.comp_begin, core.comp_end, sp + n_spikes);
+    const auto core_spikes = static_cast<std::uint32_t>(n_spikes - first_spike);
+    // Per spike: its step, its message count and its route counts (summed as
+    // one vector in a register).
+    RouteSums route_sums{};
     std::uint64_t messages = 0;
-    RouteTotals hops;
     for (std::size_t i = first_spike; i < n_spikes; ++i) {
       const std::uint32_t c = sp[i];
       last_spike[c] = s;
       const EmitInfo& info = emits[c - emit_first];
-      layer_count[info.layer_slot] += 1;
-      const std::uint32_t vb = vm_first[c];
-      const std::uint32_t vn = vm_first[c + 1] - vb;
-      if (one_share) {
-        for (std::uint32_t j = 0; j < vn; ++j) out[n_out + j] = vb + j;
-        n_out += vn;
+      messages += info.out_count;
+      RouteSums r;
+      std::memcpy(&r, &info.route, sizeof(r));
+      route_sums += r;
+    }
+    const std::uint32_t slot = core_layer_slot[k];
+    if (slot != engine_internal::kMixedLayers) {
+      layer_count[slot] += core_spikes;
+    } else {
+      for (std::size_t i = first_spike; i < n_spikes; ++i) {
+        layer_count[emits[sp[i] - emit_first].layer_slot] += 1;
+      }
+    }
+    if (one_share) {
+      const std::uint32_t n_groups = core_group_count[k];
+      if (n_groups != engine_internal::kNotUniform) {
+        // Every compartment emits into the same groups: spike i's j-th
+        // message goes to slot count + i of group j's bucket.
+        const engine_internal::GroupCounts* const core_g = core_groups.data() + core_group_begin[k];
+        for (std::uint32_t j = 0; j < n_groups && core_spikes != 0; ++j) {
+          const engine_internal::GroupCounts& per_spike = core_g[j];
+          const std::uint32_t g = per_spike.group;
+          std::uint32_t* __restrict dst = bucket_at + bucket_first[g] + group_filled[g];
+          for (std::uint32_t i = 0; i < core_spikes; ++i) {
+            dst[i] = vm_all[vm_first[sp[first_spike + i]] + j].row;
+          }
+          if (group_filled[g] == 0) filed[n_filed++] = g;
+          group_filled[g] += core_spikes;
+          engine_internal::GroupCounts& pg = pending[g];
+          pg.messages += per_spike.messages * core_spikes;
+          pg.ops += per_spike.ops * core_spikes;
+          pg.sparse_ops += per_spike.sparse_ops * core_spikes;
+        }
       } else {
-        for (std::uint32_t j = vb; j < vb + vn; ++j) {
+        for (std::size_t i = first_spike; i < n_spikes; ++i) {
+          const std::uint32_t c = sp[i];
+          for (std::uint32_t j = vm_first[c]; j < vm_first[c + 1]; ++j) {
+            const EmittedMessage& vm = vm_all[j];
+            const std::uint32_t g = vm.group;
+            if (g >= kDelayedGroup) {
+              out[n_out++] = j;
+              continue;
+            }
+            const std::uint32_t f = group_filled[g]++;
+            if (f == 0) filed[n_filed++] = g;
+            bucket_at[bucket_first[g] + f] = vm.row;
+            engine_internal::GroupCounts& pg = pending[g];
+            pg.messages += vm.messages;
+            pg.ops += vm.ops;
+            pg.sparse_ops += vm.sparse_ops;
+          }
+        }
+      }
+    } else {
+      for (std::size_t i = first_spike; i < n_spikes; ++i) {
+        const std::uint32_t c = sp[i];
+        for (std::uint32_t j = vm_first[c]; j < vm_first[c + 1]; ++j) {
           const std::uint32_t d = to_share[j];
           out[dst_offset[d] + out_size[d]++] = j;
         }
       }
-      messages += info.out_count;
-      const RouteTotals& rt = info.route;
-      hops.east_west += rt.east_west;
-      hops.north_south += rt.north_south;
-      hops.inter_chip += rt.inter_chip;
-      hops.within_tile += rt.within_tile;
     }
+    RouteTotals hops;
+    hops.east_west = route_sums[0];
+    hops.north_south = route_sums[1];
+    hops.inter_chip = route_sums[2];
+    hops.within_tile = route_sums[3];
     // A core with delayed input still in its ring is not idle.
     quiet[k] = active == 0 && !(ring_core && pending_until[k] > s) ? 1 : 0;
     cc.value[Idx(Counter::kSpikesOut)] += n_spikes - first_spike;
@@ -404,7 +524,10 @@ void Engine::Impl::StepShare(std::uint32_t local) {
         (core.comp_end - core.comp_begin) - active;
     cc.value[Idx(Counter::kBarrierSyncs)] += 1;
   }
-  if (one_share) out_size[0] = static_cast<std::uint32_t>(n_out);
+  if (one_share) {
+    out_size[0] = static_cast<std::uint32_t>(n_out);
+    w.n_filed = n_filed;
+  }
   w.n_spikes = n_spikes;
 }
 
