@@ -34,7 +34,8 @@ target_include_directories(sddpg_runtime PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/htm
 target_sources(sddpg_runtime PRIVATE engine_step.cc delivery_planner.cc engine_distribution.cc
                                      partition.cc thread_team.cc kernels/block_add_portable.cc
                                      kernels/block_add_avx2.cc kernels/block_add_avx512.cc
-                                     kernels/block_add_select.cc batch_engine.cc
+                                     kernels/block_add_select.cc kernels/block_add16.cc
+                                     batch_engine.cc
                                      kernels/batch_add_portable.cc kernels/batch_add_avx2.cc
                                      kernels/batch_add_avx512.cc)
 target_include_directories(sddpg_runtime PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

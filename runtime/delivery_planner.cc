@@ -31,7 +31,11 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
   Impl& e = *this;
   const EngineOptions& options = engine_options;
   e.options = options;
-  e.block_add = kernels::SelectBlockAdd(options.simd_path);
+  // nengo-loihi's update reads q modulo 2^16 only (kernels/block_add.h), so
+  // its rows are summed in 16-bit lanes; Lava's int32 arithmetic needs all of q.
+  e.block_add = options.arithmetic_mode == loihi::ArithmeticMode::kNengoLoihi
+                    ? kernels::SelectBlockAdd16(options.simd_path)
+                    : kernels::SelectBlockAdd(options.simd_path);
   e.num_inputs = program.num_inputs;
   e.num_outputs = program.num_outputs;
   e.num_layers = static_cast<std::uint32_t>(program.layers.size());
