@@ -463,49 +463,67 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
   for (std::size_t g = 0; g < e.groups.size(); ++g) e.bucket_begin[g + 1] += e.bucket_begin[g];
   e.bucket.assign(e.bucket_begin.back(), 0);
   for (std::size_t k = 0; k < e.cores.size(); ++k) e.counters[k].core_id = e.cores[k].id;
-  e.SummarizeCoreEmits();
+  e.SummarizeEmitRuns();
 
   return PlanShares();
 }
 
-void Engine::Impl::SummarizeCoreEmits() {
+void Engine::Impl::SummarizeEmitRuns() {
+  using engine_internal::EmitRun;
   const std::size_t n_cores = cores.size();
-  core_layer_slot.assign(n_cores, engine_internal::kMixedLayers);
-  core_group_begin.assign(n_cores, 0);
-  core_group_count.assign(n_cores, engine_internal::kNotUniform);
-  core_groups.clear();
-  for (std::size_t k = 0; k < n_cores; ++k) {
-    const CoreSlice& core = cores[k];
-    if (core.comp_begin == core.comp_end) continue;
-    const std::uint32_t first = core.comp_begin;
-    bool same_layer = true;
-    bool same_groups = true;
-    const std::uint32_t vb0 = vm_offset[first];
-    const std::uint32_t vn0 = vm_offset[first + 1] - vb0;
-    for (std::uint32_t j = vb0; j < vb0 + vn0; ++j) same_groups &= vms[j].group < kDelayedGroup;
-    for (std::uint32_t c = first; c < core.comp_end; ++c) {
-      same_layer &= emit[c].layer_slot == emit[first].layer_slot;
-      const std::uint32_t vb = vm_offset[c];
-      if (vm_offset[c + 1] - vb != vn0) {
-        same_groups = false;
-        continue;
-      }
-      for (std::uint32_t j = 0; j < vn0 && same_groups; ++j) {
-        const EmittedMessage& a = vms[vb + j];
-        const EmittedMessage& b = vms[vb0 + j];
-        same_groups = a.group == b.group && a.ops == b.ops && a.sparse_ops == b.sparse_ops &&
-                      a.messages == b.messages;
-      }
+  emit_runs.clear();
+  run_groups.clear();
+  core_run_begin.assign(n_cores + 1, 0);
+  // dense(c): compartment c's messages are all dense; same(c, d): c has d's
+  // layer slot and its messages go to d's groups in d's order.
+  const auto dense = [&](std::uint32_t c) {
+    for (std::uint32_t j = vm_offset[c]; j < vm_offset[c + 1]; ++j) {
+      if (vms[j].group >= kDelayedGroup) return false;
     }
-    if (same_layer) core_layer_slot[k] = emit[first].layer_slot;
-    if (same_groups) {
-      core_group_begin[k] = static_cast<std::uint32_t>(core_groups.size());
-      core_group_count[k] = vn0;
-      for (std::uint32_t j = vb0; j < vb0 + vn0; ++j) {
-        core_groups.push_back({vms[j].group, vms[j].messages, vms[j].ops, vms[j].sparse_ops});
+    return true;
+  };
+  const auto same = [&](std::uint32_t c, std::uint32_t d) {
+    if (emit[c].layer_slot != emit[d].layer_slot) return false;
+    const std::uint32_t n = vm_offset[c + 1] - vm_offset[c];
+    if (vm_offset[d + 1] - vm_offset[d] != n) return false;
+    for (std::uint32_t j = 0; j < n; ++j) {
+      if (vms[vm_offset[c] + j].group != vms[vm_offset[d] + j].group) return false;
+    }
+    return true;
+  };
+  for (std::size_t k = 0; k < n_cores; ++k) {
+    core_run_begin[k] = static_cast<std::uint32_t>(emit_runs.size());
+    std::uint32_t c = cores[k].comp_begin;
+    while (c < cores[k].comp_end) {
+      EmitRun run;
+      run.layer_slot = emit[c].layer_slot;
+      if (!dense(c)) {
+        run.end = c + 1;
+        run.groups_count = EmitRun::kPerMessage;
+      } else {
+        std::uint32_t end = c + 1;
+        while (end < cores[k].comp_end && dense(end) && same(end, c)) ++end;
+        run.end = end;
+        run.groups_begin = static_cast<std::uint32_t>(run_groups.size());
+        run.groups_count = vm_offset[c + 1] - vm_offset[c];
+        run.same_counts = true;
+        for (std::uint32_t d = c + 1; d < end && run.same_counts; ++d) {
+          for (std::uint32_t j = 0; j < run.groups_count; ++j) {
+            const EmittedMessage& a = vms[vm_offset[d] + j];
+            const EmittedMessage& b = vms[vm_offset[c] + j];
+            run.same_counts &=
+                a.messages == b.messages && a.ops == b.ops && a.sparse_ops == b.sparse_ops;
+          }
+        }
+        for (std::uint32_t j = vm_offset[c]; j < vm_offset[c + 1]; ++j) {
+          run_groups.push_back({vms[j].group, vms[j].messages, vms[j].ops, vms[j].sparse_ops});
+        }
       }
+      emit_runs.push_back(run);
+      c = run.end;
     }
   }
+  core_run_begin[n_cores] = static_cast<std::uint32_t>(emit_runs.size());
   group_pending.assign(groups.size(), engine_internal::GroupCounts{});
 }
 

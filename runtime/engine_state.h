@@ -103,9 +103,6 @@ constexpr std::uint32_t kDelayedGroup = 0xFFFFFFFEu;
 // A sparse list becomes a dense row when the row is at most this many
 // targets per synapse of the list.
 constexpr std::uint32_t kMaxRowWidthPerSynapse = 4;
-// Impl::core_layer_slot / core_group_count for a core without the property.
-constexpr std::uint32_t kMixedLayers = 0xFFFFFFFFu;
-constexpr std::uint32_t kNotUniform = 0xFFFFFFFFu;
 
 // What a spike delivers into one group, or through one sparse axon. A
 // compartment's output axons into the same group (its excitatory and
@@ -121,14 +118,32 @@ struct EmittedMessage {
   std::uint32_t sparse_ops = 0;    // of `ops`, those read from sparse-encoded lists
 };
 
-// Counts of messages into one delivery group: a uniform core's per-spike
-// counts (Impl::core_groups), or what has been filed for the next delivery
-// (Impl::group_pending).
+// Counts of the messages filed into one delivery group for the next
+// delivery (Impl::group_pending).
 struct GroupCounts {
-  std::uint32_t group = 0;
-  std::uint32_t messages = 0;  // output axons
+  std::uint64_t messages = 0;  // output axons
   std::uint64_t ops = 0;
   std::uint64_t sparse_ops = 0;
+};
+
+// Compartments [previous run's end, end) of one core: their layer slot and
+// their messages' groups, run_groups[groups_begin .. + groups_count), or
+// groups_count kPerMessage. same_counts: every compartment's j-th message
+// has the counts of run_groups[groups_begin + j] (so a run's are a product).
+struct EmitRun {
+  static constexpr std::uint32_t kPerMessage = 0xFFFFFFFFu;
+  std::uint32_t end = 0;  // global compartment
+  std::uint32_t layer_slot = 0;
+  std::uint32_t groups_begin = 0;
+  std::uint32_t groups_count = 0;
+  bool same_counts = false;
+};
+
+struct RunGroup {
+  std::uint32_t group = 0;
+  std::uint32_t messages = 0;  // the first compartment's message's counts
+  std::uint32_t ops = 0;
+  std::uint32_t sparse_ops = 0;
 };
 
 // One share of the cores (partition.h) that this process steps, by one
@@ -233,22 +248,21 @@ struct Engine::Impl {
   std::vector<std::uint32_t> vm_offset;  // per compartment +1: its emitted messages
   std::vector<EmittedMessage> vms;
   std::vector<std::uint32_t> bucket;
-  // Per core, what the emit phase can do per core instead of per spike
-  // (SummarizeCoreEmits): the layer slot every compartment shares
-  // (kMixedLayers if they differ), and, when every compartment emits into
-  // the same dense groups in the same order with the same counts, those
-  // groups and counts at core_groups[core_group_begin[k] .. +
-  // core_group_count[k]) (count kNotUniform otherwise).
+  // The emit phase's runs (SummarizeEmitRuns): each core's compartments cut
+  // into runs of consecutive compartments that share a layer slot and emit
+  // into the same dense groups in the same order (EmitRun,
+  // emit_runs[core_run_begin[k] .. core_run_begin[k + 1])). A
+  // compartment with a sparse or delayed message is a run of its own, filed
+  // message by message (EmitRun::kPerMessage).
   //
   // One share (threads and ranks 1) files each emitted dense message's row
   // straight into its group's bucket at the emit phase, and its counts into
   // the group's group_pending, which the next step's delivery adds to the
-  // target core's counters (so counters still change at delivery). A
-  // uniform core does that per core and group, not per message.
-  std::vector<std::uint32_t> core_layer_slot;
-  std::vector<std::uint32_t> core_group_begin;
-  std::vector<std::uint32_t> core_group_count;
-  std::vector<engine_internal::GroupCounts> core_groups;
+  // target core's counters (so counters still change at delivery). A run's
+  // spikes are filed group by group, the counts summed in registers.
+  std::vector<engine_internal::EmitRun> emit_runs;
+  std::vector<std::uint32_t> core_run_begin;                // per core + 1
+  std::vector<engine_internal::RunGroup> run_groups;        // a run's, in message order
   std::vector<engine_internal::GroupCounts> group_pending;  // per group
 
   // Ports.
@@ -346,7 +360,7 @@ struct Engine::Impl {
   void DropRemoteRows();
   void TrimToOwnCores();
   Status PlanShares();
-  void SummarizeCoreEmits();
+  void SummarizeEmitRuns();
 
   bool owns_core(std::uint32_t k) const { return k >= rank_core_begin && k < rank_core_end; }
 

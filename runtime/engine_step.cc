@@ -26,7 +26,9 @@ namespace {
 using engine_internal::CoreSlice;
 using engine_internal::DeliveryGroup;
 using engine_internal::EmitInfo;
+using engine_internal::EmitRun;
 using engine_internal::EmittedMessage;
+using engine_internal::GroupCounts;
 using engine_internal::Idx;
 using engine_internal::kDelayedGroup;
 using engine_internal::kNoGroup;
@@ -185,7 +187,7 @@ void FlushGroups(const DeliveryTables& t, const std::uint32_t* __restrict active
 // One share: sums the groups the last emit phase filed (their buckets hold
 // dense rows, their counts wait in pending), and clears them.
 void FlushFiled(const DeliveryTables& t, const std::uint32_t* __restrict filed, std::size_t n_filed,
-                engine_internal::GroupCounts* __restrict pending, std::uint32_t* __restrict q,
+                GroupCounts* __restrict pending, std::uint32_t* __restrict q,
                 CoreCounters* __restrict counters) {
   std::uint32_t* __restrict count = t.group_count;
   for (std::size_t i = 0; i < n_filed; ++i) {
@@ -195,11 +197,11 @@ void FlushFiled(const DeliveryTables& t, const std::uint32_t* __restrict filed, 
     count[g] = 0;
     t.touched[grp.core] = 1;
     CoreCounters& cc = counters[grp.core];
-    engine_internal::GroupCounts& pg = pending[g];
+    GroupCounts& pg = pending[g];
     cc.value[Idx(Counter::kSynapticOps)] += pg.ops;
     cc.value[Idx(Counter::kSynapticOpsSparse)] += pg.sparse_ops;
     cc.value[Idx(Counter::kMessagesIn)] += pg.messages;
-    pg = engine_internal::GroupCounts{};
+    pg = GroupCounts{};
     t.block_add(t.dense_weight, t.bucket + t.bucket_begin[g], c, grp.len, q + grp.base);
   }
 }
@@ -398,7 +400,7 @@ void Engine::Impl::StepShare(std::uint32_t local) {
   std::uint32_t* const bucket_at = bucket.data();
   const std::uint32_t* const bucket_first = bucket_begin.data();
   std::uint32_t* const filed = w.active.data();
-  engine_internal::GroupCounts* const pending = group_pending.data();
+  GroupCounts* const pending = group_pending.data();
   std::uint32_t* const last_spike = last_spike_step.data();
   std::uint64_t* const layer_count = w.layer_counts.data();
   std::fill(w.out_size[next].begin(), w.out_size[next].end(), 0);
@@ -433,9 +435,70 @@ void Engine::Impl::StepShare(std::uint32_t local) {
       active +=
           UpdateRun(run.end - b, p.params, p.has_bias, qq + b, uu + b, vv + b, rr + b, fired + b);
     }
+    // The spikes, run by run of the core's emit runs: per run, the layer
+    // count, and with one share the filing of their dense messages group by
+    // group (spike x's j-th message into slot filled + x of group j's
+    // bucket, its counts summed in registers).
     const std::size_t first_spike = n_spikes;
-    n_spikes += CompactSpikes(fired, core.comp_begin, core.comp_end, sp + n_spikes);
-    const auto core_spikes = static_cast<std::uint32_t>(n_spikes - first_spike);
+    std::uint32_t run_from = core.comp_begin;
+    for (std::uint32_t r = core_run_begin[k]; r < core_run_begin[k + 1]; ++r) {
+      const EmitRun& run = emit_runs[r];
+      const std::uint32_t* const run_sp = sp + n_spikes;
+      const auto m =
+          static_cast<std::uint32_t>(CompactSpikes(fired, run_from, run.end, sp + n_spikes));
+      run_from = run.end;
+      if (m == 0) continue;
+      n_spikes += m;
+      layer_count[run.layer_slot] += m;
+      if (!one_share) continue;
+      if (run.groups_count != EmitRun::kPerMessage) {
+        const engine_internal::RunGroup* const run_g = run_groups.data() + run.groups_begin;
+        for (std::uint32_t j = 0; j < run.groups_count; ++j) {
+          const std::uint32_t g = run_g[j].group;
+          std::uint32_t* __restrict dst = bucket_at + bucket_first[g] + group_filled[g];
+          std::uint64_t msgs = std::uint64_t{run_g[j].messages} * m;
+          std::uint64_t ops = std::uint64_t{run_g[j].ops} * m;
+          std::uint64_t sparse_ops = std::uint64_t{run_g[j].sparse_ops} * m;
+          if (run.same_counts) {
+            for (std::uint32_t x = 0; x < m; ++x) dst[x] = vm_all[vm_first[run_sp[x]] + j].row;
+          } else {
+            msgs = ops = sparse_ops = 0;
+            for (std::uint32_t x = 0; x < m; ++x) {
+              const EmittedMessage& vm = vm_all[vm_first[run_sp[x]] + j];
+              dst[x] = vm.row;
+              msgs += vm.messages;
+              ops += vm.ops;
+              sparse_ops += vm.sparse_ops;
+            }
+          }
+          if (group_filled[g] == 0) filed[n_filed++] = g;
+          group_filled[g] += m;
+          GroupCounts& pg = pending[g];
+          pg.messages += msgs;
+          pg.ops += ops;
+          pg.sparse_ops += sparse_ops;
+        }
+        continue;
+      }
+      for (std::uint32_t x = 0; x < m; ++x) {
+        const std::uint32_t c = run_sp[x];
+        for (std::uint32_t j = vm_first[c]; j < vm_first[c + 1]; ++j) {
+          const EmittedMessage& vm = vm_all[j];
+          const std::uint32_t g = vm.group;
+          if (g >= kDelayedGroup) {
+            out[n_out++] = j;
+            continue;
+          }
+          const std::uint32_t f = group_filled[g]++;
+          if (f == 0) filed[n_filed++] = g;
+          bucket_at[bucket_first[g] + f] = vm.row;
+          GroupCounts& pg = pending[g];
+          pg.messages += vm.messages;
+          pg.ops += vm.ops;
+          pg.sparse_ops += vm.sparse_ops;
+        }
+      }
+    }
     // Per spike: its step, its message count and its route counts (summed as
     // one vector in a register).
     RouteSums route_sums{};
@@ -445,59 +508,11 @@ void Engine::Impl::StepShare(std::uint32_t local) {
       last_spike[c] = s;
       const EmitInfo& info = emits[c - emit_first];
       messages += info.out_count;
-      RouteSums r;
-      std::memcpy(&r, &info.route, sizeof(r));
-      route_sums += r;
+      RouteSums rs;
+      std::memcpy(&rs, &info.route, sizeof(rs));
+      route_sums += rs;
     }
-    const std::uint32_t slot = core_layer_slot[k];
-    if (slot != engine_internal::kMixedLayers) {
-      layer_count[slot] += core_spikes;
-    } else {
-      for (std::size_t i = first_spike; i < n_spikes; ++i) {
-        layer_count[emits[sp[i] - emit_first].layer_slot] += 1;
-      }
-    }
-    if (one_share) {
-      const std::uint32_t n_groups = core_group_count[k];
-      if (n_groups != engine_internal::kNotUniform) {
-        // Every compartment emits into the same groups: spike i's j-th
-        // message goes to slot count + i of group j's bucket.
-        const engine_internal::GroupCounts* const core_g = core_groups.data() + core_group_begin[k];
-        for (std::uint32_t j = 0; j < n_groups && core_spikes != 0; ++j) {
-          const engine_internal::GroupCounts& per_spike = core_g[j];
-          const std::uint32_t g = per_spike.group;
-          std::uint32_t* __restrict dst = bucket_at + bucket_first[g] + group_filled[g];
-          for (std::uint32_t i = 0; i < core_spikes; ++i) {
-            dst[i] = vm_all[vm_first[sp[first_spike + i]] + j].row;
-          }
-          if (group_filled[g] == 0) filed[n_filed++] = g;
-          group_filled[g] += core_spikes;
-          engine_internal::GroupCounts& pg = pending[g];
-          pg.messages += per_spike.messages * core_spikes;
-          pg.ops += per_spike.ops * core_spikes;
-          pg.sparse_ops += per_spike.sparse_ops * core_spikes;
-        }
-      } else {
-        for (std::size_t i = first_spike; i < n_spikes; ++i) {
-          const std::uint32_t c = sp[i];
-          for (std::uint32_t j = vm_first[c]; j < vm_first[c + 1]; ++j) {
-            const EmittedMessage& vm = vm_all[j];
-            const std::uint32_t g = vm.group;
-            if (g >= kDelayedGroup) {
-              out[n_out++] = j;
-              continue;
-            }
-            const std::uint32_t f = group_filled[g]++;
-            if (f == 0) filed[n_filed++] = g;
-            bucket_at[bucket_first[g] + f] = vm.row;
-            engine_internal::GroupCounts& pg = pending[g];
-            pg.messages += vm.messages;
-            pg.ops += vm.ops;
-            pg.sparse_ops += vm.sparse_ops;
-          }
-        }
-      }
-    } else {
+    if (!one_share) {
       for (std::size_t i = first_spike; i < n_spikes; ++i) {
         const std::uint32_t c = sp[i];
         for (std::uint32_t j = vm_first[c]; j < vm_first[c + 1]; ++j) {
