@@ -348,6 +348,72 @@ TEST(NirDelayTest, PerSourceDelaysBetweenHiddenLayers) {
   EXPECT_EQ(IntegerSteps(program, model, events), expected);
 }
 
+// The same per-source delays spread over cores and stepped by 1, 2 and 3
+// threads: the delayed layer's core sits in another share than its sources
+// (its ring is filled by another thread's messages), and every thread count
+// must give the one-thread spikes step by step and the same counters. The
+// one-thread run must also give the hand-worked spikes of the test above.
+TEST(NirDelayTest, DelayedCoresOnThreadsGiveTheSingleThreadRun) {
+  const int T = 10;
+  const std::string path = testing::TestTempDir() + "/delay_threads.nir";
+  {
+    NirFile f(path);
+    f.Io("/node", "input", "Input", 2);
+    f.Affine("/node", "fc1", {1.5f, 0.0f, 0.0f, 1.5f}, {0.0f, 0.0f});
+    If(f, "if1", 2);
+    Delay(f, "d", {1, 4});
+    f.Affine("/node", "fc2", {1.5f, 1.5f}, {0.0f});
+    If(f, "if2", 1);
+    f.Io("/node", "output", "Output", 1);
+    f.Edges("/node", {{"input", "fc1"},
+                      {"fc1", "if1"},
+                      {"if1", "d"},
+                      {"d", "fc2"},
+                      {"fc2", "if2"},
+                      {"if2", "output"}});
+  }
+  ASSERT_OK_AND_ASSIGN(const ir::SanModel model, formats::ReadNirModel(path, Options(T)));
+  const ir::Program program = Compile(model, T, compiler::Placement::kSpread);
+  ASSERT_GE(program.cores.size(), 3u);
+  ASSERT_EQ(EmulatorSteps(program, Events(2, T, {{{1, 0}, {2, 1}}})), (Steps{{2, 6}}));
+  struct Trace {
+    std::vector<std::vector<std::uint32_t>> spikes;
+    std::vector<runtime::CoreCounters> counters;
+  };
+  const auto run = [&](std::uint32_t threads) {
+    runtime::EngineOptions options;
+    options.threads = threads;
+    auto engine = runtime::Engine::Create(program, options);
+    EXPECT_TRUE(engine.ok()) << engine.status().ToString();
+    Trace t;
+    if (!engine.ok()) return t;
+    std::uint64_t x = 11;
+    for (int s = 1; s <= 60; ++s) {
+      for (std::uint32_t i = 0; i < engine->num_inputs(); ++i) {
+        x = x * 6364136223846793005ull + 1442695040888963407ull;
+        if ((x >> 62) == 0) EXPECT_TRUE(engine->SendInput(i).ok());
+      }
+      engine->Step();
+      const auto last = engine->last_step_spikes();
+      t.spikes.emplace_back(last.begin(), last.end());
+    }
+    t.counters.assign(engine->counters().begin(), engine->counters().end());
+    return t;
+  };
+  const Trace one = run(1);
+  std::size_t spikes = 0;
+  for (const auto& s : one.spikes) spikes += s.size();
+  ASSERT_GT(spikes, 60u);  // the random input keeps every layer busy
+  for (std::uint32_t threads : {2u, 3u}) {
+    const Trace many = run(threads);
+    ASSERT_EQ(many.spikes, one.spikes) << threads << " threads";
+    ASSERT_EQ(many.counters.size(), one.counters.size());
+    for (std::size_t k = 0; k < one.counters.size(); ++k) {
+      EXPECT_EQ(many.counters[k].value, one.counters[k].value) << threads << " threads, core " << k;
+    }
+  }
+}
+
 // Input(1) -> fc [0.625] -> Delay 2 -> IF with a recurrent Linear [0.75].
 // Inputs at steps 1, 2, 4 arrive at 3, 4, 6:
 //   t3: v = 0.625; t4: 1.25 (spike); t5: 0 + 0.75 (its own spike of t4)
