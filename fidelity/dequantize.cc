@@ -176,10 +176,11 @@ struct QuantizedReferenceExecutor::State {
     std::vector<double> exact_u, exact_v;
     std::vector<std::uint8_t> spikes;
     std::vector<std::int64_t> q;
-    // Synaptic delays (QuantizedLayer::delays, outputs x inputs; empty
-    // without): the layer's last `slots` input vectors, row t mod slots for
-    // step t.
+    // Synaptic delays (QuantizedLayer::delays; empty without), source-major
+    // (inputs x outputs, as weights), the distinct values among them, and
+    // the layer's last `slots` input vectors, row t mod slots for step t.
     std::vector<std::uint8_t> delays, bias_delays, history;
+    std::vector<int> delay_values;
     int slots = 0;
   };
   std::vector<Layer> layers;
@@ -226,10 +227,21 @@ StatusOr<QuantizedReferenceExecutor> QuantizedReferenceExecutor::Create(
       l.params.push_back(*params);
     }
     if (!q.delays.empty()) {
-      l.delays = q.delays;
+      l.delays.resize(q.delays.size());
+      for (int n = 0; n < l.outputs; ++n) {
+        for (int i = 0; i < l.inputs; ++i) {
+          l.delays[static_cast<std::size_t>(i) * l.outputs + n] =
+              q.delays[static_cast<std::size_t>(n) * l.inputs + i];
+        }
+      }
       l.bias_delays = q.bias_delays;
       int largest = 0;
-      for (std::uint8_t d : q.delays) largest = std::max<int>(largest, d);
+      for (std::uint8_t d : q.delays) {
+        largest = std::max<int>(largest, d);
+        if (std::find(l.delay_values.begin(), l.delay_values.end(), d) == l.delay_values.end()) {
+          l.delay_values.push_back(d);
+        }
+      }
       for (std::uint8_t d : q.bias_delays) largest = std::max<int>(largest, d);
       l.slots = largest + 1;
       l.history.assign(static_cast<std::size_t>(l.slots) * l.inputs, 0);
@@ -309,18 +321,27 @@ Status QuantizedReferenceExecutor::Run(std::span<const std::uint8_t> input_spike
                        &l.spiking, &l.q);
       } else {
         // A synapse with delay d carries the input of step t - d (nothing
-        // before step 1); a delayed bias starts at step 1 + d.
+        // before step 1); a delayed bias starts at step 1 + d. Per delay
+        // value, the rows of the sources that spiked d steps ago, each entry
+        // added where its synapse has that delay (exact integer sums, so the
+        // order is free).
         std::copy_n(previous, l.inputs,
                     l.history.begin() + static_cast<std::ptrdiff_t>(t % l.slots) * l.inputs);
         for (int n = 0; n < l.outputs; ++n) {
-          std::int64_t sum = t >= l.bias_delays[static_cast<std::size_t>(n)] ? l.bias[n] : 0;
-          const std::uint8_t* d = l.delays.data() + static_cast<std::size_t>(n) * l.inputs;
+          l.q[n] = t >= l.bias_delays[static_cast<std::size_t>(n)] ? l.bias[n] : 0;
+        }
+        for (const int d : l.delay_values) {
+          if (t < d) continue;
+          const std::uint8_t* then =
+              l.history.data() + static_cast<std::size_t>((t - d) % l.slots) * l.inputs;
           for (int i = 0; i < l.inputs; ++i) {
-            if (t < d[i]) continue;
-            const std::size_t at = static_cast<std::size_t>((t - d[i]) % l.slots) * l.inputs + i;
-            if (l.history[at] != 0) sum += l.weights[static_cast<std::size_t>(i) * l.outputs + n];
+            if (then[i] == 0) continue;
+            const std::size_t row = static_cast<std::size_t>(i) * l.outputs;
+            const std::int32_t* w = l.weights.data() + row;
+            const std::uint8_t* delay = l.delays.data() + row;
+            std::int64_t* q_out = l.q.data();
+            for (int n = 0; n < l.outputs; ++n) q_out[n] += delay[n] == d ? w[n] : 0;
           }
-          l.q[n] = sum;
         }
       }
       // l.spikes still holds this layer's spikes of the previous step.
