@@ -81,7 +81,15 @@
 //   a step's messages into one group are summed in one pass over q. A
 //   compartment's lists into one group (the compiler's excitatory and
 //   inhibitory halves) are pre-summed into one row. Since q is summed modulo
-//   2^32, none of this changes a result or a counter.
+//   2^32, none of this changes a result or a counter. On one thread (and one
+//   rank) the emit phase files each spike's dense messages straight into its
+//   groups' buckets, run by run of compartments that share their groups, and
+//   their counters wait per group until the delivery of the next step adds
+//   them (counters change at delivery, as with several threads).
+// - With nengo-loihi arithmetic a group's rows are summed in 16-bit lanes
+//   and added to q once per block: its update wraps (q << 6) to 22 bits,
+//   which depends on q modulo 2^16 alone, so q is exact where it is read
+//   (Lava's int32 arithmetic reads all of q and keeps the 32-bit sums).
 // - Synaptic delays (lnet schema 4, Core.synapse_delay): a core with delays
 //   keeps a ring of (largest delay + 1) dendritic accumulators per
 //   compartment; a synapse with delay d delivered in step s's phase (1) adds
