@@ -254,7 +254,7 @@ struct Router {
         continue;
       }
       const int layer = s.population - kFirstLayerPopulation;
-      const QuantizedLayer& q = net.layers[layer];
+      const ir::QuantizedLayer& q = net.layers[layer];
       slice->role = lnet::SliceRole::Neuron;
       slice->layer = static_cast<std::uint32_t>(layer);
       slice->first_neuron = static_cast<std::uint32_t>(s.first);
@@ -338,7 +338,7 @@ struct Router {
 // weights <= vth_mant (both in integer weight units, q = w * 2^6, vth =
 // vth_mant * 2^6, and a spike needs v > vth).
 Status CheckRecurrentLayersSettle(const Network& net) {
-  for (const QuantizedLayer& q : net.layers) {
+  for (const ir::QuantizedLayer& q : net.layers) {
     if (q.recurrent_weights.empty()) continue;
     const int n = q.report.outputs;
     for (int target = 0; target < n; ++target) {
@@ -589,7 +589,7 @@ StatusOr<CompileResult> Compile(const ir::SanModel& model, const CompileOptions&
     port->output = static_cast<std::uint32_t>(j);
     port->core = router.where[out_pop][j].core;
     port->compartment = router.where[out_pop][j].compartment;
-    const QuantizedLayer& last = net.layers.back();
+    const ir::QuantizedLayer& last = net.layers.back();
     if (last.readout) {
       // v is in q units: a weight w_int adds w_int * 2^6 (weight_exp 0).
       port->readout_scale = last.neuron_scale[static_cast<std::size_t>(j)] *
@@ -604,7 +604,7 @@ StatusOr<CompileResult> Compile(const ir::SanModel& model, const CompileOptions&
   FillConvReports(net, builds, model, &conv_layers);
   report.conv_layers = std::move(conv_layers);
   for (std::size_t k = 0; k < net.layers.size(); ++k) {
-    const QuantizedLayer& q = net.layers[k];
+    const ir::QuantizedLayer& q = net.layers[k];
     auto meta = std::make_unique<lnet::LayerQuantizationT>();
     meta->name = q.report.name;
     meta->inputs = static_cast<std::uint32_t>(q.report.inputs);
@@ -627,7 +627,7 @@ StatusOr<CompileResult> Compile(const ir::SanModel& model, const CompileOptions&
     meta->mean_abs_error = q.report.mean_abs_error;
     program.layers.push_back(std::move(meta));
 
-    LayerReport layer_report = q.report;
+    ir::LayerReport layer_report = q.report;
     for (const CoreBuild& b : builds) {
       for (const SliceOnCore& s : b.slices) {
         layer_report.cores += s.population == kFirstLayerPopulation + static_cast<int>(k);

@@ -40,13 +40,13 @@ ListEncoding EncodeList(std::int64_t entries, int span, SynapseEncodingChoice ch
 }
 
 int Network::SourceCount(int layer) const {
-  const QuantizedLayer& q = layers[layer];
+  const ir::QuantizedLayer& q = layers[layer];
   const int recurrent = q.recurrent_weights.empty() ? 0 : q.report.outputs;
   return (layer == 0 ? num_inputs : layers[layer - 1].report.outputs) + 1 + recurrent;
 }
 
 std::int32_t Network::Weight(int layer, int target, int source) const {
-  const QuantizedLayer& q = layers[layer];
+  const ir::QuantizedLayer& q = layers[layer];
   const int inputs = q.report.inputs;
   if (source < inputs) return q.weights[static_cast<std::size_t>(target) * inputs + source];
   if (source == inputs) return q.bias[target];
@@ -55,7 +55,7 @@ std::int32_t Network::Weight(int layer, int target, int source) const {
 }
 
 int Network::Delay(int layer, int target, int source) const {
-  const QuantizedLayer& q = layers[layer];
+  const ir::QuantizedLayer& q = layers[layer];
   if (q.delays.empty()) return 0;
   const int inputs = q.report.inputs;
   if (source < inputs) return q.delays[static_cast<std::size_t>(target) * inputs + source];
@@ -195,7 +195,7 @@ std::set<ProfileKey> Network::ProfilesOf(int population, int first, int count) c
     keys.insert({loihi::kDecayMax, loihi::kDecayMax, relay_vth_mant});
     return keys;
   }
-  const QuantizedLayer& q = layers[population - kFirstLayerPopulation];
+  const ir::QuantizedLayer& q = layers[population - kFirstLayerPopulation];
   for (int n = first; n < first + count; ++n) {
     keys.insert({q.report.decay_u, q.report.decay_v, q.neuron_vth_mant[n]});
   }
@@ -294,7 +294,7 @@ StatusOr<int> LargestFit(const CoreBuild& core, const Network& net, int populati
     }
     return lo;
   }
-  const QuantizedLayer& q = net.layers[layer];
+  const ir::QuantizedLayer& q = net.layers[layer];
   const int sources = net.SourceCount(layer);
   const int lists_per_source = net.sign == SignHandling::kMixed ? 1 : 2;
   struct ListState {

@@ -56,7 +56,7 @@ struct SliceCost {
 // a recurrent layer) layer k's own neurons.
 struct Network {
   int num_inputs = 0;
-  std::vector<QuantizedLayer> layers;
+  std::vector<ir::QuantizedLayer> layers;
   SignHandling sign = SignHandling::kSplit;
   SynapseEncodingChoice encoding = SynapseEncodingChoice::kAuto;
   int relay_weight = 120;

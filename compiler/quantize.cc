@@ -95,8 +95,8 @@ std::string_view PlacementName(Placement p) {
   return "unknown";
 }
 
-StatusOr<std::vector<QuantizedLayer>> Quantize(const ir::SanModel& model,
-                                               const CompileOptions& options) {
+StatusOr<std::vector<ir::QuantizedLayer>> Quantize(const ir::SanModel& model,
+                                                   const CompileOptions& options) {
   RETURN_IF_ERROR(model.Validate());
   // A layer's groups share its cores' threshold registers (the partitioner
   // splits cores so that no core holds more than the chip's 8).
@@ -109,12 +109,12 @@ StatusOr<std::vector<QuantizedLayer>> Quantize(const ir::SanModel& model,
   }
   const double w_max = MaxWeightMagnitude(options.sign_handling);
   const ValueQuantizer quantize_value(options);
-  std::vector<QuantizedLayer> out;
+  std::vector<ir::QuantizedLayer> out;
   for (std::size_t k = 0; k < model.layers.size(); ++k) {
     const ir::SanLayer& layer = model.layers[k];
     const ir::DenseLayer& dense = layer.dense;
-    QuantizedLayer q;
-    LayerReport& r = q.report;
+    ir::QuantizedLayer q;
+    ir::LayerReport& r = q.report;
     r.name = dense.name.empty() ? "layer" + std::to_string(k) : dense.name;
     r.inputs = dense.inputs;
     r.outputs = dense.outputs;

@@ -40,7 +40,7 @@ std::string FormatCompileReport(const CompileReport& r) {
          PadCell("vth_mant", 9) + PadCell("dU/dV", 10) + PadCell("d_c,d_v kept", 17) +
          PadCell("zeroed", 8) + PadCell("clipped", 8) + PadCell("max err", 10) +
          PadCell("mean err", 10) + "cores\n";
-  for (const LayerReport& l : r.layers) {
+  for (const ir::LayerReport& l : r.layers) {
     out += PadCell(l.name, 8) +
            PadCell(std::to_string(l.outputs) + "x" + std::to_string(l.inputs), 11) +
            PadCell(Format("%.4f", l.scale), 10) +
@@ -147,7 +147,7 @@ std::string CompileReportJson(const CompileReport& r) {
                  {"synapse_bits", lim.synapse_bits},
                  {"source", "spec/LOIHI.md (nengo-loihi limits)"}};
   j["layers"] = ordered_json::array();
-  for (const LayerReport& l : r.layers) {
+  for (const ir::LayerReport& l : r.layers) {
     j["layers"].push_back({{"name", l.name},
                            {"inputs", l.inputs},
                            {"outputs", l.outputs},

@@ -391,7 +391,9 @@ TEST(NirDelayTest, DelayedCoresOnThreadsGiveTheSingleThreadRun) {
     for (int s = 1; s <= 60; ++s) {
       for (std::uint32_t i = 0; i < engine->num_inputs(); ++i) {
         x = x * 6364136223846793005ull + 1442695040888963407ull;
-        if ((x >> 62) == 0) EXPECT_TRUE(engine->SendInput(i).ok());
+        if ((x >> 62) == 0) {
+          EXPECT_TRUE(engine->SendInput(i).ok());
+        }
       }
       engine->Step();
       const auto last = engine->last_step_spikes();

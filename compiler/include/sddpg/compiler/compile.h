@@ -29,9 +29,6 @@
 
 namespace sddpg::compiler {
 
-using ir::LayerReport;
-using ir::QuantizedLayer;
-
 enum class Scaling { kPerLayer, kPerNeuron };
 // kSplit: positive and negative weights on separate excitatory and inhibitory
 // axons (8-bit magnitudes, as the reference). kMixed: one signed axon per
@@ -139,7 +136,7 @@ struct ConvLayerReport {
 struct CompileReport {
   std::string source;  // "a.p + b.p (sddpg-pickle)"
   CompileOptions options;
-  std::vector<LayerReport> layers;
+  std::vector<ir::LayerReport> layers;
   std::vector<CoreReport> cores;
   int chips = 0;
   std::uint32_t epoch_length = 0;
@@ -161,8 +158,8 @@ std::string FormatCompileReport(const CompileReport& report);
 std::string CompileReportJson(const CompileReport& report);
 
 // The quantization pass alone (also used by tests and by dequantization).
-StatusOr<std::vector<QuantizedLayer>> Quantize(const ir::SanModel& model,
-                                               const CompileOptions& options);
+StatusOr<std::vector<ir::QuantizedLayer>> Quantize(const ir::SanModel& model,
+                                                   const CompileOptions& options);
 
 }  // namespace sddpg::compiler
 
