@@ -17,6 +17,7 @@
 #include "sddpg/fidelity/dequantize.h"
 #include "sddpg/fidelity/float_reference.h"
 #include "sddpg/fidelity/program_layers.h"
+#include "sddpg/runtime/batch_engine.h"
 #include "sddpg/runtime/distributed_words.h"
 #include "sddpg/runtime/engine.h"
 
@@ -55,6 +56,41 @@ class CountingChip {
   const std::vector<std::int32_t>& neuron_of_;
   std::vector<std::vector<int>>& counts_;
 };
+
+// The batched engine as the epoch plan's chip (EpochPlan::RunLanes),
+// counting every compartment's spikes in every lane into `counts`
+// (compartments x lanes, BatchEngine::AddLastStepSpikes).
+class BatchCountingChip {
+ public:
+  BatchCountingChip(runtime::BatchEngine& engine, std::vector<std::uint32_t>& counts)
+      : engine_(engine), counts_(counts) {}
+
+  Status SendInput(std::uint32_t lane, std::uint32_t input) {
+    return engine_.SendInput(lane, input);
+  }
+  Status SendToAxon(std::uint32_t lane, std::uint32_t chip, std::uint32_t core,
+                    std::uint32_t axon) {
+    return engine_.SendToAxon(lane, chip, core, axon);
+  }
+  void Step() {
+    engine_.Step();
+    engine_.AddLastStepSpikes(counts_);
+  }
+  std::span<const std::uint8_t> last_step_output_spikes(std::uint32_t lane) const {
+    return engine_.last_step_output_spikes(lane);
+  }
+  Status ResetCompartmentsAllLanes(std::uint32_t core, std::uint32_t first, std::uint32_t count) {
+    return engine_.ResetCompartmentsAllLanes(core, first, count);
+  }
+
+ private:
+  runtime::BatchEngine& engine_;
+  std::vector<std::uint32_t>& counts_;
+};
+
+// The message that tells Verify a batched run must be redone one inference
+// at a time (an inference did not end at rest, so the next one depends on it).
+constexpr std::string_view kNotAtRest = "verify lanes: inference ";
 
 Status CheckCompatible(const ir::Program& program, const ir::SanModel& checkpoint,
                        const ir::StatesTrace& states) {
@@ -153,37 +189,77 @@ struct InferenceCounts {
 };
 
 // What one thread needs to run inferences: an engine (with the chip that
-// counts per neuron) and the two float executors.
+// counts per neuron), with lanes > 1 a batched engine of that many lanes
+// too, and the two float executors.
 class InferenceRunner {
  public:
-  static StatusOr<std::unique_ptr<InferenceRunner>> Create(const ir::Program& program,
-                                                           const ir::SanModel& checkpoint,
-                                                           const ir::SanModel& dequantized) {
+  // `batch`: a BatchEngine of `lanes` lanes already created for the program
+  // (Prepare makes the first one to learn whether the program batches at
+  // all), or null for one inference at a time.
+  static StatusOr<std::unique_ptr<InferenceRunner>> Create(
+      const ir::Program& program, const ir::SanModel& checkpoint, const ir::SanModel& dequantized,
+      std::optional<runtime::BatchEngine> batch) {
     ASSIGN_OR_RETURN(runtime::Engine engine, runtime::Engine::Create(program));
     ASSIGN_OR_RETURN(FloatReferenceExecutor float_run, FloatReferenceExecutor::Create(checkpoint));
     ASSIGN_OR_RETURN(FloatReferenceExecutor dequantized_run,
                      FloatReferenceExecutor::Create(dequantized));
-    return std::unique_ptr<InferenceRunner>(new InferenceRunner(
-        program, checkpoint, std::move(engine), std::move(float_run), std::move(dequantized_run)));
+    return std::unique_ptr<InferenceRunner>(
+        new InferenceRunner(program, checkpoint, std::move(engine), std::move(batch),
+                            std::move(float_run), std::move(dequantized_run)));
   }
+
+  // Inferences run together (1 without a batched engine).
+  std::uint32_t lanes() const { return batch_ ? batch_->lanes() : 1; }
 
   Status Run(const x86_host::EpochPlan& plan, std::span<const std::uint8_t> spikes, int timesteps,
              InferenceCounts* out) {
     for (auto& layer : emulator_counts_) std::fill(layer.begin(), layer.end(), 0);
     RETURN_IF_ERROR(plan.Run(chip_, spikes, output_counts_, &work_));
-    RETURN_IF_ERROR(float_run_.Run(spikes, timesteps, &float_out_));
-    RETURN_IF_ERROR(dequantized_run_.Run(spikes, timesteps, &dequantized_out_));
     out->emulator = emulator_counts_;
-    out->floating = float_out_.neuron_spike_counts;
-    out->dequantized = dequantized_out_.neuron_spike_counts;
+    return RunFloats(spikes, timesteps, out);
+  }
+
+  // Inferences first..first+n-1 (n <= lanes(); `spikes` holds their n
+  // windows) in the lanes of the batched engine, each lane from the engine's
+  // rest state: what Run gives one after the other on one engine as long as
+  // every inference ends at rest, which is checked (Unimplemented, starting
+  // with kNotAtRest, when one that is not the run's last does not).
+  Status RunLanes(const x86_host::EpochPlan& plan, std::span<const std::uint8_t> spikes,
+                  std::uint32_t n, int timesteps, int first, int last_of_run,
+                  InferenceCounts* out) {
+    batch_->ResetState();
+    std::fill(lane_neuron_counts_.begin(), lane_neuron_counts_.end(), 0);
+    RETURN_IF_ERROR(plan.RunLanes(
+        *batch_chip_, n, spikes,
+        std::span<int>(lane_output_counts_.data(), std::size_t{n} * output_counts_.size()),
+        std::span<x86_host::HostWork>(lane_work_.data(), n)));
+    const std::size_t L = batch_->lanes();
+    const std::size_t per_inference = spikes.size() / n;
+    for (std::uint32_t b = 0; b < n; ++b) {
+      if (first + static_cast<int>(b) < last_of_run && !batch_->LaneAtRest(b)) {
+        return UnimplementedError(
+            Cat(kNotAtRest, first + b, " did not end at rest, so the next one depends on it"));
+      }
+      InferenceCounts& r = out[b];
+      r.emulator = emulator_counts_;  // zeros, shaped
+      for (std::size_t g = 0; g < layer_of_.size(); ++g) {
+        if (layer_of_[g] >= 0) {
+          r.emulator[static_cast<std::size_t>(layer_of_[g])]
+                    [static_cast<std::size_t>(neuron_of_[g])] +=
+              static_cast<int>(lane_neuron_counts_[g * L + b]);
+        }
+      }
+      RETURN_IF_ERROR(RunFloats(spikes.subspan(b * per_inference, per_inference), timesteps, &r));
+    }
     return OkStatus();
   }
 
  private:
   InferenceRunner(const ir::Program& program, const ir::SanModel& checkpoint,
-                  runtime::Engine engine, FloatReferenceExecutor float_run,
-                  FloatReferenceExecutor dequantized_run)
+                  runtime::Engine engine, std::optional<runtime::BatchEngine> batch,
+                  FloatReferenceExecutor float_run, FloatReferenceExecutor dequantized_run)
       : engine_(std::move(engine)),
+        batch_(std::move(batch)),
         float_run_(std::move(float_run)),
         dequantized_run_(std::move(dequantized_run)),
         output_counts_(checkpoint.num_outputs()) {
@@ -207,32 +283,66 @@ class InferenceRunner {
     for (std::size_t k = 0; k < checkpoint.layers.size(); ++k) {
       emulator_counts_[k].assign(checkpoint.layers[k].dense.outputs, 0);
     }
+    if (batch_) {
+      // The batched engine numbers compartments as the engine does (the
+      // same prepared plan), so layer_of_ / neuron_of_ serve both.
+      const std::size_t L = batch_->lanes();
+      lane_neuron_counts_.assign(std::size_t{batch_->num_compartments()} * L, 0);
+      lane_output_counts_.assign(output_counts_.size() * L, 0);
+      lane_work_.resize(L);
+      batch_chip_.emplace(*batch_, lane_neuron_counts_);
+    }
+  }
+
+  Status RunFloats(std::span<const std::uint8_t> spikes, int timesteps, InferenceCounts* out) {
+    RETURN_IF_ERROR(float_run_.Run(spikes, timesteps, &float_out_));
+    RETURN_IF_ERROR(dequantized_run_.Run(spikes, timesteps, &dequantized_out_));
+    out->floating = float_out_.neuron_spike_counts;
+    out->dequantized = dequantized_out_.neuron_spike_counts;
+    return OkStatus();
   }
 
   runtime::Engine engine_;
+  std::optional<runtime::BatchEngine> batch_;
   FloatReferenceExecutor float_run_, dequantized_run_;
   std::vector<std::int32_t> layer_of_, neuron_of_;
   std::vector<std::vector<int>> emulator_counts_;
   CountingChip chip_{engine_, layer_of_, neuron_of_, emulator_counts_};
   std::vector<int> output_counts_;
   x86_host::HostWork work_;
+  // The batched path's: per (compartment, lane) spikes of the group, its
+  // output counts and host work per lane.
+  std::vector<std::uint32_t> lane_neuron_counts_;
+  std::vector<int> lane_output_counts_;
+  std::vector<x86_host::HostWork> lane_work_;
+  std::optional<BatchCountingChip> batch_chip_;
   FloatInference float_out_, dequantized_out_;
 };
 
-// Runs inferences [first, end) of `spikes` on the runners' threads (the
-// caller's is the first); results[i] receives inference i. The first error
-// in inference order is returned.
+// Runs inferences [first, end) of `spikes` (a chunk: index 0 is inference
+// `chunk_first` of the run, whose last is `last_of_run`) on the runners'
+// threads (the caller's is the first), in groups of the runners' lanes;
+// results[i] receives inference i. The first error in inference order is
+// returned.
 Status RunInferences(const std::vector<std::unique_ptr<InferenceRunner>>& runners,
                      const x86_host::EpochPlan& plan, std::span<const std::uint8_t> spikes,
-                     std::size_t per_inference, int timesteps, int first, int end,
-                     std::vector<InferenceCounts>& results) {
-  std::vector<Status> status(static_cast<std::size_t>(std::max(0, end - first)));
-  std::atomic<int> next{first};
+                     std::size_t per_inference, int timesteps, int first, int end, int chunk_first,
+                     int last_of_run, std::vector<InferenceCounts>& results) {
+  const int lanes = static_cast<int>(runners[0]->lanes());
+  const int groups = std::max(0, (end - first + lanes - 1) / lanes);
+  std::vector<Status> status(static_cast<std::size_t>(groups));
+  std::atomic<int> next{0};
   auto work = [&](InferenceRunner& runner) {
-    for (int i = next.fetch_add(1); i < end; i = next.fetch_add(1)) {
-      status[static_cast<std::size_t>(i - first)] = runner.Run(
-          plan, spikes.subspan(static_cast<std::size_t>(i) * per_inference, per_inference),
-          timesteps, &results[static_cast<std::size_t>(i)]);
+    for (int g = next.fetch_add(1); g < groups; g = next.fetch_add(1)) {
+      const int i = first + g * lanes;
+      const int n = std::min(lanes, end - i);
+      const std::span<const std::uint8_t> group = spikes.subspan(
+          static_cast<std::size_t>(i) * per_inference, static_cast<std::size_t>(n) * per_inference);
+      InferenceCounts* out = &results[static_cast<std::size_t>(i)];
+      status[static_cast<std::size_t>(g)] =
+          lanes > 1 ? runner.RunLanes(plan, group, static_cast<std::uint32_t>(n), timesteps,
+                                      chunk_first + i, last_of_run, out)
+                    : runner.Run(plan, group, timesteps, out);
     }
   };
   std::vector<std::thread> threads;
@@ -287,8 +397,12 @@ struct Prepared {
   std::vector<std::unique_ptr<InferenceRunner>> runners;
 };
 
+// `batch`: the lanes asked for; the runners get fewer when there are fewer
+// inferences, and 1 (one inference at a time) with reset none or when the
+// batched engine refuses the program.
 Status Prepare(const ir::Program& program, const ir::SanModel& checkpoint,
-               const ir::StatesTrace& states, const VerifyOptions& options, Prepared* p) {
+               const ir::StatesTrace& states, const VerifyOptions& options, int batch,
+               Prepared* p) {
   RETURN_IF_ERROR(CheckCompatible(program, checkpoint, states));
   if (options.max_inferences < 0 || options.worst < 0) {
     return InvalidArgumentError("max_inferences and worst must be >= 0");
@@ -314,25 +428,47 @@ Status Prepare(const ir::Program& program, const ir::SanModel& checkpoint,
         "between inferences (staggered or epoch); with reset none each inference starts where "
         "the previous one ended");
   }
+  if (options.batch < 1 || options.batch > static_cast<int>(runtime::BatchEngine::kMaxLanes)) {
+    return InvalidArgumentError(
+        Cat("verify batch must be 1..", runtime::BatchEngine::kMaxLanes, ", got ", options.batch));
+  }
   ASSIGN_OR_RETURN(p->plan, x86_host::EpochPlan::FromProgram(program, options.reset));
-  // One runner per thread: its own engine, chip and float executors.
+  const int inferences = options.max_inferences > 0
+                             ? std::min(options.max_inferences, states.num_rows())
+                             : states.num_rows();
+  // Lanes only pay with inferences to fill them; reset none carries each
+  // inference's state into the next, so those run one after the other.
+  const auto lanes = static_cast<std::uint32_t>(std::min(batch, inferences));
+  const bool batched = lanes > 1 && options.reset != x86_host::ResetPolicy::kNone;
+  // One runner per thread: its own engine(s), chip and float executors.
   for (int t = 0; t < options.threads; ++t) {
-    ASSIGN_OR_RETURN(std::unique_ptr<InferenceRunner> runner,
-                     InferenceRunner::Create(program, checkpoint, p->dequantized));
+    std::optional<runtime::BatchEngine> engine;
+    if (batched) {
+      auto made = runtime::BatchEngine::Create(program, lanes);
+      // Unimplemented: a program the batched engine does not step (synaptic
+      // delays); the inferences then run one at a time.
+      if (!made.ok() && made.status().code() != StatusCode::kUnimplemented) return made.status();
+      if (made.ok()) engine.emplace(std::move(made).value());
+    }
+    ASSIGN_OR_RETURN(
+        std::unique_ptr<InferenceRunner> runner,
+        InferenceRunner::Create(program, checkpoint, p->dequantized, std::move(engine)));
     p->runners.push_back(std::move(runner));
   }
   return OkStatus();
 }
 
-}  // namespace
-
-StatusOr<VerifyReport> Verify(const ir::Program& program, const ir::SanModel& checkpoint,
-                              const ir::StatesTrace& states, const VerifyOptions& options) {
+// Verify with the emulator's inferences in groups of `batch` lanes (1: one
+// at a time). *not_at_rest: set when a batched run found an inference that
+// did not end at rest (on every rank alike), the report then being empty.
+StatusOr<VerifyReport> VerifyInBatches(const ir::Program& program, const ir::SanModel& checkpoint,
+                                       const ir::StatesTrace& states, const VerifyOptions& options,
+                                       int batch, bool* not_at_rest) {
   runtime::DistributedContext* const context = options.context.get();
   const int ranks = context != nullptr ? context->size() : 1;
   const int rank = context != nullptr ? context->rank() : 0;
   Prepared prepared;
-  Status ready = Prepare(program, checkpoint, states, options, &prepared);
+  Status ready = Prepare(program, checkpoint, states, options, batch, &prepared);
   if (ranks > 1) ready = runtime::AgreeOnStatus(*context, ready);
   RETURN_IF_ERROR(ready);
   const x86_host::EpochPlan& plan = *prepared.plan;
@@ -353,7 +489,8 @@ StatusOr<VerifyReport> Verify(const ir::Program& program, const ir::SanModel& ch
   // encoder stream, as serially; every rank draws them all), its inferences
   // run on the ranks (a block each) and their threads, and rank 0 sums their
   // counts in order.
-  const int chunk = 256 * ranks;
+  const int lanes = static_cast<int>(runners[0]->lanes());
+  const int chunk = std::max(256, lanes * options.threads) * ranks;
   std::vector<std::uint8_t> spikes(per_inference * static_cast<std::size_t>(chunk));
   std::vector<InferenceCounts> results(static_cast<std::size_t>(chunk));
   Accumulator emu_float(layers), emu_deq(layers), deq_float(layers);
@@ -375,7 +512,7 @@ StatusOr<VerifyReport> Verify(const ir::Program& program, const ir::SanModel& ch
                            std::span(spikes).subspan(i * per_inference, per_inference));
     }
     Status ran = RunInferences(runners, plan, spikes, per_inference, timesteps, block(rank, count),
-                               block(rank + 1, count), results);
+                               block(rank + 1, count), first, inferences - 1, results);
     if (ranks > 1) {
       runtime::WordWriter mine;
       PackCounts(ran, results, block(rank, count), block(rank + 1, count), mine);
@@ -387,6 +524,11 @@ StatusOr<VerifyReport> Verify(const ir::Program& program, const ir::SanModel& ch
                   .WithContext(Cat("MPI rank ", r));
       }
       ran = runtime::AgreeOnStatus(*context, ran);
+    }
+    if (!ran.ok() && lanes > 1 && ran.code() == StatusCode::kUnimplemented &&
+        ran.message().starts_with(kNotAtRest)) {
+      *not_at_rest = true;
+      return VerifyReport{};
     }
     RETURN_IF_ERROR(ran);
     if (rank != 0) continue;  // the counts are summed on rank 0 alone
@@ -437,6 +579,18 @@ StatusOr<VerifyReport> Verify(const ir::Program& program, const ir::SanModel& ch
                               Percent(options.min_emulator_agreement));
   }
   return report;
+}
+
+}  // namespace
+
+StatusOr<VerifyReport> Verify(const ir::Program& program, const ir::SanModel& checkpoint,
+                              const ir::StatesTrace& states, const VerifyOptions& options) {
+  bool not_at_rest = false;
+  auto report = VerifyInBatches(program, checkpoint, states, options, options.batch, &not_at_rest);
+  if (!not_at_rest) return report;
+  // Some inference leaves state for the next one: only the sequential run
+  // gives the one-at-a-time results.
+  return VerifyInBatches(program, checkpoint, states, options, 1, &not_at_rest);
 }
 
 std::string FormatVerifyReport(const VerifyReport& r) {

@@ -6,6 +6,8 @@
 // report loihi-emu writes as REPORT.json (runtime::SummarizeRun,
 // RunSummaryJson). With html=PATH it also writes the page `loihi-emu run
 // --html` writes (runtime::RenderHtmlReport over a RunTrace of the run).
+// With timing="functional" many samples run in the lanes of the batched
+// engine (runtime::BatchEngine, batch= lanes), results identical.
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -24,6 +26,7 @@
 #include "errors.h"
 #include "sddpg/base/file_util.h"
 #include "sddpg/loihi_model/energy_profile.h"
+#include "sddpg/runtime/batch_engine.h"
 #include "sddpg/runtime/controller.h"
 #include "sddpg/runtime/energy_report.h"
 #include "sddpg/runtime/engine.h"
@@ -93,6 +96,40 @@ struct TracedChip {
   }
 };
 
+// The same for the lanes of the batched engine (EpochPlan::RunLanes, which
+// reads each lane's output spikes exactly once per output-window step, in
+// order): lane b's rows go to trace[b] and its read-outs to readout[b].
+struct BatchTracedChip {
+  runtime::BatchEngine& engine;
+  std::span<std::uint8_t*> trace;
+  std::span<double*> readout;                 // empty without read-outs
+  std::span<const ReadoutProbe> probes = {};  // as TracedChip's
+  Status probe_status = {};
+
+  Status SendInput(std::uint32_t lane, std::uint32_t input) {
+    return engine.SendInput(lane, input);
+  }
+  Status SendToAxon(std::uint32_t lane, std::uint32_t chip, std::uint32_t core,
+                    std::uint32_t axon) {
+    return engine.SendToAxon(lane, chip, core, axon);
+  }
+  void Step() { engine.Step(); }
+  std::span<const std::uint8_t> last_step_output_spikes(std::uint32_t lane) {
+    const auto spikes = engine.last_step_output_spikes(lane);
+    std::memcpy(trace[lane], spikes.data(), spikes.size());
+    trace[lane] += spikes.size();
+    for (const ReadoutProbe& probe : probes) {
+      const auto state = engine.compartment_state(lane, probe.core, probe.compartment);
+      if (!state.ok() && probe_status.ok()) probe_status = state.status();
+      *readout[lane]++ = state.ok() ? state->v / probe.scale : 0.0;
+    }
+    return spikes;
+  }
+  Status ResetCompartmentsAllLanes(std::uint32_t core, std::uint32_t first, std::uint32_t count) {
+    return engine.ResetCompartmentsAllLanes(core, first, count);
+  }
+};
+
 struct RunResult {
   py::array_t<std::int32_t> counts;
   py::array_t<std::uint8_t> trace;
@@ -149,7 +186,11 @@ class Emulator {
   }
 
   RunResult Run(py::handle events, const std::optional<std::filesystem::path>& html,
-                int html_inferences, py::handle lengths_arg) {
+                int html_inferences, py::handle lengths_arg, int batch) {
+    if (batch < 1 || batch > static_cast<int>(runtime::BatchEngine::kMaxLanes)) {
+      ThrowValueError("batch = " + std::to_string(batch) + ": expected 1.." +
+                      std::to_string(runtime::BatchEngine::kMaxLanes) + " (1: one at a time)");
+    }
     const int inputs = static_cast<int>(program_.program->num_inputs);
     const int outputs = static_cast<int>(program_.program->num_outputs);
     const int program_timesteps = static_cast<int>(plan_->timesteps());
@@ -253,7 +294,17 @@ class Emulator {
     }
     x86_host::HostWork work;
     double chip_us = 0;
-    for (Py_ssize_t n = 0; n < samples; ++n) {
+    // Batched: functional timing (the timing model follows one engine), no
+    // page (RunTrace observes one engine), a reset that clears the chip
+    // between samples; otherwise, or when the batched engine refuses the
+    // program or a sample does not end at rest, one sample at a time.
+    const bool batched = batch > 1 && samples > 1 && !html &&
+                         timing_mode_ == runtime::TimingMode::kFunctional &&
+                         reset_ != x86_host::ResetPolicy::kNone &&
+                         RunLanes(plans, lengths, spikes, per_sample, timesteps,
+                                  static_cast<std::uint32_t>(std::min<Py_ssize_t>(batch, samples)),
+                                  counts_out, trace_out, readout_out, &work);
+    for (Py_ssize_t n = 0; !batched && n < samples; ++n) {
       Status status;
       {
         py::gil_scoped_release release;
@@ -317,7 +368,8 @@ class Emulator {
     totals.timing = timing_mode_;
     totals.reset_policy = std::string(x86_host::ResetPolicyName(reset_));
     totals.chip_us_total = chip_us;
-    totals.counters = engine_->counters();
+    totals.counters =
+        batched ? std::span<const runtime::CoreCounters>(batch_counters_) : engine_->counters();
     totals.profile = profile_;
     totals.board = board_;
     totals.host_model = host_;
@@ -348,6 +400,99 @@ class Emulator {
   }
 
  private:
+  // Runs every sample in the lanes of a BatchEngine of `lanes` lanes, the
+  // samples of each T together (lanes are independent once each sample ends
+  // at rest, so their order does not matter), filling the outputs, `work`
+  // and batch_counters_ (summed per core). False when the batched engine
+  // refuses the program (synaptic delays) or a sample other than the last
+  // did not end at rest (the next one would start from its state): the
+  // caller then runs the samples one at a time and overwrites everything.
+  bool RunLanes(const std::map<int, x86_host::EpochPlan>& plans, const std::vector<int>& lengths,
+                const std::uint8_t* spikes, std::size_t per_sample, int timesteps,
+                std::uint32_t lanes, std::int32_t* counts_out, std::uint8_t* trace_out,
+                double* readout_out, x86_host::HostWork* work) {
+    if (batch_refused_) return false;
+    if (!batch_engine_ || batch_engine_->lanes() != lanes) {
+      batch_engine_.reset();
+      auto made = runtime::BatchEngine::Create(*program_.program, lanes, runtime::EngineOptions{});
+      if (!made.ok()) {
+        if (made.status().code() != StatusCode::kUnimplemented) ThrowStatus(made.status());
+        batch_refused_ = true;
+        return false;
+      }
+      batch_engine_.emplace(std::move(made).value());
+    }
+    runtime::BatchEngine& engine = *batch_engine_;
+    const int inputs = static_cast<int>(program_.program->num_inputs);
+    const int outputs = static_cast<int>(program_.program->num_outputs);
+    const std::size_t samples = lengths.size();
+    std::vector<std::uint8_t> lane_spikes(std::size_t{lanes} * per_sample);
+    std::vector<int> lane_counts(std::size_t{lanes} * outputs);
+    std::vector<x86_host::HostWork> lane_work(lanes);
+    std::vector<std::uint8_t*> trace(lanes);
+    std::vector<double*> readout(probes_.empty() ? 0 : lanes);
+    std::vector<runtime::CoreCounters> lane_counters(engine.num_cores());
+    batch_counters_.assign(engine.num_cores(), runtime::CoreCounters{});
+    std::vector<std::size_t> group;
+    x86_host::HostWork total;  // into *work only when every group ran
+    for (const auto& [steps, plan] : plans) {
+      const std::size_t window = static_cast<std::size_t>(steps) * inputs;
+      std::size_t next = 0;  // the first sample not yet run with this T
+      while (true) {
+        group.clear();
+        for (; next < samples && group.size() < lanes; ++next) {
+          if (lengths[next] == steps) group.push_back(next);
+        }
+        if (group.empty()) break;
+        const auto n = static_cast<std::uint32_t>(group.size());
+        for (std::uint32_t b = 0; b < n; ++b) {
+          const std::size_t sample = group[b];
+          std::copy_n(spikes + sample * per_sample, window, lane_spikes.data() + b * window);
+          const std::size_t rows = sample * static_cast<std::size_t>(timesteps) * outputs;
+          trace[b] = trace_out + rows;
+          if (!readout.empty()) readout[b] = readout_out + rows;
+          lane_work[b] = {};
+        }
+        BatchTracedChip chip{engine, trace, readout, probes_};
+        Status status;
+        bool at_rest = true;
+        {
+          py::gil_scoped_release release;
+          engine.ResetState();
+          status =
+              plan.RunLanes(chip, n, std::span<const std::uint8_t>(lane_spikes.data(), n * window),
+                            std::span<int>(lane_counts.data(), std::size_t{n} * outputs),
+                            std::span<x86_host::HostWork>(lane_work.data(), n));
+          if (status.ok()) status = chip.probe_status;
+          for (std::uint32_t b = 0; status.ok() && b < n; ++b) {
+            at_rest = at_rest && (group[b] + 1 == samples || engine.LaneAtRest(b));
+          }
+        }
+        if (!status.ok()) {
+          ThrowStatus(status.WithContext("events samples " + std::to_string(group.front()) + ".." +
+                                         std::to_string(group.back())));
+        }
+        if (!at_rest) return false;
+        for (std::uint32_t b = 0; b < n; ++b) {
+          for (int j = 0; j < outputs; ++j) {
+            counts_out[group[b] * outputs + j] = lane_counts[std::size_t{b} * outputs + j];
+          }
+          total += lane_work[b];
+          engine.LaneCounters(b, lane_counters);
+          for (std::size_t k = 0; k < lane_counters.size(); ++k) {
+            batch_counters_[k] += lane_counters[k];
+          }
+        }
+        if (PyErr_CheckSignals() != 0) throw py::error_already_set();
+      }
+    }
+    for (std::size_t k = 0; k < lane_counters.size(); ++k) {
+      batch_counters_[k].core_id = lane_counters[k].core_id;
+    }
+    *work += total;
+    return true;
+  }
+
   // Each sample's T: `lengths` (None: every sample the array's T), a 1-D
   // integer array of `samples` values in 1..timesteps.
   static std::vector<int> SampleLengths(py::handle lengths, Py_ssize_t samples, int timesteps) {
@@ -417,7 +562,10 @@ class Emulator {
   std::uint32_t output_steps_ = 0;
   std::vector<ReadoutProbe> probes_;  // one per output for read-out programs, else empty
   std::vector<int> counts_;
-  std::vector<runtime::CoreCounters> counters_before_;                 // per core, for html=
+  std::vector<runtime::CoreCounters> counters_before_;  // per core, for html=
+  std::optional<runtime::BatchEngine> batch_engine_;    // made by the first batched run
+  bool batch_refused_ = false;                          // the program does not batch
+  std::vector<runtime::CoreCounters> batch_counters_;   // the last batched run's, per core
   x86_host::RateDecoder wheel_decoder_{x86_host::DecoderConfig{}, 0};  // for html=
   bool running_ = false;
 };
@@ -484,7 +632,8 @@ Raises ValueError for an unknown option or a program without a schedule.
            py::arg("energy_profile") = "davies2018", py::arg("threads") = 1,
            py::arg("reset") = "staggered", py::arg("board") = "kapoho_bay")
       .def("run", &Emulator::Run, py::arg("events"), py::arg("html") = py::none(),
-           py::arg("html_inferences") = 100, py::arg("lengths") = py::none(), R"doc(
+           py::arg("html_inferences") = 100, py::arg("lengths") = py::none(), py::arg("batch") = 64,
+           R"doc(
 Runs one inference per sample and returns a RunResult (counts, trace, report).
 
 events: integer (or bool) numpy array (samples, T, inputs) of explicit input
@@ -508,6 +657,13 @@ lengths: optional 1-D integer array (samples,): sample n runs lengths[n] steps
   (1..T; events[n, lengths[n]:] is ignored), the ragged streams of an EVENTS.csv
   whose samples differ in T. Each sample runs its own steps plus the pipeline
   drain; between samples the `reset` policy clears the chip as for every run.
+batch: with timing="functional", samples run together in this many lanes of the
+  batched engine (1..4096, default 64 as `loihi-emu run --batch`; 1: one at a
+  time): counts, trace, read-outs and report identical, several times faster on
+  many samples. timing="cycle" (the timing model follows one engine), html= (the
+  page records one engine step by step), reset="none" (each sample starts from
+  the state the previous one left) and programs with synaptic delays run one
+  sample at a time; so does the whole call when a sample does not end at rest.
 
 Each call starts from the chip as loaded (compartments, counters, timing), so
 two calls on the same events give the same result. The GIL is released while a

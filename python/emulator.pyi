@@ -26,6 +26,7 @@ class Emulator:
         html: PathLike | None = None,
         html_inferences: int = 100,
         lengths: npt.ArrayLike | None = None,
+        batch: int = 64,
     ) -> RunResult: ...
     @property
     def program(self) -> Program: ...

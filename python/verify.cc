@@ -41,7 +41,10 @@ py::object Verify(const ProgramHandle& program, py::handle checkpoint, py::handl
                   std::uint64_t seed, bool full_precision_rates, const std::string& reset,
                   int limit, int worst, double max_action_error, double min_identical,
                   double min_emulator_agreement, const std::optional<std::string>& format,
-                  std::optional<double> nir_dt) {
+                  std::optional<double> nir_dt, int batch) {
+  if (batch < 1 || batch > 4096) {
+    ThrowValueError("batch = " + std::to_string(batch) + ": expected 1..4096 (1: one at a time)");
+  }
   if (limit < 0) ThrowValueError("limit: must be >= 0 (0: every state)");
   if (worst < 0) ThrowValueError("worst: must be >= 0");
   if (!(min_identical >= 0 && min_identical <= 1)) ThrowValueError("min_identical: not in [0, 1]");
@@ -63,6 +66,7 @@ py::object Verify(const ProgramHandle& program, py::handle checkpoint, py::handl
   options.reset = ValueOrThrow(x86_host::ParseResetPolicy(reset));
   options.max_inferences = limit;
   options.worst = worst;
+  options.batch = batch;
   options.max_mean_action_error = max_action_error;
   options.min_identical_outputs = min_identical;
   options.min_emulator_agreement = min_emulator_agreement;
@@ -82,7 +86,7 @@ void RegisterVerify(py::module_& m) {
         py::arg("reset") = "staggered", py::arg("limit") = 0, py::arg("worst") = 5,
         py::arg("max_action_error") = 0.03, py::arg("min_identical") = 0.75,
         py::arg("min_emulator_agreement") = 0.995, py::arg("format") = py::none(),
-        py::arg("nir_dt") = py::none(), R"doc(
+        py::arg("nir_dt") = py::none(), py::arg("batch") = 64, R"doc(
 The fidelity report of `sddpgc verify`: the program on the emulator, its own
 integers dequantized, and the float checkpoint, on identical Poisson input spikes
 drawn from `states`; returned as the dict `sddpgc verify --json` prints (per-layer
@@ -107,6 +111,10 @@ min_emulator_agreement: fail when the emulator equals its dequantized integers o
   fewer inferences than this fraction (--min-emulator-agreement).
 format: override checkpoint content detection ("sddpg", "torch" or "nir").
 nir_dt: seconds per step for a NIR checkpoint (--nir-dt); None: its metadata dt, else 1e-4.
+batch: the emulator runs this many inferences together in the lanes of the
+  batched engine (1..4096, default 64 as `sddpgc verify --batch`; 1: one at a
+  time); the report is identical. reset="none" and programs with synaptic delays
+  run one at a time.
 The GIL is released while it runs (one call; not interruptible midway).
 )doc");
 }

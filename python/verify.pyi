@@ -13,4 +13,5 @@ def verify(
     min_emulator_agreement: float = 0.995,
     format: str | None = None,
     nir_dt: float | None = None,
+    batch: int = 64,
 ) -> dict[str, Any]: ...

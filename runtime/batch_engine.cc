@@ -749,6 +749,18 @@ std::span<const std::uint64_t> BatchEngine::layer_spike_counts(std::uint32_t lan
   for (std::size_t l = 0; l < n; ++l) view[l] = s.layer_counts[l * s.P + lane];
   return std::span<const std::uint64_t>(view, n);
 }
+void BatchEngine::AddLastStepSpikes(std::span<std::uint32_t> counts) const {
+  const State& s = *state_;
+  const std::size_t L = s.lanes;
+  if (counts.size() < std::size_t{s.total_comp} * L) return;
+  // A core skipped as quiet keeps the flags of its last update, which had
+  // no active compartment and so no spike.
+  for (std::size_t c = 0; c < s.total_comp; ++c) {
+    const std::uint32_t* f = s.flags.data() + c * s.P;
+    std::uint32_t* out = counts.data() + c * L;
+    for (std::size_t b = 0; b < L; ++b) out[b] += f[b] & kSpiked;
+  }
+}
 void BatchEngine::ClearOutputCounts() {
   std::fill(state_->output_counts.begin(), state_->output_counts.end(), 0);
 }

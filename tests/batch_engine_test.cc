@@ -85,6 +85,11 @@ void ExpectIdentical(Shape shape, std::uint32_t lanes, EngineOptions options, in
   for (std::uint32_t b = 0; b < lanes; ++b) rng[b] = 1000 + 7919 * b;
 
   std::uint64_t total_spikes = 0;
+  // Per (compartment, lane) spike counts: the batch's AddLastStepSpikes
+  // against the single engines' last_step_spikes lists.
+  const std::size_t compartments = batch.num_compartments();
+  std::vector<std::uint32_t> batch_neuron_counts(compartments * lanes, 0);
+  std::vector<std::uint32_t> single_neuron_counts(compartments * lanes, 0);
   for (int s = 1; s <= steps; ++s) {
     const int in_epoch = (s - 1) % 10 + 1;
     for (std::uint32_t b = 0; b < lanes; ++b) {
@@ -113,7 +118,11 @@ void ExpectIdentical(Shape shape, std::uint32_t lanes, EngineOptions options, in
                 std::vector<std::uint8_t>(want.begin(), want.end()))
           << "lane " << b << " step " << s;
       total_spikes += singles[b].last_step_spikes().size();
+      for (const std::uint32_t g : singles[b].last_step_spikes()) {
+        ++single_neuron_counts[g * lanes + b];
+      }
     }
+    batch.AddLastStepSpikes(batch_neuron_counts);
     if (in_epoch == 10) {
       for (std::uint32_t b = 0; b < lanes; ++b) {
         if (b % 2 == 0) {
@@ -129,6 +138,7 @@ void ExpectIdentical(Shape shape, std::uint32_t lanes, EngineOptions options, in
     }
   }
   EXPECT_GT(total_spikes, 100u * lanes) << "the scenario should make the network busy";
+  EXPECT_EQ(batch_neuron_counts, single_neuron_counts) << "per-compartment spike counts";
 
   std::vector<CoreCounters> lane_counters(batch.num_cores());
   for (std::uint32_t b = 0; b < lanes; ++b) {

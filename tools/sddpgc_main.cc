@@ -325,6 +325,13 @@ int main(int argc, char** argv) {
                    "writes the same report; --events runs on rank 0 alone")
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
+  verify
+      ->add_option("--batch", verify_args.options.batch,
+                   "With --states: inferences each thread's emulator steps together in the "
+                   "lanes of the batched engine (identical report; 1: one at a time). --reset "
+                   "none, programs with synaptic delays and --events run one at a time")
+      ->check(CLI::Range(1, 4096))
+      ->capture_default_str();
   verify->add_option("--worst", verify_args.options.worst, "Worst inferences to list")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();

@@ -42,6 +42,13 @@ struct VerifyOptions {
   // order, so the report is identical for every value. More than 1 needs a
   // reset policy that clears the state between inferences (not kNone).
   int threads = 1;
+  // Inferences each thread's emulator runs together in the lanes of the
+  // batched engine (runtime::BatchEngine), 1..4096; 1: one at a time. The
+  // report is identical for every value. Reset none, and a program the
+  // batched engine refuses (synaptic delays), run one at a time; so does the
+  // whole run, again from the start, when an inference does not end at rest
+  // (the next one would depend on it).
+  int batch = 64;
   // Ranks (null: this process alone). With more than one, every rank calls
   // Verify with the same arguments; each runs a contiguous block of every
   // chunk of inferences (on `threads` threads), rank 0 gathers the counts

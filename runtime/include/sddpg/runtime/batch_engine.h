@@ -69,6 +69,12 @@ class BatchEngine {
   std::span<const std::uint64_t> output_spike_counts(std::uint32_t lane) const;
   std::span<const std::uint8_t> last_step_output_spikes(std::uint32_t lane) const;
   std::span<const std::uint64_t> layer_spike_counts(std::uint32_t lane) const;
+  // Adds 1 to counts[c * lanes() + b] for every compartment c (the global
+  // index Engine::Address numbers) that spiked at the last step in lane b:
+  // `counts` holds num_compartments() x lanes() values. Per-neuron spike
+  // counts (sddpgc verify compares every neuron), which the engine itself
+  // keeps per layer only; lane b's are what Engine::last_step_spikes lists.
+  void AddLastStepSpikes(std::span<std::uint32_t> counts) const;
   void ClearOutputCounts();  // all lanes
   void ClearLayerCounts();   // all lanes
 

@@ -1,0 +1,95 @@
+"""Many samples in the lanes of the batched engine (batch=, issue 18): the
+results of Emulator.run and verify must be those of one sample at a time,
+and of the CLIs run one at a time (--batch 1)."""
+import json
+
+import numpy as np
+import pytest
+
+from conftest import random_spikes, read_actions_csv, read_json, robot_like_states, run, write_spikes_csv, \
+    write_states_csv
+from test_nir_events import CHIP_V, FIVE_STEPS, SCALE, _lif_li_graph
+
+
+def _same_result(a, b):
+    assert np.array_equal(a.counts, b.counts)
+    assert np.array_equal(a.trace, b.trace)
+    assert a.report == b.report
+    if a.readout is None:
+        assert b.readout is None and b.readout_trace is None
+    else:
+        assert np.array_equal(a.readout, b.readout)
+        assert np.array_equal(a.readout_trace, b.readout_trace)
+
+
+def test_batched_run_equals_one_at_a_time_and_loihi_emu(sl, loihi_emu, actor, tmp_path):
+    # 150 samples: two full groups of 64 and a partial one; 7 lanes: many groups.
+    events = random_spikes(np.random.default_rng(41), 150, 5, 24, rate=0.3)
+    emulator = sl.Emulator(actor, timing="functional")
+    one = emulator.run(events, batch=1)
+    assert one.counts.sum() > 0
+    for batch in (64, 7, 4096):
+        _same_result(emulator.run(events, batch=batch), one)
+    # The CLI one inference at a time: the same counts and report.
+    path, spikes = tmp_path / "actor.lnet", tmp_path / "spikes.csv"
+    actor.save(path)
+    write_spikes_csv(spikes, events)
+    out, report = tmp_path / "actions.csv", tmp_path / "report.json"
+    run([loihi_emu, "run", path, "--spikes", spikes, "--timing", "functional", "--batch", "1",
+         "--out", out, "--report", report, "-q"])
+    _, rows = read_actions_csv(out)
+    assert np.array_equal(one.counts, [[int(r["count0"]), int(r["count1"])] for r in rows])
+    ours = dict(emulator.run(events).report)
+    cli = read_json(report)
+    assert ours.pop("program") == actor.name and cli.pop("program") == str(path)
+    assert ours == cli
+
+
+def test_ragged_read_out_samples_in_lanes(sl, tmp_path):
+    # The LIF -> LI graph whose read-out voltages tests/nir_readout_test.cc
+    # works out by hand, among random samples of random lengths.
+    program = sl.compile(_lif_li_graph(tmp_path / "li.nir"), timesteps=5)
+    rng = np.random.default_rng(42)
+    events = random_spikes(rng, 90, 5, 2, rate=0.5)
+    lengths = rng.integers(1, 6, size=90)
+    events[17], lengths[17] = FIVE_STEPS, 5
+    events[60], lengths[60] = FIVE_STEPS, 3
+    emulator = sl.Emulator(program, timing="functional")
+    batched = emulator.run(events, lengths=lengths, batch=16)
+    assert np.array_equal(batched.readout_trace[17], CHIP_V / SCALE)
+    assert np.array_equal(batched.readout_trace[60, :3], CHIP_V[:3] / SCALE)
+    assert not batched.readout_trace[60, 3:].any()
+    _same_result(batched, emulator.run(events, lengths=lengths, batch=1))
+
+
+def test_paths_that_run_one_at_a_time_give_the_same_results(sl, actor, tmp_path):
+    events = random_spikes(np.random.default_rng(43), 20, 5, 24, rate=0.3)
+    # Cycle timing and reset none are not batched: batch= changes nothing.
+    for timing, reset in (("cycle", "staggered"), ("functional", "none")):
+        emulator = sl.Emulator(actor, timing=timing, reset=reset)
+        _same_result(emulator.run(events), emulator.run(events, batch=1))
+    # html= records the run one sample at a time; its report is the batched one's.
+    emulator = sl.Emulator(actor, timing="functional")
+    paged = emulator.run(events, html=tmp_path / "run.html")
+    assert (tmp_path / "run.html").stat().st_size > 0
+    _same_result(paged, emulator.run(events))
+    for bad in (0, 4097):
+        with pytest.raises(ValueError, match="batch"):
+            emulator.run(events, batch=bad)
+
+
+def test_batched_verify_equals_one_at_a_time_and_sddpgc(sl, sddpgc, checkpoint, actor, tmp_path):
+    states = robot_like_states(np.random.default_rng(44), 140)
+    one = sl.verify(actor, checkpoint=checkpoint, states=states, seed=2, batch=1)
+    assert one["inferences"] == 140
+    for batch in (64, 9):
+        assert sl.verify(actor, checkpoint=checkpoint, states=states, seed=2, batch=batch) == one
+    path, csv = tmp_path / "actor.lnet", tmp_path / "states.csv"
+    actor.save(path)
+    write_states_csv(csv, states)
+    cli = run([sddpgc, "verify", path, "--checkpoint", *checkpoint, "--states", csv, "--json", "--seed", "2",
+               "--batch", "1"], expect_ok=False)
+    assert cli.returncode in (0, 2), cli.stderr
+    assert json.loads(cli.stdout) == one
+    with pytest.raises(ValueError, match="batch"):
+        sl.verify(actor, checkpoint=checkpoint, states=states, batch=0)
