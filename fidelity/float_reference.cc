@@ -2,10 +2,17 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <cstring>
 #include <span>
 #include <vector>
 
 #include "sddpg/loihi_model/chip.h"
+
+// The vector type crosses no ABI boundary (AddColumns takes pointers); GCC
+// notes the ABI of vector arguments would differ under other -m flags.
+#if defined(__GNUC__)
+#pragma GCC diagnostic ignored "-Wpsabi"
+#endif
 
 namespace sddpg::fidelity {
 
@@ -19,17 +26,71 @@ namespace {
 // step), so this costs a fraction of the dense product, and the order of the
 // float additions is defined here rather than by the matrix library's
 // blocking (which differs between SIMD targets), so x86 and arm64 agree.
+//
+// GCC vector types, multi-versioned on x86-64 (AVX-512, AVX2, baseline
+// SSE2), rather than Eigen's packets, which are fixed at compile time (SSE2
+// in the default build, which has no -march): each element's sum is the
+// same sequence of float additions at every vector width, so every clone
+// gives the same bits. Each block of 16 rows is summed in a register over
+// all spiking sources. It is most of `sddpgc verify`'s time.
+typedef float Float16 __attribute__((vector_size(64)));
+
+#if defined(__x86_64__) && defined(__GNUC__)
+__attribute__((target_clones("avx512f", "avx2", "default")))
+#endif
+void AddColumns(const float* __restrict weights, std::size_t rows, const int* spiking,
+                std::size_t count, float* __restrict sum) {
+  constexpr std::size_t kWidth = sizeof(Float16) / sizeof(float);
+  auto load = [&](std::size_t k, std::size_t r) {
+    Float16 w;
+    std::memcpy(&w, weights + static_cast<std::size_t>(spiking[k]) * rows + r, sizeof(w));
+    return w;
+  };
+  std::size_t r = 0;
+  // Four blocks at a time: four independent chains of additions hide the
+  // latency of each.
+  for (; r + 4 * kWidth <= rows; r += 4 * kWidth) {
+    Float16 a0 = {}, a1 = {}, a2 = {}, a3 = {};
+    for (std::size_t k = 0; k < count; ++k) {
+      a0 += load(k, r);
+      a1 += load(k, r + kWidth);
+      a2 += load(k, r + 2 * kWidth);
+      a3 += load(k, r + 3 * kWidth);
+    }
+    std::memcpy(sum + r, &a0, sizeof(a0));
+    std::memcpy(sum + r + kWidth, &a1, sizeof(a1));
+    std::memcpy(sum + r + 2 * kWidth, &a2, sizeof(a2));
+    std::memcpy(sum + r + 3 * kWidth, &a3, sizeof(a3));
+  }
+  for (; r + kWidth <= rows; r += kWidth) {
+    Float16 acc = {};
+    for (std::size_t k = 0; k < count; ++k) acc += load(k, r);
+    std::memcpy(sum + r, &acc, sizeof(acc));
+  }
+  for (; r < rows; ++r) {
+    float acc = 0.0f;
+    for (std::size_t k = 0; k < count; ++k) {
+      acc += weights[static_cast<std::size_t>(spiking[k]) * rows + r];
+    }
+    sum[r] = acc;
+  }
+}
+
 void SumSpikingColumns(const Eigen::MatrixXf& weights, std::span<const int> spiking,
                        Eigen::VectorXf* sum) {
-  sum->setZero();
-  for (const int source : spiking) *sum += weights.col(source);
+  AddColumns(weights.data(), static_cast<std::size_t>(weights.rows()), spiking.data(),
+             spiking.size(), sum->data());
 }
 
 // The indices of the non-zero entries of a 0/1 vector, in increasing order.
+// Without a branch: a third of the neurons spike, at random, which a branch
+// predictor cannot follow.
 std::span<const int> Spiking(const Eigen::VectorXf& spikes, std::vector<int>* indices) {
   std::size_t n = 0;
+  int* out = indices->data();
   for (Eigen::Index i = 0; i < spikes.size(); ++i) {
-    if (spikes[i] != 0.0f) (*indices)[n++] = static_cast<int>(i);
+    out[n] = static_cast<int>(i);
+    n += spikes[i] != 0.0f ? 1 : 0;
   }
   return {indices->data(), n};
 }

@@ -222,8 +222,8 @@ class InferenceRunner {
   // Inferences first..first+n-1 (n <= lanes(); `spikes` holds their n
   // windows) in the lanes of the batched engine, each lane from the engine's
   // rest state: what Run gives one after the other on one engine as long as
-  // every inference ends at rest, which is checked (Unimplemented, starting
-  // with kNotAtRest, when one that is not the run's last does not).
+  // every inference ends at rest, which is checked (Unimplemented, naming
+  // kNotAtRest, when one that is not the run's last does not).
   Status RunLanes(const x86_host::EpochPlan& plan, std::span<const std::uint8_t> spikes,
                   std::uint32_t n, int timesteps, int first, int last_of_run,
                   InferenceCounts* out) {
@@ -526,7 +526,7 @@ StatusOr<VerifyReport> VerifyInBatches(const ir::Program& program, const ir::San
       ran = runtime::AgreeOnStatus(*context, ran);
     }
     if (!ran.ok() && lanes > 1 && ran.code() == StatusCode::kUnimplemented &&
-        ran.message().starts_with(kNotAtRest)) {
+        ran.message().find(kNotAtRest) != std::string::npos) {
       *not_at_rest = true;
       return VerifyReport{};
     }

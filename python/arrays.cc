@@ -1,6 +1,7 @@
 #include "arrays.h"
 
 #include "errors.h"
+#include "sddpg/formats/traces.h"
 
 namespace sddpg::python {
 
@@ -133,6 +134,28 @@ void BufferView::RequireKind(bool allow_integers, bool allow_floats, const char*
 void BufferView::RequireShape(int ndim, const std::string& expected) const {
   if (view_.ndim == ndim) return;
   ThrowValueError(std::string(what_) + ": expected shape " + expected + ", got " + ShapeString());
+}
+
+ir::StatesTrace StatesFromArray(pybind11::handle states, int inputs) {
+  const BufferView view(states, "states");
+  view.RequireKind(false, true, "float32 or float64 input probabilities");
+  const std::string expected = "(inferences, inputs = " + std::to_string(inputs) + ")";
+  view.RequireShape(2, expected);
+  if (view.shape(1) != inputs) {
+    ThrowValueError("states: expected shape " + expected + ", got " + view.ShapeString());
+  }
+  ir::StatesTrace trace;
+  trace.num_inputs = inputs;
+  trace.probabilities.resize(static_cast<std::size_t>(view.shape(0)) * inputs);
+  std::size_t k = 0;
+  for (Py_ssize_t n = 0; n < view.shape(0); ++n) {
+    for (int i = 0; i < inputs; ++i) {
+      trace.probabilities[k++] = static_cast<float>(view.ReadDouble(view.At(n, i)));
+    }
+  }
+  // The checks ReadStatesCsv applies (each value in [0, 1], finite).
+  ThrowIfError(formats::ValidateStatesTrace(trace).WithContext("states"));
+  return trace;
 }
 
 }  // namespace sddpg::python

@@ -12,6 +12,8 @@
 
 #include <pybind11/pybind11.h>
 
+#include "sddpg/ir/traces.h"
+
 namespace sddpg::python {
 
 enum class ElementKind { kBool, kSigned, kUnsigned, kFloat };
@@ -60,6 +62,11 @@ class BufferView {
   ElementKind kind_ = ElementKind::kFloat;
   const char* what_;
 };
+
+// A float (inferences, inputs) array of input probabilities as a states
+// trace, checked as ReadStatesCsv checks a STATES.csv (each value in [0, 1]):
+// ValueError naming `states` otherwise, TypeError for a non-float dtype.
+ir::StatesTrace StatesFromArray(pybind11::handle states, int inputs);
 
 }  // namespace sddpg::python
 

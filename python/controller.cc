@@ -3,22 +3,49 @@
 // converts float64 into a buffer made at construction), releases the GIL
 // for the inference, and allocates nothing on the C++ side; the result
 // tuple is its only Python allocation.
+//
+// sddpg_loihi.run_states: many states at once, as `loihi-emu run --states`
+// runs them (runtime::RunTraceBatched in the lanes of the batched engine,
+// else RunTraceSequential on one Controller).
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include <pybind11/numpy.h>
 #include <pybind11/stl.h>
 
 #include "arrays.h"
 #include "bindings.h"
 #include "errors.h"
+#include "sddpg/runtime/batch_engine.h"
 #include "sddpg/runtime/controller.h"
 #include "sddpg/runtime/report.h"
+#include "sddpg/runtime/trace_run.h"
 
 namespace py = pybind11;
 
 namespace sddpg::python {
 namespace {
+
+// The configuration `loihi-emu run --states` builds from the same options.
+runtime::ControllerConfig MakeConfig(std::uint64_t seed, const std::string& timing,
+                                     const std::string& energy_profile, const std::string& reset,
+                                     double action_noise, bool full_precision_rates) {
+  if (!(action_noise >= 0.0 && action_noise <= 1.0)) {
+    ThrowValueError("action_noise: " + std::to_string(action_noise) + " is not in [0, 1]");
+  }
+  runtime::ControllerConfig config;
+  config.seed = seed;
+  config.noise_seed = seed ^ 0x5eed5eed5eedull;
+  config.rates = full_precision_rates ? x86_host::RateQuantization::kFullPrecision
+                                      : x86_host::RateQuantization::kHundredths;
+  config.reset = ValueOrThrow(x86_host::ParseResetPolicy(reset));
+  config.energy_profile = std::string(EnergyProfileOption(energy_profile)->name);
+  config.decoder.action_noise = action_noise;
+  config.timing = ValueOrThrow(runtime::ParseTimingMode(timing));
+  return config;
+}
 
 class Controller {
  public:
@@ -26,19 +53,8 @@ class Controller {
              const std::string& energy_profile, const std::string& reset, double action_noise,
              bool full_precision_rates)
       : program_(program) {
-    if (!(action_noise >= 0.0 && action_noise <= 1.0)) {
-      ThrowValueError("action_noise: " + std::to_string(action_noise) + " is not in [0, 1]");
-    }
-    // The configuration `loihi-emu run --states` builds from the same options.
-    runtime::ControllerConfig config;
-    config.seed = seed;
-    config.noise_seed = seed ^ 0x5eed5eed5eedull;
-    config.rates = full_precision_rates ? x86_host::RateQuantization::kFullPrecision
-                                        : x86_host::RateQuantization::kHundredths;
-    config.reset = ValueOrThrow(x86_host::ParseResetPolicy(reset));
-    config.energy_profile = std::string(EnergyProfileOption(energy_profile)->name);
-    config.decoder.action_noise = action_noise;
-    config.timing = ValueOrThrow(runtime::ParseTimingMode(timing));
+    const runtime::ControllerConfig config =
+        MakeConfig(seed, timing, energy_profile, reset, action_noise, full_precision_rates);
     controller_.emplace(ValueOrThrow(runtime::Controller::Create(*program_.program, config)));
     recorder_.emplace(*program_.program, *controller_, config.timing);
     converted_.resize(controller_->num_inputs());
@@ -152,6 +168,83 @@ class Controller {
   bool busy_ = false;
 };
 
+// What run_states returns.
+struct StatesResult {
+  py::array_t<std::int32_t> counts;
+  py::array_t<double> actions;
+  py::object layer_spikes = py::none();
+  py::object report;
+  int lanes = 0;
+};
+
+StatesResult RunStates(const ProgramHandle& program, py::handle states, std::uint64_t seed,
+                       const std::string& timing, const std::string& energy_profile,
+                       const std::string& reset, double action_noise, bool full_precision_rates,
+                       int batch, bool trace_layers) {
+  if (batch < 1 || batch > static_cast<int>(runtime::BatchEngine::kMaxLanes)) {
+    ThrowValueError("batch = " + std::to_string(batch) + ": expected 1.." +
+                    std::to_string(runtime::BatchEngine::kMaxLanes) + " (1: one at a time)");
+  }
+  const ir::Program& p = *program.program;
+  const runtime::ControllerConfig config =
+      MakeConfig(seed, timing, energy_profile, reset, action_noise, full_precision_rates);
+  if (p.provenance != nullptr) {
+    for (const std::string& option : p.provenance->compiler_options) {
+      if (option == "inference_reset=host") {
+        ThrowValueError(program.name +
+                        ": compiled with inference reset host (its recurrent layers need the "
+                        "chip state reset between inferences), which run_states runs back to "
+                        "back; run it with Emulator.run");
+      }
+    }
+  }
+  // Made before the GIL is released: the Controller's own checks (two
+  // outputs, a schedule) are a ValueError here, as for Controller().
+  runtime::Controller controller = ValueOrThrow(runtime::Controller::Create(p, config));
+  const ir::StatesTrace trace = StatesFromArray(states, static_cast<int>(p.num_inputs));
+  const runtime::TraceInput input{trace.probabilities, {}, trace.num_rows()};
+  runtime::TraceRunOptions options;
+  options.batch = static_cast<std::uint32_t>(batch);
+  options.trace_layers = trace_layers;
+  options.program_path = program.name;
+  StatusOr<runtime::TraceRun> ran = InternalError("not run");
+  {
+    py::gil_scoped_release release;
+    auto batched = runtime::RunTraceBatched(p, config, input, options);
+    if (!batched.ok()) {
+      ran = batched.status();
+    } else if (batched->has_value()) {
+      ran = std::move(**batched);
+    } else {
+      runtime::RunRecorder recorder(p, controller, config.timing);
+      ran = runtime::RunTraceSequential(p, controller, recorder, input, options);
+    }
+  }
+  if (!ran.ok()) ThrowStatus(ran.status());
+  const auto n = static_cast<Py_ssize_t>(ran->actions.rows.size());
+  StatesResult result;
+  result.counts = py::array_t<std::int32_t>({n, Py_ssize_t{2}});
+  result.actions = py::array_t<double>({n, Py_ssize_t{2}});
+  const auto layers = static_cast<Py_ssize_t>(ran->actions.num_layers);
+  py::array_t<std::int64_t> layer_spikes;
+  if (trace_layers) layer_spikes = py::array_t<std::int64_t>({n, layers});
+  for (Py_ssize_t i = 0; i < n; ++i) {
+    const ir::ActionRow& row = ran->actions.rows[static_cast<std::size_t>(i)];
+    result.counts.mutable_at(i, 0) = static_cast<std::int32_t>(row.counts[0]);
+    result.counts.mutable_at(i, 1) = static_cast<std::int32_t>(row.counts[1]);
+    result.actions.mutable_at(i, 0) = row.left_mps;
+    result.actions.mutable_at(i, 1) = row.right_mps;
+    for (Py_ssize_t l = 0; trace_layers && l < layers; ++l) {
+      layer_spikes.mutable_at(i, l) =
+          static_cast<std::int64_t>(row.layer_spikes[static_cast<std::size_t>(l)]);
+    }
+  }
+  if (trace_layers) result.layer_spikes = std::move(layer_spikes);
+  result.report = JsonToPython(runtime::RunSummaryJson(ran->summary));
+  result.lanes = static_cast<int>(ran->lanes);
+  return result;
+}
+
 // act() is a plain METH_O method rather than a pybind11 function: the
 // pybind11 dispatcher allocates its argument vectors on every call, and a
 // robot loop calls act() at every control step.
@@ -226,6 +319,62 @@ The run report over every act since construction, as a dict with the figures of
               "T, input timesteps per inference.")
           .def_property_readonly(
               "program", [](const Controller& c) { return c.program(); }, "The Program it runs.");
+
+  py::class_<StatesResult>(m, "StatesResult", R"doc(
+What run_states returns.
+
+counts: numpy int32 (inferences, 2), the left and right output spike counts
+  (ACTIONS.csv's count0, count1).
+actions: numpy float64 (inferences, 2), the decoded wheel speeds left_mps,
+  right_mps in m/s.
+layer_spikes: with trace_layers=True, numpy int64 (inferences, layers), each
+  layer's spikes in each inference (`loihi-emu run --trace-layers`); else None.
+report: dict, the figures of `loihi-emu run --report REPORT.json` (see
+  RunResult.report); chip energy and time modelled, host figures calibrated.
+lanes: the lanes of the batched engine the run used; 0 when it ran one
+  inference at a time.
+)doc")
+      .def_readonly("counts", &StatesResult::counts)
+      .def_readonly("actions", &StatesResult::actions)
+      .def_readonly("layer_spikes", &StatesResult::layer_spikes)
+      .def_readonly("report", &StatesResult::report)
+      .def_readonly("lanes", &StatesResult::lanes)
+      .def("__repr__", [](const StatesResult& r) {
+        return "<sddpg_loihi.StatesResult counts " +
+               std::string(py::str(py::tuple(r.counts.attr("shape")))) + ", lanes " +
+               std::to_string(r.lanes) + ">";
+      });
+  m.def("run_states", &RunStates, py::arg("program"), py::arg("states"), py::kw_only(),
+        py::arg("seed") = 1, py::arg("timing") = "cycle", py::arg("energy_profile") = "davies2018",
+        py::arg("reset") = "staggered", py::arg("action_noise") = 0.0,
+        py::arg("full_precision_rates") = false, py::arg("batch") = 64,
+        py::arg("trace_layers") = false, R"doc(
+Many recorded states through the controller at once, as `loihi-emu run --states`
+runs a STATES.csv: one Poisson encoder (seed) draws the inferences in order, the
+emulated chip runs them, one decoder decodes them in order. Returns a
+StatesResult (counts, actions, layer_spikes, report) with the values and figures
+loihi-emu writes to ACTIONS.csv and REPORT.json for the same options; the same as
+a new Controller(program, seed, ...) calling act() on each row in turn.
+
+program: a Program with two outputs (the SDDPG actor).
+states: numpy float32 or float64 (inferences, num_inputs) input probabilities in
+  [0, 1], one inference per row (e.g. nav-eval --record-states).
+seed: Poisson encoder seed (--seed); the action-noise seed derives from it.
+timing: "cycle" (chip time modelled per inference) or "functional" (chip time 0).
+energy_profile: "davies2018" (default) or "sanafe", the per-event chip energies.
+reset: "staggered", "epoch" or "none" (see Emulator).
+action_noise: e in a = (1 - e) a + e N(0, 1) on the decoded actions (0: none).
+full_precision_rates: spike with probability p itself instead of the host's 1/100 rates.
+batch: with timing="functional", inferences stepped together in the lanes of the
+  batched engine (1..4096, default 64 as `loihi-emu run --batch`; 1: one at a
+  time); results identical. timing="cycle", reset="none" and programs with
+  synaptic delays run one at a time (lanes = 0), as when an inference does not
+  end at rest.
+trace_layers: also return each layer's spike count per inference.
+
+The GIL is released while it runs (one call; not interruptible midway).
+Raises ValueError for a wrong shape, a value outside [0, 1] or an unknown option.
+)doc");
   PyObject* act = PyDescr_NewMethod(reinterpret_cast<PyTypeObject*>(cls.ptr()), &act_method);
   if (act == nullptr) throw py::error_already_set();
   cls.attr("act") = py::reinterpret_steal<py::object>(act);

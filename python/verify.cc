@@ -8,34 +8,11 @@
 #include "errors.h"
 #include "sddpg/fidelity/verify.h"
 #include "sddpg/formats/nir.h"
-#include "sddpg/formats/traces.h"
 
 namespace py = pybind11;
 
 namespace sddpg::python {
 namespace {
-
-ir::StatesTrace StatesFromArray(py::handle states, int inputs) {
-  const BufferView view(states, "states");
-  view.RequireKind(false, true, "float32 or float64 input probabilities");
-  const std::string expected = "(inferences, inputs = " + std::to_string(inputs) + ")";
-  view.RequireShape(2, expected);
-  if (view.shape(1) != inputs) {
-    ThrowValueError("states: expected shape " + expected + ", got " + view.ShapeString());
-  }
-  ir::StatesTrace trace;
-  trace.num_inputs = inputs;
-  trace.probabilities.resize(static_cast<std::size_t>(view.shape(0)) * inputs);
-  std::size_t k = 0;
-  for (Py_ssize_t n = 0; n < view.shape(0); ++n) {
-    for (int i = 0; i < inputs; ++i) {
-      trace.probabilities[k++] = static_cast<float>(view.ReadDouble(view.At(n, i)));
-    }
-  }
-  // The checks ReadStatesCsv applies (each value in [0, 1], finite).
-  ThrowIfError(formats::ValidateStatesTrace(trace).WithContext("states"));
-  return trace;
-}
 
 py::object Verify(const ProgramHandle& program, py::handle checkpoint, py::handle states,
                   std::uint64_t seed, bool full_precision_rates, const std::string& reset,

@@ -5,6 +5,7 @@
     res = sl.Emulator(prog).run(events)           # events: (samples, T, inputs) 0/1 spikes
     res.counts, res.trace, res.report["energy_uj_per_inference"]
     left, right = sl.Controller(prog).act(state)  # state: (24,) float probabilities
+    sl.run_states(prog, states, timing="functional").actions  # states: (n, 24), batched
 
 The same C++ libraries as the sddpgc and loihi-emu command lines, with the same
 results and error messages: errors raise ValueError, FileNotFoundError,
@@ -18,8 +19,10 @@ from ._native import (
     Emulator,
     Program,
     RunResult,
+    StatesResult,
     __version__,
     compile,
+    run_states,
     verify,
 )
 
@@ -28,7 +31,9 @@ __all__ = [
     "Emulator",
     "Program",
     "RunResult",
+    "StatesResult",
     "__version__",
     "compile",
+    "run_states",
     "verify",
 ]

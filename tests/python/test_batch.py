@@ -93,3 +93,38 @@ def test_batched_verify_equals_one_at_a_time_and_sddpgc(sl, sddpgc, checkpoint, 
     assert json.loads(cli.stdout) == one
     with pytest.raises(ValueError, match="batch"):
         sl.verify(actor, checkpoint=checkpoint, states=states, batch=0)
+
+
+def test_run_states_equals_loihi_emu_and_act_in_turn(sl, loihi_emu, actor, tmp_path):
+    states = robot_like_states(np.random.default_rng(45), 130)
+    path, csv = tmp_path / "actor.lnet", tmp_path / "states.csv"
+    actor.save(path)
+    write_states_csv(csv, states)
+    for timing in ("functional", "cycle"):
+        out, report = tmp_path / f"{timing}.csv", tmp_path / f"{timing}.json"
+        run([loihi_emu, "run", path, "--states", csv, "--seed", "6", "--timing", timing, "--batch", "1",
+             "--trace-layers", "--out", out, "--report", report, "-q"])
+        header, rows = read_actions_csv(out)
+        layer_columns = [h for h in header if h.startswith("layer")]
+        result = sl.run_states(actor, states, seed=6, timing=timing, trace_layers=True)
+        assert result.lanes == (64 if timing == "functional" else 0)
+        assert np.array_equal(result.counts, [[int(r["count0"]), int(r["count1"])] for r in rows])
+        assert result.actions.tolist() == [[float(r["left_mps"]), float(r["right_mps"])] for r in rows]
+        assert result.layer_spikes.tolist() == [[int(r[c]) for c in layer_columns] for r in rows]
+        ours, cli = dict(result.report), read_json(report)
+        assert ours.pop("program") == actor.name and cli.pop("program") == str(path)
+        assert ours == cli
+    # A new Controller acting on each row in turn: the same actions and report.
+    batched = sl.run_states(actor, states, seed=6, timing="functional", batch=16)
+    assert batched.lanes == 16 and batched.layer_spikes is None
+    controller = sl.Controller(actor, seed=6, timing="functional")
+    assert batched.actions.tolist() == [list(controller.act(s)) for s in states]
+    assert batched.report == controller.report()
+    one = sl.run_states(actor, states, seed=6, timing="functional", batch=1)
+    assert one.lanes == 0
+    assert np.array_equal(one.counts, batched.counts) and np.array_equal(one.actions, batched.actions)
+    assert one.report == batched.report
+    with pytest.raises(ValueError, match="batch"):
+        sl.run_states(actor, states, batch=0)
+    with pytest.raises(ValueError, match="states"):
+        sl.run_states(actor, np.full((3, 24), 1.5))
