@@ -50,7 +50,7 @@ def test_every_public_name_has_a_stub_and_the_stubs_match(sl):
                 assert stub_args == _runtime_params(getattr(runtime, member.name)), f"{name}.{member.name}"
 
 
-@pytest.mark.parametrize("name", ["Emulator", "Controller", "compile", "verify"])
+@pytest.mark.parametrize("name", ["Emulator", "Controller", "compile", "verify", "run_states"])
 def test_help_explains_every_argument(sl, name):
     obj = getattr(sl, name)
     text = pydoc.render_doc(obj, renderer=pydoc.plaintext)
