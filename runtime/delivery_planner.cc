@@ -5,6 +5,7 @@
 // the rows by target range, merges a compartment's rows into one group, and
 // sizes every queue and bucket to its maximum so that Step never allocates.
 #include <algorithm>
+#include <bit>
 #include <cassert>
 #include <cstdint>
 #include <cstdlib>
@@ -21,9 +22,11 @@ namespace sddpg::runtime {
 
 using engine_internal::kDelayedGroup;
 using engine_internal::kMaxRowWidthPerSynapse;
+using engine_internal::kNarrowList;
 using engine_internal::kNoGroup;
 using engine_internal::kQUnitShift;
 using engine_internal::kRowPad;
+using engine_internal::kWideTargetLimit;
 using engine_internal::RouteTotals;
 
 Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engine_options) {
@@ -205,6 +208,7 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
   // (base, padded length) -> group index.
   std::map<std::pair<std::uint32_t, std::uint32_t>, std::uint32_t> group_index;
   std::vector<std::int16_t> units_scratch;
+  std::vector<std::uint32_t> staged;  // compact_sparse: the sparse lists, axon by axon
   std::vector<bool> seen_scratch;
   e.axon_core.reserve(total_axons + total_pop_axons);
   // This rank's cores' lists at most (the sparse ones are kept, below); a
@@ -213,9 +217,14 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
   for (std::uint32_t k = e.rank_core_begin; k < e.rank_core_end; ++k) {
     own_syn += program.cores[k]->synapses.size();
   }
-  e.weight.reserve(std::max<std::uint64_t>(
-      own_syn, e.rank_core_begin == 0 && e.rank_core_end == program.cores.size() ? total_syn : 0));
-  e.target.reserve(e.weight.capacity());
+  const std::uint64_t syn_cap = std::max<std::uint64_t>(
+      own_syn, e.rank_core_begin == 0 && e.rank_core_end == program.cores.size() ? total_syn : 0);
+  if (e.compact_sparse) {
+    staged.reserve(syn_cap);
+  } else {
+    e.weight.reserve(syn_cap);
+    e.target.reserve(syn_cap);
+  }
 
   for (std::size_t k = 0; k < program.cores.size(); ++k) {
     const lnet::CoreT& c = *program.cores[k];
@@ -356,7 +365,22 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
           }
         }
       }
-      if (!as_row) {
+      if (!as_row && e.compact_sparse && !delayed) {
+        // Staged here, laid out in delivery order once the messages are
+        // known (LayOutSparseLists); dense_row holds the staged offset.
+        e.axon_group.push_back(kNoGroup);
+        e.dense_row.push_back(static_cast<std::uint32_t>(staged.size()));
+        for (std::uint32_t j = first; j < end && e.owns_core(static_cast<std::uint32_t>(k)); ++j) {
+          const std::uint32_t local = list_base + synapses[j].compartment();
+          if (local > kWideTargetLimit) {
+            return InternalError(Cat("core ", c.id, " input axon ", a, ": target compartment ",
+                                     local, " does not fit a sparse list's 16-bit word"));
+          }
+          // (weight units, int16) << 16 | compartment, split by LayOutSparseLists.
+          const auto units = static_cast<std::uint16_t>(units_scratch[j - first]);
+          staged.push_back(std::uint32_t{units} << 16 | local);
+        }
+      } else if (!as_row) {
         e.axon_group.push_back(delayed ? kDelayedGroup : kNoGroup);
         e.dense_row.push_back(0);
         // Only this rank delivers into its cores: another rank's sparse
@@ -455,6 +479,7 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
     }
     e.vm_offset[c + 1] = static_cast<std::uint32_t>(e.vms.size());
   }
+  if (e.compact_sparse) RETURN_IF_ERROR(e.LayOutSparseLists(staged));
   // Bucket sizes: the emitted messages into each group.
   e.bucket_begin.assign(e.groups.size() + 1, 0);
   for (const EmittedMessage& vm : e.vms) {
@@ -465,7 +490,109 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
   for (std::size_t k = 0; k < e.cores.size(); ++k) e.counters[k].core_id = e.cores[k].id;
   e.SummarizeEmitRuns();
 
-  return PlanShares();
+  RETURN_IF_ERROR(PlanShares());
+  if (e.compact_sparse) e.PlanSparseInboxes();
+  return OkStatus();
+}
+
+Status Engine::Impl::LayOutSparseLists(std::vector<std::uint32_t>& staged) {
+  // Global axon indices still (TrimToOwnCores runs later). Order: the
+  // sparse messages by target core, each core's in message order (which is
+  // the emitting compartments' order); an axon that several messages reach
+  // is laid out once, where the first one needs it; then the lists only
+  // the host reaches.
+  sparse_target_bits.assign(cores.size(), 1);
+  for (std::size_t k = 0; k < cores.size(); ++k) {
+    const std::uint32_t n = cores[k].comp_end - cores[k].comp_begin;
+    sparse_target_bits[k] =
+        static_cast<std::uint8_t>(std::max(1, static_cast<int>(std::bit_width(n - (n > 0)))));
+  }
+  constexpr std::uint32_t kUnplaced = 0xFFFFFFFFu;
+  std::vector<std::uint32_t> placed(axon_group.size(), kUnplaced);
+  std::vector<std::uint16_t> laid;
+  laid.reserve(staged.size());
+  // A list starts on a new cache line when it would otherwise span one
+  // line more than it needs (a 32-word list: 1 line, not 2): that costs at
+  // most a line of padding per list and saves a line of memory traffic per
+  // message. Positions count from a 64-byte aligned base (below).
+  constexpr std::size_t kLine = 64 / sizeof(std::uint16_t);
+  auto place = [&](std::uint32_t a) {
+    if (placed[a] != kUnplaced) return placed[a];
+    const std::size_t len = axon_ops[a];
+    const std::uint32_t* const from = staged.data() + dense_row[a];
+    const int bits = sparse_target_bits[axon_core[a]];
+    const std::int32_t narrow_max = bits >= 15 ? 0 : (std::int32_t{1} << (15 - bits)) - 1;
+    bool narrow = bits < 15;
+    for (std::size_t i = 0; i < len && narrow; ++i) {
+      const std::int32_t units = static_cast<std::int16_t>(from[i] >> 16);
+      narrow = units >= -narrow_max - 1 && units <= narrow_max;
+    }
+    const std::size_t words = narrow ? len : 2 * len;
+    std::size_t at = laid.size();
+    if (!narrow) at += at % 2;  // wide pairs stay 4-byte aligned
+    const std::size_t lines_here = (at % kLine + words + kLine - 1) / kLine;
+    if (words != 0 && lines_here > (words + kLine - 1) / kLine)
+      at = (at + kLine - 1) / kLine * kLine;
+    laid.resize(at, 0);
+    for (std::size_t i = 0; i < len; ++i) {
+      const std::uint32_t local = from[i] & 0xFFFFu;
+      const std::uint32_t units = from[i] >> 16;  // the int16's bits
+      if (narrow) {
+        laid.push_back(static_cast<std::uint16_t>(units << bits | local));
+      } else {
+        laid.push_back(static_cast<std::uint16_t>(local));
+        laid.push_back(static_cast<std::uint16_t>(units));
+      }
+    }
+    placed[a] = static_cast<std::uint32_t>(at) | (narrow ? kNarrowList : 0);
+    return placed[a];
+  };
+  std::vector<std::uint32_t> core_begin(cores.size() + 1, 0);
+  for (const EmittedMessage& vm : vms) {
+    if (vm.group == kNoGroup && owns_core(vm.core)) core_begin[vm.core + 1] += 1;
+  }
+  for (std::size_t k = 0; k < cores.size(); ++k) core_begin[k + 1] += core_begin[k];
+  std::vector<std::uint32_t> by_core(core_begin.back());
+  for (std::size_t i = 0; i < vms.size(); ++i) {
+    const EmittedMessage& vm = vms[i];
+    if (vm.group == kNoGroup && owns_core(vm.core)) {
+      by_core[core_begin[vm.core]++] = static_cast<std::uint32_t>(i);
+    }
+  }
+  for (const std::uint32_t i : by_core) vms[i].row = place(vms[i].axon);
+  for (EmittedMessage& vm : vms) {
+    if (vm.group == kNoGroup && !owns_core(vm.core)) vm.row = 0;
+  }
+  for (std::size_t a = 0; a < axon_group.size(); ++a) {
+    if (axon_group[a] != kNoGroup) continue;
+    dense_row[a] = owns_core(axon_core[a]) ? place(static_cast<std::uint32_t>(a)) : 0;
+  }
+  std::vector<std::uint32_t>().swap(staged);
+  // Huge pages for a large table (huge_page_allocator.h); a small one has
+  // the heap's 16-byte alignment: the base is where it is 64-byte aligned.
+  sparse_synapse.assign(laid.size() + kLine, 0);
+  const auto address = reinterpret_cast<std::uintptr_t>(sparse_synapse.data());
+  sparse_align = (64 - address % 64) % 64 / sizeof(std::uint16_t);
+  std::copy(laid.begin(), laid.end(), sparse_synapse.begin() + sparse_align);
+  if (laid.size() >= kNarrowList) {
+    return ResourceExhaustedError(Cat("program too large for the engine's 32-bit tables (",
+                                      laid.size(), " words of sparse lists)"));
+  }
+  return OkStatus();
+}
+
+void Engine::Impl::PlanSparseInboxes() {
+  // Each compartment spikes at most once a step, so a share receives each
+  // sparse message into its cores at most once.
+  for (engine_internal::WorkerState& w : workers) {
+    std::size_t n = 0;
+    for (const EmittedMessage& vm : vms) {
+      n += vm.group == kNoGroup && vm.core >= w.core_begin && vm.core < w.core_end;
+    }
+    w.sparse_jobs.assign(n, {});
+    w.sparse_blocked.assign(n, {});
+    w.sparse_core_fill.assign(std::size_t{w.core_end - w.core_begin} + 1, 0);
+  }
 }
 
 void Engine::Impl::SummarizeEmitRuns() {

@@ -20,6 +20,7 @@ using engine_internal::CoreSlice;
 StatusOr<Engine> Engine::Create(const ir::Program& program, const EngineOptions& options) {
   auto impl = std::make_unique<Impl>();
   impl->delays_supported = true;
+  impl->compact_sparse = true;
   RETURN_IF_ERROR(impl->Build(program, options));
   return Engine(std::move(impl));
 }
@@ -45,6 +46,7 @@ void Engine::Impl::ResetLocalState() {
     std::fill(w.layer_counts.begin(), w.layer_counts.end(), 0);
     w.n_spikes = 0;
     w.n_filed = 0;
+    w.n_sparse_filed = 0;
   }
   std::fill(e.inbox_count.begin(), e.inbox_count.end(), 0);
   e.host_size = 0;
@@ -213,17 +215,19 @@ std::size_t Engine::memory_bytes() const {
                              b(e.command) + b(e.resets);
   for (const engine_internal::WorkerState& w : e.workers) {
     distribution += b(w.out[0]) + b(w.out[1]) + b(w.out_size[0]) + b(w.out_size[1]) +
-                    b(w.dst_offset) + b(w.active) + b(w.rows) + b(w.layer_counts);
+                    b(w.dst_offset) + b(w.active) + b(w.rows) + b(w.layer_counts) +
+                    b(w.sparse_jobs) + b(w.sparse_blocked) + b(w.sparse_core_fill);
   }
   return sizeof(Impl) + b(e.cores) + b(e.id_to_index) + b(e.u) + b(e.v) + b(e.refractory) + b(e.q) +
          b(e.spiked) + b(e.runs) + b(e.emit) + b(e.layer_slot) + b(e.last_spike_step) +
          b(e.profiles) + b(e.out_target) + b(e.syn_offset) + b(e.axon_group) + b(e.dense_row) +
          b(e.axon_ops) + b(e.axon_sparse_ops) + b(e.axon_core) + b(e.weight) + b(e.target) +
-         b(e.dense_weight) + b(e.groups) + b(e.group_count) + b(e.bucket_begin) + b(e.vm_offset) +
-         b(e.vms) + b(e.bucket) + b(e.input_offset) + b(e.input_axon) + b(e.output_compartment) +
-         b(e.host) + b(e.host_pending) + b(e.spikes) + b(e.output_counts) + b(e.last_output) +
-         b(e.layer_counts) + b(e.counters) + b(e.quiet) + b(e.touched) + b(e.syn_delay) +
-         b(e.ring_slots) + b(e.ring_base) + b(e.pending_until) + b(e.delay_ring) + distribution;
+         b(e.sparse_synapse) + b(e.dense_weight) + b(e.groups) + b(e.group_count) +
+         b(e.bucket_begin) + b(e.vm_offset) + b(e.vms) + b(e.bucket) + b(e.input_offset) +
+         b(e.input_axon) + b(e.output_compartment) + b(e.host) + b(e.host_pending) + b(e.spikes) +
+         b(e.output_counts) + b(e.last_output) + b(e.layer_counts) + b(e.counters) + b(e.quiet) +
+         b(e.touched) + b(e.syn_delay) + b(e.ring_slots) + b(e.ring_base) + b(e.pending_until) +
+         b(e.delay_ring) + distribution;
 }
 
 }  // namespace sddpg::runtime

@@ -14,6 +14,7 @@
 #include <utility>
 #include <vector>
 
+#include "huge_page_allocator.h"
 #include "kernels/block_add.h"
 #include "sddpg/base/status.h"
 #include "sddpg/base/text_format.h"
@@ -146,6 +147,35 @@ struct RunGroup {
   std::uint32_t sparse_ops = 0;
 };
 
+// Undelayed sparse lists (Engine only; the batched engine keeps them in
+// weight / target) are in Impl::sparse_synapse, 16-bit words, in one of two
+// forms chosen per list:
+//  - narrow, one word per synapse: the weight (SynapticInput / 2^6) shifted
+//    left by the core's target bits (Impl::sparse_target_bits: enough for
+//    its last compartment, 10 for 1000) above the target's compartment
+//    within its core, when every weight of the list fits the remaining bits
+//    (a 32-synapse list of a 1000-compartment core with |w| <= 32: one
+//    cache line);
+//  - wide, two words per synapse: the compartment, then the weight (int16).
+// The old per-synapse int16 weight + uint32 target took 6 bytes (a
+// 32-synapse list: 3 lines). The lists are laid out by target core, then in
+// the order the step emits them (ascending source compartment), so that a
+// step's scattered lists are read at ascending addresses. A list's row (a
+// sparse message's EmittedMessage.row, a sparse axon's dense_row) is its
+// first word, kNarrowList set for the narrow form; its length is the
+// message's ops (the axon's axon_ops): delivery needs no per-axon lookup.
+constexpr std::uint32_t kNarrowList = 1u << 31;
+constexpr std::uint32_t kWideTargetLimit = 0xFFFFu;  // a wide list's compartment word
+
+// One sparse message of a step, as DeliverSparse reads it (no message
+// record needed: its synaptic ops are len, its messages 1).
+struct SparseJob {
+  std::uint32_t row = 0;         // first word in sparse_synapse (| kNarrowList)
+  std::uint32_t len = 0;         // entries
+  std::uint32_t core = 0;        // target core index
+  std::uint32_t sparse_ops = 0;  // len if Sparse-encoded, else 0
+};
+
 // One share of the cores (partition.h) that this process steps, by one
 // thread. Its outboxes hold the messages its compartments emitted in a step,
 // filed by the share that owns the target core, double-buffered by step
@@ -165,7 +195,15 @@ struct WorkerState {
   // One share only: the groups at active[0 .. n_filed) hold the messages the
   // last emit phase filed straight into their buckets (delivered next step).
   std::size_t n_filed = 0;
-  std::vector<std::uint32_t> rows;          // delivery scratch: one group's rows
+  std::vector<std::uint32_t> rows;  // delivery scratch: one group's rows
+  // A step's sparse messages into this share's cores as jobs, in arrival
+  // order and blocked by target core (sized to every sparse message into
+  // them), and a count per own core + 1. One share only: the emit phase
+  // files its sparse messages at sparse_jobs[0 .. n_sparse_filed), which the
+  // next step delivers first.
+  std::vector<SparseJob> sparse_jobs, sparse_blocked;
+  std::vector<std::uint32_t> sparse_core_fill;
+  std::size_t n_sparse_filed = 0;
   std::vector<std::uint64_t> layer_counts;  // this step's (num_layers + 1)
   std::size_t n_spikes = 0;                 // this step's, at spikes[comp_begin ..]
 };
@@ -221,14 +259,24 @@ struct Engine::Impl {
   // axon axon_base (ranks > 1: this rank's axons only; they are read only
   // when delivering into its own cores).
   std::uint32_t axon_base = 0;
-  std::vector<std::uint32_t> syn_offset;       // +1
-  std::vector<std::uint32_t> axon_group;       // kNoGroup for sparse lists
-  std::vector<std::uint32_t> dense_row;        // offset into dense_weight
+  std::vector<std::uint32_t> syn_offset;  // +1
+  std::vector<std::uint32_t> axon_group;  // kNoGroup for sparse lists
+  // Offset into dense_weight; a sparse (kNoGroup) axon's first entry in
+  // sparse_synapse instead, its length axon_ops.
+  std::vector<std::uint32_t> dense_row;
   std::vector<std::uint32_t> axon_ops;         // list length per axon
   std::vector<std::uint32_t> axon_sparse_ops;  // list length per Sparse-encoded axon, else 0
   std::vector<std::uint32_t> axon_core;
+  // Sparse lists synapse by synapse: every sparse list for the batched
+  // engine; only the delayed ones (kDelayedGroup) for Engine, whose
+  // undelayed sparse lists are in sparse_synapse (compact_sparse).
   std::vector<std::int16_t> weight;
   std::vector<std::uint32_t> target;
+  bool compact_sparse = false;  // Engine::Create sets it; BatchEngine does not
+  // Word sparse_align is at a 64-byte boundary: list offsets count from it.
+  std::vector<std::uint16_t, engine_internal::HugePageAllocator<std::uint16_t>> sparse_synapse;
+  std::vector<std::uint8_t> sparse_target_bits;  // per core (narrow lists)
+  std::size_t sparse_align = 0;
   std::vector<std::int16_t> dense_weight;  // dense rows padded to kRowPad
   std::vector<DeliveryGroup> groups;
   std::vector<std::uint32_t> group_count;
@@ -361,6 +409,8 @@ struct Engine::Impl {
   void TrimToOwnCores();
   Status PlanShares();
   void SummarizeEmitRuns();
+  Status LayOutSparseLists(std::vector<std::uint32_t>& staged);  // compact_sparse only
+  void PlanSparseInboxes();
 
   bool owns_core(std::uint32_t k) const { return k >= rank_core_begin && k < rank_core_end; }
 

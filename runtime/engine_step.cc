@@ -36,6 +36,7 @@ using engine_internal::kQUnitShift;
 using engine_internal::Profile;
 using engine_internal::ProfileRun;
 using engine_internal::RouteTotals;
+using engine_internal::SparseJob;
 
 // An EmitInfo's four route counts as one 128-bit vector (GCC vector
 // extension; one SSE2 add on every x86-64, one NEON add on arm64).
@@ -71,6 +72,8 @@ struct DeliveryTables {
   std::uint32_t* pending_until;     // per core
   std::uint32_t* delay_ring;
   const CoreSlice* cores;
+  const std::uint16_t* sparse_synapse;     // undelayed sparse lists (engine_state.h)
+  const std::uint8_t* sparse_target_bits;  // per core: a narrow list's compartment bits
 };
 
 // A delayed list (kDelayedGroup): entry j with delay d adds to q now (d = 0)
@@ -100,7 +103,43 @@ void DeliverDelayed(std::uint32_t la, std::uint32_t core, const DeliveryTables& 
   t.pending_until[core] = last;
 }
 
-// Adds one message's list to q (host spikes, and every sparse list).
+// Adds a sparse list (engine_state.h: row is its first word | kNarrowList
+// for the narrow form) to the q of its core.
+inline void ScatterList(const DeliveryTables& t, std::uint32_t row, std::uint32_t len,
+                        std::uint32_t core, std::uint32_t* __restrict q) {
+  std::uint32_t* __restrict q_core = q + t.cores[core].comp_begin;
+  if ((row & engine_internal::kNarrowList) != 0) {
+    const std::uint16_t* __restrict list = t.sparse_synapse + (row & ~engine_internal::kNarrowList);
+    const std::uint32_t bits = t.sparse_target_bits[core];
+    const std::uint32_t mask = (1u << bits) - 1;
+    for (std::uint32_t i = 0; i < len; ++i) {
+      const std::uint32_t e = list[i];
+      q_core[e & mask] += static_cast<std::uint32_t>(
+          static_cast<std::int32_t>(static_cast<std::int16_t>(e)) >> bits);
+    }
+    return;
+  }
+  const std::uint16_t* __restrict list = t.sparse_synapse + row;
+  for (std::uint32_t i = 0; i < len; ++i) {
+    q_core[list[2 * i]] += static_cast<std::uint32_t>(
+        static_cast<std::int32_t>(static_cast<std::int16_t>(list[2 * i + 1])));
+  }
+}
+
+// Prefetches the cache lines of a sparse list (up to kPrefetchLinesPerList;
+// longer lists stream).
+constexpr std::uint32_t kPrefetchLinesPerList = 4;
+inline void PrefetchList(const DeliveryTables& t, std::uint32_t row, std::uint32_t len) {
+  const bool narrow = (row & engine_internal::kNarrowList) != 0;
+  const char* line =
+      reinterpret_cast<const char*>(t.sparse_synapse + (row & ~engine_internal::kNarrowList));
+  const char* end = line + std::size_t{len} * (narrow ? 2 : 4);
+  for (std::uint32_t l = 0; l < kPrefetchLinesPerList && line < end; ++l, line += 64) {
+    __builtin_prefetch(line);
+  }
+}
+
+// Adds one message's list to q (host spikes, and delayed lists).
 inline void DeliverOne(std::uint32_t a, const DeliveryTables& t, std::uint32_t* __restrict q,
                        CoreCounters* __restrict counters) {
   const std::uint32_t core = t.axon_core[a];
@@ -120,15 +159,68 @@ inline void DeliverOne(std::uint32_t a, const DeliveryTables& t, std::uint32_t* 
     DeliverDelayed(la, core, t, q);
     return;
   }
-  const std::uint32_t begin = t.syn_offset[la];
-  const std::uint32_t len = t.syn_offset[la + 1] - begin;
-  const std::int16_t* __restrict w = t.weight + begin;
-  const std::uint32_t* __restrict tg = t.target + begin;
-  for (std::uint32_t i = 0; i < len; ++i) q[tg[i]] += static_cast<std::uint32_t>(w[i]);
+  ScatterList(t, t.dense_row[la], t.axon_ops[la], core, q);
+}
+
+// Delivers a step's sparse messages w.sparse_jobs[0, n) (all into cores of
+// share w; filed by FileMessages, or by the emit phase of one share, from
+// the message record they read anyway). Such a list is a few cache lines
+// anywhere in the program's lists (tens of MiB for the full chip), so
+// delivering them one by one as they arrive waits for memory at every
+// message. Instead: (1) one pass over the jobs counts their ops into their
+// cores' counters; (2) unless they already came in target-core order (a
+// layer feeding the next), a counting sort blocks them by target core,
+// keeping their order, so a core's 4 KiB of q stays in L1 while its lists
+// are added and the lists are read at ascending addresses
+// (LayOutSparseLists); (3) the scatter prefetches the lists kListsAhead
+// jobs ahead. Addition modulo 2^32 commutes, so neither order changes q;
+// the counters are sums.
+constexpr std::size_t kListsAhead = 12;
+constexpr std::size_t kEmitAhead = 8;  // spikes: the emit phase's record prefetch
+
+void DeliverSparse(const DeliveryTables& t, engine_internal::WorkerState& w, std::size_t n,
+                   std::uint32_t* __restrict q, CoreCounters* __restrict counters) {
+  if (n == 0) return;
+  const SparseJob* __restrict jobs = w.sparse_jobs.data();
+  std::uint32_t* __restrict fill = w.sparse_core_fill.data();
+  const std::uint32_t core_first = w.core_begin;
+  bool in_core_order = true;
+  std::uint32_t last_core = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const SparseJob& job = jobs[i];
+    const std::uint32_t k = job.core;
+    t.touched[k] = 1;
+    CoreCounters& cc = counters[k];
+    cc.value[Idx(Counter::kSynapticOps)] += job.len;
+    cc.value[Idx(Counter::kSynapticOpsSparse)] += job.sparse_ops;
+    cc.value[Idx(Counter::kMessagesIn)] += 1;
+    in_core_order = in_core_order && k >= last_core;
+    last_core = k;
+    fill[k - core_first + 1] += 1;
+  }
+  const std::size_t n_cores = w.core_end - core_first;
+  if (!in_core_order) {
+    for (std::size_t k = 0; k < n_cores; ++k) fill[k + 1] += fill[k];
+    SparseJob* __restrict blocked = w.sparse_blocked.data();
+    for (std::size_t i = 0; i < n; ++i) blocked[fill[jobs[i].core - core_first]++] = jobs[i];
+    jobs = blocked;
+  }
+  std::fill_n(fill, n_cores + 1, 0);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (i + kListsAhead < n) PrefetchList(t, jobs[i + kListsAhead].row, jobs[i + kListsAhead].len);
+    const SparseJob& job = jobs[i];
+    ScatterList(t, job.row, job.len, job.core, q);
+  }
+}
+
+// A sparse message's job (a sparse message is never merged: one axon).
+inline SparseJob SparseJobOf(const EmittedMessage& vm) {
+  return {vm.row, vm.ops, vm.core, vm.sparse_ops};
 }
 
 // Files messages[0, n) (emitted by compartments) into their groups'
-// buckets, appending each group's first message to active; sparse lists are
+// buckets, appending each group's first message to active; sparse lists
+// are queued for DeliverSparse (sparse, n_sparse) and delayed lists
 // delivered at once. Each compartment spikes at most once a step, so the
 // emitted messages into group g are at most the output-axon entries that
 // target it: that is the size of g's bucket, and one pass files every
@@ -136,14 +228,19 @@ inline void DeliverOne(std::uint32_t a, const DeliveryTables& t, std::uint32_t* 
 inline void FileMessages(const std::uint32_t* __restrict messages, std::size_t n,
                          const DeliveryTables& t, std::uint32_t* __restrict q,
                          CoreCounters* __restrict counters, std::uint32_t* __restrict active,
-                         std::size_t& n_active) {
+                         std::size_t& n_active, SparseJob* __restrict sparse,
+                         std::size_t& n_sparse) {
   std::uint32_t* __restrict count = t.group_count;
   std::uint32_t* __restrict bucket = t.bucket;
   const std::uint32_t* __restrict bucket_begin = t.bucket_begin;
   for (std::size_t m = 0; m < n; ++m) {
     const std::uint32_t v = messages[m];
     const std::uint32_t g = t.vms[v].group;
-    if (g >= kDelayedGroup) {
+    if (g == kNoGroup) {
+      sparse[n_sparse++] = SparseJobOf(t.vms[v]);
+      continue;
+    }
+    if (g == kDelayedGroup) {
       DeliverOne(t.vms[v].axon, t, q, counters);
       continue;
     }
@@ -354,21 +451,26 @@ void Engine::Impl::StepShare(std::uint32_t local) {
                               ring_base.data(),
                               pending_until.data(),
                               delay_ring.data(),
-                              cores.data()};
+                              cores.data(),
+                              sparse_synapse.data() + sparse_align,
+                              sparse_target_bits.data()};
   std::uint32_t* const qq = q.data();
   CoreCounters* const cnt = counters.data();
   std::size_t n_active = 0;
+  // One share: the last emit phase filed its sparse messages already.
+  std::size_t n_sparse = one_share ? w.n_sparse_filed : 0;
   for (const engine_internal::WorkerState& src : workers) {
     FileMessages(src.out[prev].data() + src.dst_offset[w.share], src.out_size[prev][w.share],
-                 tables, qq, cnt, w.active.data(), n_active);
+                 tables, qq, cnt, w.active.data(), n_active, w.sparse_jobs.data(), n_sparse);
   }
   if (ranks > 1) {
     for (int r = 0; r < ranks; ++r) {
       const std::size_t i = std::size_t{local} * static_cast<std::size_t>(ranks) + r;
       FileMessages(recv_buf.data() + inbox_offset[i], inbox_count[i], tables, qq, cnt,
-                   w.active.data(), n_active);
+                   w.active.data(), n_active, w.sparse_jobs.data(), n_sparse);
     }
   }
+  DeliverSparse(tables, w, n_sparse, qq, cnt);
   if (one_share) {
     // The last emit phase filed the dense messages already (the outbox
     // holds only sparse and delayed ones, which file nothing).
@@ -407,6 +509,8 @@ void Engine::Impl::StepShare(std::uint32_t local) {
   std::size_t n_spikes = 0;
   std::size_t n_out = 0;
   std::size_t n_filed = 0;
+  SparseJob* const sparse_out = w.sparse_jobs.data();  // delivered (consumed) above
+  std::size_t n_sparse_out = 0;
   for (std::uint32_t k = w.core_begin; k < w.core_end; ++k) {
     const CoreSlice core = cores[k];
     CoreCounters& cc = counters[k];
@@ -482,10 +586,20 @@ void Engine::Impl::StepShare(std::uint32_t local) {
       }
       for (std::uint32_t x = 0; x < m; ++x) {
         const std::uint32_t c = run_sp[x];
+        // Spikes are scattered over the core's records: fetch ahead.
+        if (x + kEmitAhead < m) {
+          const std::uint32_t c_ahead = run_sp[x + kEmitAhead];
+          __builtin_prefetch(&emits[c_ahead - emit_first]);
+          __builtin_prefetch(&vm_all[vm_first[c_ahead]]);
+        }
         for (std::uint32_t j = vm_first[c]; j < vm_first[c + 1]; ++j) {
           const EmittedMessage& vm = vm_all[j];
           const std::uint32_t g = vm.group;
-          if (g >= kDelayedGroup) {
+          if (g == kNoGroup) {
+            sparse_out[n_sparse_out++] = SparseJobOf(vm);
+            continue;
+          }
+          if (g == kDelayedGroup) {
             out[n_out++] = j;
             continue;
           }
@@ -505,6 +619,12 @@ void Engine::Impl::StepShare(std::uint32_t local) {
     std::uint64_t messages = 0;
     for (std::size_t i = first_spike; i < n_spikes; ++i) {
       const std::uint32_t c = sp[i];
+      // Spikes are scattered over the core's records: fetch ahead.
+      if (i + kEmitAhead < n_spikes) {
+        const std::uint32_t c_ahead = sp[i + kEmitAhead];
+        __builtin_prefetch(&emits[c_ahead - emit_first]);
+        __builtin_prefetch(&vm_all[vm_first[c_ahead]]);
+      }
       last_spike[c] = s;
       const EmitInfo& info = emits[c - emit_first];
       messages += info.out_count;
@@ -542,6 +662,7 @@ void Engine::Impl::StepShare(std::uint32_t local) {
   if (one_share) {
     out_size[0] = static_cast<std::uint32_t>(n_out);
     w.n_filed = n_filed;
+    w.n_sparse_filed = n_sparse_out;
   }
   w.n_spikes = n_spikes;
 }

@@ -90,6 +90,12 @@
 //   and added to q once per block: its update wraps (q << 6) to 22 bits,
 //   which depends on q modulo 2^16 alone, so q is exact where it is read
 //   (Lava's int32 arithmetic reads all of q and keeps the 32-bit sums).
+// - Scattered (sparse) lists are stored compactly (16-bit words, laid out
+//   by target core in the order the step emits them, in 2 MiB pages where
+//   the kernel allows), and a step's sparse messages are delivered
+//   together: blocked by target core (one core's q stays in cache), each
+//   list prefetched a few messages ahead; the emit phase of one share files
+//   them as jobs. Neither the order nor the layout changes q or a counter.
 // - Synaptic delays (lnet schema 4, Core.synapse_delay): a core with delays
 //   keeps a ring of (largest delay + 1) dendritic accumulators per
 //   compartment; a synapse with delay d delivered in step s's phase (1) adds
