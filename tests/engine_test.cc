@@ -346,6 +346,64 @@ TEST(EngineTest, WeightExponentsAndSparseLists) {
   EXPECT_EQ(e.counters()[0][Counter::kMessagesIn], 4u);
 }
 
+// Sparse lists from spiking compartments (not the host): into two target
+// cores that the messages reach out of core order, one list reached by two
+// sources in the same step, the extreme 16-bit weight units (254 * 2^7), the
+// last compartment of a 1024-compartment core, a duplicate target and a
+// negative exponent. By hand, after the relays (core 0) spike at step 2 and
+// their messages arrive at step 3 (dU = dV = 4095: u = v = q):
+//   core 1 c1023: 254 * 2^(6+7) = 2080768 (axon 0, from c0 only)
+//   core 1 c0: 2 * 4 * 64 = 512, c512: 2 * -6 * 64 = -768 (axon 1, both)
+//   core 2 c5: (10 + 12) * 64 = 1408 (axon 0, from c0)
+//   core 2 c0: floor(-10 / 4) * 64 = -192, c15: floor(8 / 4) * 64 = 128 (axon 1, c1)
+// (Mixed 8-bit weights are even.)
+TEST(EngineTest, SparseListsFromSpikesIntoSeveralCores) {
+  ir::Program p = BaseProgram();
+  auto relay = NewCore(0, {0, 0, 0, 0}, 2, {kRelay});
+  AddAxon(*relay, SignMode::Excitatory, 0, SynapseEncoding::Dense, {Synapse(0, 120)});
+  AddAxon(*relay, SignMode::Excitatory, 0, SynapseEncoding::Dense, {Synapse(1, 120)});
+  SetOut(*relay, 0, {AxonTarget(0, 2, 0), AxonTarget(0, 1, 0), AxonTarget(0, 1, 1)});
+  SetOut(*relay, 1, {AxonTarget(0, 1, 1), AxonTarget(0, 2, 1)});
+  auto big = NewCore(1, {0, 1, 0, 0}, 1024, {Prof(4095, 4095, 100000)});
+  AddAxon(*big, SignMode::Mixed, 7, SynapseEncoding::Sparse, {Synapse(1023, 254)});
+  AddAxon(*big, SignMode::Mixed, 0, SynapseEncoding::Sparse, {Synapse(512, -6), Synapse(0, 4)});
+  auto small = NewCore(2, {0, 2, 0, 0}, 16, {Prof(4095, 4095, 100000)});
+  AddAxon(*small, SignMode::Mixed, 0, SynapseEncoding::Sparse, {Synapse(5, 10), Synapse(5, 12)});
+  AddAxon(*small, SignMode::Mixed, -2, SynapseEncoding::Sparse, {Synapse(0, -10), Synapse(15, 8)});
+  p.cores.push_back(std::move(relay));
+  p.cores.push_back(std::move(big));
+  p.cores.push_back(std::move(small));
+  AddInput(p, 0, 0, 0);
+  AddInput(p, 1, 0, 1);
+  AddOutput(p, 0, 0);
+  for (const std::uint32_t threads : {1u, 2u, 3u}) {
+    EngineOptions o;
+    o.threads = threads;
+    Engine e = MakeEngine(p, o);
+    ASSERT_OK(e.SendInput(0));
+    ASSERT_OK(e.SendInput(1));
+    e.Step();
+    e.Step();
+    ASSERT_EQ(e.last_step_spikes().size(), 2u) << threads;
+    e.Step();
+    EXPECT_EQ(State(e, 1, 1023), (loihi::CompartmentState{2080768, 2080768, 0})) << threads;
+    EXPECT_EQ(State(e, 1, 0), (loihi::CompartmentState{512, 512, 0})) << threads;
+    EXPECT_EQ(State(e, 1, 512), (loihi::CompartmentState{-768, -768, 0})) << threads;
+    EXPECT_EQ(State(e, 1, 1), (loihi::CompartmentState{0, 0, 0})) << threads;
+    EXPECT_EQ(State(e, 2, 5), (loihi::CompartmentState{1408, 1408, 0})) << threads;
+    EXPECT_EQ(State(e, 2, 0), (loihi::CompartmentState{-192, -192, 0})) << threads;
+    EXPECT_EQ(State(e, 2, 15), (loihi::CompartmentState{128, 128, 0})) << threads;
+    // Core 1: 3 messages of 1 + 2 + 2 synapses; core 2: 2 of 2 each.
+    EXPECT_EQ(e.counters()[1][Counter::kMessagesIn], 3u) << threads;
+    EXPECT_EQ(e.counters()[1][Counter::kSynapticOps], 5u) << threads;
+    EXPECT_EQ(e.counters()[1][Counter::kSynapticOpsSparse], 5u) << threads;
+    EXPECT_EQ(e.counters()[2][Counter::kMessagesIn], 2u) << threads;
+    EXPECT_EQ(e.counters()[2][Counter::kSynapticOps], 4u) << threads;
+    EXPECT_EQ(e.counters()[2][Counter::kSynapticOpsSparse], 4u) << threads;
+    EXPECT_EQ(e.counters()[0][Counter::kMessagesOut], 5u) << threads;
+  }
+}
+
 TEST(EngineTest, TwoMessagesToOneAxonInOneStepBothCount) {
   Engine e = MakeEngine(RelayProgram());
   ASSERT_OK(e.SendInput(0));
@@ -547,6 +605,7 @@ class NaiveReference {
            ++j) {
         q_[k][c.synapses[j].compartment()] +=
             loihi::SynapticInput(c.synapses[j].weight(), c.axon_format[axon].weight_exp());
+        synaptic_ops_ += 1;
       }
     }
     pending_.clear();
@@ -571,8 +630,10 @@ class NaiveReference {
   const loihi::CompartmentState& state(std::size_t k, std::uint32_t i) const {
     return state_[k][i];
   }
+  std::uint64_t synaptic_ops() const { return synaptic_ops_; }
 
  private:
+  std::uint64_t synaptic_ops_ = 0;
   const ir::Program& p_;
   std::vector<std::vector<loihi::CompartmentState>> state_;
   std::vector<std::vector<std::int64_t>> q_;
@@ -626,6 +687,63 @@ TEST(EngineTest, MatchesANaiveReferenceBitForBit) {
         }
       }
       EXPECT_GT(spikes, 200u) << "exp " << weight_exp;
+    }
+  }
+}
+
+// The same with sparse lists (each source reaches 5 random targets of every
+// core of the next layer, so a step's messages arrive interleaved by target
+// core), one to three threads: spikes, states and synaptic ops.
+TEST(EngineTest, SparseListsMatchANaiveReferenceBitForBit) {
+  for (const int weight_exp : {0, 3}) {
+    SyntheticProgramSpec spec;
+    spec.layer_sizes = {90, 80, 60};
+    spec.compartments_per_core = 29;
+    spec.synapses_per_list = 5;
+    spec.weight_exp = weight_exp;
+    spec.weight_min = -60;
+    spec.weight_max = 80;
+    spec.vth_mant = weight_exp == 3 ? 1000 : 120;
+    spec.seed = 11 + static_cast<std::uint64_t>(weight_exp);
+    auto program = MakeSyntheticProgram(spec);
+    ASSERT_TRUE(program.ok()) << program.status().ToString();
+    for (const std::uint32_t threads : {1u, 3u}) {
+      EngineOptions o;
+      o.threads = threads;
+      Engine e = MakeEngine(*program, o);
+      NaiveReference ref(*program);
+      std::uint64_t x = 7;
+      std::size_t spikes = 0;
+      for (int s = 1; s <= 50; ++s) {
+        for (std::uint32_t i = 0; i < e.num_inputs(); ++i) {
+          x = x * 6364136223846793005ull + 1442695040888963407ull;
+          if ((x >> 62) != 0 && s % 25 < 15) {
+            ASSERT_OK(e.SendInput(i));
+            ref.SendInput(i);
+          }
+        }
+        e.Step();
+        const auto want = ref.Step();
+        std::vector<std::pair<std::uint32_t, std::uint32_t>> got;
+        for (std::uint32_t g : e.last_step_spikes()) {
+          const CompartmentAddress a = e.Address(g);
+          got.emplace_back(a.core_id, a.compartment);
+        }
+        ASSERT_EQ(got, want) << "exp " << weight_exp << " step " << s;
+        spikes += got.size();
+        for (std::size_t k = 0; k < program->cores.size(); ++k) {
+          const lnet::CoreT& c = *program->cores[k];
+          for (std::uint32_t i = 0; i < c.num_compartments; ++i) {
+            ASSERT_EQ(State(e, c.id, i), ref.state(k, i))
+                << "exp " << weight_exp << " step " << s << " core " << c.id << " c " << i;
+          }
+        }
+        // The reference counts the ops it delivered at the start of step s.
+        ASSERT_EQ(TotalCounters(e.counters())[Counter::kSynapticOps], ref.synaptic_ops())
+            << "exp " << weight_exp << " step " << s;
+      }
+      EXPECT_GT(spikes, 300u) << "exp " << weight_exp;
+      EXPECT_GT(e.layer_spike_counts()[2], 20u) << "exp " << weight_exp;
     }
   }
 }
