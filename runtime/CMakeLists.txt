@@ -29,16 +29,15 @@ sddpg_add_library(runtime
   PRIVATE_DEPS sddpg_loihi::lnet_io nlohmann_json::nlohmann_json)
 target_include_directories(sddpg_runtime PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/html)
 # The engine beyond its API (engine.cc): the planner, the step, threads and
-# ranks, the delivery kernels per ISA; their headers (engine_state.h,
-# kernels/) are private.
+# ranks, the delivery kernels (Highway, compiled for every SIMD target and
+# dispatched at run time: kernels/simd_targets.h); their headers
+# (engine_state.h, kernels/) are private.
 target_sources(sddpg_runtime PRIVATE engine_step.cc delivery_planner.cc engine_distribution.cc
-                                     partition.cc thread_team.cc kernels/block_add_portable.cc
-                                     kernels/block_add_avx2.cc kernels/block_add_avx512.cc
-                                     kernels/block_add_select.cc kernels/block_add16.cc
-                                     batch_engine.cc
-                                     kernels/batch_add_portable.cc kernels/batch_add_avx2.cc
-                                     kernels/batch_add_avx512.cc)
+                                     partition.cc thread_team.cc batch_engine.cc
+                                     kernels/delivery_hwy.cc kernels/block_add16.cc)
 target_include_directories(sddpg_runtime PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+# The kernels are Highway code (libhwy: SupportedTargets for the dispatch).
+target_link_libraries(sddpg_runtime PRIVATE hwy::hwy)
 
 # `loihi-emu run`'s threads/ranks setup and `loihi-emu synthetic`. Not
 # installed (it may link MPI): the exported package stays free of an MPI

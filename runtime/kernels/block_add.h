@@ -1,6 +1,5 @@
-// The delivery phase's block kernel, once per instruction set, behind one
-// selector (engine_step.cc calls it through the pointer SelectBlockAdd
-// returns; internal to the runtime library).
+// The delivery phase's block kernel (engine_step.cc calls it through the
+// pointer SelectBlockAdd returns; internal to the runtime library).
 //
 // Consecutive messages whose dense lists cover the same compartments (the
 // common case: one source layer's spikes into one target core) are summed as
@@ -9,14 +8,11 @@
 // synaptic ops instead of a load, add and store of q per message. Adds are
 // unsigned: q is summed modulo 2^32 and StepCompartment wraps it to 22 bits.
 //
-// The kernel exists three times: AVX-512 (block_add_avx512.cc) and AVX2
-// (block_add_avx2.cc) ones with intrinsics (GCC 12 lowers a generic int16 ->
-// int32 widening into half-width pieces, which costs a third of the speed)
-// and a portable one (block_add_portable.cc: GCC vector types, compiled for
-// AVX2 and the x86-64 baseline by function multi-versioning).
-// SelectBlockAdd (block_add_select.cc) picks one at run time with
-// __builtin_cpu_supports, so the default build runs on any x86-64 and still
-// uses the widest vectors available. All three give identical sums.
+// Written once with Highway (kernels/delivery_hwy.cc) and compiled for every
+// SIMD target of the architecture; SelectBlockAdd picks one at run time from
+// what the CPU has, so one binary runs on any x86-64 or aarch64 and still
+// uses the widest vectors there (kernels/simd_targets.h: the targets, and
+// which one each SimdPath selects). Every target gives identical sums.
 #ifndef SDDPG_RUNTIME_KERNELS_BLOCK_ADD_H_
 #define SDDPG_RUNTIME_KERNELS_BLOCK_ADD_H_
 
@@ -25,6 +21,9 @@
 
 #include "sddpg/runtime/engine.h"
 
+// GCC function multi-versioning for x86-64 (the update phases'
+// target_clones in engine_step.cc and batch_engine.cc; the delivery kernels
+// dispatch through Highway instead).
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
 #define SDDPG_X86_DISPATCH 1
 #else
@@ -37,16 +36,7 @@ namespace sddpg::runtime::kernels {
 using BlockAddFn = void (*)(const std::int16_t* __restrict w, const std::uint32_t* rows,
                             std::size_t count, std::uint32_t len, std::uint32_t* __restrict qq);
 
-void BlockAddPortable(const std::int16_t* __restrict w, const std::uint32_t* rows,
-                      std::size_t count, std::uint32_t len, std::uint32_t* __restrict qq);
-#if SDDPG_X86_DISPATCH
-void BlockAddAvx2(const std::int16_t* __restrict w, const std::uint32_t* rows, std::size_t count,
-                  std::uint32_t len, std::uint32_t* __restrict qq);
-void BlockAddAvx512(const std::int16_t* __restrict w, const std::uint32_t* rows, std::size_t count,
-                    std::uint32_t len, std::uint32_t* __restrict qq);
-#endif
-
-// The widest kernel the CPU runs that `path` allows.
+// The kernel of the target `path` selects (kernels/simd_targets.h).
 BlockAddFn SelectBlockAdd(SimdPath path);
 
 // The same sums modulo 2^16 only (block_add16.cc): each column chunk of the

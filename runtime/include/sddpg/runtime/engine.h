@@ -127,12 +127,16 @@
 namespace sddpg::runtime {
 
 // Which delivery kernel to run, chosen at run time from what the CPU has (the
-// default build runs on any x86-64). The results are identical; the choices
-// exist so tests can check that and users can rule a path out.
+// default build runs on any x86-64 or aarch64). The kernels are written once
+// with Highway and compiled for every SIMD target of the architecture
+// (x86-64: AVX3 = AVX-512, AVX2, SSE4; aarch64: SVE2_128, SVE_256, SVE2,
+// SVE, NEON; both: SCALAR). The results are identical; the choices exist so
+// tests can check that and users can rule a path out.
 enum class SimdPath : std::uint8_t {
-  kAuto = 0,      // AVX-512, else AVX2, else the portable kernel
-  kAvx2 = 1,      // at most AVX2 (as on a machine without AVX-512)
-  kPortable = 2,  // GCC vector types only, no intrinsics
+  kAuto = 0,      // the best target the CPU runs (AVX-512 / SVE where present)
+  kAvx2 = 1,      // at most fixed 256-bit vectors: AVX2 on x86 (as on a
+                  // machine without AVX-512), NEON on Arm (as without SVE)
+  kPortable = 2,  // Highway's SCALAR target: plain C++, one lane at a time
 };
 
 struct EngineOptions {

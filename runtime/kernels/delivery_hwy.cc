@@ -1,0 +1,367 @@
+// The delivery kernels (block_add.h, batch_add.h) written once with Highway
+// and compiled by foreach_target.h for every SIMD target the architecture
+// has (kernels/simd_targets.h lists them); the HWY_ONCE part at the end
+// builds the table the selectors pick from at run time.
+//
+// Compiled in: all attainable targets (HWY_COMPILE_ALL_ATTAINABLE, so the
+// scalar fallback is there for SimdPath::kPortable even where the baseline
+// has SIMD), minus SSSE3 (any x86-64 CPU since 2008 has SSE4). x86-64:
+// AVX3 (AVX-512 F/BW/DQ/VL), AVX2, SSE4, SCALAR. aarch64: SVE2_128,
+// SVE_256, SVE2, SVE, NEON, SCALAR. (GCC 12.2 trips Highway's EMU128 bug
+// check, so the fallback is HWY_SCALAR, one lane per vector.)
+#ifndef HWY_COMPILE_ALL_ATTAINABLE
+#define HWY_COMPILE_ALL_ATTAINABLE
+#endif
+#ifndef HWY_DISABLED_TARGETS
+#define HWY_DISABLED_TARGETS HWY_SSSE3
+#endif
+
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "kernels/delivery_hwy.cc"
+#include "hwy/foreach_target.h"  // IWYU pragma: keep
+// foreach_target.h re-includes this file once per target, then once more
+// with the static target; everything below up to HWY_ONCE is per target.
+#include "hwy/highway.h"
+#include "kernels/batch_add.h"
+#include "kernels/block_add.h"
+#include "kernels/simd_targets.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace sddpg::runtime::kernels {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+// AVX-512 has mask registers: a lane mask loaded as bits (kmov) and a
+// masked add beat an AND with a mask vector loaded per chunk. Elsewhere
+// (AVX2, SSE4, NEON, SVE, scalar) the masks stay vectors of 0 / ~0.
+#if HWY_ARCH_X86 && HWY_TARGET <= HWY_AVX3
+constexpr bool kMaskBits = true;
+#else
+constexpr bool kMaskBits = false;
+#endif
+// Vector registers of the target: sizes the register tiles below.
+#if HWY_ARCH_X86 && HWY_TARGET > HWY_AVX3
+constexpr int kRegisters = 16;
+#else
+constexpr int kRegisters = 32;
+#endif
+
+// ---------------------------------------------------------------- BlockAdd
+
+// Four vectors of q stay in registers over all rows, then one vector, then
+// the scalar tail. The weights are widened int16 -> int32 on load; the sums
+// are kept unsigned (modulo 2^32).
+void BlockAdd(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows, std::size_t count,
+              std::uint32_t len, std::uint32_t* HWY_RESTRICT qq) {
+  const hn::ScalableTag<std::uint32_t> du;
+  const hn::Rebind<std::int32_t, decltype(du)> di;
+  const hn::Rebind<std::int16_t, decltype(du)> d16;
+  const std::size_t n = hn::Lanes(du);
+  auto widen = [&](const std::int16_t* p)
+                   HWY_ATTR { return hn::BitCast(du, hn::PromoteTo(di, hn::LoadU(d16, p))); };
+  std::size_t j = 0;
+  for (; j + 4 * n <= len; j += 4 * n) {
+    auto a0 = hn::LoadU(du, qq + j);
+    auto a1 = hn::LoadU(du, qq + j + n);
+    auto a2 = hn::LoadU(du, qq + j + 2 * n);
+    auto a3 = hn::LoadU(du, qq + j + 3 * n);
+    for (std::size_t r = 0; r < count; ++r) {
+      const std::int16_t* row = w + rows[r] + j;
+      a0 = hn::Add(a0, widen(row));
+      a1 = hn::Add(a1, widen(row + n));
+      a2 = hn::Add(a2, widen(row + 2 * n));
+      a3 = hn::Add(a3, widen(row + 3 * n));
+    }
+    hn::StoreU(a0, du, qq + j);
+    hn::StoreU(a1, du, qq + j + n);
+    hn::StoreU(a2, du, qq + j + 2 * n);
+    hn::StoreU(a3, du, qq + j + 3 * n);
+  }
+  for (; j + n <= len; j += n) {
+    auto a = hn::LoadU(du, qq + j);
+    for (std::size_t r = 0; r < count; ++r) a = hn::Add(a, widen(w + rows[r] + j));
+    hn::StoreU(a, du, qq + j);
+  }
+  for (; j < len; ++j) {
+    std::uint32_t acc = qq[j];
+    for (std::size_t r = 0; r < count; ++r) acc += static_cast<std::uint32_t>(w[rows[r] + j]);
+    qq[j] = acc;
+  }
+}
+
+// ------------------------------------------------------- batched kernels
+
+// Vectors of at most kBatchLaneQuantum lanes: Highway's lane counts are
+// powers of two (SVE too), so one divides the quantum and a lane loop over
+// a multiple of it never has a tail, whatever the vector length.
+template <typename T>
+using LaneTag = hn::CappedTag<T, kBatchLaneQuantum>;
+
+// Where row r's lane masks are, in the form the target adds under: bits
+// (kMaskBits: one per lane, lanes / 8 bytes a row) or lane vectors of 0 / ~0
+// (`stride` elements a row, or at mask_offset[r] when offsets is set).
+template <typename T>
+struct RowMasks {
+  const std::uint8_t* bits;
+  const T* vectors;
+  const std::uint32_t* offsets;
+  std::size_t stride;
+
+  template <class D>
+  HWY_INLINE auto Get(D d, std::size_t r, std::size_t lane) const {
+    if constexpr (kMaskBits) {
+      return hn::LoadMaskBits(d, bits + r * stride + lane / 8);
+    } else {
+      const T* row = offsets != nullptr ? vectors + offsets[r] : vectors + r * stride;
+      return hn::LoadU(d, row + lane);
+    }
+  }
+};
+
+template <class D, class M>
+HWY_INLINE hn::Vec<D> MaskedAdd(hn::Vec<D> acc, hn::Vec<D> x, M m) {
+  if constexpr (kMaskBits) {
+    return hn::IfThenElse(m, hn::Add(acc, x), acc);
+  } else {
+    return hn::Add(acc, hn::And(x, m));
+  }
+}
+
+// Row r's 32-bit lane masks (0 / ~0) as bits, lanes / 8 bytes, for kMaskBits.
+HWY_INLINE void PackMaskBits(const std::uint32_t* masks, std::uint32_t lanes, std::uint8_t* out) {
+  const LaneTag<std::uint32_t> d;
+  const std::size_t n = hn::Lanes(d);
+  static_assert(!kMaskBits || hn::MaxLanes(LaneTag<std::uint32_t>()) % 8 == 0,
+                "mask bits pack whole bytes only");
+  for (std::size_t b = 0; b < lanes; b += n) {
+    hn::StoreMaskBits(d, hn::Ne(hn::LoadU(d, masks + b), hn::Zero(d)), out + b / 8);
+  }
+}
+
+// The register tile: accumulators for targets j .. j + Targets - 1 by lanes
+// b .. b + Chunks * Lanes(d) - 1 stay in registers while all rows stream
+// past, each row's weight broadcast once per target. SVE vectors are
+// sizeless (no arrays of them), hence the named grid a<t><c>: the
+// `if constexpr` keeps the Targets x Chunks corner, the compiler drops the
+// rest.
+#define SDDPG_TILE_GRID(X)                                                                        \
+  X(0, 0)                                                                                         \
+  X(0, 1) X(0, 2) X(0, 3) X(1, 0) X(1, 1) X(1, 2) X(1, 3) X(2, 0) X(2, 1) X(2, 2) X(2, 3) X(3, 0) \
+      X(3, 1) X(3, 2) X(3, 3) X(4, 0) X(4, 1) X(4, 2) X(4, 3) X(5, 0) X(5, 1) X(5, 2) X(5, 3)     \
+          X(6, 0) X(6, 1) X(6, 2) X(6, 3) X(7, 0) X(7, 1) X(7, 2) X(7, 3)
+#define SDDPG_TILE_TARGETS(X) X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7)
+#define SDDPG_TILE_CHUNKS(X) X(0) X(1) X(2) X(3)
+
+template <int Chunks, int Targets, typename T, typename W>
+HWY_INLINE void Tile(const W* HWY_RESTRICT w, const std::uint32_t* rows, const RowMasks<T>& masks,
+                     std::size_t count, std::size_t j, std::size_t lanes, std::size_t b,
+                     T* HWY_RESTRICT qq) {
+  static_assert(Chunks >= 1 && Chunks <= 4 && Targets >= 1 && Targets <= 8);
+  const LaneTag<T> d;
+  const std::size_t n = hn::Lanes(d);
+  T* q = qq + j * lanes + b;
+#define SDDPG_LOAD(t, c)      \
+  auto a##t##c = hn::Zero(d); \
+  if constexpr (t < Targets && c < Chunks) a##t##c = hn::LoadU(d, q + t * lanes + c * n);
+  SDDPG_TILE_GRID(SDDPG_LOAD)
+#undef SDDPG_LOAD
+  for (std::size_t r = 0; r < count; ++r) {
+#define SDDPG_MASK(c) const auto m##c = masks.Get(d, r, b + (c < Chunks ? c : 0) * n);
+    SDDPG_TILE_CHUNKS(SDDPG_MASK)
+#undef SDDPG_MASK
+    const W* row = w + rows[r] + j;
+#define SDDPG_WEIGHT(t) const auto x##t = hn::Set(d, static_cast<T>(row[t < Targets ? t : 0]));
+    SDDPG_TILE_TARGETS(SDDPG_WEIGHT)
+#undef SDDPG_WEIGHT
+#define SDDPG_ADD(t, c) \
+  if constexpr (t < Targets && c < Chunks) a##t##c = MaskedAdd<LaneTag<T>>(a##t##c, x##t, m##c);
+    SDDPG_TILE_GRID(SDDPG_ADD)
+#undef SDDPG_ADD
+  }
+#define SDDPG_STORE(t, c) \
+  if constexpr (t < Targets && c < Chunks) hn::StoreU(a##t##c, d, q + t * lanes + c * n);
+  SDDPG_TILE_GRID(SDDPG_STORE)
+#undef SDDPG_STORE
+}
+
+// Lanes b .. b + Chunks * Lanes(d) - 1 of every target: Targets at a time,
+// then one by one.
+template <int Chunks, int Targets, typename T, typename W>
+HWY_INLINE void TargetsThenTail(const W* HWY_RESTRICT w, const std::uint32_t* rows,
+                                const RowMasks<T>& masks, std::size_t count, std::size_t len,
+                                std::size_t lanes, std::size_t b, T* HWY_RESTRICT qq) {
+  std::size_t j = 0;
+  for (; j + Targets <= len; j += Targets) {
+    Tile<Chunks, Targets>(w, rows, masks, count, j, lanes, b, qq);
+  }
+  for (; j < len; ++j) Tile<Chunks, 1>(w, rows, masks, count, j, lanes, b, qq);
+}
+
+// Every lane, in tiles as wide as the registers allow (Chunks vectors of
+// lanes by Targets targets), then narrower ones for the remaining lanes.
+template <int Targets, typename T, typename W>
+HWY_INLINE void AllLanes(const W* HWY_RESTRICT w, const std::uint32_t* rows,
+                         const RowMasks<T>& masks, std::size_t count, std::size_t len,
+                         std::size_t lanes, T* HWY_RESTRICT qq) {
+  const std::size_t n = hn::Lanes(LaneTag<T>());
+  std::size_t b = 0;
+  if constexpr (kRegisters >= 32) {
+    for (; b + 4 * n <= lanes; b += 4 * n) {
+      TargetsThenTail<4, Targets>(w, rows, masks, count, len, lanes, b, qq);
+    }
+  }
+  for (; b + 2 * n <= lanes; b += 2 * n) {
+    TargetsThenTail<2, Targets>(w, rows, masks, count, len, lanes, b, qq);
+  }
+  for (; b < lanes; b += n) TargetsThenTail<1, Targets>(w, rows, masks, count, len, lanes, b, qq);
+}
+
+void BatchAdd(const std::int32_t* HWY_RESTRICT w, const std::uint32_t* rows,
+              const std::uint32_t* mask_offset, const std::uint32_t* masks, std::uint16_t* bits,
+              std::size_t count, std::uint32_t len, std::uint32_t lanes,
+              std::uint32_t* HWY_RESTRICT qq) {
+  RowMasks<std::uint32_t> row_masks{nullptr, masks, mask_offset, 0};
+  if constexpr (kMaskBits) {
+    // The rows' masks as bits, once for all targets.
+    std::uint8_t* bytes = reinterpret_cast<std::uint8_t*>(bits);
+    for (std::size_t r = 0; r < count; ++r) {
+      PackMaskBits(masks + mask_offset[r], lanes, bytes + r * (lanes / 8));
+    }
+    row_masks = {bytes, nullptr, nullptr, lanes / 8};
+  } else {
+    (void)bits;
+  }
+  // 4 targets x (4 or 2) vectors of accumulators.
+  AllLanes<4>(w, rows, row_masks, count, len, lanes, qq);
+}
+
+void BatchAdd16(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows,
+                const std::uint32_t* mask_offset, const std::uint32_t* masks, std::uint32_t* bits,
+                std::size_t count, std::uint32_t len, std::uint32_t lanes,
+                std::uint16_t* HWY_RESTRICT qq) {
+  RowMasks<std::uint16_t> row_masks{};
+  if constexpr (kMaskBits) {
+    std::uint8_t* bytes = reinterpret_cast<std::uint8_t*>(bits);
+    for (std::size_t r = 0; r < count; ++r) {
+      PackMaskBits(masks + mask_offset[r], lanes, bytes + r * (lanes / 8));
+    }
+    row_masks = {bytes, nullptr, nullptr, lanes / 8};
+  } else {
+    // Every row's 32-bit lane masks narrowed once to 16 bits (0 / ~0 stay
+    // 0 / ~0 under the saturating demotion), lanes values a row.
+    const LaneTag<std::int32_t> d32;
+    const hn::Rebind<std::int16_t, decltype(d32)> d16;
+    const std::size_t n = hn::Lanes(d32);
+    std::int16_t* narrow = reinterpret_cast<std::int16_t*>(bits);
+    for (std::size_t r = 0; r < count; ++r) {
+      const std::int32_t* m = reinterpret_cast<const std::int32_t*>(masks + mask_offset[r]);
+      for (std::size_t b = 0; b < lanes; b += n) {
+        hn::StoreU(hn::DemoteTo(d16, hn::LoadU(d32, m + b)), d16, narrow + r * lanes + b);
+      }
+    }
+    row_masks = {nullptr, reinterpret_cast<const std::uint16_t*>(narrow), nullptr, lanes};
+  }
+  // With 32 registers 6 targets x 4 vectors (each weight broadcast serves 4
+  // adds) where there are that many lanes, else 8 x 2; with 16, 4 x 2.
+  if constexpr (kRegisters >= 32) {
+    const std::size_t n = hn::Lanes(LaneTag<std::uint16_t>());
+    std::size_t b = 0;
+    for (; b + 4 * n <= lanes; b += 4 * n) {
+      TargetsThenTail<4, 6>(w, rows, row_masks, count, len, lanes, b, qq);
+    }
+    for (; b + 2 * n <= lanes; b += 2 * n) {
+      TargetsThenTail<2, 8>(w, rows, row_masks, count, len, lanes, b, qq);
+    }
+    for (; b < lanes; b += n) TargetsThenTail<1, 8>(w, rows, row_masks, count, len, lanes, b, qq);
+  } else {
+    AllLanes<4>(w, rows, row_masks, count, len, lanes, qq);
+  }
+}
+
+#undef SDDPG_TILE_GRID
+#undef SDDPG_TILE_TARGETS
+#undef SDDPG_TILE_CHUNKS
+
+}  // namespace HWY_NAMESPACE
+}  // namespace sddpg::runtime::kernels
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace sddpg::runtime::kernels {
+namespace {
+
+// Every compiled target, best first (Highway: lower bit = better).
+#define SDDPG_TARGET(NAME)                                                           \
+  KernelTarget{HWY_##NAME, HWY_CHOOSE_##NAME(BlockAdd), HWY_CHOOSE_##NAME(BatchAdd), \
+               HWY_CHOOSE_##NAME(BatchAdd16)},
+#if !(HWY_TARGETS & (HWY_SCALAR | HWY_EMU128))
+#error "the portable fallback (HWY_SCALAR or HWY_EMU128) must be compiled for SimdPath::kPortable"
+#endif
+constexpr std::int64_t kFallbackTarget = (HWY_TARGETS & HWY_EMU128) ? HWY_EMU128 : HWY_SCALAR;
+
+const KernelTarget kCompiled[] = {
+#if HWY_ARCH_X86
+    SDDPG_TARGET(AVX3_DL) SDDPG_TARGET(AVX3) SDDPG_TARGET(AVX2) SDDPG_TARGET(SSE4)
+        SDDPG_TARGET(SSSE3)
+#elif HWY_ARCH_ARM_A64
+    SDDPG_TARGET(SVE2_128) SDDPG_TARGET(SVE_256) SDDPG_TARGET(SVE2) SDDPG_TARGET(SVE)
+        SDDPG_TARGET(NEON)
+#endif
+            KernelTarget{kFallbackTarget, HWY_CHOOSE_FALLBACK(BlockAdd),
+                         HWY_CHOOSE_FALLBACK(BatchAdd), HWY_CHOOSE_FALLBACK(BatchAdd16)},
+};
+#undef SDDPG_TARGET
+
+struct Available {
+  KernelTarget targets[sizeof(kCompiled) / sizeof(kCompiled[0])];
+  std::size_t count = 0;
+};
+
+const Available& AvailableTable() {
+  static const Available table = [] {
+    Available a;
+    const std::int64_t supported = hwy::SupportedTargets();
+    for (const KernelTarget& t : kCompiled) {
+      if (t.block_add != nullptr && ((supported & t.target) != 0 || t.target == kFallbackTarget)) {
+        a.targets[a.count++] = t;
+      }
+    }
+    return a;
+  }();
+  return table;
+}
+
+// The best target no better than kAvx2 allows: AVX2 on x86, NEON on Arm
+// (fixed-width vectors, no AVX-512 or SVE).
+#if HWY_ARCH_X86
+constexpr std::int64_t kAvx2PathBest = HWY_AVX2;
+#elif HWY_ARCH_ARM_A64
+constexpr std::int64_t kAvx2PathBest = HWY_NEON;
+#else
+constexpr std::int64_t kAvx2PathBest = HWY_STATIC_TARGET;
+#endif
+
+}  // namespace
+
+std::span<const KernelTarget> AvailableKernelTargets() {
+  const Available& a = AvailableTable();
+  return {a.targets, a.count};
+}
+
+const KernelTarget& SelectKernelTarget(SimdPath path) {
+  const std::span<const KernelTarget> available = AvailableKernelTargets();
+  if (path == SimdPath::kPortable) return available.back();
+  for (const KernelTarget& t : available) {
+    if (path == SimdPath::kAuto || t.target >= kAvx2PathBest) return t;
+  }
+  return available.back();
+}
+
+const char* KernelTargetName(const KernelTarget& target) { return hwy::TargetName(target.target); }
+
+BlockAddFn SelectBlockAdd(SimdPath path) { return SelectKernelTarget(path).block_add; }
+BatchAddFn SelectBatchAdd(SimdPath path) { return SelectKernelTarget(path).batch_add; }
+BatchAdd16Fn SelectBatchAdd16(SimdPath path) { return SelectKernelTarget(path).batch_add16; }
+
+}  // namespace sddpg::runtime::kernels
+#endif  // HWY_ONCE
