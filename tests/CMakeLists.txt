@@ -60,6 +60,10 @@ target_compile_options(engine_parallel_test PRIVATE -Wno-mismatched-new-delete)
 sddpg_add_test(batch_engine_test SOURCES batch_engine_test.cc alloc_counter.cc DEPS sddpg_loihi::runtime)
 sddpg_add_test(batch_controller_test SOURCES batch_controller_test.cc DEPS sddpg_loihi::runtime)
 target_compile_options(batch_engine_test PRIVATE -Wno-mismatched-new-delete)
+# The delivery kernels on every SIMD target the CPU runs (their header is
+# private to the runtime, hence the include directory).
+sddpg_add_test(simd_kernels_test SOURCES simd_kernels_test.cc DEPS sddpg_loihi::runtime)
+target_include_directories(simd_kernels_test PRIVATE ${PROJECT_SOURCE_DIR}/runtime)
 # `loihi-emu run`'s inference loop on the runtime alone (no CLI11, no file
 # reader but lnet and CSV): tests/arm64_identical_test.sh compares its arm64
 # outputs byte for byte with the x86 loihi-emu's.
@@ -71,6 +75,27 @@ if(SDDPG_RUNTIME_ONLY)
   # The x86 build to compare with (SDDPG_X86_BUILD_DIR: its sddpgc, nav-eval
   # and loihi-emu make the inputs and the expected outputs); the replay runs
   # through CMAKE_CROSSCOMPILING_EMULATOR (qemu-aarch64) when cross-compiling.
+  # The kernels once per emulated CPU (qemu-user's QEMU_CPU): each must
+  # offer exactly the Highway targets that CPU runs, and every one of them
+  # must give the scalar sums: SVE2 at 128, 256, 512 (qemu's default) and
+  # 2048-bit vectors, SVE without SVE2 (A64FX), NEON alone (Cortex-A72).
+  if(CMAKE_CROSSCOMPILING AND CMAKE_SYSTEM_PROCESSOR STREQUAL "aarch64")
+    foreach(variant IN ITEMS
+            "sve2_128|max,sve-default-vector-length=16|SVE2_128,SVE2,SVE,NEON,SCALAR"
+            "sve2_256|max,sve-default-vector-length=32|SVE_256,SVE2,SVE,NEON,SCALAR"
+            "sve2_512|max|SVE2,SVE,NEON,SCALAR"
+            "sve2_2048|max,sve-default-vector-length=256|SVE2,SVE,NEON,SCALAR"
+            "a64fx|a64fx|SVE,NEON,SCALAR"
+            "cortex_a72|cortex-a72|NEON,SCALAR")
+      string(REPLACE "|" ";" parts "${variant}")
+      list(GET parts 0 name)
+      list(GET parts 1 cpu)
+      list(GET parts 2 targets)
+      add_test(NAME simd_kernels_qemu_${name} COMMAND simd_kernels_test)
+      set_tests_properties(simd_kernels_qemu_${name} PROPERTIES LABELS unit TIMEOUT 300
+                           ENVIRONMENT "QEMU_CPU=${cpu};SDDPG_EXPECT_SIMD_TARGETS=${targets}")
+    endforeach()
+  endif()
   set(SDDPG_X86_BUILD_DIR "" CACHE PATH "A native build of the whole project, for arm64_identical")
   if(SDDPG_X86_BUILD_DIR)
     add_test(NAME arm64_identical
