@@ -34,7 +34,7 @@ target_include_directories(sddpg_runtime PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/htm
 # (engine_state.h, kernels/) are private.
 target_sources(sddpg_runtime PRIVATE engine_step.cc delivery_planner.cc engine_distribution.cc
                                      partition.cc thread_team.cc batch_engine.cc
-                                     kernels/delivery_hwy.cc kernels/block_add16.cc)
+                                     kernels/delivery_hwy.cc)
 target_include_directories(sddpg_runtime PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 # The kernels are Highway code (libhwy: SupportedTargets for the dispatch).
 target_link_libraries(sddpg_runtime PRIVATE hwy::hwy)

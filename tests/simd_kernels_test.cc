@@ -58,7 +58,7 @@ class Rng {
   Xoshiro256 random_;
 };
 
-TEST(SimdKernels, EveryTargetGivesTheScalarBlockSums) {
+TEST(SimdKernels, EveryTargetGivesTheScalarBlockSums32And16) {
   Rng rng(11);
   for (const KernelTarget& target : AvailableKernelTargets()) {
     SCOPED_TRACE(KernelTargetName(target));
@@ -79,8 +79,21 @@ TEST(SimdKernels, EveryTargetGivesTheScalarBlockSums) {
             expected[j] += static_cast<std::uint32_t>(static_cast<std::int32_t>(w[rows[r] + j]));
           }
         }
+        // The 16-bit kernel: each column's sum modulo 2^16, sign-extended,
+        // added once (block_add.h), on every target.
+        std::vector<std::uint32_t> q16(q);
+        std::vector<std::uint32_t> expected16(q);
+        for (std::uint32_t j = 0; j < len; ++j) {
+          std::uint32_t sum = 0;
+          for (std::size_t r = 0; r < count; ++r) sum += static_cast<std::uint16_t>(w[rows[r] + j]);
+          const std::int16_t wrapped = static_cast<std::int16_t>(static_cast<std::uint16_t>(sum));
+          expected16[j] += static_cast<std::uint32_t>(std::int32_t{wrapped});
+          ASSERT_EQ(expected16[j] & 0xFFFFu, expected[j] & 0xFFFFu);
+        }
         target.block_add(w.data(), rows.data(), count, len, q.data());
         ASSERT_EQ(q, expected) << "len " << len << " count " << count;
+        target.block_add16(w.data(), rows.data(), count, len, q16.data());
+        ASSERT_EQ(q16, expected16) << "16-bit, len " << len << " count " << count;
       }
     }
   }
@@ -236,6 +249,7 @@ TEST(SimdKernels, SimdPathSelection) {
   }
   EXPECT_EQ(capped, expected_capped) << names;
   EXPECT_EQ(SelectBlockAdd(SimdPath::kAvx2), SelectKernelTarget(SimdPath::kAvx2).block_add);
+  EXPECT_EQ(SelectBlockAdd16(SimdPath::kAuto), available.front().block_add16);
   EXPECT_EQ(SelectBatchAdd(SimdPath::kAuto), available.front().batch_add);
   EXPECT_EQ(SelectBatchAdd16(SimdPath::kPortable), available.back().batch_add16);
 }

@@ -39,22 +39,13 @@ using BlockAddFn = void (*)(const std::int16_t* __restrict w, const std::uint32_
 // The kernel of the target `path` selects (kernels/simd_targets.h).
 BlockAddFn SelectBlockAdd(SimdPath path);
 
-// The same sums modulo 2^16 only (block_add16.cc): each column chunk of the
-// block is summed in int16 lanes (twice the adds per vector, no widening per
-// row) and the chunk's sum, sign-extended, is added to q once. q then
-// holds the exact sum modulo 2^16, and may differ above: only for
-// nengo-loihi arithmetic, whose update wraps (q << 6) to 22 bits, a value
-// of q modulo 2^16 alone (Lava's int32 arithmetic reads all 32 bits).
-// kAuto: the x86-64-v4 build where the CPU has AVX-512BW; kAvx2: the AVX2
-// build; kPortable (and every other CPU): the baseline build (NEON on arm64).
-void BlockAdd16Portable(const std::int16_t* __restrict w, const std::uint32_t* rows,
-                        std::size_t count, std::uint32_t len, std::uint32_t* __restrict qq);
-#if SDDPG_X86_DISPATCH
-void BlockAdd16Avx2(const std::int16_t* __restrict w, const std::uint32_t* rows, std::size_t count,
-                    std::uint32_t len, std::uint32_t* __restrict qq);
-void BlockAdd16Avx512(const std::int16_t* __restrict w, const std::uint32_t* rows,
-                      std::size_t count, std::uint32_t len, std::uint32_t* __restrict qq);
-#endif
+// The same sums modulo 2^16 only: each column chunk of the block is summed
+// in int16 lanes (twice the adds per vector, no widening per row) and each
+// column's sum, sign-extended, is added to q once. q then holds the exact
+// sum modulo 2^16 (and above that q + sext16(sum mod 2^16), the same on
+// every target): only for nengo-loihi arithmetic, whose update wraps
+// (q << 6) to 22 bits, a value of q modulo 2^16 alone (Lava's int32
+// arithmetic reads all 32 bits).
 BlockAddFn SelectBlockAdd16(SimdPath path);
 
 }  // namespace sddpg::runtime::kernels

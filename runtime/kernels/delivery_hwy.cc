@@ -89,6 +89,63 @@ void BlockAdd(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows, std
   }
 }
 
+// The same block summed in 16-bit lanes (block_add.h, SelectBlockAdd16):
+// four vectors of int16 partial sums per column chunk stay in registers
+// over all rows (twice the columns per add of BlockAdd, no widening per
+// row), then each column's sum, sign-extended, is added to q once. Every
+// column, the scalar tail's too, gets q += sext16(sum mod 2^16), so q is the
+// same on every target, not only modulo 2^16.
+void BlockAdd16(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows, std::size_t count,
+                std::uint32_t len, std::uint32_t* HWY_RESTRICT qq) {
+  const hn::ScalableTag<std::uint16_t> d16;
+  const hn::ScalableTag<std::uint32_t> du;
+  const hn::Rebind<std::int32_t, decltype(du)> di;
+  const hn::Rebind<std::int16_t, decltype(du)> dh;
+  const std::size_t n = hn::Lanes(d16);
+  const std::size_t n32 = hn::Lanes(du);
+  const std::uint16_t* w16 = reinterpret_cast<const std::uint16_t*>(w);
+  HWY_ALIGN std::int16_t sums[4 * hn::MaxLanes(d16)];
+  // q[j, j + columns) += the sign-extended sums.
+  auto add_sums = [&](std::size_t j, std::size_t columns) HWY_ATTR {
+    for (std::size_t k = 0; k < columns; k += n32) {
+      const auto wide = hn::BitCast(du, hn::PromoteTo(di, hn::LoadU(dh, sums + k)));
+      hn::StoreU(hn::Add(hn::LoadU(du, qq + j + k), wide), du, qq + j + k);
+    }
+  };
+  std::uint16_t* sums16 = reinterpret_cast<std::uint16_t*>(sums);
+  std::size_t j = 0;
+  for (; j + 4 * n <= len; j += 4 * n) {
+    auto a0 = hn::Zero(d16);
+    auto a1 = hn::Zero(d16);
+    auto a2 = hn::Zero(d16);
+    auto a3 = hn::Zero(d16);
+    for (std::size_t r = 0; r < count; ++r) {
+      const std::uint16_t* row = w16 + rows[r] + j;
+      a0 = hn::Add(a0, hn::LoadU(d16, row));
+      a1 = hn::Add(a1, hn::LoadU(d16, row + n));
+      a2 = hn::Add(a2, hn::LoadU(d16, row + 2 * n));
+      a3 = hn::Add(a3, hn::LoadU(d16, row + 3 * n));
+    }
+    hn::Store(a0, d16, sums16);
+    hn::Store(a1, d16, sums16 + n);
+    hn::Store(a2, d16, sums16 + 2 * n);
+    hn::Store(a3, d16, sums16 + 3 * n);
+    add_sums(j, 4 * n);
+  }
+  for (; j + n <= len; j += n) {
+    auto a = hn::Zero(d16);
+    for (std::size_t r = 0; r < count; ++r) a = hn::Add(a, hn::LoadU(d16, w16 + rows[r] + j));
+    hn::Store(a, d16, sums16);
+    add_sums(j, n);
+  }
+  for (; j < len; ++j) {
+    std::uint16_t sum = 0;
+    for (std::size_t r = 0; r < count; ++r)
+      sum = static_cast<std::uint16_t>(sum + w16[rows[r] + j]);
+    qq[j] += static_cast<std::uint32_t>(std::int32_t{static_cast<std::int16_t>(sum)});
+  }
+}
+
 // ------------------------------------------------------- batched kernels
 
 // Vectors of at most kBatchLaneQuantum lanes: Highway's lane counts are
@@ -146,9 +203,11 @@ HWY_INLINE void PackMaskBits(const std::uint32_t* masks, std::uint32_t lanes, st
 // rest.
 #define SDDPG_TILE_GRID(X)                                                                        \
   X(0, 0)                                                                                         \
-  X(0, 1) X(0, 2) X(0, 3) X(1, 0) X(1, 1) X(1, 2) X(1, 3) X(2, 0) X(2, 1) X(2, 2) X(2, 3) X(3, 0) \
-      X(3, 1) X(3, 2) X(3, 3) X(4, 0) X(4, 1) X(4, 2) X(4, 3) X(5, 0) X(5, 1) X(5, 2) X(5, 3)     \
-          X(6, 0) X(6, 1) X(6, 2) X(6, 3) X(7, 0) X(7, 1) X(7, 2) X(7, 3)
+  X(0, 1)                                                                                         \
+  X(0, 2)                                                                                         \
+  X(0, 3) X(1, 0) X(1, 1) X(1, 2) X(1, 3) X(2, 0) X(2, 1) X(2, 2) X(2, 3) X(3, 0) X(3, 1) X(3, 2) \
+      X(3, 3) X(4, 0) X(4, 1) X(4, 2) X(4, 3) X(5, 0) X(5, 1) X(5, 2) X(5, 3) X(6, 0) X(6, 1)     \
+          X(6, 2) X(6, 3) X(7, 0) X(7, 1) X(7, 2) X(7, 3)
 #define SDDPG_TILE_TARGETS(X) X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7)
 #define SDDPG_TILE_CHUNKS(X) X(0) X(1) X(2) X(3)
 
@@ -291,9 +350,9 @@ namespace sddpg::runtime::kernels {
 namespace {
 
 // Every compiled target, best first (Highway: lower bit = better).
-#define SDDPG_TARGET(NAME)                                                           \
-  KernelTarget{HWY_##NAME, HWY_CHOOSE_##NAME(BlockAdd), HWY_CHOOSE_##NAME(BatchAdd), \
-               HWY_CHOOSE_##NAME(BatchAdd16)},
+#define SDDPG_TARGET(NAME)                                                             \
+  KernelTarget{HWY_##NAME, HWY_CHOOSE_##NAME(BlockAdd), HWY_CHOOSE_##NAME(BlockAdd16), \
+               HWY_CHOOSE_##NAME(BatchAdd), HWY_CHOOSE_##NAME(BatchAdd16)},
 #if !(HWY_TARGETS & (HWY_SCALAR | HWY_EMU128))
 #error "the portable fallback (HWY_SCALAR or HWY_EMU128) must be compiled for SimdPath::kPortable"
 #endif
@@ -308,7 +367,8 @@ const KernelTarget kCompiled[] = {
         SDDPG_TARGET(NEON)
 #endif
             KernelTarget{kFallbackTarget, HWY_CHOOSE_FALLBACK(BlockAdd),
-                         HWY_CHOOSE_FALLBACK(BatchAdd), HWY_CHOOSE_FALLBACK(BatchAdd16)},
+                         HWY_CHOOSE_FALLBACK(BlockAdd16), HWY_CHOOSE_FALLBACK(BatchAdd),
+                         HWY_CHOOSE_FALLBACK(BatchAdd16)},
 };
 #undef SDDPG_TARGET
 
@@ -360,6 +420,7 @@ const KernelTarget& SelectKernelTarget(SimdPath path) {
 const char* KernelTargetName(const KernelTarget& target) { return hwy::TargetName(target.target); }
 
 BlockAddFn SelectBlockAdd(SimdPath path) { return SelectKernelTarget(path).block_add; }
+BlockAddFn SelectBlockAdd16(SimdPath path) { return SelectKernelTarget(path).block_add16; }
 BatchAddFn SelectBatchAdd(SimdPath path) { return SelectKernelTarget(path).batch_add; }
 BatchAdd16Fn SelectBatchAdd16(SimdPath path) { return SelectKernelTarget(path).batch_add16; }
 

@@ -31,6 +31,7 @@ namespace sddpg::runtime::kernels {
 struct KernelTarget {
   std::int64_t target;  // the Highway target bit (HWY_AVX2, HWY_NEON, ...)
   BlockAddFn block_add;
+  BlockAddFn block_add16;
   BatchAddFn batch_add;
   BatchAdd16Fn batch_add16;
 };
