@@ -95,14 +95,26 @@ void BlockAdd(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows, std
 // row), then each column's sum, sign-extended, is added to q once. Every
 // column, the scalar tail's too, gets q += sext16(sum mod 2^16), so q is the
 // same on every target, not only modulo 2^16.
+//
+// On AVX-512 the partial sums are 256-bit vectors (64 columns a chunk), as
+// in the GCC-vector kernel this replaces: with 512-bit ones the SAN
+// benchmark (256-wide rows at arbitrary offsets) ran at 39 k inferences/s
+// against 46 k (same run, loaded machine), although the kernel alone on
+// 64-byte-aligned rows was faster with them.
+#if HWY_ARCH_X86 && HWY_TARGET <= HWY_AVX3
+using Block16Tag = hn::CappedTag<std::uint16_t, 16>;
+#else
+using Block16Tag = hn::ScalableTag<std::uint16_t>;
+#endif
+
 void BlockAdd16(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows, std::size_t count,
                 std::uint32_t len, std::uint32_t* HWY_RESTRICT qq) {
-  const hn::ScalableTag<std::uint16_t> d16;
+  const Block16Tag d16;
   const hn::ScalableTag<std::uint32_t> du;
   const hn::Rebind<std::int32_t, decltype(du)> di;
   const hn::Rebind<std::int16_t, decltype(du)> dh;
   const std::size_t n = hn::Lanes(d16);
-  const std::size_t n32 = hn::Lanes(du);
+  const std::size_t n32 = hn::Lanes(du);  // divides n (n / 2, or n on AVX-512)
   const std::uint16_t* w16 = reinterpret_cast<const std::uint16_t*>(w);
   HWY_ALIGN std::int16_t sums[4 * hn::MaxLanes(d16)];
   // q[j, j + columns) += the sign-extended sums.
@@ -205,9 +217,10 @@ HWY_INLINE void PackMaskBits(const std::uint32_t* masks, std::uint32_t lanes, st
   X(0, 0)                                                                                         \
   X(0, 1)                                                                                         \
   X(0, 2)                                                                                         \
-  X(0, 3) X(1, 0) X(1, 1) X(1, 2) X(1, 3) X(2, 0) X(2, 1) X(2, 2) X(2, 3) X(3, 0) X(3, 1) X(3, 2) \
-      X(3, 3) X(4, 0) X(4, 1) X(4, 2) X(4, 3) X(5, 0) X(5, 1) X(5, 2) X(5, 3) X(6, 0) X(6, 1)     \
-          X(6, 2) X(6, 3) X(7, 0) X(7, 1) X(7, 2) X(7, 3)
+  X(0, 3)                                                                                         \
+  X(1, 0) X(1, 1) X(1, 2) X(1, 3) X(2, 0) X(2, 1) X(2, 2) X(2, 3) X(3, 0) X(3, 1) X(3, 2) X(3, 3) \
+      X(4, 0) X(4, 1) X(4, 2) X(4, 3) X(5, 0) X(5, 1) X(5, 2) X(5, 3) X(6, 0) X(6, 1) X(6, 2)     \
+          X(6, 3) X(7, 0) X(7, 1) X(7, 2) X(7, 3)
 #define SDDPG_TILE_TARGETS(X) X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7)
 #define SDDPG_TILE_CHUNKS(X) X(0) X(1) X(2) X(3)
 
