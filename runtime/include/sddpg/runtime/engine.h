@@ -18,7 +18,7 @@
 //
 // Source layout: engine.cc (this API), delivery_planner.cc (Create's
 // tables), engine_step.cc (the step), engine_distribution.cc (threads and
-// ranks), kernels/ (the delivery kernels per ISA), engine_state.h (the
+// ranks), kernels/ (the delivery kernels, Highway), engine_state.h (the
 // state they share).
 //
 // ---------------------------------------------------------------- timesteps
