@@ -311,6 +311,24 @@ TEST(NirDelayTest, PerTargetDelaysIncludingTheBias) {
   EXPECT_EQ(IntegerSteps(program, model, events), expected);
 }
 
+// Input(2) -> fc1 [1.5 I] -> IF(2) -> Delay [1, 4] -> fc2 [1.5, 1.5] -> IF(1).
+void WritePerSourceDelays(const std::string& path) {
+  NirFile f(path);
+  f.Io("/node", "input", "Input", 2);
+  f.Affine("/node", "fc1", {1.5f, 0.0f, 0.0f, 1.5f}, {0.0f, 0.0f});
+  If(f, "if1", 2);
+  Delay(f, "d", {1, 4});
+  f.Affine("/node", "fc2", {1.5f, 1.5f}, {0.0f});
+  If(f, "if2", 1);
+  f.Io("/node", "output", "Output", 1);
+  f.Edges("/node", {{"input", "fc1"},
+                    {"fc1", "if1"},
+                    {"if1", "d"},
+                    {"d", "fc2"},
+                    {"fc2", "if2"},
+                    {"if2", "output"}});
+}
+
 // Input(2) -> fc1 [[1.5, 0], [0, 1.5]] -> if1 IF(2) -> Delay [1, 4] ->
 // fc2 [[1.5, 1.5]] -> if2 IF(1). x0 at step 1 makes if1 neuron 0 spike at
 // 1, which reaches if2 at 1 + 1 = 2; x1 at step 2 makes neuron 1 spike at
@@ -319,22 +337,7 @@ TEST(NirDelayTest, PerTargetDelaysIncludingTheBias) {
 TEST(NirDelayTest, PerSourceDelaysBetweenHiddenLayers) {
   const int T = 10;
   const std::string path = testing::TestTempDir() + "/delay_per_source.nir";
-  {
-    NirFile f(path);
-    f.Io("/node", "input", "Input", 2);
-    f.Affine("/node", "fc1", {1.5f, 0.0f, 0.0f, 1.5f}, {0.0f, 0.0f});
-    If(f, "if1", 2);
-    Delay(f, "d", {1, 4});
-    f.Affine("/node", "fc2", {1.5f, 1.5f}, {0.0f});
-    If(f, "if2", 1);
-    f.Io("/node", "output", "Output", 1);
-    f.Edges("/node", {{"input", "fc1"},
-                      {"fc1", "if1"},
-                      {"if1", "d"},
-                      {"d", "fc2"},
-                      {"fc2", "if2"},
-                      {"if2", "output"}});
-  }
+  WritePerSourceDelays(path);
   ASSERT_OK_AND_ASSIGN(const ir::SanModel model, formats::ReadNirModel(path, Options(T)));
   ASSERT_EQ(model.layers.size(), 2u);
   EXPECT_FALSE(model.layers[0].dense.HasDelays());
@@ -356,22 +359,7 @@ TEST(NirDelayTest, PerSourceDelaysBetweenHiddenLayers) {
 TEST(NirDelayTest, DelayedCoresOnThreadsGiveTheSingleThreadRun) {
   const int T = 10;
   const std::string path = testing::TestTempDir() + "/delay_threads.nir";
-  {
-    NirFile f(path);
-    f.Io("/node", "input", "Input", 2);
-    f.Affine("/node", "fc1", {1.5f, 0.0f, 0.0f, 1.5f}, {0.0f, 0.0f});
-    If(f, "if1", 2);
-    Delay(f, "d", {1, 4});
-    f.Affine("/node", "fc2", {1.5f, 1.5f}, {0.0f});
-    If(f, "if2", 1);
-    f.Io("/node", "output", "Output", 1);
-    f.Edges("/node", {{"input", "fc1"},
-                      {"fc1", "if1"},
-                      {"if1", "d"},
-                      {"d", "fc2"},
-                      {"fc2", "if2"},
-                      {"if2", "output"}});
-  }
+  WritePerSourceDelays(path);
   ASSERT_OK_AND_ASSIGN(const ir::SanModel model, formats::ReadNirModel(path, Options(T)));
   const ir::Program program = Compile(model, T, compiler::Placement::kSpread);
   ASSERT_GE(program.cores.size(), 3u);
