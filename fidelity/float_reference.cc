@@ -41,7 +41,10 @@ __attribute__((target_clones("avx512f", "avx2", "default")))
 void AddColumns(const float* __restrict weights, std::size_t rows, const int* spiking,
                 std::size_t count, float* __restrict sum) {
   constexpr std::size_t kWidth = sizeof(Float16) / sizeof(float);
-  auto load = [&](std::size_t k, std::size_t r) {
+  // Always inlined, also in Debug builds: an out-of-line lambda is not
+  // multi-versioned, and would return the 64-byte vector by the baseline
+  // ABI (memory) to a clone compiled for AVX-512 (registers).
+  auto load = [&](std::size_t k, std::size_t r) __attribute__((always_inline)) {
     Float16 w;
     std::memcpy(&w, weights + static_cast<std::size_t>(spiking[k]) * rows + r, sizeof(w));
     return w;

@@ -143,12 +143,17 @@ void UpdateLanes(std::size_t n, const loihi::StepParams& params, bool has_bias,
 // vectoriser would not know it).
 typedef std::uint32_t U32x16 __attribute__((vector_size(64)));
 
-inline U32x16 LoadU32(const std::uint32_t* p) {
+// Always inlined, also in Debug builds: called from the multi-versioned
+// ScanCore, an out-of-line call would pass the 64-byte vector by the
+// baseline ABI (memory) to a caller compiled for AVX-512 (registers).
+__attribute__((always_inline)) inline U32x16 LoadU32(const std::uint32_t* p) {
   U32x16 x;
   std::memcpy(&x, p, sizeof(x));
   return x;
 }
-inline void StoreU32(std::uint32_t* p, U32x16 x) { std::memcpy(p, &x, sizeof(x)); }
+__attribute__((always_inline)) inline void StoreU32(std::uint32_t* p, U32x16 x) {
+  std::memcpy(p, &x, sizeof(x));
+}
 
 // counter[b] += value * n[b] for every lane.
 inline void AddScaled(std::uint64_t* __restrict counter, std::uint32_t value,
