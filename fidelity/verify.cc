@@ -88,10 +88,6 @@ class BatchCountingChip {
   std::vector<std::uint32_t>& counts_;
 };
 
-// The message that tells Verify a batched run must be redone one inference
-// at a time (an inference did not end at rest, so the next one depends on it).
-constexpr std::string_view kNotAtRest = "verify lanes: inference ";
-
 Status CheckCompatible(const ir::Program& program, const ir::SanModel& checkpoint,
                        const ir::StatesTrace& states) {
   RETURN_IF_ERROR(checkpoint.Validate());
@@ -222,8 +218,8 @@ class InferenceRunner {
   // Inferences first..first+n-1 (n <= lanes(); `spikes` holds their n
   // windows) in the lanes of the batched engine, each lane from the engine's
   // rest state: what Run gives one after the other on one engine as long as
-  // every inference ends at rest, which is checked (Unimplemented, naming
-  // kNotAtRest, when one that is not the run's last does not).
+  // every inference ends at rest, which is checked (Unimplemented when one
+  // that is not the run's last does not).
   Status RunLanes(const x86_host::EpochPlan& plan, std::span<const std::uint8_t> spikes,
                   std::uint32_t n, int timesteps, int first, int last_of_run,
                   InferenceCounts* out) {
@@ -237,8 +233,8 @@ class InferenceRunner {
     const std::size_t per_inference = spikes.size() / n;
     for (std::uint32_t b = 0; b < n; ++b) {
       if (first + static_cast<int>(b) < last_of_run && !batch_->LaneAtRest(b)) {
-        return UnimplementedError(
-            Cat(kNotAtRest, first + b, " did not end at rest, so the next one depends on it"));
+        return UnimplementedError(Cat("verify lanes: inference ", first + b,
+                                      " did not end at rest, so the next one depends on it"));
       }
       InferenceCounts& r = out[b];
       r.emulator = emulator_counts_;  // zeros, shaped
@@ -459,8 +455,8 @@ Status Prepare(const ir::Program& program, const ir::SanModel& checkpoint,
 }
 
 // Verify with the emulator's inferences in groups of `batch` lanes (1: one
-// at a time). *not_at_rest: set when a batched run found an inference that
-// did not end at rest (on every rank alike), the report then being empty.
+// at a time). *not_at_rest: set when the lanes refused the run (an inference
+// that did not end at rest; on every rank alike), the report then being empty.
 StatusOr<VerifyReport> VerifyInBatches(const ir::Program& program, const ir::SanModel& checkpoint,
                                        const ir::StatesTrace& states, const VerifyOptions& options,
                                        int batch, bool* not_at_rest) {
@@ -525,8 +521,10 @@ StatusOr<VerifyReport> VerifyInBatches(const ir::Program& program, const ir::San
       }
       ran = runtime::AgreeOnStatus(*context, ran);
     }
-    if (!ran.ok() && lanes > 1 && ran.code() == StatusCode::kUnimplemented &&
-        ran.message().find(kNotAtRest) != std::string::npos) {
+    // Unimplemented from the lanes (as from runtime::BatchController): not
+    // batched; the one-at-a-time run then gives the results, or the same
+    // error if it was not the lanes'.
+    if (!ran.ok() && lanes > 1 && ran.code() == StatusCode::kUnimplemented) {
       *not_at_rest = true;
       return VerifyReport{};
     }

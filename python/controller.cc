@@ -360,7 +360,8 @@ program: a Program with two outputs (the SDDPG actor).
 states: numpy float32 or float64 (inferences, num_inputs) input probabilities in
   [0, 1], one inference per row (e.g. nav-eval --record-states).
 seed: Poisson encoder seed (--seed); the action-noise seed derives from it.
-timing: "cycle" (chip time modelled per inference) or "functional" (chip time 0).
+timing: "cycle" (chip time modelled per inference) or "functional" (counters only:
+  chip time not modelled, None in the report).
 energy_profile: "davies2018" (default) or "sanafe", the per-event chip energies.
 reset: "staggered", "epoch" or "none" (see Emulator).
 action_noise: e in a = (1 - e) a + e N(0, 1) on the decoded actions (0: none).

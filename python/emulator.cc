@@ -659,8 +659,8 @@ lengths: optional 1-D integer array (samples,): sample n runs lengths[n] steps
   drain; between samples the `reset` policy clears the chip as for every run.
 batch: with timing="functional", samples run together in this many lanes of the
   batched engine (1..4096, default 64 as `loihi-emu run --batch`; 1: one at a
-  time): counts, trace, read-outs and report identical, several times faster on
-  many samples. timing="cycle" (the timing model follows one engine), html= (the
+  time): counts, trace, read-outs and report identical, faster on many samples
+  (about 1.4x on 28 000 SAN states, docs/PERFORMANCE.md). timing="cycle" (the timing model follows one engine), html= (the
   page records one engine step by step), reset="none" (each sample starts from
   the state the previous one left) and programs with synaptic delays run one
   sample at a time; so does the whole call when a sample does not end at rest.

@@ -6,6 +6,7 @@
 #include "sddpg/runtime/batch_engine.h"
 
 #include <algorithm>
+#include <cassert>
 #include <cstdint>
 #include <cstring>
 #include <memory>
@@ -757,6 +758,7 @@ std::span<const std::uint64_t> BatchEngine::layer_spike_counts(std::uint32_t lan
 void BatchEngine::AddLastStepSpikes(std::span<std::uint32_t> counts) const {
   const State& s = *state_;
   const std::size_t L = s.lanes;
+  assert(counts.size() >= std::size_t{s.total_comp} * L);  // the header's contract
   if (counts.size() < std::size_t{s.total_comp} * L) return;
   // A core skipped as quiet keeps the flags of its last update, which had
   // no active compartment and so no spike.

@@ -587,11 +587,7 @@ void Engine::Impl::StepShare(std::uint32_t local) {
       for (std::uint32_t x = 0; x < m; ++x) {
         const std::uint32_t c = run_sp[x];
         // Spikes are scattered over the core's records: fetch ahead.
-        if (x + kEmitAhead < m) {
-          const std::uint32_t c_ahead = run_sp[x + kEmitAhead];
-          __builtin_prefetch(&emits[c_ahead - emit_first]);
-          __builtin_prefetch(&vm_all[vm_first[c_ahead]]);
-        }
+        if (x + kEmitAhead < m) __builtin_prefetch(&vm_all[vm_first[run_sp[x + kEmitAhead]]]);
         for (std::uint32_t j = vm_first[c]; j < vm_first[c + 1]; ++j) {
           const EmittedMessage& vm = vm_all[j];
           const std::uint32_t g = vm.group;
@@ -619,12 +615,9 @@ void Engine::Impl::StepShare(std::uint32_t local) {
     std::uint64_t messages = 0;
     for (std::size_t i = first_spike; i < n_spikes; ++i) {
       const std::uint32_t c = sp[i];
-      // Spikes are scattered over the core's records: fetch ahead.
-      if (i + kEmitAhead < n_spikes) {
-        const std::uint32_t c_ahead = sp[i + kEmitAhead];
-        __builtin_prefetch(&emits[c_ahead - emit_first]);
-        __builtin_prefetch(&vm_all[vm_first[c_ahead]]);
-      }
+      // Spikes are scattered over the core's records: fetch ahead (each
+      // record once: the filing above read the message records).
+      if (i + kEmitAhead < n_spikes) __builtin_prefetch(&emits[sp[i + kEmitAhead] - emit_first]);
       last_spike[c] = s;
       const EmitInfo& info = emits[c - emit_first];
       messages += info.out_count;

@@ -213,14 +213,19 @@ HWY_INLINE void PackMaskBits(const std::uint32_t* masks, std::uint32_t lanes, st
 // sizeless (no arrays of them), hence the named grid a<t><c>: the
 // `if constexpr` keeps the Targets x Chunks corner, the compiler drops the
 // rest.
-#define SDDPG_TILE_GRID(X)                                                                        \
-  X(0, 0)                                                                                         \
-  X(0, 1)                                                                                         \
-  X(0, 2)                                                                                         \
-  X(0, 3)                                                                                         \
-  X(1, 0) X(1, 1) X(1, 2) X(1, 3) X(2, 0) X(2, 1) X(2, 2) X(2, 3) X(3, 0) X(3, 1) X(3, 2) X(3, 3) \
-      X(4, 0) X(4, 1) X(4, 2) X(4, 3) X(5, 0) X(5, 1) X(5, 2) X(5, 3) X(6, 0) X(6, 1) X(6, 2)     \
-          X(6, 3) X(7, 0) X(7, 1) X(7, 2) X(7, 3)
+// One target a line, by hand: clang-format reflows this list differently on
+// each pass.
+// clang-format off
+#define SDDPG_TILE_GRID(X)               \
+  X(0, 0) X(0, 1) X(0, 2) X(0, 3)        \
+  X(1, 0) X(1, 1) X(1, 2) X(1, 3)        \
+  X(2, 0) X(2, 1) X(2, 2) X(2, 3)        \
+  X(3, 0) X(3, 1) X(3, 2) X(3, 3)        \
+  X(4, 0) X(4, 1) X(4, 2) X(4, 3)        \
+  X(5, 0) X(5, 1) X(5, 2) X(5, 3)        \
+  X(6, 0) X(6, 1) X(6, 2) X(6, 3)        \
+  X(7, 0) X(7, 1) X(7, 2) X(7, 3)
+// clang-format on
 #define SDDPG_TILE_TARGETS(X) X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7)
 #define SDDPG_TILE_CHUNKS(X) X(0) X(1) X(2) X(3)
 
