@@ -53,6 +53,22 @@ const sddpg::ir::Program& FullChip() {
   return program;
 }
 
+// What both benchmarks report of a run of state.iterations() steps: the
+// step rate, synaptic events per second (measured), the fraction of
+// compartments that fired per step, the cores and the engine's memory.
+void ReportStepCounters(benchmark::State& state, const sddpg::runtime::Engine& engine) {
+  const auto total = sddpg::runtime::TotalCounters(engine.counters());
+  const double steps = static_cast<double>(state.iterations());
+  state.counters["timesteps_per_s"] =
+      benchmark::Counter(1, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["synaptic_events_per_s"] = benchmark::Counter(
+      static_cast<double>(total[Counter::kSynapticOps]), benchmark::Counter::kIsRate);
+  state.counters["firing_fraction"] =
+      static_cast<double>(total[Counter::kSpikesOut]) / (steps * engine.num_compartments());
+  state.counters["cores"] = engine.num_cores();
+  state.counters["engine_MiB"] = static_cast<double>(engine.memory_bytes()) / (1 << 20);
+}
+
 void BM_FullChip(benchmark::State& state) {
   const bool cycle = state.range(0) == 1;
   auto engine = sddpg::runtime::Engine::Create(FullChip());
@@ -77,16 +93,7 @@ void BM_FullChip(benchmark::State& state) {
     engine->Step();
     if (cycle) benchmark::DoNotOptimize(timing->Observe(*engine));
   }
-  const auto total = sddpg::runtime::TotalCounters(engine->counters());
-  const double steps = static_cast<double>(state.iterations());
-  state.counters["timesteps_per_s"] =
-      benchmark::Counter(1, benchmark::Counter::kIsIterationInvariantRate);
-  state.counters["synaptic_events_per_s"] = benchmark::Counter(
-      static_cast<double>(total[Counter::kSynapticOps]), benchmark::Counter::kIsRate);
-  state.counters["firing_fraction"] =
-      static_cast<double>(total[Counter::kSpikesOut]) / (steps * engine->num_compartments());
-  state.counters["cores"] = engine->num_cores();
-  state.counters["engine_MiB"] = static_cast<double>(engine->memory_bytes()) / (1 << 20);
+  ReportStepCounters(state, *engine);
   state.counters["timing_KiB"] = static_cast<double>(timing->memory_bytes()) / 1024.0;
   state.SetLabel(cycle ? "cycle" : "functional");
 }
@@ -173,22 +180,15 @@ void BM_NirCnn(benchmark::State& state) {
     step(t);
     t = t + 1 == kCnnEventSteps ? 0 : t + 1;
   }
+  ReportStepCounters(state, *engine);
   const auto total = sddpg::runtime::TotalCounters(engine->counters());
   const double steps = static_cast<double>(state.iterations());
-  state.counters["timesteps_per_s"] =
-      benchmark::Counter(1, benchmark::Counter::kIsIterationInvariantRate);
-  state.counters["synaptic_events_per_s"] = benchmark::Counter(
-      static_cast<double>(total[Counter::kSynapticOps]), benchmark::Counter::kIsRate);
   state.counters["synaptic_events_per_step"] =
       static_cast<double>(total[Counter::kSynapticOps]) / steps;
   state.counters["sparse_fraction"] = static_cast<double>(total[Counter::kSynapticOpsSparse]) /
                                       static_cast<double>(total[Counter::kSynapticOps]);
   state.counters["input_events_per_step"] =
       static_cast<double>(event_input.size()) / kCnnEventSteps;
-  state.counters["firing_fraction"] =
-      static_cast<double>(total[Counter::kSpikesOut]) / (steps * engine->num_compartments());
-  state.counters["cores"] = engine->num_cores();
-  state.counters["engine_MiB"] = static_cast<double>(engine->memory_bytes()) / (1 << 20);
   state.SetLabel(dense ? "conv dense" : "conv shared");
 }
 BENCHMARK(BM_NirCnn)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
