@@ -642,9 +642,26 @@ void Engine::Impl::SummarizeEmitRuns() {
                 a.messages == b.messages && a.ops == b.ops && a.sparse_ops == b.sparse_ops;
           }
         }
-        for (std::uint32_t j = vm_offset[c]; j < vm_offset[c + 1]; ++j) {
-          run_groups.push_back({vms[j].group, vms[j].messages, vms[j].ops, vms[j].sparse_ops});
+        run.affine_rows = true;
+        for (std::uint32_t j = 0; j < run.groups_count; ++j) {
+          const EmittedMessage& first = vms[vm_offset[c] + j];
+          const std::uint32_t stride = end - c > 1 ? vms[vm_offset[c + 1] + j].row - first.row : 0;
+          for (std::uint32_t d = c + 1; d < end && run.affine_rows; ++d) {
+            run.affine_rows = vms[vm_offset[d] + j].row == first.row + (d - c) * stride;
+          }
+          run_groups.push_back({first.group, first.messages, first.ops, first.sparse_ops,
+                                first.row - c * stride, stride});
         }
+      }
+      run.out_count = emit[c].out_count;
+      run.route = emit[c].route;
+      run.uniform_emit = true;
+      for (std::uint32_t d = c + 1; d < run.end && run.uniform_emit; ++d) {
+        const RouteTotals& a = emit[d].route;
+        run.uniform_emit =
+            emit[d].out_count == run.out_count && a.east_west == run.route.east_west &&
+            a.north_south == run.route.north_south && a.inter_chip == run.route.inter_chip &&
+            a.within_tile == run.route.within_tile;
       }
       emit_runs.push_back(run);
       c = run.end;

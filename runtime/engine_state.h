@@ -131,6 +131,12 @@ struct GroupCounts {
 // their messages' groups, run_groups[groups_begin .. + groups_count), or
 // groups_count kPerMessage. same_counts: every compartment's j-th message
 // has the counts of run_groups[groups_begin + j] (so a run's are a product).
+// affine_rows: compartment c's j-th message has the row
+// run_groups[groups_begin + j].row_base + c * row_stride (modulo 2^32: the
+// planner appends a layer's rows in compartment order), so the emit phase
+// files rows without reading the message records. uniform_emit: every
+// compartment of the run has this out_count and these route counts, so the
+// emit phase reads no EmitInfo.
 struct EmitRun {
   static constexpr std::uint32_t kPerMessage = 0xFFFFFFFFu;
   std::uint32_t end = 0;  // global compartment
@@ -138,6 +144,10 @@ struct EmitRun {
   std::uint32_t groups_begin = 0;
   std::uint32_t groups_count = 0;
   bool same_counts = false;
+  bool affine_rows = false;
+  bool uniform_emit = false;
+  std::uint32_t out_count = 0;
+  RouteTotals route;
 };
 
 struct RunGroup {
@@ -145,6 +155,8 @@ struct RunGroup {
   std::uint32_t messages = 0;  // the first compartment's message's counts
   std::uint32_t ops = 0;
   std::uint32_t sparse_ops = 0;
+  std::uint32_t row_base = 0;  // affine_rows only
+  std::uint32_t row_stride = 0;
 };
 
 // Undelayed sparse lists (Engine only; the batched engine keeps them in

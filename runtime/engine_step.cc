@@ -359,11 +359,10 @@ __attribute__((always_inline)) inline std::uint32_t UpdateRunBody(
   return active;
 }
 
-SDDPG_UPDATE_CLONES
-std::uint32_t UpdateRun(std::uint32_t n, const loihi::StepParams& params, bool has_bias,
-                        std::uint32_t* __restrict q, std::int32_t* __restrict u,
-                        std::int32_t* __restrict v, std::uint8_t* __restrict refractory,
-                        std::uint8_t* __restrict spiked) {
+__attribute__((always_inline)) inline std::uint32_t UpdateRunVector(
+    std::uint32_t n, const loihi::StepParams& params, bool has_bias, std::uint32_t* __restrict q,
+    std::int32_t* __restrict u, std::int32_t* __restrict v, std::uint8_t* __restrict refractory,
+    std::uint8_t* __restrict spiked) {
   const bool in_range = loihi::VoltageSumFitsInt32(params);
   if (params.refract_hold == 0) {
     return in_range ? UpdateRunBody<false, true>(n, params, has_bias, q, u, v, refractory, spiked)
@@ -371,6 +370,45 @@ std::uint32_t UpdateRun(std::uint32_t n, const loihi::StepParams& params, bool h
   }
   return in_range ? UpdateRunBody<true, true>(n, params, has_bias, q, u, v, refractory, spiked)
                   : UpdateRunBody<true, false>(n, params, has_bias, q, u, v, refractory, spiked);
+}
+
+// The vectorised loop takes kUpdateBlock compartments an iteration (16
+// int32 lanes, byte stores of 64 flags); GCC leaves the rest of a run to a
+// scalar epilogue about 15 times slower per compartment, which for the
+// short runs of relays and read-outs cost as much as the long runs. So a
+// run's last n % kUpdateBlock compartments are stepped as one full block in
+// zeroed scratch arrays and copied back: the padding compartments start at
+// rest, so their only effect is has_bias on the active count, taken off
+// again.
+constexpr std::uint32_t kUpdateBlock = 64;
+
+SDDPG_UPDATE_CLONES
+std::uint32_t UpdateRun(std::uint32_t n, const loihi::StepParams& params, bool has_bias,
+                        std::uint32_t* __restrict q, std::int32_t* __restrict u,
+                        std::int32_t* __restrict v, std::uint8_t* __restrict refractory,
+                        std::uint8_t* __restrict spiked) {
+  const std::uint32_t whole = n - n % kUpdateBlock;
+  std::uint32_t active =
+      whole == 0 ? 0 : UpdateRunVector(whole, params, has_bias, q, u, v, refractory, spiked);
+  const std::uint32_t tail = n - whole;
+  if (tail == 0) return active;
+  alignas(64) std::uint32_t tq[kUpdateBlock] = {};
+  alignas(64) std::int32_t tu[kUpdateBlock] = {};
+  alignas(64) std::int32_t tv[kUpdateBlock] = {};
+  alignas(64) std::uint8_t tr[kUpdateBlock] = {};
+  alignas(64) std::uint8_t ts[kUpdateBlock];
+  std::memcpy(tq, q + whole, tail * sizeof(std::uint32_t));
+  std::memcpy(tu, u + whole, tail * sizeof(std::int32_t));
+  std::memcpy(tv, v + whole, tail * sizeof(std::int32_t));
+  if (params.refract_hold != 0) std::memcpy(tr, refractory + whole, tail);
+  active += UpdateRunVector(kUpdateBlock, params, has_bias, tq, tu, tv, tr, ts) -
+            (kUpdateBlock - tail) * (has_bias ? 1u : 0u);
+  std::memset(q + whole, 0, tail * sizeof(std::uint32_t));
+  std::memcpy(u + whole, tu, tail * sizeof(std::int32_t));
+  std::memcpy(v + whole, tv, tail * sizeof(std::int32_t));
+  if (params.refract_hold != 0) std::memcpy(refractory + whole, tr, tail);
+  std::memcpy(spiked + whole, ts, tail);
+  return active;
 }
 
 // Writes the indices c in [begin, end) with fired[c] != 0 to out, in order;
@@ -540,20 +578,40 @@ void Engine::Impl::StepShare(std::uint32_t local) {
           UpdateRun(run.end - b, p.params, p.has_bias, qq + b, uu + b, vv + b, rr + b, fired + b);
     }
     // The spikes, run by run of the core's emit runs: per run, the layer
-    // count, and with one share the filing of their dense messages group by
-    // group (spike x's j-th message into slot filled + x of group j's
-    // bucket, its counts summed in registers).
+    // count, each spike's step, its message count and route counts (summed
+    // as one vector in a register; a product where the run's are uniform),
+    // and with one share the filing of their dense messages group by group
+    // (spike x's j-th message into slot filled + x of group j's bucket, its
+    // counts summed in registers).
     const std::size_t first_spike = n_spikes;
+    RouteSums route_sums{};
+    std::uint64_t messages = 0;
     std::uint32_t run_from = core.comp_begin;
     for (std::uint32_t r = core_run_begin[k]; r < core_run_begin[k + 1]; ++r) {
       const EmitRun& run = emit_runs[r];
-      const std::uint32_t* const run_sp = sp + n_spikes;
-      const auto m =
-          static_cast<std::uint32_t>(CompactSpikes(fired, run_from, run.end, sp + n_spikes));
+      std::uint32_t* const run_sp = sp + n_spikes;
+      const auto m = static_cast<std::uint32_t>(CompactSpikes(fired, run_from, run.end, run_sp));
       run_from = run.end;
       if (m == 0) continue;
       n_spikes += m;
       layer_count[run.layer_slot] += m;
+      for (std::uint32_t x = 0; x < m; ++x) last_spike[run_sp[x]] = s;
+      if (run.uniform_emit) {
+        messages += std::uint64_t{run.out_count} * m;
+        RouteSums rs;
+        std::memcpy(&rs, &run.route, sizeof(rs));
+        route_sums += rs * m;
+      } else {
+        for (std::uint32_t x = 0; x < m; ++x) {
+          // Spikes are scattered over the core's records: fetch ahead.
+          if (x + kEmitAhead < m) __builtin_prefetch(&emits[run_sp[x + kEmitAhead] - emit_first]);
+          const EmitInfo& info = emits[run_sp[x] - emit_first];
+          messages += info.out_count;
+          RouteSums rs;
+          std::memcpy(&rs, &info.route, sizeof(rs));
+          route_sums += rs;
+        }
+      }
       if (!one_share) continue;
       if (run.groups_count != EmitRun::kPerMessage) {
         const engine_internal::RunGroup* const run_g = run_groups.data() + run.groups_begin;
@@ -563,13 +621,17 @@ void Engine::Impl::StepShare(std::uint32_t local) {
           std::uint64_t msgs = std::uint64_t{run_g[j].messages} * m;
           std::uint64_t ops = std::uint64_t{run_g[j].ops} * m;
           std::uint64_t sparse_ops = std::uint64_t{run_g[j].sparse_ops} * m;
-          if (run.same_counts) {
-            for (std::uint32_t x = 0; x < m; ++x) dst[x] = vm_all[vm_first[run_sp[x]] + j].row;
+          if (run.affine_rows) {
+            const std::uint32_t base = run_g[j].row_base;
+            const std::uint32_t stride = run_g[j].row_stride;
+            for (std::uint32_t x = 0; x < m; ++x) dst[x] = base + run_sp[x] * stride;
           } else {
+            for (std::uint32_t x = 0; x < m; ++x) dst[x] = vm_all[vm_first[run_sp[x]] + j].row;
+          }
+          if (!run.same_counts) {
             msgs = ops = sparse_ops = 0;
             for (std::uint32_t x = 0; x < m; ++x) {
               const EmittedMessage& vm = vm_all[vm_first[run_sp[x]] + j];
-              dst[x] = vm.row;
               msgs += vm.messages;
               ops += vm.ops;
               sparse_ops += vm.sparse_ops;
@@ -608,22 +670,6 @@ void Engine::Impl::StepShare(std::uint32_t local) {
           pg.sparse_ops += vm.sparse_ops;
         }
       }
-    }
-    // Per spike: its step, its message count and its route counts (summed as
-    // one vector in a register).
-    RouteSums route_sums{};
-    std::uint64_t messages = 0;
-    for (std::size_t i = first_spike; i < n_spikes; ++i) {
-      const std::uint32_t c = sp[i];
-      // Spikes are scattered over the core's records: fetch ahead (each
-      // record once: the filing above read the message records).
-      if (i + kEmitAhead < n_spikes) __builtin_prefetch(&emits[sp[i + kEmitAhead] - emit_first]);
-      last_spike[c] = s;
-      const EmitInfo& info = emits[c - emit_first];
-      messages += info.out_count;
-      RouteSums rs;
-      std::memcpy(&rs, &info.route, sizeof(rs));
-      route_sums += rs;
     }
     if (!one_share) {
       for (std::size_t i = first_spike; i < n_spikes; ++i) {
