@@ -663,6 +663,9 @@ void Engine::Impl::SummarizeEmitRuns() {
             a.north_south == run.route.north_south && a.inter_chip == run.route.inter_chip &&
             a.within_tile == run.route.within_tile;
       }
+      for (const std::uint32_t o : output_compartment) {
+        run.has_output = run.has_output || (o >= c && o < run.end);
+      }
       emit_runs.push_back(run);
       c = run.end;
     }

@@ -146,6 +146,7 @@ struct EmitRun {
   bool same_counts = false;
   bool affine_rows = false;
   bool uniform_emit = false;
+  bool has_output = false;  // holds a network output (EndStep reads its last_spike_step)
   std::uint32_t out_count = 0;
   RouteTotals route;
 };
@@ -263,7 +264,7 @@ struct Engine::Impl {
   // Ranks > 1, rank 0 only: every compartment's layer slot, which the
   // gather needs for the other ranks' spikes (emit holds its own only).
   std::vector<std::uint32_t> layer_slot;
-  std::vector<std::uint32_t> last_spike_step;  // 0 = never
+  std::vector<std::uint32_t> last_spike_step;  // 0 = never; kept for outputs only
   std::vector<Profile> profiles;
   std::vector<std::uint32_t> out_target;  // global axon per output-axon entry
 

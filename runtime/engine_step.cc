@@ -2,6 +2,7 @@
 // planner's tables, the compartment update and the emit phase. Nothing here
 // allocates or checks: Create prepared and validated everything.
 #include <algorithm>
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -411,21 +412,49 @@ std::uint32_t UpdateRun(std::uint32_t n, const loihi::StepParams& params, bool h
   return active;
 }
 
-// Writes the indices c in [begin, end) with fired[c] != 0 to out, in order;
-// returns how many. Branch-free per compartment (firing is too irregular for a
-// branch to predict), skipping 8 silent compartments at a time.
+// kSetPositions[m]: the positions 0..7 of the set bits of m in ascending
+// order (the rest 0) and how many there are (x86-64's baseline has no
+// popcount instruction; GCC would call libgcc).
+struct SetPositions {
+  alignas(32) std::uint32_t at[8];
+  std::uint32_t count;
+};
+constexpr std::array<SetPositions, 256> kSetPositions = [] {
+  std::array<SetPositions, 256> table{};
+  for (std::uint32_t m = 0; m < 256; ++m) {
+    std::uint32_t n = 0;
+    for (std::uint32_t i = 0; i < 8; ++i) {
+      if ((m >> i & 1) != 0) table[m].at[n++] = i;
+    }
+    table[m].count = n;
+  }
+  return table;
+}();
+
+// Writes the indices c in [begin, end) with fired[c] != 0 (fired is 0 or 1)
+// to out, in order; returns how many. Branch-free per 8 compartments
+// (firing is too irregular for a branch to predict), skipping 8 silent ones
+// at a time: their 8 flags become a bit mask (one multiply gathers bit 0 of
+// each byte into the top byte), whose set positions plus c are stored as 8
+// indices at once; only the first count count. The stores reach up to 7
+// slots past the last spike, never past out + (end - begin): callers give
+// out room for every compartment.
 std::size_t CompactSpikes(const std::uint8_t* __restrict fired, std::uint32_t begin,
                           std::uint32_t end, std::uint32_t* __restrict out) {
+  using Indices8 = std::uint32_t __attribute__((vector_size(32)));
   std::size_t n = 0;
   std::uint32_t c = begin;
   for (; c + 8 <= end; c += 8) {
     std::uint64_t word;
     std::memcpy(&word, fired + c, sizeof(word));
     if (word == 0) continue;
-    for (std::uint32_t i = 0; i < 8; ++i) {
-      out[n] = c + i;
-      n += fired[c + i];
-    }
+    const auto mask = static_cast<std::uint32_t>((word * 0x0102040810204080ull) >> 56);
+    const SetPositions& set = kSetPositions[mask];
+    Indices8 indices;
+    std::memcpy(&indices, set.at, sizeof(indices));
+    indices += c;
+    std::memcpy(out + n, &indices, sizeof(indices));
+    n += set.count;
   }
   for (; c < end; ++c) {
     out[n] = c;
@@ -595,7 +624,10 @@ void Engine::Impl::StepShare(std::uint32_t local) {
       if (m == 0) continue;
       n_spikes += m;
       layer_count[run.layer_slot] += m;
-      for (std::uint32_t x = 0; x < m; ++x) last_spike[run_sp[x]] = s;
+      // Only EndStep reads a spike's step, for the network's outputs.
+      if (run.has_output) {
+        for (std::uint32_t x = 0; x < m; ++x) last_spike[run_sp[x]] = s;
+      }
       if (run.uniform_emit) {
         messages += std::uint64_t{run.out_count} * m;
         RouteSums rs;
