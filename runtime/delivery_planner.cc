@@ -36,9 +36,10 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
   e.options = options;
   // nengo-loihi's update reads q modulo 2^16 only (kernels/block_add.h), so
   // its rows are summed in 16-bit lanes; Lava's int32 arithmetic needs all of q.
-  e.block_add = options.arithmetic_mode == loihi::ArithmeticMode::kNengoLoihi
-                    ? kernels::SelectBlockAdd16(options.simd_path)
-                    : kernels::SelectBlockAdd(options.simd_path);
+  const bool nengo = options.arithmetic_mode == loihi::ArithmeticMode::kNengoLoihi;
+  e.block_add = nengo ? kernels::SelectBlockAdd16(options.simd_path)
+                      : kernels::SelectBlockAdd(options.simd_path);
+  e.block_add8 = nengo ? kernels::SelectBlockAdd8(options.simd_path) : nullptr;
   e.num_inputs = program.num_inputs;
   e.num_outputs = program.num_outputs;
   e.num_layers = static_cast<std::uint32_t>(program.layers.size());
@@ -491,6 +492,7 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
   e.SummarizeEmitRuns();
 
   RETURN_IF_ERROR(PlanShares());
+  e.PlanNarrowRows();
   if (e.compact_sparse) e.PlanSparseInboxes();
   return OkStatus();
 }
@@ -600,6 +602,8 @@ void Engine::Impl::SummarizeEmitRuns() {
   const std::size_t n_cores = cores.size();
   emit_runs.clear();
   run_groups.clear();
+  run_rows.clear();
+  run_counts.clear();
   core_run_begin.assign(n_cores + 1, 0);
   // dense(c): compartment c's messages are all dense; same(c, d): c has d's
   // layer slot and its messages go to d's groups in d's order.
@@ -652,6 +656,20 @@ void Engine::Impl::SummarizeEmitRuns() {
           run_groups.push_back({first.group, first.messages, first.ops, first.sparse_ops,
                                 first.row - c * stride, stride});
         }
+        for (std::uint32_t j = 0; j < run.groups_count; ++j) {
+          engine_internal::RunGroup& rg = run_groups[run.groups_begin + j];
+          if (!run.affine_rows) {
+            rg.rows_at = static_cast<std::uint32_t>(run_rows.size()) - c;
+            for (std::uint32_t d = c; d < end; ++d) run_rows.push_back(vms[vm_offset[d] + j].row);
+          }
+          if (!run.same_counts) {
+            rg.counts_at = static_cast<std::uint32_t>(run_counts.size()) - c;
+            for (std::uint32_t d = c; d < end; ++d) {
+              const EmittedMessage& vm = vms[vm_offset[d] + j];
+              run_counts.push_back({vm.messages, vm.ops, vm.sparse_ops});
+            }
+          }
+        }
       }
       run.out_count = emit[c].out_count;
       run.route = emit[c].route;
@@ -672,6 +690,62 @@ void Engine::Impl::SummarizeEmitRuns() {
   }
   core_run_begin[n_cores] = static_cast<std::uint32_t>(emit_runs.size());
   group_pending.assign(groups.size(), engine_internal::GroupCounts{});
+}
+
+// A group's rows read as int8 mantissas (kernels/block_add.h BlockAdd8)
+// where the arithmetic sums modulo 2^16 (nengo-loihi) and every value of
+// every row the group can be given (its messages' rows, its host axons'
+// rows) is m << s with m in int8 for one s: s is the fewest trailing zeros
+// of the group's values (the largest shift all of them allow; 0 if all are
+// 0), and then every value >> s must fit int8. The compiler's 8-bit
+// mantissas with one weight exponent per core fit this (after the sign
+// groups' rows are merged their sums may not, and keep int16).
+void Engine::Impl::PlanNarrowRows() {
+  dense_weight8.clear();
+  if (block_add8 == nullptr || groups.empty()) return;
+  constexpr int kNoBits = 16;
+  std::vector<int> shift(groups.size(), kNoBits);
+  std::vector<std::uint8_t> fits(groups.size(), 1);
+  // Visits every (group, row) pair a delivery can add.
+  auto each_row = [&](auto&& visit) {
+    for (const EmittedMessage& vm : vms) {
+      if (vm.group < kDelayedGroup && owns_core(groups[vm.group].core)) visit(vm.group, vm.row);
+    }
+    for (std::size_t la = 0; la < axon_group.size(); ++la) {
+      const std::uint32_t g = axon_group[la];
+      if (g < kDelayedGroup && owns_core(groups[g].core)) visit(g, dense_row[la]);
+    }
+  };
+  each_row([&](std::uint32_t g, std::uint32_t row) {
+    for (std::uint32_t i = 0; i < groups[g].len; ++i) {
+      const std::int16_t x = dense_weight[row + i];
+      if (x != 0) {
+        shift[g] = std::min(shift[g], std::countr_zero(static_cast<std::uint16_t>(x)));
+      }
+    }
+  });
+  bool any = false;
+  each_row([&](std::uint32_t g, std::uint32_t row) {
+    const int s = shift[g] == kNoBits ? 0 : shift[g];
+    for (std::uint32_t i = 0; i < groups[g].len && fits[g]; ++i) {
+      const std::int32_t m = std::int32_t{dense_weight[row + i]} >> s;
+      fits[g] = m >= -128 && m <= 127;
+    }
+  });
+  for (std::size_t g = 0; g < groups.size(); ++g) {
+    if (!fits[g] || !owns_core(groups[g].core)) continue;
+    groups[g].narrow_shift = static_cast<std::uint8_t>(shift[g] == kNoBits ? 0 : shift[g]);
+    any = true;
+  }
+  if (!any) return;
+  dense_weight8.assign(dense_weight.size(), 0);
+  each_row([&](std::uint32_t g, std::uint32_t row) {
+    if (groups[g].narrow_shift == engine_internal::DeliveryGroup::kInt16Rows) return;
+    for (std::uint32_t i = 0; i < groups[g].len; ++i) {
+      dense_weight8[row + i] =
+          static_cast<std::int8_t>(std::int32_t{dense_weight[row + i]} >> groups[g].narrow_shift);
+    }
+  });
 }
 
 }  // namespace sddpg::runtime

@@ -222,12 +222,14 @@ std::size_t Engine::memory_bytes() const {
          b(e.spiked) + b(e.runs) + b(e.emit) + b(e.layer_slot) + b(e.last_spike_step) +
          b(e.profiles) + b(e.out_target) + b(e.syn_offset) + b(e.axon_group) + b(e.dense_row) +
          b(e.axon_ops) + b(e.axon_sparse_ops) + b(e.axon_core) + b(e.weight) + b(e.target) +
-         b(e.sparse_synapse) + b(e.sparse_target_bits) + b(e.dense_weight) + b(e.groups) +
-         b(e.group_count) + b(e.bucket_begin) + b(e.vm_offset) + b(e.vms) + b(e.bucket) +
-         b(e.input_offset) + b(e.input_axon) + b(e.output_compartment) + b(e.host) +
+         b(e.sparse_synapse) + b(e.sparse_target_bits) + b(e.dense_weight) + b(e.dense_weight8) +
+         b(e.groups) + b(e.group_count) + b(e.bucket_begin) + b(e.vm_offset) + b(e.vms) +
+         b(e.bucket) + b(e.input_offset) + b(e.input_axon) + b(e.output_compartment) + b(e.host) +
          b(e.host_pending) + b(e.spikes) + b(e.output_counts) + b(e.last_output) +
          b(e.layer_counts) + b(e.counters) + b(e.quiet) + b(e.touched) + b(e.syn_delay) +
-         b(e.ring_slots) + b(e.ring_base) + b(e.pending_until) + b(e.delay_ring) + distribution;
+         b(e.ring_slots) + b(e.ring_base) + b(e.pending_until) + b(e.delay_ring) + b(e.emit_runs) +
+         b(e.core_run_begin) + b(e.run_groups) + b(e.run_rows) + b(e.run_counts) +
+         b(e.group_pending) + distribution;
 }
 
 }  // namespace sddpg::runtime

@@ -86,9 +86,13 @@ constexpr int kQUnitShift = loihi::kWeightAlignShift;
 // of the whole step's messages (addition modulo 2^32 commutes, so the order
 // of delivery cannot change q) lets the block kernel see more than one row.
 struct DeliveryGroup {
+  static constexpr std::uint8_t kInt16Rows = 0xFF;
   std::uint32_t base = 0;  // first target compartment (global)
   std::uint32_t len = 0;   // padded row length, a multiple of kRowPad
   std::uint32_t core = 0;  // core index
+  // kInt16Rows, or s: every row of the group is also in dense_weight8 as
+  // int8 mantissas m with value m << s (Engine::Impl::PlanNarrowRows).
+  std::uint8_t narrow_shift = kInt16Rows;
 };
 
 // Dense rows are zero-padded to whole vectors so the kernels never run their
@@ -158,6 +162,18 @@ struct RunGroup {
   std::uint32_t sparse_ops = 0;
   std::uint32_t row_base = 0;  // affine_rows only
   std::uint32_t row_stride = 0;
+  // Otherwise compartment c's row is run_rows[rows_at + c], and without
+  // same_counts its counts are run_counts[counts_at + c] (modulo 2^32: the
+  // tables hold a run's compartments contiguously, so the emit phase reads
+  // one small record a spike instead of two dependent ones).
+  std::uint32_t rows_at = 0;
+  std::uint32_t counts_at = 0;
+};
+
+struct MessageCounts {
+  std::uint32_t messages = 0;
+  std::uint32_t ops = 0;
+  std::uint32_t sparse_ops = 0;
 };
 
 // Undelayed sparse lists (Engine only; the batched engine keeps them in
@@ -238,6 +254,7 @@ struct Engine::Impl {
 
   EngineOptions options;
   kernels::BlockAddFn block_add = nullptr;
+  kernels::BlockAdd8Fn block_add8 = nullptr;  // nengo-loihi arithmetic only
   std::uint32_t num_inputs = 0;
   std::uint32_t num_outputs = 0;
   std::uint32_t num_layers = 0;
@@ -291,6 +308,9 @@ struct Engine::Impl {
   std::vector<std::uint8_t> sparse_target_bits;  // per core (narrow lists)
   std::size_t sparse_align = 0;
   std::vector<std::int16_t> dense_weight;  // dense rows padded to kRowPad
+  // The rows of groups with a narrow_shift again, as int8 mantissas at the
+  // same offsets (the other entries 0); empty if no group has one.
+  std::vector<std::int8_t> dense_weight8;
   std::vector<DeliveryGroup> groups;
   std::vector<std::uint32_t> group_count;
   // Synaptic delays (empty without them). syn_delay parallels weight/target.
@@ -324,6 +344,8 @@ struct Engine::Impl {
   std::vector<engine_internal::EmitRun> emit_runs;
   std::vector<std::uint32_t> core_run_begin;                // per core + 1
   std::vector<engine_internal::RunGroup> run_groups;        // a run's, in message order
+  std::vector<std::uint32_t> run_rows;                      // RunGroup::rows_at
+  std::vector<engine_internal::MessageCounts> run_counts;   // RunGroup::counts_at
   std::vector<engine_internal::GroupCounts> group_pending;  // per group
 
   // Ports.
@@ -422,6 +444,7 @@ struct Engine::Impl {
   void TrimToOwnCores();
   Status PlanShares();
   void SummarizeEmitRuns();
+  void PlanNarrowRows();
   Status LayOutSparseLists(std::vector<std::uint32_t>& staged);  // compact_sparse only
   void PlanSparseInboxes();
 

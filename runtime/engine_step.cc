@@ -58,6 +58,7 @@ struct DeliveryTables {
   const std::int16_t* weight;            // per synapse: SynapticInput / 2^6
   const std::uint32_t* target;           // per synapse: global compartment
   const std::int16_t* dense_weight;      // padded dense rows
+  const std::int8_t* dense_weight8;      // the narrow groups' rows (DeliveryGroup)
   const DeliveryGroup* groups;
   std::uint32_t* group_count;         // per group, all zero between steps
   const EmittedMessage* vms;          // what pending[0, n_emitted) index
@@ -65,6 +66,7 @@ struct DeliveryTables {
   std::uint32_t* bucket;              // messages filed by group
   std::uint8_t* touched;              // per core: set when a message arrives
   kernels::BlockAddFn block_add;
+  kernels::BlockAdd8Fn block_add8;
   // Synaptic delays (Impl, engine_state.h); only read for kDelayedGroup axons.
   std::uint32_t step;               // the step delivering (its update follows)
   const std::uint8_t* syn_delay;    // per synapse, parallel to weight
@@ -140,6 +142,17 @@ inline void PrefetchList(const DeliveryTables& t, std::uint32_t row, std::uint32
   }
 }
 
+// Adds rows[0, count) of group grp to its compartments' q, from the int8
+// copy of its rows where it has one (kernels/block_add.h).
+inline void AddBlock(const DeliveryTables& t, const DeliveryGroup& grp, const std::uint32_t* rows,
+                     std::size_t count, std::uint32_t* __restrict q) {
+  if (grp.narrow_shift != DeliveryGroup::kInt16Rows) {
+    t.block_add8(t.dense_weight8, rows, count, grp.len, grp.narrow_shift, q + grp.base);
+  } else {
+    t.block_add(t.dense_weight, rows, count, grp.len, q + grp.base);
+  }
+}
+
 // Adds one message's list to q (host spikes, and delayed lists).
 inline void DeliverOne(std::uint32_t a, const DeliveryTables& t, std::uint32_t* __restrict q,
                        CoreCounters* __restrict counters) {
@@ -152,8 +165,7 @@ inline void DeliverOne(std::uint32_t a, const DeliveryTables& t, std::uint32_t* 
   cc.value[Idx(Counter::kMessagesIn)] += 1;
   const std::uint32_t g = t.axon_group[la];
   if (g < kDelayedGroup) {
-    const DeliveryGroup& grp = t.groups[g];
-    t.block_add(t.dense_weight, t.dense_row + la, 1, grp.len, q + grp.base);
+    AddBlock(t, t.groups[g], t.dense_row + la, 1, q);
     return;
   }
   if (g == kDelayedGroup) {
@@ -278,7 +290,7 @@ void FlushGroups(const DeliveryTables& t, const std::uint32_t* __restrict active
     cc.value[Idx(Counter::kSynapticOps)] += ops;
     cc.value[Idx(Counter::kSynapticOpsSparse)] += sparse_ops;
     cc.value[Idx(Counter::kMessagesIn)] += msgs;
-    t.block_add(t.dense_weight, rows, c, grp.len, q + grp.base);
+    AddBlock(t, grp, rows, c, q);
   }
 }
 
@@ -300,7 +312,7 @@ void FlushFiled(const DeliveryTables& t, const std::uint32_t* __restrict filed, 
     cc.value[Idx(Counter::kSynapticOpsSparse)] += pg.sparse_ops;
     cc.value[Idx(Counter::kMessagesIn)] += pg.messages;
     pg = GroupCounts{};
-    t.block_add(t.dense_weight, t.bucket + t.bucket_begin[g], c, grp.len, q + grp.base);
+    AddBlock(t, grp, t.bucket + t.bucket_begin[g], c, q);
   }
 }
 
@@ -505,6 +517,7 @@ void Engine::Impl::StepShare(std::uint32_t local) {
                               weight.data(),
                               target.data(),
                               dense_weight.data(),
+                              dense_weight8.data(),
                               groups.data(),
                               group_count.data(),
                               vms.data(),
@@ -512,6 +525,7 @@ void Engine::Impl::StepShare(std::uint32_t local) {
                               bucket.data(),
                               touched.data(),
                               block_add,
+                              block_add8,
                               s,
                               syn_delay.data(),
                               ring_slots.data(),
@@ -569,6 +583,8 @@ void Engine::Impl::StepShare(std::uint32_t local) {
   std::uint32_t* const bucket_at = bucket.data();
   const std::uint32_t* const bucket_first = bucket_begin.data();
   std::uint32_t* const filed = w.active.data();
+  const std::uint32_t* const rows_of_runs = run_rows.data();
+  const engine_internal::MessageCounts* const counts_of_runs = run_counts.data();
   GroupCounts* const pending = group_pending.data();
   std::uint32_t* const last_spike = last_spike_step.data();
   std::uint64_t* const layer_count = w.layer_counts.data();
@@ -658,15 +674,17 @@ void Engine::Impl::StepShare(std::uint32_t local) {
             const std::uint32_t stride = run_g[j].row_stride;
             for (std::uint32_t x = 0; x < m; ++x) dst[x] = base + run_sp[x] * stride;
           } else {
-            for (std::uint32_t x = 0; x < m; ++x) dst[x] = vm_all[vm_first[run_sp[x]] + j].row;
+            const std::uint32_t at = run_g[j].rows_at;
+            for (std::uint32_t x = 0; x < m; ++x) dst[x] = rows_of_runs[at + run_sp[x]];
           }
           if (!run.same_counts) {
             msgs = ops = sparse_ops = 0;
+            const std::uint32_t at = run_g[j].counts_at;
             for (std::uint32_t x = 0; x < m; ++x) {
-              const EmittedMessage& vm = vm_all[vm_first[run_sp[x]] + j];
-              msgs += vm.messages;
-              ops += vm.ops;
-              sparse_ops += vm.sparse_ops;
+              const engine_internal::MessageCounts& mc = counts_of_runs[at + run_sp[x]];
+              msgs += mc.messages;
+              ops += mc.ops;
+              sparse_ops += mc.sparse_ops;
             }
           }
           if (group_filled[g] == 0) filed[n_filed++] = g;

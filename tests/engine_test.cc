@@ -643,12 +643,20 @@ class NaiveReference {
 };
 
 TEST(EngineTest, MatchesANaiveReferenceBitForBit) {
-  for (const int weight_exp : {0, -1, 2}) {
+  // Weight exponents 0, -1, 2 with weights in [-100, 100]; and 1 with the
+  // whole 8-bit mixed range [-256, 254] (mantissas -128 .. 127: the engine's
+  // int8 rows at their extremes, block_add.h BlockAdd8).
+  for (const int weight_exp : {0, -1, 2, 1}) {
     SyntheticProgramSpec spec;
     spec.layer_sizes = {70, 50, 3};
     spec.compartments_per_core = 37;  // odd sizes exercise the kernels' tails
     spec.weight_exp = weight_exp;
     spec.vth_mant = weight_exp == 2 ? 700 : 175;
+    if (weight_exp == 1) {
+      spec.weight_min = -256;
+      spec.weight_max = 254;
+      spec.vth_mant = 900;
+    }
     spec.seed = 5 + static_cast<std::uint64_t>(weight_exp);
     auto program = MakeSyntheticProgram(spec);
     ASSERT_TRUE(program.ok()) << program.status().ToString();

@@ -99,6 +99,43 @@ TEST(SimdKernels, EveryTargetGivesTheScalarBlockSums32And16) {
   }
 }
 
+// The int8 block kernel: mantissas m with value m << shift; each column's
+// values summed modulo 2^16, sign-extended, added once (block_add.h), so
+// the same as BlockAdd16 on the int16 values m << shift, on every target.
+TEST(SimdKernels, EveryTargetGivesTheScalarBlockSums8) {
+  Rng rng(13);
+  for (const KernelTarget& target : AvailableKernelTargets()) {
+    SCOPED_TRACE(KernelTargetName(target));
+    for (const std::uint32_t len : {1u, 7u, 16u, 17u, 33u, 64u, 65u, 129u, 257u, 1001u}) {
+      for (const std::size_t count : {0u, 1u, 3u, 17u, 300u}) {
+        for (const int shift : {0, 1, 7, 15}) {
+          std::vector<std::int8_t> w(len + 3 * count + 50);
+          for (auto& x : w) {
+            const std::uint32_t pick = rng.Below(4);
+            x = pick == 0   ? std::int8_t{-128}
+                : pick == 1 ? std::int8_t{127}
+                            : static_cast<std::int8_t>(rng.U32());
+          }
+          std::vector<std::uint32_t> rows(count);
+          for (auto& r : rows) r = rng.Below(static_cast<std::uint32_t>(w.size() - len + 1));
+          std::vector<std::uint32_t> q(len + kGuardWords, kGuard);
+          for (std::uint32_t j = 0; j < len; ++j) q[j] = rng.Below(2) ? rng.U32() : rng.Below(64);
+          std::vector<std::uint32_t> expected(q);
+          for (std::uint32_t j = 0; j < len; ++j) {
+            std::int64_t sum = 0;  // exact, then wrapped as the hardware does
+            for (std::size_t r = 0; r < count; ++r) sum += std::int64_t{w[rows[r] + j]} << shift;
+            const auto wrapped =
+                static_cast<std::int16_t>(static_cast<std::uint16_t>(sum & 0xFFFF));
+            expected[j] += static_cast<std::uint32_t>(std::int32_t{wrapped});
+          }
+          target.block_add8(w.data(), rows.data(), count, len, shift, q.data());
+          ASSERT_EQ(q, expected) << "len " << len << " count " << count << " shift " << shift;
+        }
+      }
+    }
+  }
+}
+
 // One random batched case: count rows of len weights into len x lanes
 // lane-minor accumulators, each row under its own (or a shared) lane mask.
 struct BatchCase {
@@ -250,6 +287,8 @@ TEST(SimdKernels, SimdPathSelection) {
   EXPECT_EQ(capped, expected_capped) << names;
   EXPECT_EQ(SelectBlockAdd(SimdPath::kAvx2), SelectKernelTarget(SimdPath::kAvx2).block_add);
   EXPECT_EQ(SelectBlockAdd16(SimdPath::kAuto), available.front().block_add16);
+  EXPECT_EQ(SelectBlockAdd8(SimdPath::kAuto), available.front().block_add8);
+  EXPECT_EQ(SelectBlockAdd8(SimdPath::kPortable), available.back().block_add8);
   EXPECT_EQ(SelectBatchAdd(SimdPath::kAuto), available.front().batch_add);
   EXPECT_EQ(SelectBatchAdd16(SimdPath::kPortable), available.back().batch_add16);
 }

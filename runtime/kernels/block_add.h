@@ -48,6 +48,18 @@ BlockAddFn SelectBlockAdd(SimdPath path);
 // arithmetic reads all 32 bits).
 BlockAddFn SelectBlockAdd16(SimdPath path);
 
+// BlockAdd16's sums from rows of int8 mantissas, row value = mantissa <<
+// shift (0 <= shift < 16, one shift for the whole block): each column's
+// mantissas are summed modulo 2^16, shifted once, sign-extended and added
+// to q, exactly what BlockAdd16 adds for the int16 values (a left shift
+// distributes over addition modulo 2^16). Half the bytes per synaptic op:
+// the delivery planner stores a group's rows this way when every value
+// fits (engine_state.h, DeliveryGroup::narrow_shift).
+using BlockAdd8Fn = void (*)(const std::int8_t* __restrict w, const std::uint32_t* rows,
+                             std::size_t count, std::uint32_t len, int shift,
+                             std::uint32_t* __restrict qq);
+BlockAdd8Fn SelectBlockAdd8(SimdPath path);
+
 }  // namespace sddpg::runtime::kernels
 
 #endif  // SDDPG_RUNTIME_KERNELS_BLOCK_ADD_H_

@@ -158,6 +158,71 @@ void BlockAdd16(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows, s
   }
 }
 
+// The same sums modulo 2^16 from rows of int8 mantissas (block_add.h,
+// SelectBlockAdd8): row value = mantissa << shift. Shifting left multiplies
+// by 2^shift, which distributes over addition modulo 2^16, so the column
+// sums of the sign-extended mantissas, shifted once, equal BlockAdd16's sums
+// of the int16 values: half the bytes read for the same adds.
+#if HWY_ARCH_X86 && HWY_TARGET <= HWY_AVX3
+using Block8Tag = hn::CappedTag<std::uint16_t, 16>;
+#else
+using Block8Tag = hn::ScalableTag<std::uint16_t>;
+#endif
+
+void BlockAdd8(const std::int8_t* HWY_RESTRICT w, const std::uint32_t* rows, std::size_t count,
+               std::uint32_t len, int shift, std::uint32_t* HWY_RESTRICT qq) {
+  const Block8Tag d16;
+  const hn::Rebind<std::int16_t, decltype(d16)> di16;
+  const hn::Rebind<std::int8_t, decltype(d16)> d8;
+  const hn::ScalableTag<std::uint32_t> du;
+  const hn::Rebind<std::int32_t, decltype(du)> di;
+  const hn::Rebind<std::int16_t, decltype(du)> dh;
+  const std::size_t n = hn::Lanes(d16);
+  const std::size_t n32 = hn::Lanes(du);
+  HWY_ALIGN std::int16_t sums[4 * hn::MaxLanes(d16)];
+  std::uint16_t* sums16 = reinterpret_cast<std::uint16_t*>(sums);
+  auto widen = [&](const std::int8_t* p)
+                   HWY_ATTR { return hn::BitCast(d16, hn::PromoteTo(di16, hn::LoadU(d8, p))); };
+  auto add_sums = [&](std::size_t j, std::size_t columns) HWY_ATTR {
+    for (std::size_t k = 0; k < columns; k += n32) {
+      const auto wide = hn::BitCast(du, hn::PromoteTo(di, hn::LoadU(dh, sums + k)));
+      hn::StoreU(hn::Add(hn::LoadU(du, qq + j + k), wide), du, qq + j + k);
+    }
+  };
+  std::size_t j = 0;
+  for (; j + 4 * n <= len; j += 4 * n) {
+    auto a0 = hn::Zero(d16);
+    auto a1 = hn::Zero(d16);
+    auto a2 = hn::Zero(d16);
+    auto a3 = hn::Zero(d16);
+    for (std::size_t r = 0; r < count; ++r) {
+      const std::int8_t* row = w + rows[r] + j;
+      a0 = hn::Add(a0, widen(row));
+      a1 = hn::Add(a1, widen(row + n));
+      a2 = hn::Add(a2, widen(row + 2 * n));
+      a3 = hn::Add(a3, widen(row + 3 * n));
+    }
+    hn::Store(hn::ShiftLeftSame(a0, shift), d16, sums16);
+    hn::Store(hn::ShiftLeftSame(a1, shift), d16, sums16 + n);
+    hn::Store(hn::ShiftLeftSame(a2, shift), d16, sums16 + 2 * n);
+    hn::Store(hn::ShiftLeftSame(a3, shift), d16, sums16 + 3 * n);
+    add_sums(j, 4 * n);
+  }
+  for (; j + n <= len; j += n) {
+    auto a = hn::Zero(d16);
+    for (std::size_t r = 0; r < count; ++r) a = hn::Add(a, widen(w + rows[r] + j));
+    hn::Store(hn::ShiftLeftSame(a, shift), d16, sums16);
+    add_sums(j, n);
+  }
+  for (; j < len; ++j) {
+    std::uint16_t sum = 0;
+    for (std::size_t r = 0; r < count; ++r)
+      sum = static_cast<std::uint16_t>(sum + static_cast<std::uint16_t>(w[rows[r] + j]));
+    sum = static_cast<std::uint16_t>(sum << shift);
+    qq[j] += static_cast<std::uint32_t>(std::int32_t{static_cast<std::int16_t>(sum)});
+  }
+}
+
 // ------------------------------------------------------- batched kernels
 
 // Vectors of at most kBatchLaneQuantum lanes: Highway's lane counts are
@@ -368,9 +433,13 @@ namespace sddpg::runtime::kernels {
 namespace {
 
 // Every compiled target, best first (Highway: lower bit = better).
-#define SDDPG_TARGET(NAME)                                                             \
-  KernelTarget{HWY_##NAME, HWY_CHOOSE_##NAME(BlockAdd), HWY_CHOOSE_##NAME(BlockAdd16), \
-               HWY_CHOOSE_##NAME(BatchAdd), HWY_CHOOSE_##NAME(BatchAdd16)},
+#define SDDPG_TARGET(NAME)                    \
+  KernelTarget{HWY_##NAME,                    \
+               HWY_CHOOSE_##NAME(BlockAdd),   \
+               HWY_CHOOSE_##NAME(BlockAdd16), \
+               HWY_CHOOSE_##NAME(BlockAdd8),  \
+               HWY_CHOOSE_##NAME(BatchAdd),   \
+               HWY_CHOOSE_##NAME(BatchAdd16)},
 #if !(HWY_TARGETS & (HWY_SCALAR | HWY_EMU128))
 #error "the portable fallback (HWY_SCALAR or HWY_EMU128) must be compiled for SimdPath::kPortable"
 #endif
@@ -385,8 +454,8 @@ const KernelTarget kCompiled[] = {
         SDDPG_TARGET(NEON)
 #endif
             KernelTarget{kFallbackTarget, HWY_CHOOSE_FALLBACK(BlockAdd),
-                         HWY_CHOOSE_FALLBACK(BlockAdd16), HWY_CHOOSE_FALLBACK(BatchAdd),
-                         HWY_CHOOSE_FALLBACK(BatchAdd16)},
+                         HWY_CHOOSE_FALLBACK(BlockAdd16), HWY_CHOOSE_FALLBACK(BlockAdd8),
+                         HWY_CHOOSE_FALLBACK(BatchAdd), HWY_CHOOSE_FALLBACK(BatchAdd16)},
 };
 #undef SDDPG_TARGET
 
@@ -439,6 +508,7 @@ const char* KernelTargetName(const KernelTarget& target) { return hwy::TargetNam
 
 BlockAddFn SelectBlockAdd(SimdPath path) { return SelectKernelTarget(path).block_add; }
 BlockAddFn SelectBlockAdd16(SimdPath path) { return SelectKernelTarget(path).block_add16; }
+BlockAdd8Fn SelectBlockAdd8(SimdPath path) { return SelectKernelTarget(path).block_add8; }
 BatchAddFn SelectBatchAdd(SimdPath path) { return SelectKernelTarget(path).batch_add; }
 BatchAdd16Fn SelectBatchAdd16(SimdPath path) { return SelectKernelTarget(path).batch_add16; }
 

@@ -32,6 +32,7 @@ struct KernelTarget {
   std::int64_t target;  // the Highway target bit (HWY_AVX2, HWY_NEON, ...)
   BlockAddFn block_add;
   BlockAddFn block_add16;
+  BlockAdd8Fn block_add8;
   BatchAddFn batch_add;
   BatchAdd16Fn batch_add16;
 };
