@@ -197,7 +197,8 @@ Status Engine::Impl::Build(const ir::Program& program, const EngineOptions& engi
   }
   e.last_spike_step.assign(total_comp, 0);
   e.emit.reserve(total_comp);
-  e.spiked.assign(total_comp, 0);
+  // Slack: the emit phase's count sums read whole kCountBlock flag blocks.
+  e.spiked.assign(total_comp + engine_internal::kCountBlock, 0);
   e.out_target.reserve(total_out);
   e.profiles.reserve(total_profiles);
   e.syn_offset.reserve(total_axons + total_pop_axons + 1);
@@ -603,7 +604,9 @@ void Engine::Impl::SummarizeEmitRuns() {
   emit_runs.clear();
   run_groups.clear();
   run_rows.clear();
-  run_counts.clear();
+  run_messages.clear();
+  run_ops.clear();
+  run_sparse_ops.clear();
   core_run_begin.assign(n_cores + 1, 0);
   // dense(c): compartment c's messages are all dense; same(c, d): c has d's
   // layer slot and its messages go to d's groups in d's order.
@@ -663,11 +666,22 @@ void Engine::Impl::SummarizeEmitRuns() {
             for (std::uint32_t d = c; d < end; ++d) run_rows.push_back(vms[vm_offset[d] + j].row);
           }
           if (!run.same_counts) {
-            rg.counts_at = static_cast<std::uint32_t>(run_counts.size()) - c;
+            rg.counts_at = static_cast<std::uint32_t>(run_ops.size()) - c;
+            std::uint64_t largest = 0;
             for (std::uint32_t d = c; d < end; ++d) {
               const EmittedMessage& vm = vms[vm_offset[d] + j];
-              run_counts.push_back({vm.messages, vm.ops, vm.sparse_ops});
+              run_messages.push_back(vm.messages);
+              run_ops.push_back(vm.ops);
+              run_sparse_ops.push_back(vm.sparse_ops);
+              largest = std::max<std::uint64_t>({largest, vm.messages, vm.ops, vm.sparse_ops});
             }
+            rg.counts_fit32 = largest * (end - c) < (std::uint64_t{1} << 32);
+            // Zeros to a whole kCountBlock (the dense sum reads whole blocks).
+            const std::size_t padded = (std::size_t{end - c} + engine_internal::kCountBlock - 1) /
+                                       engine_internal::kCountBlock * engine_internal::kCountBlock;
+            run_messages.resize(run_messages.size() + padded - (end - c), 0);
+            run_ops.resize(run_ops.size() + padded - (end - c), 0);
+            run_sparse_ops.resize(run_sparse_ops.size() + padded - (end - c), 0);
           }
         }
       }

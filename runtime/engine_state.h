@@ -155,6 +155,11 @@ struct EmitRun {
   RouteTotals route;
 };
 
+// The emit phase sums a run's counts over whole blocks of this many spike
+// flags (engine_step.cc RunCounts): the count tables are zero-padded to it
+// and the flags have this much slack, so the vector loop has no scalar tail.
+constexpr std::uint32_t kCountBlock = 64;
+
 struct RunGroup {
   std::uint32_t group = 0;
   std::uint32_t messages = 0;  // the first compartment's message's counts
@@ -163,17 +168,13 @@ struct RunGroup {
   std::uint32_t row_base = 0;  // affine_rows only
   std::uint32_t row_stride = 0;
   // Otherwise compartment c's row is run_rows[rows_at + c], and without
-  // same_counts its counts are run_counts[counts_at + c] (modulo 2^32: the
-  // tables hold a run's compartments contiguously, so the emit phase reads
-  // one small record a spike instead of two dependent ones).
+  // same_counts its counts are run_messages, run_ops and run_sparse_ops
+  // [counts_at + c] (modulo 2^32: the tables hold a run's compartments
+  // contiguously, so the emit phase sums them over the run's spike flags
+  // as a vector dot product, or reads one entry a spike).
   std::uint32_t rows_at = 0;
   std::uint32_t counts_at = 0;
-};
-
-struct MessageCounts {
-  std::uint32_t messages = 0;
-  std::uint32_t ops = 0;
-  std::uint32_t sparse_ops = 0;
+  bool counts_fit32 = false;  // every table entry times the run's length < 2^32
 };
 
 // Undelayed sparse lists (Engine only; the batched engine keeps them in
@@ -345,7 +346,9 @@ struct Engine::Impl {
   std::vector<std::uint32_t> core_run_begin;                // per core + 1
   std::vector<engine_internal::RunGroup> run_groups;        // a run's, in message order
   std::vector<std::uint32_t> run_rows;                      // RunGroup::rows_at
-  std::vector<engine_internal::MessageCounts> run_counts;   // RunGroup::counts_at
+  std::vector<std::uint32_t> run_messages;                  // RunGroup::counts_at
+  std::vector<std::uint32_t> run_ops;                       // RunGroup::counts_at
+  std::vector<std::uint32_t> run_sparse_ops;                // RunGroup::counts_at
   std::vector<engine_internal::GroupCounts> group_pending;  // per group
 
   // Ports.

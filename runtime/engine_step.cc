@@ -475,6 +475,63 @@ std::size_t CompactSpikes(const std::uint8_t* __restrict fired, std::uint32_t be
   return n;
 }
 
+// The counts of a run's messages into one group when they differ by
+// compartment (RunGroup::counts_at). Dense: the dot products of the run's
+// spike flags (0 or 1) with the three tables, in 32-bit lanes, and
+// multi-versioned like the update (counts_fit32: the planner found each
+// table's largest entry times the run's length below 2^32, else only the
+// spike list is used): about one vector operation per 16
+// compartments, where reading the tables a spike at a time cost three
+// dependent loads per spike and group. Sparse spikes take the spike list.
+struct RunCountTables {
+  const std::uint32_t* messages;
+  const std::uint32_t* ops;
+  const std::uint32_t* sparse_ops;
+};
+
+SDDPG_UPDATE_CLONES
+void FlaggedCounts(const std::uint8_t* __restrict flags, std::uint32_t n,
+                   const std::uint32_t* __restrict messages, const std::uint32_t* __restrict ops,
+                   const std::uint32_t* __restrict sparse_ops, std::uint64_t& messages_sum,
+                   std::uint64_t& ops_sum, std::uint64_t& sparse_sum) {
+  std::uint32_t m = 0;
+  std::uint32_t o = 0;
+  std::uint32_t sp = 0;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    const std::uint32_t keep = 0u - std::uint32_t{flags[i]};
+    m += messages[i] & keep;
+    o += ops[i] & keep;
+    sp += sparse_ops[i] & keep;
+  }
+  messages_sum = m;
+  ops_sum = o;
+  sparse_sum = sp;
+}
+
+inline void RunCounts(const RunCountTables& t, const engine_internal::RunGroup& group,
+                      std::uint32_t run_begin, std::uint32_t run_end, const std::uint8_t* fired,
+                      const std::uint32_t* spikes, std::uint32_t m, std::uint64_t& messages,
+                      std::uint64_t& ops, std::uint64_t& sparse_ops) {
+  const std::uint32_t at = group.counts_at;
+  const std::uint32_t len = run_end - run_begin;
+  const std::size_t first = static_cast<std::uint32_t>(at + run_begin);
+  if (group.counts_fit32 && std::size_t{m} * 8 >= len) {
+    // Whole blocks: the flags past the run meet the tables' zero padding.
+    const std::uint32_t blocks = (len + engine_internal::kCountBlock - 1) /
+                                 engine_internal::kCountBlock * engine_internal::kCountBlock;
+    FlaggedCounts(fired + run_begin, blocks, t.messages + first, t.ops + first,
+                  t.sparse_ops + first, messages, ops, sparse_ops);
+    return;
+  }
+  messages = ops = sparse_ops = 0;
+  for (std::uint32_t x = 0; x < m; ++x) {
+    const std::size_t i = static_cast<std::uint32_t>(at + spikes[x]);
+    messages += t.messages[i];
+    ops += t.ops[i];
+    sparse_ops += t.sparse_ops[i];
+  }
+}
+
 }  // namespace
 
 void Engine::Impl::Step() {
@@ -584,7 +641,7 @@ void Engine::Impl::StepShare(std::uint32_t local) {
   const std::uint32_t* const bucket_first = bucket_begin.data();
   std::uint32_t* const filed = w.active.data();
   const std::uint32_t* const rows_of_runs = run_rows.data();
-  const engine_internal::MessageCounts* const counts_of_runs = run_counts.data();
+  const RunCountTables count_tables{run_messages.data(), run_ops.data(), run_sparse_ops.data()};
   GroupCounts* const pending = group_pending.data();
   std::uint32_t* const last_spike = last_spike_step.data();
   std::uint64_t* const layer_count = w.layer_counts.data();
@@ -636,6 +693,7 @@ void Engine::Impl::StepShare(std::uint32_t local) {
       const EmitRun& run = emit_runs[r];
       std::uint32_t* const run_sp = sp + n_spikes;
       const auto m = static_cast<std::uint32_t>(CompactSpikes(fired, run_from, run.end, run_sp));
+      const std::uint32_t run_begin = run_from;
       run_from = run.end;
       if (m == 0) continue;
       n_spikes += m;
@@ -678,14 +736,8 @@ void Engine::Impl::StepShare(std::uint32_t local) {
             for (std::uint32_t x = 0; x < m; ++x) dst[x] = rows_of_runs[at + run_sp[x]];
           }
           if (!run.same_counts) {
-            msgs = ops = sparse_ops = 0;
-            const std::uint32_t at = run_g[j].counts_at;
-            for (std::uint32_t x = 0; x < m; ++x) {
-              const engine_internal::MessageCounts& mc = counts_of_runs[at + run_sp[x]];
-              msgs += mc.messages;
-              ops += mc.ops;
-              sparse_ops += mc.sparse_ops;
-            }
+            RunCounts(count_tables, run_g[j], run_begin, run.end, fired, run_sp, m, msgs, ops,
+                      sparse_ops);
           }
           if (group_filled[g] == 0) filed[n_filed++] = g;
           group_filled[g] += m;

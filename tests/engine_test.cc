@@ -606,7 +606,9 @@ class NaiveReference {
         q_[k][c.synapses[j].compartment()] +=
             loihi::SynapticInput(c.synapses[j].weight(), c.axon_format[axon].weight_exp());
         synaptic_ops_ += 1;
+        core_ops_[k] += 1;
       }
+      core_messages_[k] += 1;
     }
     pending_.clear();
     std::vector<std::pair<std::uint32_t, std::uint32_t>> spikes;
@@ -631,10 +633,15 @@ class NaiveReference {
     return state_[k][i];
   }
   std::uint64_t synaptic_ops() const { return synaptic_ops_; }
+  // Per core (program order): synaptic ops and messages (axon spikes) in.
+  const std::vector<std::uint64_t>& core_ops() const { return core_ops_; }
+  const std::vector<std::uint64_t>& core_messages() const { return core_messages_; }
 
  private:
   std::uint64_t synaptic_ops_ = 0;
   const ir::Program& p_;
+  std::vector<std::uint64_t> core_ops_ = std::vector<std::uint64_t>(p_.cores.size(), 0);
+  std::vector<std::uint64_t> core_messages_ = std::vector<std::uint64_t>(p_.cores.size(), 0);
   std::vector<std::vector<loihi::CompartmentState>> state_;
   std::vector<std::vector<std::int64_t>> q_;
   std::vector<std::vector<loihi::StepParams>> params_;
@@ -685,6 +692,8 @@ TEST(EngineTest, MatchesANaiveReferenceBitForBit) {
           got.emplace_back(a.core_id, a.compartment);
         }
         ASSERT_EQ(got, want) << "exp " << weight_exp << " step " << s;
+        ASSERT_EQ(TotalCounters(e.counters())[Counter::kSynapticOps], ref.synaptic_ops())
+            << "exp " << weight_exp << " step " << s;
         spikes += got.size();
         for (std::size_t k = 0; k < program->cores.size(); ++k) {
           const lnet::CoreT& c = *program->cores[k];
@@ -697,6 +706,73 @@ TEST(EngineTest, MatchesANaiveReferenceBitForBit) {
       EXPECT_GT(spikes, 200u) << "exp " << weight_exp;
     }
   }
+}
+
+// Lists of different lengths from one layer into one core (as the compiler
+// writes them: zero weights are not stored), so the engine's emit phase
+// sums its per-compartment counts (engine_state.h RunGroup::counts_at):
+// every core's synaptic ops and messages in, step by step, against the
+// naive back end's, at firing rates from sparse to dense.
+TEST(EngineTest, CountersOfListsOfDifferentLengthsMatchANaiveReference) {
+  SyntheticProgramSpec spec;
+  spec.layer_sizes = {200, 150, 3};
+  spec.compartments_per_core = 100;
+  spec.seed = 17;
+  auto program = MakeSyntheticProgram(spec);
+  ASSERT_TRUE(program.ok()) << program.status().ToString();
+  // Axon a >= 24 (the layers') loses the last a % 7 synapses of its list
+  // (a dense list targets consecutive compartments: only its end can go).
+  for (auto& core : program->cores) {
+    std::vector<lnet::Synapse> kept;
+    std::vector<std::uint32_t> offset{0};
+    for (std::uint32_t a = 0; a + 1 < core->axon_synapse_offset.size(); ++a) {
+      for (std::uint32_t j = core->axon_synapse_offset[a]; j < core->axon_synapse_offset[a + 1];
+           ++j) {
+        if (a >= 24 && j + a % 7 >= core->axon_synapse_offset[a + 1]) continue;
+        kept.push_back(core->synapses[j]);
+      }
+      offset.push_back(static_cast<std::uint32_t>(kept.size()));
+    }
+    core->synapses = kept;
+    core->axon_synapse_offset = offset;
+    // The memory the shorter lists take (dense lists, no delays).
+    core->synapse_bits = 0;
+    for (std::uint32_t a = 0; a + 1 < offset.size(); ++a) {
+      const std::uint32_t n = offset[a + 1] - offset[a];
+      if (n == 0) continue;
+      core->synapse_bits += static_cast<std::uint64_t>(
+          loihi::SynapseListBits(n, core->axon_format[a].weight_bits(),
+                                 loihi::SynapseEncoding::kDense, static_cast<int>(n) - 1)
+              .value());
+    }
+  }
+  Engine e = MakeEngine(*program);
+  NaiveReference ref(*program);
+  std::uint64_t x = 3;
+  for (int s = 1; s <= 80; ++s) {
+    const std::uint64_t p_in = s < 20 ? 1 : s < 40 ? 8 : 2;  // of 8: sparse, dense, sparse
+    for (std::uint32_t i = 0; i < e.num_inputs(); ++i) {
+      x = x * 6364136223846793005ull + 1442695040888963407ull;
+      if ((x >> 61) < p_in) {
+        ASSERT_OK(e.SendInput(i));
+        ref.SendInput(i);
+      }
+    }
+    e.Step();
+    (void)ref.Step();
+    for (std::size_t k = 0; k < program->cores.size(); ++k) {
+      const std::uint32_t id = program->cores[k]->id;
+      const CoreCounters* cc = nullptr;
+      for (const CoreCounters& c : e.counters()) {
+        if (c.core_id == id) cc = &c;
+      }
+      ASSERT_NE(cc, nullptr);
+      ASSERT_EQ((*cc)[Counter::kSynapticOps], ref.core_ops()[k]) << "core " << id << " step " << s;
+      ASSERT_EQ((*cc)[Counter::kMessagesIn], ref.core_messages()[k])
+          << "core " << id << " step " << s;
+    }
+  }
+  EXPECT_GT(ref.synaptic_ops(), 100000u);
 }
 
 // The same with sparse lists (each source reaches 5 random targets of every
