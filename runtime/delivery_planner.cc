@@ -676,6 +676,18 @@ void Engine::Impl::SummarizeEmitRuns() {
               largest = std::max<std::uint64_t>({largest, vm.messages, vm.ops, vm.sparse_ops});
             }
             rg.counts_fit32 = largest * (end - c) < (std::uint64_t{1} << 32);
+            bool none_sparse = true;
+            bool all_sparse = true;
+            rg.same_messages = true;
+            for (std::uint32_t d = c; d < end; ++d) {
+              const EmittedMessage& vm = vms[vm_offset[d] + j];
+              rg.same_messages = rg.same_messages && vm.messages == rg.messages;
+              none_sparse = none_sparse && vm.sparse_ops == 0;
+              all_sparse = all_sparse && vm.sparse_ops == vm.ops;
+            }
+            rg.sparse_form = none_sparse  ? engine_internal::RunGroup::kNoneSparse
+                             : all_sparse ? engine_internal::RunGroup::kAllSparse
+                                          : engine_internal::RunGroup::kSparseTable;
             // Zeros to a whole kCountBlock (the dense sum reads whole blocks).
             const std::size_t padded = (std::size_t{end - c} + engine_internal::kCountBlock - 1) /
                                        engine_internal::kCountBlock * engine_internal::kCountBlock;

@@ -175,6 +175,12 @@ struct RunGroup {
   std::uint32_t rows_at = 0;
   std::uint32_t counts_at = 0;
   bool counts_fit32 = false;  // every table entry times the run's length < 2^32
+  // Which tables the emit phase sums: run_messages unless every message has
+  // `messages` output axons; run_sparse_ops unless none (kNoneSparse) or all
+  // (kAllSparse) of every message's ops are read from sparse-encoded lists.
+  enum SparseForm : std::uint8_t { kSparseTable, kNoneSparse, kAllSparse };
+  bool same_messages = false;
+  SparseForm sparse_form = kSparseTable;
 };
 
 // Undelayed sparse lists (Engine only; the batched engine keeps them in

@@ -508,6 +508,15 @@ void FlaggedCounts(const std::uint8_t* __restrict flags, std::uint32_t n,
   sparse_sum = sp;
 }
 
+// One table (RunGroup: the others are uniform).
+SDDPG_UPDATE_CLONES
+std::uint64_t FlaggedSum(const std::uint8_t* __restrict flags, std::uint32_t n,
+                         const std::uint32_t* __restrict table) {
+  std::uint32_t sum = 0;
+  for (std::uint32_t i = 0; i < n; ++i) sum += table[i] & (0u - std::uint32_t{flags[i]});
+  return sum;
+}
+
 inline void RunCounts(const RunCountTables& t, const engine_internal::RunGroup& group,
                       std::uint32_t run_begin, std::uint32_t run_end, const std::uint8_t* fired,
                       const std::uint32_t* spikes, std::uint32_t m, std::uint64_t& messages,
@@ -519,8 +528,19 @@ inline void RunCounts(const RunCountTables& t, const engine_internal::RunGroup& 
     // Whole blocks: the flags past the run meet the tables' zero padding.
     const std::uint32_t blocks = (len + engine_internal::kCountBlock - 1) /
                                  engine_internal::kCountBlock * engine_internal::kCountBlock;
-    FlaggedCounts(fired + run_begin, blocks, t.messages + first, t.ops + first,
-                  t.sparse_ops + first, messages, ops, sparse_ops);
+    const std::uint8_t* const flags = fired + run_begin;
+    if (!group.same_messages) {
+      // Rare (merged rows of some compartments only): all three at once.
+      FlaggedCounts(flags, blocks, t.messages + first, t.ops + first, t.sparse_ops + first,
+                    messages, ops, sparse_ops);
+      return;
+    }
+    messages = std::uint64_t{group.messages} * m;
+    ops = FlaggedSum(flags, blocks, t.ops + first);
+    sparse_ops = group.sparse_form == engine_internal::RunGroup::kNoneSparse ? 0
+                 : group.sparse_form == engine_internal::RunGroup::kAllSparse
+                     ? ops
+                     : FlaggedSum(flags, blocks, t.sparse_ops + first);
     return;
   }
   messages = ops = sparse_ops = 0;
