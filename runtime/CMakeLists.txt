@@ -23,8 +23,8 @@ endforeach()
 
 sddpg_add_library(runtime
   SOURCES engine.cc energy_report.cc synthetic_program.cc distributed_words.cc controller.cc
-          report.cc timing_model.cc run_trace.cc html_report.cc event_runner.cc event_report.cc
-          batch_controller.cc trace_run.cc ${html_assets}
+          report.cc timing_model.cc run_trace.cc html_report.cc event_runner.cc event_lanes.cc
+          event_report.cc batch_controller.cc trace_run.cc ${html_assets}
   PUBLIC_DEPS sddpg_loihi::ir sddpg_loihi::loihi_model sddpg_loihi::x86_host
   PRIVATE_DEPS sddpg_loihi::lnet_io nlohmann_json::nlohmann_json)
 target_include_directories(sddpg_runtime PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/html)

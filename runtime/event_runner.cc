@@ -8,7 +8,9 @@
 #include <utility>
 
 #include "sddpg/loihi_model/energy_profile.h"
+#include "sddpg/runtime/batch_engine.h"
 #include "sddpg/runtime/engine.h"
+#include "sddpg/runtime/event_lanes.h"
 #include "sddpg/x86_host/epoch.h"
 
 namespace sddpg::runtime {
@@ -83,6 +85,58 @@ std::string Fixed(double v, int digits) {
   return buf;
 }
 
+// RunEvents' samples in the lanes of a batched engine (EventRunOptions.batch),
+// the host resetting the chip before each, into `result` (counts, trace,
+// read-outs, counters, layer spikes). False, `result` untouched, when the
+// batched engine does not step the program (Unimplemented: synaptic
+// delays); the caller then runs the samples one at a time.
+StatusOr<bool> RunEventsInLanes(const ir::Program& program, const ir::EventStreams& events,
+                                const std::map<int, x86_host::EpochPlan>& plans,
+                                std::span<const ReadoutProbe> probes,
+                                const EventRunOptions& options, EventRunResult& result) {
+  const auto samples = static_cast<std::size_t>(events.num_samples);
+  const auto lanes = static_cast<std::uint32_t>(
+      std::min<std::size_t>({samples, options.batch, std::size_t{BatchEngine::kMaxLanes}}));
+  auto made = EventLanes::Create(program, lanes);
+  if (!made.ok()) {
+    if (made.status().code() == StatusCode::kUnimplemented) return false;
+    return made.status();
+  }
+  const std::size_t outputs = program.num_outputs;
+  std::vector<std::span<const std::uint8_t>> inputs(samples);
+  std::vector<int> lengths(samples);
+  std::vector<std::size_t> row_start(options.keep_trace ? samples : 0);
+  for (std::size_t n = 0; n < samples; ++n) {
+    inputs[n] = events.Sample(static_cast<int>(n));
+    lengths[n] = events.Timesteps(static_cast<int>(n));
+    if (options.keep_trace) row_start[n] = events.FirstRow(static_cast<int>(n));
+  }
+  std::vector<int> counts(samples * outputs);
+  // The trace's spikes as the lanes record them (0/1), widened after the run.
+  std::vector<std::uint8_t> trace(options.keep_trace ? result.trace.values.size() : 0);
+  EventLaneInput in;
+  in.samples = inputs;
+  in.lengths = lengths;
+  in.plans = &plans;
+  in.probes = probes;
+  in.start = SampleStart::kChipReset;
+  EventLaneOutput out;
+  out.counts = counts;
+  out.row_start = row_start;
+  out.trace = trace;
+  out.readout_trace = result.trace.readout_values;
+  out.readout = result.counts.readout_values;
+  const Status ran = made->Run(in, out);
+  if (ran.code() == StatusCode::kUnimplemented) return false;
+  RETURN_IF_ERROR(ran);
+  std::copy(counts.begin(), counts.end(), result.counts.counts.begin());
+  std::copy(trace.begin(), trace.end(), result.trace.values.begin());
+  result.counters = std::move(out.counters);
+  result.layer_spikes = std::move(out.layer_spikes);
+  result.lanes = lanes;
+  return true;
+}
+
 }  // namespace
 
 StatusOr<EventRunResult> RunEvents(const ir::Program& program, const ir::EventStreams& events,
@@ -144,26 +198,15 @@ StatusOr<EventRunResult> RunEvents(const ir::Program& program, const ir::EventSt
     result.trace.values.assign(result.trace.TotalRows() * outputs, 0);
   }
   result.counters.assign(engine.num_cores(), CoreCounters{});
+  for (std::size_t k = 0; k < program.cores.size() && k < result.counters.size(); ++k) {
+    result.counters[k].core_id = program.cores[k]->id;
+  }
   result.layer_spikes.assign(engine.num_layers(), 0);
   // Read-out outputs (OutputPort.readout_scale > 0; the compiler makes all
   // outputs of a program read-outs or none): probe their voltage.
-  std::vector<std::pair<std::uint32_t, std::uint32_t>> probes;
-  std::vector<double> readout_scale(outputs, 0.0);
-  for (const auto& port : program.output_ports) {
-    if (ir::ReadoutScale(*port) > 0) readout_scale[port->output] = ir::ReadoutScale(*port);
-  }
-  const bool readout = outputs > 0 && std::all_of(readout_scale.begin(), readout_scale.end(),
-                                                  [](double scale) { return scale > 0; });
-  if (!readout && std::any_of(readout_scale.begin(), readout_scale.end(),
-                              [](double scale) { return scale > 0; })) {
-    return UnimplementedError(
-        "the program mixes read-out and spiking outputs; RunEvents reports one kind");
-  }
+  ASSIGN_OR_RETURN(const std::vector<ReadoutProbe> probes, ReadoutProbes(program));
+  const bool readout = !probes.empty();
   if (readout) {
-    probes.resize(outputs);
-    for (const auto& port : program.output_ports) {
-      probes[port->output] = {port->core, port->compartment};
-    }
     result.counts.readout = true;
     result.counts.readout_values.assign(static_cast<std::size_t>(events.num_samples) * outputs,
                                         0.0);
@@ -172,8 +215,18 @@ StatusOr<EventRunResult> RunEvents(const ir::Program& program, const ir::EventSt
       result.trace.readout_values.assign(result.trace.values.size(), 0.0);
     }
   }
+  if (!options.cycle_timing && options.batch > 1 && events.num_samples > 1) {
+    ASSIGN_OR_RETURN(const bool batched,
+                     RunEventsInLanes(program, events, plans, probes, options, result));
+    if (batched) {
+      result.energy = ComputeEnergyReport(result.counters, *profile, *board);
+      return result;
+    }
+  }
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> probed;
+  for (const ReadoutProbe& probe : probes) probed.emplace_back(probe.core, probe.compartment);
   RecordingChip chip(engine, timing ? &*timing : nullptr, outputs, plan.epoch_length(),
-                     std::move(probes));
+                     std::move(probed));
   std::vector<int> counts(outputs, 0);
   x86_host::HostWork work;
   for (int s = 0; s < events.num_samples; ++s) {
@@ -192,7 +245,7 @@ StatusOr<EventRunResult> RunEvents(const ir::Program& program, const ir::EventSt
       const auto last = chip.Voltages(first_output + static_cast<std::uint32_t>(steps) - 1);
       for (std::uint32_t j = 0; j < outputs; ++j) {
         result.counts.readout_values[static_cast<std::size_t>(s) * outputs + j] =
-            last[j] / readout_scale[j];
+            last[j] / probes[j].scale;
       }
     }
     if (options.keep_trace) {
@@ -203,7 +256,7 @@ StatusOr<EventRunResult> RunEvents(const ir::Program& program, const ir::EventSt
         if (!readout) continue;
         const auto v = chip.Voltages(first_output + static_cast<std::uint32_t>(t) - 1);
         for (std::uint32_t j = 0; j < outputs; ++j) {
-          result.trace.readout_values[at + j] = v[j] / readout_scale[j];
+          result.trace.readout_values[at + j] = v[j] / probes[j].scale;
         }
       }
     }

@@ -2,6 +2,7 @@
 // rows t = 1..T_s per sample, each sample run for its own T_s steps plus the
 // pipeline drain with the chip reset between samples, by the emulator, the
 // float reference and verify alike. Expected spikes are worked out by hand.
+#include <algorithm>
 #include <string>
 #include <vector>
 
@@ -141,6 +142,59 @@ TEST(EventLengthsTest, EachSampleRunsItsOwnStepsWithTheChipResetBetween) {
   EXPECT_EQ(report.samples, 4);
   EXPECT_EQ(report.float_counts_equal, 4);
   EXPECT_EQ(report.integer_counts_equal, 4);
+}
+
+// The same samples in the lanes of the batched engine (functional timing,
+// EventRunOptions.batch): 1 lane (one at a time), 2 (samples 0 and 3, both
+// T = 3, share a group; T = 5 and 7 run alone), 3 and 64 (more lanes than
+// samples). Counts and traces are the hand-worked ones, the counters,
+// layer spikes and energy those of the one-at-a-time run. Spread over cores,
+// so that each core's counters carry its own id (REPORT.json's per_core).
+TEST(EventLengthsTest, SamplesInLanesGiveTheOneAtATimeResults) {
+  const ir::SanModel model = OneIfNeuron(7);
+  compiler::CompileOptions compile;
+  compile.timesteps = 7;
+  compile.placement = compiler::Placement::kSpread;
+  ASSERT_OK_AND_ASSIGN(const compiler::CompileResult compiled, compiler::Compile(model, compile));
+  ASSERT_GT(compiled.program.cores.size(), 1u);
+  ASSERT_OK_AND_ASSIGN(const ir::EventStreams events,
+                       formats::ParseEventsCsv(kEventsCsv, "e.csv", 1));
+  runtime::EventRunOptions options;
+  options.cycle_timing = false;
+  ASSERT_OK_AND_ASSIGN(const runtime::EventRunResult one,
+                       runtime::RunEvents(compiled.program, events, options));
+  EXPECT_EQ(one.lanes, 1u);
+  EXPECT_EQ(one.counts.counts, kCounts);
+  ASSERT_EQ(one.counters.size(), compiled.program.cores.size());
+  for (std::size_t k = 0; k < one.counters.size(); ++k) {
+    EXPECT_EQ(one.counters[k].core_id, compiled.program.cores[k]->id) << k;
+  }
+  for (const std::uint32_t batch : {2u, 3u, 64u}) {
+    options.batch = batch;
+    ASSERT_OK_AND_ASSIGN(const runtime::EventRunResult lanes,
+                         runtime::RunEvents(compiled.program, events, options));
+    EXPECT_EQ(lanes.lanes, std::min(batch, 4u)) << batch;
+    EXPECT_EQ(lanes.counts.counts, kCounts) << batch;
+    for (int s = 0; s < 4; ++s) {
+      const auto first =
+          lanes.trace.values.begin() + static_cast<std::ptrdiff_t>(lanes.trace.Index(s, 1));
+      EXPECT_EQ(std::vector<std::int64_t>(first, first + events.Timesteps(s)), kTraces[s])
+          << "batch " << batch << ", sample " << s;
+    }
+    EXPECT_EQ(lanes.trace.values, one.trace.values) << batch;
+    EXPECT_EQ(lanes.counters, one.counters) << batch;
+    EXPECT_EQ(lanes.layer_spikes, one.layer_spikes) << batch;
+    EXPECT_EQ(lanes.energy.total.total_pj(), one.energy.total.total_pj()) << batch;
+    EXPECT_FALSE(lanes.timed);
+  }
+  // Cycle timing follows one engine: batch changes nothing there.
+  options.cycle_timing = true;
+  ASSERT_OK_AND_ASSIGN(const runtime::EventRunResult timed,
+                       runtime::RunEvents(compiled.program, events, options));
+  EXPECT_EQ(timed.lanes, 1u);
+  EXPECT_TRUE(timed.timed);
+  EXPECT_EQ(timed.counts.counts, kCounts);
+  EXPECT_EQ(timed.counters, one.counters);
 }
 
 TEST(EventLengthsTest, ASampleLongerThanTheProgramIsAClearError) {

@@ -30,6 +30,13 @@ struct EventRunOptions {
   std::string board = "kapoho_bay";
   bool cycle_timing = true;  // run the cycle-level timing model (chip time)
   bool keep_trace = true;    // fill EventRunResult::trace
+  // Without cycle timing: samples run together in up to this many lanes of
+  // the batched engine (runtime/event_lanes.h), every result identical to
+  // the one-at-a-time run; a program the batched engine does not step
+  // (synaptic delays) runs one sample at a time. 1: one at a time. The
+  // timing model follows one engine, so cycle timing always runs one at a
+  // time.
+  std::uint32_t batch = 1;
 };
 
 struct EventRunResult {
@@ -43,7 +50,8 @@ struct EventRunResult {
   std::vector<std::uint64_t> layer_spikes;  // summed, per Program.layers
   EnergyReport energy;  // dynamic energy of all samples (divide by samples for per sample)
   bool timed = false;
-  TimingTotals timing;  // all samples
+  TimingTotals timing;      // all samples
+  std::uint32_t lanes = 1;  // lanes of the batched engine the samples ran in (1: one at a time)
 };
 
 // Each sample runs its own T_s steps (EventStreams may be ragged) plus the
