@@ -2,6 +2,8 @@
 #include <algorithm>
 #include <cstdlib>
 #include <filesystem>
+#include <sstream>
+#include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -516,8 +518,8 @@ TEST(LoihiEmuReferenceTest, StatesAreSeededAndBadInputIsOneError) {
 // integers were worked by hand there: output 0's v = 9216, 3840, 8000, 7024,
 // 14484 and output 1's 0, 14272, 27024, 18220, 13665 q units, over the
 // readout scale 255 * 2^6 = 16320.
-TEST(LoihiEmuTest, EventsRunOfAReadoutWritesVoltagesInFloatUnits) {
-  const std::string dir = testing::TestTempDir();
+// The read-out program of the two tests below, written to dir/li.lnet.
+void WriteReadoutProgram(const std::string& dir) {
   ir::SanModel model;
   model.num_inputs = 2;
   model.timesteps = 5;
@@ -534,9 +536,20 @@ TEST(LoihiEmuTest, EventsRunOfAReadoutWritesVoltagesInFloatUnits) {
   auto compiled = compiler::Compile(model, options);
   ASSERT_TRUE(compiled.ok()) << compiled.status().message();
   ASSERT_TRUE(formats::WriteProgramFile(dir + "/li.lnet", compiled->program).ok());
-  ASSERT_TRUE(WriteFileAtomically(dir + "/ev.csv", std::string("sample,t,i0,i1\n0,1,1,0\n0,2,0,1\n"
-                                                               "0,3,1,1\n0,4,0,0\n0,5,1,0\n"))
-                  .ok());
+}
+
+// The hand-worked sample's rows of EVENTS.csv, as sample `s`.
+std::string HandWorkedSample(int s) {
+  std::string rows;
+  const char* steps[] = {"1,1,0", "2,0,1", "3,1,1", "4,0,0", "5,1,0"};
+  for (const char* step : steps) rows += std::to_string(s) + "," + step + "\n";
+  return rows;
+}
+
+TEST(LoihiEmuTest, EventsRunOfAReadoutWritesVoltagesInFloatUnits) {
+  const std::string dir = testing::TestTempDir();
+  WriteReadoutProgram(dir);
+  ASSERT_TRUE(WriteFileAtomically(dir + "/ev.csv", "sample,t,i0,i1\n" + HandWorkedSample(0)).ok());
   const auto r = testing::RunTool(kEmu,
                                   "run " + dir + "/li.lnet --events " + dir + "/ev.csv --out " +
                                       dir + "/out.csv --out-trace " + dir + "/trace.csv",
@@ -573,6 +586,57 @@ TEST(LoihiEmuTest, EventsRunOfAReadoutWritesVoltagesInFloatUnits) {
     EXPECT_EQ(values(trace[t]), (std::vector<double>{0, static_cast<double>(t), v[t - 1][0] / scale,
                                                      v[t - 1][1] / scale}))
         << trace[t];
+  }
+}
+
+// `run --events --timing functional --batch N`: the samples in lanes of the
+// batched engine write OUT.csv, TRACE.csv and REPORT.json byte for byte as
+// --batch 1 does. Five ragged samples (the hand-worked one as samples 0 and
+// 3, whose final read-outs are 14484 and 13665 q units over 16320), in 2
+// lanes (T = 5 pairs, T = 3 and 2 alone) and in 64 (fewer samples: 5).
+TEST(LoihiEmuTest, EventsInLanesWriteTheFilesOfOneAtATime) {
+  const std::string dir = testing::TestTempDir() + "/lanes";
+  std::filesystem::create_directories(dir);
+  WriteReadoutProgram(dir);
+  const std::string events =
+      "sample,t,i0,i1\n" + HandWorkedSample(0) + "1,1,1,1\n1,2,1,1\n1,3,0,1\n" +
+      "2,1,0,1\n2,2,1,0\n2,3,1,1\n2,4,1,1\n2,5,0,1\n" + HandWorkedSample(3) + "4,1,1,0\n4,2,1,1\n";
+  ASSERT_TRUE(WriteFileAtomically(dir + "/ev.csv", events).ok());
+  const auto run = [&](const std::string& batch) {
+    const std::string stem = dir + "/b" + batch;
+    const auto r = testing::RunTool(
+        kEmu,
+        "run " + dir + "/li.lnet --events " + dir + "/ev.csv --timing functional --batch " + batch +
+            " --out " + stem + ".csv --out-trace " + stem + "_trace.csv --report " + stem + ".json",
+        dir);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return r.out;
+  };
+  EXPECT_EQ(run("1").find("batched"), std::string::npos);
+  EXPECT_NE(run("2").find("batched in 2 lanes"), std::string::npos);
+  EXPECT_NE(run("64").find("batched in 5 lanes"), std::string::npos);
+  for (const std::string suffix : {".csv", "_trace.csv", ".json"}) {
+    const std::string one = testing::Slurp(dir + "/b1" + suffix);
+    EXPECT_FALSE(one.empty()) << suffix;
+    EXPECT_EQ(testing::Slurp(dir + "/b2" + suffix), one) << suffix;
+    EXPECT_EQ(testing::Slurp(dir + "/b64" + suffix), one) << suffix;
+  }
+  // Rows 1 and 4 of OUT.csv (after the header): samples 0 and 3.
+  std::istringstream out(testing::Slurp(dir + "/b2.csv"));
+  std::vector<std::vector<double>> rows;
+  for (std::string line; std::getline(out, line);) {
+    std::vector<double> values;
+    std::istringstream fields(line);
+    for (std::string field; std::getline(fields, field, ',');) {
+      values.push_back(std::strtod(field.c_str(), nullptr));
+    }
+    rows.push_back(values);
+  }
+  ASSERT_EQ(rows.size(), 6u);
+  for (int s : {0, 3}) {
+    EXPECT_EQ(rows[s + 1],
+              (std::vector<double>{static_cast<double>(s), 14484 / 16320.0, 13665 / 16320.0}))
+        << "sample " << s;
   }
 }
 

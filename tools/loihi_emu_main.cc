@@ -22,6 +22,7 @@
 #include "sddpg/formats/lnet.h"
 #include "sddpg/formats/nir.h"
 #include "sddpg/formats/traces.h"
+#include "sddpg/ir/program.h"
 #include "sddpg/runtime/controller.h"
 #include "sddpg/runtime/emu_scale_cli.h"
 #include "sddpg/runtime/energy_report.h"
@@ -123,6 +124,8 @@ Status RunEmuEvents(const RunArgs& args, const ir::Program& program) {
   options.energy_profile = args.energy_profile;
   options.cycle_timing = args.timing == "cycle";
   options.keep_trace = !args.out_trace.empty();
+  // Functional timing: the samples in lanes of the batched engine.
+  options.batch = static_cast<std::uint32_t>(args.batch);
   const auto started = std::chrono::steady_clock::now();
   ASSIGN_OR_RETURN(const runtime::EventRunResult result,
                    runtime::RunEvents(program, events, options));
@@ -143,7 +146,11 @@ Status RunEmuEvents(const RunArgs& args, const ir::Program& program) {
   if (!args.report.empty()) RETURN_IF_ERROR(sddpg::WriteFileAtomically(args.report, report_text));
   if (!args.quiet) {
     std::cout << runtime::FormatEventRunSummary(result, program) << layer_energy;
-    PrintWallTime("emulator (" + args.timing + " timing)", events.num_samples, wall_s);
+    PrintWallTime("emulator (" + args.timing + " timing" +
+                      (result.lanes > 1 ? ", batched in " + std::to_string(result.lanes) + " lanes"
+                                        : std::string()) +
+                      ")",
+                  events.num_samples, wall_s);
   }
   return sddpg::OkStatus();
 }
@@ -393,7 +400,9 @@ int main(int argc, char** argv) {
       "cycle-level timing model; host (embedded x86 + channel) costs are calibrated to the\n"
       "SDDPG paper's measured Table II."};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "loihi-emu 0.1.0 (lnet schema 2)");
+  // The lnet schema versions it reads.
+  app.set_version_flag("--version", "loihi-emu 0.1.0 (lnet schemas 1.." +
+                                        std::to_string(sddpg::ir::kLnetSchemaVersion) + ")");
   RunArgs args;
   CLI::App* run = app.add_subcommand(
       "run", "Run NET.lnet on --states or --spikes (SDDPG actors) or --events (any program)");
@@ -465,9 +474,10 @@ int main(int argc, char** argv) {
   run->add_flag("--trace-layers", args.trace_layers,
                 "Add per-layer spike counts per inference to ACTIONS.csv");
   run->add_option("--batch", args.batch,
-                  "With --timing functional: inferences stepped together by the batched engine "
-                  "(identical outputs; 1: one at a time). Cycle timing, --html, --reset none "
-                  "and --threads/ranks run one at a time")
+                  "With --timing functional: inferences (or --events samples) stepped together "
+                  "by the batched engine (identical outputs; 1: one at a time). Cycle timing, "
+                  "--html, --reset none, --threads/ranks and programs with synaptic delays run "
+                  "one at a time")
       ->check(CLI::Range(1, 4096))
       ->capture_default_str();
   run->add_flag("-q,--quiet", args.quiet, "Print nothing on success");
