@@ -30,6 +30,7 @@
 #include "sddpg/runtime/controller.h"
 #include "sddpg/runtime/energy_report.h"
 #include "sddpg/runtime/engine.h"
+#include "sddpg/runtime/event_lanes.h"
 #include "sddpg/runtime/html_report.h"
 #include "sddpg/runtime/report.h"
 #include "sddpg/runtime/run_trace.h"
@@ -43,13 +44,7 @@ namespace py = pybind11;
 namespace sddpg::python {
 namespace {
 
-// A read-out output (OutputPort.readout_scale > 0): the compartment whose
-// voltage is read and its integer units per float unit.
-struct ReadoutProbe {
-  std::uint32_t core = 0;
-  std::uint32_t compartment = 0;
-  double scale = 1.0;
-};
+using runtime::ReadoutProbe;
 
 // The chip as the host's epoch loop (x86_host::EpochPlan::Run) sees it: the
 // engine, the timing model observing every step, and the output spikes of
@@ -59,7 +54,7 @@ struct ReadoutProbe {
 struct TracedChip {
   runtime::Engine& engine;
   runtime::TimingModel* timing;
-  std::uint8_t* trace;             // (output window steps) x outputs for this sample
+  std::uint8_t* trace;             // rows x outputs for this sample
   runtime::RunObserver* observer;  // null without html=
   Status timing_status;
   // Read-out programs: the probed (core, compartment) and scale of each
@@ -68,6 +63,9 @@ struct TracedChip {
   std::span<const ReadoutProbe> probes = {};
   double* readout = nullptr;
   Status probe_status = {};
+  // The sample's T: the output-window rows that fit its rows of the trace
+  // (a hand-made schedule's output window may be longer).
+  int rows = 0;
 
   Status SendInput(std::uint32_t input) { return engine.SendInput(input); }
   Status SendToAxon(std::uint32_t chip, std::uint32_t core, std::uint32_t axon) {
@@ -82,6 +80,8 @@ struct TracedChip {
   }
   std::span<const std::uint8_t> last_step_output_spikes() {
     const auto spikes = engine.last_step_output_spikes();
+    if (rows <= 0) return spikes;
+    --rows;
     std::memcpy(trace, spikes.data(), spikes.size());
     trace += spikes.size();
     for (const ReadoutProbe& probe : probes) {
@@ -93,40 +93,6 @@ struct TracedChip {
   }
   Status ResetCompartments(std::uint32_t core, std::uint32_t first, std::uint32_t count) {
     return engine.ResetCompartments(core, first, count);
-  }
-};
-
-// The same for the lanes of the batched engine (EpochPlan::RunLanes, which
-// reads each lane's output spikes exactly once per output-window step, in
-// order): lane b's rows go to trace[b] and its read-outs to readout[b].
-struct BatchTracedChip {
-  runtime::BatchEngine& engine;
-  std::span<std::uint8_t*> trace;
-  std::span<double*> readout;                 // empty without read-outs
-  std::span<const ReadoutProbe> probes = {};  // as TracedChip's
-  Status probe_status = {};
-
-  Status SendInput(std::uint32_t lane, std::uint32_t input) {
-    return engine.SendInput(lane, input);
-  }
-  Status SendToAxon(std::uint32_t lane, std::uint32_t chip, std::uint32_t core,
-                    std::uint32_t axon) {
-    return engine.SendToAxon(lane, chip, core, axon);
-  }
-  void Step() { engine.Step(); }
-  std::span<const std::uint8_t> last_step_output_spikes(std::uint32_t lane) {
-    const auto spikes = engine.last_step_output_spikes(lane);
-    std::memcpy(trace[lane], spikes.data(), spikes.size());
-    trace[lane] += spikes.size();
-    for (const ReadoutProbe& probe : probes) {
-      const auto state = engine.compartment_state(lane, probe.core, probe.compartment);
-      if (!state.ok() && probe_status.ok()) probe_status = state.status();
-      *readout[lane]++ = state.ok() ? state->v / probe.scale : 0.0;
-    }
-    return spikes;
-  }
-  Status ResetCompartmentsAllLanes(std::uint32_t core, std::uint32_t first, std::uint32_t count) {
-    return engine.ResetCompartmentsAllLanes(core, first, count);
   }
 };
 
@@ -169,19 +135,9 @@ class Emulator {
     counts_.resize(p.num_outputs);
     // Read-outs: every output a probed voltage, or none (the compiler makes
     // all outputs of a program read-outs or none; RunEvents refuses a mix too).
-    std::vector<ReadoutProbe> probes(p.num_outputs);
-    std::size_t readouts = 0;
-    for (const auto& port : p.output_ports) {
-      const double scale = ir::ReadoutScale(*port);
-      if (scale <= 0 || port->output >= p.num_outputs) continue;
-      probes[port->output] = {port->core, port->compartment, scale};
-      ++readouts;
-    }
-    if (readouts == p.num_outputs && readouts > 0) {
-      probes_ = std::move(probes);
-    } else if (readouts > 0) {
-      ThrowValueError(program_.name + ": the program mixes read-out and spiking outputs");
-    }
+    auto probes = runtime::ReadoutProbes(p);
+    if (!probes.ok()) ThrowValueError(program_.name + ": " + probes.status().message());
+    probes_ = std::move(probes).value();
     counters_before_.resize(engine_->counters().size());
   }
 
@@ -318,7 +274,9 @@ class Emulator {
                         page_trace ? &*page_trace : nullptr,
                         {},
                         probes_,
-                        readout_out != nullptr ? readout_out + sample_rows : nullptr};
+                        readout_out != nullptr ? readout_out + sample_rows : nullptr,
+                        {},
+                        steps};
         if (page_trace) {
           const auto now = engine_->counters();
           std::copy(now.begin(), now.end(), counters_before_.begin());
@@ -400,96 +358,67 @@ class Emulator {
   }
 
  private:
-  // Runs every sample in the lanes of a BatchEngine of `lanes` lanes, the
-  // samples of each T together (lanes are independent once each sample ends
-  // at rest, so their order does not matter), filling the outputs, `work`
-  // and batch_counters_ (summed per core). False when the batched engine
-  // refuses the program (synaptic delays) or a sample other than the last
-  // did not end at rest (the next one would start from its state): the
-  // caller then runs the samples one at a time and overwrites everything.
+  // Runs every sample in the lanes of the batched engine
+  // (runtime::EventLanes, each sample from where the previous left the
+  // chip), filling the outputs, `work` and batch_counters_ (summed per
+  // core). False when the batched engine refuses the program (synaptic
+  // delays) or a sample other than the last did not end at rest (the next
+  // one would start from its state): the caller then runs the samples one
+  // at a time and overwrites everything.
   bool RunLanes(const std::map<int, x86_host::EpochPlan>& plans, const std::vector<int>& lengths,
                 const std::uint8_t* spikes, std::size_t per_sample, int timesteps,
                 std::uint32_t lanes, std::int32_t* counts_out, std::uint8_t* trace_out,
                 double* readout_out, x86_host::HostWork* work) {
     if (batch_refused_) return false;
-    if (!batch_engine_ || batch_engine_->lanes() != lanes) {
-      batch_engine_.reset();
-      auto made = runtime::BatchEngine::Create(*program_.program, lanes, runtime::EngineOptions{});
+    if (!event_lanes_ || event_lanes_->lanes() != lanes) {
+      event_lanes_.reset();
+      auto made = runtime::EventLanes::Create(*program_.program, lanes);
       if (!made.ok()) {
         if (made.status().code() != StatusCode::kUnimplemented) ThrowStatus(made.status());
         batch_refused_ = true;
         return false;
       }
-      batch_engine_.emplace(std::move(made).value());
+      event_lanes_.emplace(std::move(made).value());
     }
-    runtime::BatchEngine& engine = *batch_engine_;
-    const int inputs = static_cast<int>(program_.program->num_inputs);
-    const int outputs = static_cast<int>(program_.program->num_outputs);
+    const std::size_t inputs = program_.program->num_inputs;
+    const std::size_t outputs = program_.program->num_outputs;
     const std::size_t samples = lengths.size();
-    std::vector<std::uint8_t> lane_spikes(std::size_t{lanes} * per_sample);
-    std::vector<int> lane_counts(std::size_t{lanes} * outputs);
-    std::vector<x86_host::HostWork> lane_work(lanes);
-    std::vector<std::uint8_t*> trace(lanes);
-    std::vector<double*> readout(probes_.empty() ? 0 : lanes);
-    std::vector<runtime::CoreCounters> lane_counters(engine.num_cores());
-    batch_counters_.assign(engine.num_cores(), runtime::CoreCounters{});
-    std::vector<std::size_t> group;
-    x86_host::HostWork total;  // into *work only when every group ran
-    for (const auto& [steps, plan] : plans) {
-      const std::size_t window = static_cast<std::size_t>(steps) * inputs;
-      std::size_t next = 0;  // the first sample not yet run with this T
-      while (true) {
-        group.clear();
-        for (; next < samples && group.size() < lanes; ++next) {
-          if (lengths[next] == steps) group.push_back(next);
-        }
-        if (group.empty()) break;
-        const auto n = static_cast<std::uint32_t>(group.size());
-        for (std::uint32_t b = 0; b < n; ++b) {
-          const std::size_t sample = group[b];
-          std::copy_n(spikes + sample * per_sample, window, lane_spikes.data() + b * window);
-          const std::size_t rows = sample * static_cast<std::size_t>(timesteps) * outputs;
-          trace[b] = trace_out + rows;
-          if (!readout.empty()) readout[b] = readout_out + rows;
-          lane_work[b] = {};
-        }
-        BatchTracedChip chip{engine, trace, readout, probes_};
-        Status status;
-        bool at_rest = true;
-        {
-          py::gil_scoped_release release;
-          engine.ResetState();
-          status =
-              plan.RunLanes(chip, n, std::span<const std::uint8_t>(lane_spikes.data(), n * window),
-                            std::span<int>(lane_counts.data(), std::size_t{n} * outputs),
-                            std::span<x86_host::HostWork>(lane_work.data(), n));
-          if (status.ok()) status = chip.probe_status;
-          for (std::uint32_t b = 0; status.ok() && b < n; ++b) {
-            at_rest = at_rest && (group[b] + 1 == samples || engine.LaneAtRest(b));
-          }
-        }
-        if (!status.ok()) {
-          ThrowStatus(status.WithContext("events samples " + std::to_string(group.front()) + ".." +
-                                         std::to_string(group.back())));
-        }
-        if (!at_rest) return false;
-        for (std::uint32_t b = 0; b < n; ++b) {
-          for (int j = 0; j < outputs; ++j) {
-            counts_out[group[b] * outputs + j] = lane_counts[std::size_t{b} * outputs + j];
-          }
-          total += lane_work[b];
-          engine.LaneCounters(b, lane_counters);
-          for (std::size_t k = 0; k < lane_counters.size(); ++k) {
-            batch_counters_[k] += lane_counters[k];
-          }
-        }
-        if (PyErr_CheckSignals() != 0) throw py::error_already_set();
-      }
+    std::vector<std::span<const std::uint8_t>> sample_spikes(samples);
+    std::vector<std::size_t> row_start(samples);
+    for (std::size_t n = 0; n < samples; ++n) {
+      sample_spikes[n] = {spikes + n * per_sample, static_cast<std::size_t>(lengths[n]) * inputs};
+      row_start[n] = n * static_cast<std::size_t>(timesteps);
     }
-    for (std::size_t k = 0; k < lane_counters.size(); ++k) {
-      batch_counters_[k].core_id = lane_counters[k].core_id;
+    const std::size_t values = samples * static_cast<std::size_t>(timesteps) * outputs;
+    runtime::EventLaneInput in;
+    in.samples = sample_spikes;
+    in.lengths = lengths;
+    in.plans = &plans;
+    in.probes = probes_;
+    in.start = runtime::SampleStart::kAfterPrevious;
+    runtime::EventLaneOutput out;
+    out.counts = std::span<int>(counts_out, samples * outputs);
+    out.row_start = row_start;
+    out.trace = std::span<std::uint8_t>(trace_out, values);
+    if (readout_out != nullptr) out.readout_trace = std::span<double>(readout_out, values);
+    // Ctrl-C (or any pending signal handler that raises) stops between groups.
+    bool interrupted = false;
+    const auto check_signals = [&interrupted]() -> Status {
+      py::gil_scoped_acquire acquire;
+      if (PyErr_CheckSignals() == 0) return OkStatus();
+      interrupted = true;
+      return InternalError("interrupted");
+    };
+    Status status;
+    {
+      py::gil_scoped_release release;
+      status = event_lanes_->Run(in, out, check_signals);
     }
-    *work += total;
+    if (interrupted) throw py::error_already_set();
+    if (status.code() == StatusCode::kUnimplemented) return false;
+    if (!status.ok()) ThrowStatus(status);
+    batch_counters_ = std::move(out.counters);
+    *work += out.work;
     return true;
   }
 
@@ -563,7 +492,7 @@ class Emulator {
   std::vector<ReadoutProbe> probes_;  // one per output for read-out programs, else empty
   std::vector<int> counts_;
   std::vector<runtime::CoreCounters> counters_before_;  // per core, for html=
-  std::optional<runtime::BatchEngine> batch_engine_;    // made by the first batched run
+  std::optional<runtime::EventLanes> event_lanes_;      // made by the first batched run
   bool batch_refused_ = false;                          // the program does not batch
   std::vector<runtime::CoreCounters> batch_counters_;   // the last batched run's, per core
   x86_host::RateDecoder wheel_decoder_{x86_host::DecoderConfig{}, 0};  // for html=

@@ -8,7 +8,7 @@ import pytest
 
 from conftest import random_spikes, read_actions_csv, read_json, robot_like_states, run, write_spikes_csv, \
     write_states_csv
-from test_nir_events import CHIP_V, FIVE_STEPS, SCALE, _lif_li_graph
+from test_nir_events import CHIP_V, FIVE_STEPS, SCALE, _lif_li_graph, _read_float_csv, _write_events_csv
 
 
 def _same_result(a, b):
@@ -60,6 +60,43 @@ def test_ragged_read_out_samples_in_lanes(sl, tmp_path):
     assert np.array_equal(batched.readout_trace[60, :3], CHIP_V[:3] / SCALE)
     assert not batched.readout_trace[60, 3:].any()
     _same_result(batched, emulator.run(events, lengths=lengths, batch=1))
+
+
+def test_loihi_emu_events_in_lanes_write_the_files_of_one_at_a_time(sl, loihi_emu, actor, tmp_path):
+    # `loihi-emu run --events --timing functional --batch N` (RunEvents in
+    # lanes) against --batch 1 and Emulator.run, on the hand-worked read-out
+    # sample among ragged random ones, and on the actor's spiking outputs.
+    program = sl.compile(_lif_li_graph(tmp_path / "li.nir"), timesteps=5)
+    rng = np.random.default_rng(46)
+    events = random_spikes(rng, 40, 5, 2, rate=0.5)
+    lengths = rng.integers(1, 6, size=40)
+    events[5], lengths[5] = FIVE_STEPS, 5
+    lnet, csv = tmp_path / "li.lnet", tmp_path / "ragged.csv"
+    program.save(lnet)
+    _write_events_csv(csv, [events[n, : lengths[n]] for n in range(40)])
+    files = {}
+    for batch in ("1", "7", "64"):
+        out, trace, report = (tmp_path / f"{name}{batch}" for name in ("out.csv", "trace.csv", "report.json"))
+        run([loihi_emu, "run", lnet, "--events", csv, "--timing", "functional", "--batch", batch, "--out", out,
+             "--out-trace", trace, "--report", report, "-q"])
+        files[batch] = [p.read_bytes() for p in (out, trace, report)]
+    assert files["7"] == files["1"] and files["64"] == files["1"]
+    readout = [row[1:] for row in _read_float_csv(tmp_path / "out.csv1")]
+    assert readout[5] == (CHIP_V[4] / SCALE).tolist()
+    assert readout == sl.Emulator(program, timing="functional").run(events, lengths=lengths).readout.tolist()
+
+    spikes = random_spikes(np.random.default_rng(47), 30, 5, 24, rate=0.3)
+    lnet, csv = tmp_path / "actor.lnet", tmp_path / "actor.csv"
+    actor.save(lnet)
+    _write_events_csv(csv, list(spikes))
+    for batch in ("1", "16"):
+        run([loihi_emu, "run", lnet, "--events", csv, "--timing", "functional", "--batch", batch, "--out",
+             tmp_path / f"counts{batch}.csv", "--out-trace", tmp_path / f"spikes{batch}.csv", "-q"])
+    for name in ("counts", "spikes"):
+        assert (tmp_path / f"{name}16.csv").read_bytes() == (tmp_path / f"{name}1.csv").read_bytes()
+    counts = [[int(v) for v in r.split(",")[1:]] for r in (tmp_path / "counts1.csv").read_text().splitlines()[1:]]
+    ours = sl.Emulator(actor, timing="functional").run(spikes)
+    assert counts == ours.counts.tolist() and ours.counts.sum() > 0
 
 
 def test_paths_that_run_one_at_a_time_give_the_same_results(sl, actor, tmp_path):
