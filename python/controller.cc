@@ -57,6 +57,7 @@ class Controller {
         MakeConfig(seed, timing, energy_profile, reset, action_noise, full_precision_rates);
     controller_.emplace(ValueOrThrow(runtime::Controller::Create(*program_.program, config)));
     recorder_.emplace(*program_.program, *controller_, config.timing);
+    chip_time_modelled_ = config.timing == runtime::TimingMode::kCycle;
     converted_.resize(controller_->num_inputs());
     spikes_.resize(static_cast<std::size_t>(controller_->timesteps()) * controller_->num_inputs());
   }
@@ -114,7 +115,10 @@ class Controller {
     d["inputs_clamped"] = last_.inputs_clamped;
     d["chip_energy_uj"] = last_.chip_energy_uj;
     d["host_energy_uj"] = last_.host_energy_uj;
-    d["chip_time_us"] = last_.chip_time_us;
+    // Not modelled in functional timing: None, as run_states' report and
+    // `loihi-emu run --timing functional` have it (not a modelled 0).
+    d["chip_time_us"] =
+        chip_time_modelled_ ? py::object(py::float_(last_.chip_time_us)) : py::none();
     d["host_time_us"] = last_.host_time_us;
     d["synaptic_ops"] = last_.synaptic_ops;
     d["spikes"] = last_.spikes;
@@ -166,6 +170,7 @@ class Controller {
   std::vector<float> converted_;
   std::vector<std::uint8_t> spikes_;
   bool busy_ = false;
+  bool chip_time_modelled_ = true;  // cycle timing: the timing model's chip time per act
 };
 
 // What run_states returns.
@@ -287,7 +292,8 @@ C++ side.
 
 program: a Program with two outputs (left, right), e.g. compile("w.p", "b.p").
 seed: Poisson encoder seed; the same seed gives the same spikes (loihi-emu --seed).
-timing: "cycle" (chip time modelled per call) or "functional" (chip time 0).
+timing: "cycle" (chip time modelled per call) or "functional" (counters only:
+  chip time not modelled, None in last() and report()).
 energy_profile: "davies2018" (default, as loihi-emu) or "sanafe", the per-event chip energies.
 reset: "staggered", "epoch" or "none" (see Emulator).
 action_noise: e in a = (1 - e) a + e N(0, 1) on the decoded actions (0: none).
@@ -304,8 +310,9 @@ One inference on explicit input spikes: integer numpy array (T, num_inputs) of
 )doc")
           .def("last", &Controller::Last, R"doc(
 The last inference as a dict: left_mps, right_mps, counts (left, right),
-inputs_clamped, chip_energy_uj and chip_time_us (modelled), host_energy_uj and
-host_time_us (calibrated), synaptic_ops, spikes.
+inputs_clamped, chip_energy_uj (modelled), chip_time_us (modelled by the
+cycle-level timing model; None with timing="functional": not modelled),
+host_energy_uj and host_time_us (calibrated), synaptic_ops, spikes.
 )doc")
           .def("report", &Controller::Report, R"doc(
 The run report over every act since construction, as a dict with the figures of

@@ -161,8 +161,10 @@ ControllerStatus Controller::ActOnSpikes(std::span<const std::uint8_t> spikes, A
   result->synaptic_ops = interval.synaptic_ops;
   result->spikes = interval.spikes;
   result->chip_energy_uj = ToMicrojoules(interval.energy);
-  if (s.timing)
+  if (s.timing) {
     result->chip_time_us = (s.timing->totals().latency_ns.value - chip_ns_before) * 1e-3;
+    result->chip_time_modelled = true;
+  }
   const x86_host::HostCost host = x86_host::HostCostPerInference(*s.host, work, 1);
   result->host_energy_uj = host.energy_uj;
   result->host_time_us = host.time_us;

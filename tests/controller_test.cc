@@ -63,7 +63,9 @@ TEST(ControllerTest, FunctionalTimingGivesTheSameSpikesAndNoChipTime) {
     ASSERT_EQ(ra.counts[1], rb.counts[1]);
     ASSERT_EQ(ra.chip_energy_uj, rb.chip_energy_uj);
     ASSERT_EQ(ra.chip_time_us, 0.0);
+    ASSERT_FALSE(ra.chip_time_modelled);  // not a modelled 0
     ASSERT_GT(rb.chip_time_us, 0.0);
+    ASSERT_TRUE(rb.chip_time_modelled);
   }
 }
 

@@ -53,6 +53,28 @@ def test_act_on_spikes_equals_the_emulator(sl, actor):
         assert controller.last()["counts"] == tuple(counts[n])
 
 
+def test_functional_timing_reports_no_chip_time(sl, loihi_emu, actor, tmp_path):
+    # Not a modelled 0: None in last() and in the report, as run_states' report
+    # and `loihi-emu run --timing functional` ("not modelled") have it.
+    states = robot_like_states(np.random.default_rng(24), 4)
+    functional, cycle = sl.Controller(actor, timing="functional"), sl.Controller(actor, timing="cycle")
+    chip_us = []
+    for state in states:
+        assert functional.act(state) == cycle.act(state)
+        assert functional.last()["chip_time_us"] is None
+        assert functional.last()["chip_energy_uj"] == cycle.last()["chip_energy_uj"] > 0
+        chip_us.append(cycle.last()["chip_time_us"])
+        assert chip_us[-1] > 0
+    assert functional.report()["time_us_per_inference"]["chip"] is None
+    assert sl.run_states(actor, states, timing="functional").report == functional.report()
+    assert cycle.report()["time_us_per_inference"]["chip"] == pytest.approx(sum(chip_us) / len(chip_us))
+    path, csv = tmp_path / "actor.lnet", tmp_path / "states.csv"
+    actor.save(path)
+    write_states_csv(csv, states)
+    printed = run([loihi_emu, "run", path, "--states", csv, "--timing", "functional"]).stdout
+    assert "not modelled" in printed
+
+
 def test_act_allocates_nothing_in_cpp(sl, actor):
     from sddpg_loihi._native import _testing
 

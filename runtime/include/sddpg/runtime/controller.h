@@ -66,13 +66,16 @@ struct ActResult {
   x86_host::WheelCommand command;
   int counts[2] = {0, 0};  // output spike counts over the output window (left, right)
   int inputs_clamped = 0;  // inputs that were NaN, infinite or outside [0, 1]
-  // Modelled, per this call: chip dynamic energy from the event counters and
-  // the energy profile; host energy and time from the calibrated host model.
+  // Per this call: chip dynamic energy modelled from the event counters and
+  // the energy profile; host energy and time calibrated (the host model).
   double chip_energy_uj = 0;
   double host_energy_uj = 0;
   double host_time_us = 0;
-  // Modelled by the cycle-level timing model; 0 with TimingMode::kFunctional.
+  // Modelled by the cycle-level timing model (chip_time_modelled) with
+  // TimingMode::kCycle; with kFunctional not modelled: 0 and
+  // chip_time_modelled false (`loihi-emu run` prints "not modelled").
   double chip_time_us = 0;
+  bool chip_time_modelled = false;
   std::uint64_t synaptic_ops = 0;
   std::uint64_t spikes = 0;
 };
