@@ -51,6 +51,12 @@ StatusOr<StatesRun> LoadStatesRun(const VerifyArgs& args) {
 }
 
 Status RunEventsVerify(const VerifyArgs& args, std::ostream& out, bool* passed) {
+  if (args.json || !args.report_path.empty()) {
+    return InvalidArgumentError(
+        std::string(args.json ? "--json" : "--report") +
+        " writes the --states verify report (VerifyReportJson); with --events the report is "
+        "printed as text");
+  }
   ASSIGN_OR_RETURN(const ir::Program program, formats::ReadProgramFile(args.program_path));
   const int timesteps = static_cast<int>(program.schedule->timesteps);
   ASSIGN_OR_RETURN(const formats::NirImportOptions nir, args.nir.ImportOptions(timesteps));

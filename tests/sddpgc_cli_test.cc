@@ -152,6 +152,39 @@ TEST(SddpgcCompileTest, BadOptionIsRefused) {
   EXPECT_FALSE(std::filesystem::exists(dir + "/net.lnet"));
 }
 
+// `verify --events` prints its report as text; --report and --json write
+// the --states report, so with --events they are one clear error (not
+// silently ignored) and nothing is written.
+TEST(SddpgcVerifyTest, EventsRefuseTheStatesReportOptions) {
+  const std::string weights = testing::ReferencePath("sddpg_bw_5_weights.p");
+  SDDPG_REQUIRE_REFERENCE(weights);
+  const std::string dir = testing::TestTempDir() + "/verify_events";
+  std::filesystem::create_directories(dir);
+  const std::string pair = weights + " " + testing::ReferencePath("sddpg_bw_5_bias.p");
+  const auto compiled = RunTool(kSddpgc, "compile " + pair + " -q -o " + dir + "/net.lnet", dir);
+  ASSERT_EQ(compiled.exit_code, 0) << compiled.err;
+  std::string events = "sample,t";
+  for (int i = 0; i < 24; ++i) events += ",i" + std::to_string(i);
+  for (int t = 1; t <= 5; ++t) {
+    events += "\n0," + std::to_string(t);
+    for (int i = 0; i < 24; ++i) events += (i + t) % 3 == 0 ? ",1" : ",0";
+  }
+  ASSERT_TRUE(WriteFileAtomically(dir + "/ev.csv", events + "\n").ok());
+  const std::string verify =
+      "verify " + dir + "/net.lnet --checkpoint " + pair + " --events " + dir + "/ev.csv";
+  const auto printed = RunTool(kSddpgc, verify, dir);
+  EXPECT_TRUE(printed.exit_code == 0 || printed.exit_code == 2) << printed.err;
+  EXPECT_NE(printed.out.find("samples"), std::string::npos) << printed.out;
+  for (const std::string option : {"--report " + dir + "/r.json", std::string("--json")}) {
+    const auto r = RunTool(kSddpgc, verify + " " + option, dir);
+    EXPECT_EQ(r.exit_code, 1) << option;
+    EXPECT_NE(r.err.find("with --events the report is printed as text"), std::string::npos)
+        << r.err;
+    EXPECT_TRUE(r.out.empty()) << r.out;
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir + "/r.json"));
+}
+
 }  // namespace
 }  // namespace sddpg
 

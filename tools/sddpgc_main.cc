@@ -17,6 +17,7 @@
 #include "sddpg/formats/checkpoint.h"
 #include "sddpg/formats/export_nir_cli.h"
 #include "sddpg/formats/lnet.h"
+#include "sddpg/ir/program.h"
 #include "sddpg/loihi_model/energy_profile.h"
 #include "sddpg/runtime/emu_scale_cli.h"
 
@@ -133,7 +134,9 @@ int main(int argc, char** argv) {
       "sddpgc: compiles a trained spiking actor network (SDDPG pickles, PyTorch .pt, NIR) into a\n"
       "Loihi-style program of cores, axons and synapses (.lnet), and inspects both."};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "sddpgc 0.1.0 (lnet schema 2)");
+  // The lnet schema versions it reads (it writes the lowest a program needs).
+  app.set_version_flag("--version", "sddpgc 0.1.0 (lnet schemas 1.." +
+                                        std::to_string(sddpg::ir::kLnetSchemaVersion) + ")");
 
   CompileArgs compile_args;
   CLI::App* compile = app.add_subcommand("compile",
@@ -354,8 +357,11 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   formats::AddNirOptions(verify, &verify_args.nir);
-  verify->add_flag("--json", verify_args.json, "Print the report as JSON instead of tables");
-  verify->add_option("--report", verify_args.report_path, "Also write the JSON report here");
+  verify->add_flag("--json", verify_args.json,
+                   "With --states: print the report as JSON instead of tables (--events "
+                   "prints text only)");
+  verify->add_option("--report", verify_args.report_path,
+                     "With --states: also write the JSON report here");
 
   sddpg::compiler::InspectOptions inspect_options;
   std::vector<std::string> inspect_paths;
