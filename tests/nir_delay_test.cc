@@ -47,30 +47,48 @@ void If(NirFile& f, const std::string& name, hsize_t n) {
   Doubles(f, p + "/v_reset", 0.0, n);
 }
 
-void Delay(NirFile& f, const std::string& name, const std::vector<double>& steps) {
+std::vector<double> Seconds(const std::vector<double>& steps) {
   std::vector<double> seconds;
   for (double s : steps) seconds.push_back(s * kDt);
+  return seconds;
+}
+
+void DelaySeconds(NirFile& f, const std::string& name, const std::vector<double>& seconds) {
   f.String("/node/nodes/" + name + "/type", "Delay");
   f.Doubles("/node/nodes/" + name + "/delay", seconds, {seconds.size()});
 }
 
-// Input(1) -> fc Affine [1.5] -> [Delay d] -> IF -> Output. Written into
-// TestTempDir, so the fuzz_nir corpus (docs/NIR.md "Fuzzing") gets a file
-// with a Delay node that parses.
-std::string WriteChain(const std::string& name, int delay_steps) {
+void Delay(NirFile& f, const std::string& name, const std::vector<double>& steps) {
+  DelaySeconds(f, name, Seconds(steps));
+}
+
+// Input(inputs) -> fc Affine (weights, bias) -> [Delay d of `delay_seconds`,
+// when not empty] -> IF(bias.size()) -> Output, written to
+// TestTempDir()/name.nir (so the fuzz_nir corpus, docs/NIR.md "Fuzzing",
+// gets files with Delay nodes that parse).
+std::string WriteAffineIf(const std::string& name, std::int64_t inputs,
+                          const std::vector<float>& weights, const std::vector<float>& bias,
+                          const std::vector<double>& delay_seconds) {
   const std::string path = testing::TestTempDir() + "/" + name + ".nir";
   NirFile f(path);
-  f.Io("/node", "input", "Input", 1);
-  f.Affine("/node", "fc", {1.5f}, {0.0f});
-  If(f, "if", 1);
-  f.Io("/node", "output", "Output", 1);
-  if (delay_steps < 0) {
+  f.Io("/node", "input", "Input", inputs);
+  f.Affine("/node", "fc", weights, bias);
+  If(f, "if", bias.size());
+  f.Io("/node", "output", "Output", static_cast<std::int64_t>(bias.size()));
+  if (delay_seconds.empty()) {
     f.Edges("/node", {{"input", "fc"}, {"fc", "if"}, {"if", "output"}});
   } else {
-    Delay(f, "d", {static_cast<double>(delay_steps)});
+    DelaySeconds(f, "d", delay_seconds);
     f.Edges("/node", {{"input", "fc"}, {"fc", "d"}, {"d", "if"}, {"if", "output"}});
   }
   return path;
+}
+
+// Input(1) -> fc Affine [1.5] -> [Delay d, for delay_steps >= 0] -> IF -> Output.
+std::string WriteChain(const std::string& name, int delay_steps) {
+  return WriteAffineIf(
+      name, 1, {1.5f}, {0.0f},
+      delay_steps < 0 ? std::vector<double>{} : Seconds({static_cast<double>(delay_steps)}));
 }
 
 formats::NirImportOptions Options(int timesteps) {
@@ -97,20 +115,24 @@ ir::EventStreams Events(int inputs, int timesteps,
 
 using Steps = std::vector<std::vector<int>>;  // per output, 1-based spike steps
 
-Steps EmulatorSteps(const ir::Program& program, const ir::EventStreams& events, int sample = 0) {
-  auto run = runtime::RunEvents(program, events);
-  EXPECT_TRUE(run.ok()) << run.status().ToString();
-  if (!run.ok()) return {};
-  const int outputs = run->trace.num_outputs;
+Steps TraceSteps(const runtime::EventRunResult& run, const ir::EventStreams& events,
+                 int sample = 0) {
+  const int outputs = run.trace.num_outputs;
   Steps steps(static_cast<std::size_t>(outputs));
   for (int t = 0; t < events.timesteps; ++t) {
     for (int o = 0; o < outputs; ++o) {
       const std::size_t at =
           (static_cast<std::size_t>(sample) * events.timesteps + t) * outputs + o;
-      if (run->trace.values[at] != 0) steps[o].push_back(t + 1);
+      if (run.trace.values[at] != 0) steps[o].push_back(t + 1);
     }
   }
   return steps;
+}
+
+Steps EmulatorSteps(const ir::Program& program, const ir::EventStreams& events, int sample = 0) {
+  auto run = runtime::RunEvents(program, events);
+  EXPECT_TRUE(run.ok()) << run.status().ToString();
+  return run.ok() ? TraceSteps(*run, events, sample) : Steps{};
 }
 
 Steps FloatSteps(const ir::SanModel& model, const ir::EventStreams& events) {
@@ -289,16 +311,9 @@ TEST(NirDelayTest, ScheduledResetsDropWhatTheDelayPushesPastTheWindow) {
 //          (undelayed it would be 2, 4, 6, 8, 10).
 TEST(NirDelayTest, PerTargetDelaysIncludingTheBias) {
   const int T = 10;
-  const std::string path = testing::TestTempDir() + "/delay_per_target.nir";
-  {
-    NirFile f(path);
-    f.Io("/node", "input", "Input", 2);
-    f.Affine("/node", "fc", {1.5f, 0.0f, 0.0f, 1.5f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.6f});
-    Delay(f, "d", {2, 5, 3});
-    If(f, "if", 3);
-    f.Io("/node", "output", "Output", 3);
-    f.Edges("/node", {{"input", "fc"}, {"fc", "d"}, {"d", "if"}, {"if", "output"}});
-  }
+  const std::string path =
+      WriteAffineIf("delay_per_target", 2, {1.5f, 0.0f, 0.0f, 1.5f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.6f},
+                    Seconds({2, 5, 3}));
   ASSERT_OK_AND_ASSIGN(const ir::SanModel model, formats::ReadNirModel(path, Options(T)));
   EXPECT_EQ(model.layers[0].dense.delays, (std::vector<std::uint8_t>{2, 2, 5, 5, 3, 3}));
   EXPECT_EQ(model.layers[0].dense.bias_delays, (std::vector<std::uint8_t>{2, 5, 3}));
@@ -311,23 +326,29 @@ TEST(NirDelayTest, PerTargetDelaysIncludingTheBias) {
   EXPECT_EQ(IntegerSteps(program, model, events), expected);
 }
 
-// Input(2) -> fc1 [1.5 I] -> IF(2) -> Delay [1, 4] -> fc2 [1.5, 1.5] -> IF(1).
-void WritePerSourceDelays(const std::string& path) {
+// Input(2) -> fc1 [1.5 I] -> [Delay d1 of `first` steps, when not empty] ->
+// IF(2) -> Delay d2 of `second` steps -> fc2 [1.5, 1.5] -> IF(1).
+void WriteTwoLayers(const std::string& path, const std::vector<double>& first,
+                    const std::vector<double>& second) {
   NirFile f(path);
   f.Io("/node", "input", "Input", 2);
   f.Affine("/node", "fc1", {1.5f, 0.0f, 0.0f, 1.5f}, {0.0f, 0.0f});
   If(f, "if1", 2);
-  Delay(f, "d", {1, 4});
+  Delay(f, "d2", second);
   f.Affine("/node", "fc2", {1.5f, 1.5f}, {0.0f});
   If(f, "if2", 1);
   f.Io("/node", "output", "Output", 1);
-  f.Edges("/node", {{"input", "fc1"},
-                    {"fc1", "if1"},
-                    {"if1", "d"},
-                    {"d", "fc2"},
-                    {"fc2", "if2"},
-                    {"if2", "output"}});
+  Edges edges = {{"input", "fc1"}, {"fc1", "if1"}};
+  if (!first.empty()) {
+    Delay(f, "d1", first);
+    edges = {{"input", "fc1"}, {"fc1", "d1"}, {"d1", "if1"}};
+  }
+  edges.insert(edges.end(), {{"if1", "d2"}, {"d2", "fc2"}, {"fc2", "if2"}, {"if2", "output"}});
+  f.Edges("/node", edges);
 }
+
+// Input(2) -> fc1 [1.5 I] -> IF(2) -> Delay [1, 4] -> fc2 [1.5, 1.5] -> IF(1).
+void WritePerSourceDelays(const std::string& path) { WriteTwoLayers(path, {}, {1, 4}); }
 
 // Input(2) -> fc1 [[1.5, 0], [0, 1.5]] -> if1 IF(2) -> Delay [1, 4] ->
 // fc2 [[1.5, 1.5]] -> if2 IF(1). x0 at step 1 makes if1 neuron 0 spike at
@@ -440,16 +461,7 @@ TEST(NirDelayTest, RecurrentLayerWithADelayedForwardEdge) {
 // ---------------------------------------------------------------- refusals
 
 std::string WriteChainSeconds(const std::string& name, double seconds) {
-  const std::string path = testing::TestTempDir() + "/" + name + ".nir";
-  NirFile f(path);
-  f.Io("/node", "input", "Input", 1);
-  f.Affine("/node", "fc", {1.5f}, {0.0f});
-  f.String("/node/nodes/d/type", "Delay");
-  f.Doubles("/node/nodes/d/delay", {seconds}, {1});
-  If(f, "if", 1);
-  f.Io("/node", "output", "Output", 1);
-  f.Edges("/node", {{"input", "fc"}, {"fc", "d"}, {"d", "if"}, {"if", "output"}});
-  return path;
+  return WriteAffineIf(name, 1, {1.5f}, {0.0f}, {seconds});
 }
 
 TEST(NirDelayTest, NonIntegralDelayIsRefusedNamingTheNodeValueAndDt) {
@@ -509,19 +521,8 @@ TEST(NirDelayTest, DelayBetweenTwoLinearNodesOrOnTheRecurrentPathIsRefused) {
 
 // Input(1) -> Affine n x 1 of 1.5 -> [Delay 3] -> IF(n).
 std::string WriteFan(const std::string& name, bool delayed, hsize_t n = 6) {
-  const std::string path = testing::TestTempDir() + "/" + name + ".nir";
-  NirFile f(path);
-  f.Io("/node", "input", "Input", 1);
-  f.Affine("/node", "fc", std::vector<float>(n, 1.5f), std::vector<float>(n, 0.0f));
-  If(f, "if", n);
-  f.Io("/node", "output", "Output", static_cast<std::int64_t>(n));
-  if (delayed) {
-    Delay(f, "d", std::vector<double>(n, 3.0));
-    f.Edges("/node", {{"input", "fc"}, {"fc", "d"}, {"d", "if"}, {"if", "output"}});
-  } else {
-    f.Edges("/node", {{"input", "fc"}, {"fc", "if"}, {"if", "output"}});
-  }
-  return path;
+  return WriteAffineIf(name, 1, std::vector<float>(n, 1.5f), std::vector<float>(n, 0.0f),
+                       delayed ? Seconds(std::vector<double>(n, 3.0)) : std::vector<double>{});
 }
 
 // Synapse memory (LOIHI.md, nengo-loihi bits_per_axon): a chunk of n
@@ -625,6 +626,20 @@ TEST(NirDelayTest, BatchEngineRefusesAProgramWithDelays) {
   const ir::Program program = Compile(delayed, T);
   EXPECT_STATUS(runtime::BatchEngine::Create(program, 4).status(), StatusCode::kUnimplemented,
                 "synaptic delays (lnet schema 4), which the batched engine does not step");
+  // RunEvents asked for lanes runs such a program one sample at a time, with
+  // the chain's hand-worked spikes (d = 3: inputs at 1, 4, 9 -> 4, 7; an
+  // input at 9 is delayed past T and does not reach the next sample).
+  const ir::EventStreams events = Events(1, T, {{{1, 0}, {4, 0}, {9, 0}}, {{9, 0}}, {}});
+  runtime::EventRunOptions options;
+  options.cycle_timing = false;
+  options.batch = 4;
+  ASSERT_OK_AND_ASSIGN(const runtime::EventRunResult run,
+                       runtime::RunEvents(program, events, options));
+  EXPECT_EQ(run.lanes, 1u);
+  EXPECT_EQ(TraceSteps(run, events, 0), (Steps{{4, 7}}));
+  EXPECT_EQ(TraceSteps(run, events, 1), (Steps{{}}));
+  EXPECT_EQ(TraceSteps(run, events, 2), (Steps{{}}));
+  EXPECT_EQ(run.counts.counts, (std::vector<std::int64_t>{2, 0, 0}));
 }
 
 TEST(NirDelayTest, EngineStepsWithDelaysWithoutAllocating) {
@@ -652,24 +667,7 @@ TEST(NirDelayTest, EngineStepsWithDelaysWithoutAllocating) {
 TEST(NirDelayTest, ExportWritesDelayNodesAndRoundTripsBitExact) {
   const int T = 10;
   const std::string path = testing::TestTempDir() + "/delay_export_src.nir";
-  {
-    NirFile f(path);
-    f.Io("/node", "input", "Input", 2);
-    f.Affine("/node", "fc1", {1.5f, 0.0f, 0.0f, 1.5f}, {0.0f, 0.0f});
-    Delay(f, "d1", {2, 5});
-    If(f, "if1", 2);
-    Delay(f, "d2", {1, 4});
-    f.Affine("/node", "fc2", {1.5f, 1.5f}, {0.0f});
-    If(f, "if2", 1);
-    f.Io("/node", "output", "Output", 1);
-    f.Edges("/node", {{"input", "fc1"},
-                      {"fc1", "d1"},
-                      {"d1", "if1"},
-                      {"if1", "d2"},
-                      {"d2", "fc2"},
-                      {"fc2", "if2"},
-                      {"if2", "output"}});
-  }
+  WriteTwoLayers(path, {2, 5}, {1, 4});
   ASSERT_OK_AND_ASSIGN(const ir::SanModel model, formats::ReadNirModel(path, Options(T)));
   const std::string exported = testing::TestTempDir() + "/delay_export_out.nir";
   formats::NirExportOptions options;
