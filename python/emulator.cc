@@ -589,10 +589,13 @@ lengths: optional 1-D integer array (samples,): sample n runs lengths[n] steps
 batch: with timing="functional", samples run together in this many lanes of the
   batched engine (1..4096, default 64 as `loihi-emu run --batch`; 1: one at a
   time): counts, trace, read-outs and report identical, faster on many samples
-  (about 1.4x on 28 000 SAN states, docs/PERFORMANCE.md). timing="cycle" (the timing model follows one engine), html= (the
-  page records one engine step by step), reset="none" (each sample starts from
-  the state the previous one left) and programs with synaptic delays run one
-  sample at a time; so does the whole call when a sample does not end at rest.
+  (about 1.4x on 28 000 SAN states, docs/PERFORMANCE.md; the lanes are
+  runtime::EventLanes, as for `loihi-emu run --events --batch`).
+  timing="cycle" (the timing model follows one engine), html= (the page
+  records one engine step by step), reset="none" (each sample starts from the
+  state the previous one left), programs with synaptic delays and programs
+  with shared convolutions (population axons: slower in lanes) run one sample
+  at a time; so does the whole call when a sample does not end at rest.
 
 Each call starts from the chip as loaded (compartments, counters, timing), so
 two calls on the same events give the same result. The GIL is released while a

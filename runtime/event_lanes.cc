@@ -108,6 +108,14 @@ EventLanes::EventLanes(const ir::Program& program, BatchEngine engine)
     : program_(&program), engine_(std::move(engine)) {}
 
 StatusOr<EventLanes> EventLanes::Create(const ir::Program& program, std::uint32_t lanes) {
+  // Measured (docs/PERFORMANCE.md, "Event streams in lanes"): the NIR CNN
+  // compiled with shared convolutions ran 1.4x to 2.4x slower in 64 lanes
+  // than one sample at a time, so such programs are not batched.
+  if (ir::UsesPopulationAxons(program)) {
+    return UnimplementedError(
+        "the program has population axons (shared convolutions, lnet schema 2), which the "
+        "batched engine steps slower than one sample at a time");
+  }
   ASSIGN_OR_RETURN(BatchEngine engine, BatchEngine::Create(program, lanes));
   return EventLanes(program, std::move(engine));
 }

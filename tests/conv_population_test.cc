@@ -118,6 +118,22 @@ void ExpectSameRun(const ir::Program& shared, const ir::Program& folded,
                    const ir::EventStreams& events, bool dense_fill, bool same_placement = true) {
   ASSERT_OK_AND_ASSIGN(const runtime::EventRunResult a, runtime::RunEvents(shared, events));
   ASSERT_OK_AND_ASSIGN(const runtime::EventRunResult b, runtime::RunEvents(folded, events));
+  // In lanes (functional timing): the folded program batches, the shared one
+  // (population axons) runs one sample at a time; both as one at a time.
+  runtime::EventRunOptions lanes;
+  lanes.cycle_timing = false;
+  lanes.batch = 8;
+  ASSERT_OK_AND_ASSIGN(const runtime::EventRunResult a8, runtime::RunEvents(shared, events, lanes));
+  ASSERT_OK_AND_ASSIGN(const runtime::EventRunResult b8, runtime::RunEvents(folded, events, lanes));
+  const auto all_lanes = static_cast<std::uint32_t>(std::min(events.num_samples, 8));
+  EXPECT_EQ(a8.lanes, ir::UsesPopulationAxons(shared) ? 1u : all_lanes);
+  EXPECT_EQ(b8.lanes, ir::UsesPopulationAxons(folded) ? 1u : all_lanes);
+  EXPECT_EQ(a8.trace.values, a.trace.values);
+  EXPECT_EQ(a8.counters, a.counters);
+  EXPECT_EQ(b8.counts.counts, b.counts.counts);
+  EXPECT_EQ(b8.trace.values, b.trace.values);
+  EXPECT_EQ(b8.counters, b.counters);
+  EXPECT_EQ(b8.layer_spikes, b.layer_spikes);
   EXPECT_EQ(a.counts.counts, b.counts.counts);
   EXPECT_EQ(a.trace.values, b.trace.values);
   EXPECT_EQ(a.layer_spikes, b.layer_spikes);

@@ -476,8 +476,9 @@ int main(int argc, char** argv) {
   run->add_option("--batch", args.batch,
                   "With --timing functional: inferences (or --events samples) stepped together "
                   "by the batched engine (identical outputs; 1: one at a time). Cycle timing, "
-                  "--html, --reset none, --threads/ranks and programs with synaptic delays run "
-                  "one at a time")
+                  "--html, --reset none, --threads/ranks, programs with synaptic delays and, with "
+                  "--events, programs with shared convolutions (population axons, slower in "
+                  "lanes) run one at a time")
       ->check(CLI::Range(1, 4096))
       ->capture_default_str();
   run->add_flag("-q,--quiet", args.quiet, "Print nothing on success");

@@ -82,8 +82,9 @@ struct EventLaneOutput {
 class EventLanes {
  public:
   // A BatchEngine of `lanes` lanes for the program: Unimplemented when the
-  // batched engine does not step it (synaptic delays), otherwise as
-  // BatchEngine::Create.
+  // batched engine does not step it (synaptic delays) or steps it slower
+  // than one sample at a time (population axons: shared convolutions),
+  // otherwise as BatchEngine::Create.
   static StatusOr<EventLanes> Create(const ir::Program& program, std::uint32_t lanes);
 
   std::uint32_t lanes() const { return engine_.lanes(); }

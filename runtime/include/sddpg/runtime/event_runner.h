@@ -33,7 +33,8 @@ struct EventRunOptions {
   // Without cycle timing: samples run together in up to this many lanes of
   // the batched engine (runtime/event_lanes.h), every result identical to
   // the one-at-a-time run; a program the batched engine does not step
-  // (synaptic delays) runs one sample at a time. 1: one at a time. The
+  // (synaptic delays) or steps slower (population axons: EventLanes::Create)
+  // runs one sample at a time. 1: one at a time. The
   // timing model follows one engine, so cycle timing always runs one at a
   // time.
   std::uint32_t batch = 1;
