@@ -111,12 +111,22 @@ Status RunCompile(const CompileArgs& args, bool* verify_failed) {
   return sddpg::OkStatus();
 }
 
+// --help shows the names and the default by name (CLI11 would print the
+// enum's numbers, or raw bytes for a char-sized enum).
 template <typename Enum>
 CLI::Option* AddEnum(CLI::App* app, const std::string& name, Enum& value,
                      const std::map<std::string, Enum>& choices, const std::string& help) {
+  std::string names, current;
+  for (const auto& [choice, v] : choices) {
+    names += (names.empty() ? "" : ",") + choice;
+    if (v == value) current = choice;
+  }
+  CLI::CheckedTransformer by_name(choices, CLI::ignore_case);
+  by_name.description("{" + names + "}");
   return app->add_option(name, value, help)
-      ->transform(CLI::CheckedTransformer(choices, CLI::ignore_case))
-      ->capture_default_str();
+      ->transform(by_name)
+      ->type_name("TEXT")
+      ->default_str(current);
 }
 
 }  // namespace
@@ -261,7 +271,9 @@ int main(int argc, char** argv) {
       "Run NET.lnet on the emulator, its own integers dequantized (exact arithmetic) and the "
       "float checkpoint on identical Poisson input spikes drawn from STATES.csv, and report "
       "per-layer spike-count agreement, identical-output fraction, action error and the worst "
-      "inferences. Exit 0 when every criterion holds, 2 when one fails, 1 on bad input.");
+      "inferences; or, with --events, any program on EVENTS.csv / .npy against the float model "
+      "and its own integers (predicted class, read-out error). Exit 0 when every criterion "
+      "holds, 2 when one fails, 1 on bad input.");
   verify->add_option("program", verify_args.program_path, "The compiled program (.lnet)")
       ->required()
       ->check(CLI::ExistingFile);
