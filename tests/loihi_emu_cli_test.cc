@@ -615,7 +615,7 @@ TEST(LoihiEmuTest, EventsInLanesWriteTheFilesOfOneAtATime) {
   EXPECT_EQ(run("1").find("batched"), std::string::npos);
   EXPECT_NE(run("2").find("batched in 2 lanes"), std::string::npos);
   EXPECT_NE(run("64").find("batched in 5 lanes"), std::string::npos);
-  for (const std::string suffix : {".csv", "_trace.csv", ".json"}) {
+  for (const char* suffix : {".csv", "_trace.csv", ".json"}) {
     const std::string one = testing::Slurp(dir + "/b1" + suffix);
     EXPECT_FALSE(one.empty()) << suffix;
     EXPECT_EQ(testing::Slurp(dir + "/b2" + suffix), one) << suffix;

@@ -175,7 +175,7 @@ TEST(SddpgcVerifyTest, EventsRefuseTheStatesReportOptions) {
   const auto printed = RunTool(kSddpgc, verify, dir);
   EXPECT_TRUE(printed.exit_code == 0 || printed.exit_code == 2) << printed.err;
   EXPECT_NE(printed.out.find("samples"), std::string::npos) << printed.out;
-  for (const std::string option : {"--report " + dir + "/r.json", std::string("--json")}) {
+  for (const std::string& option : {"--report " + dir + "/r.json", std::string("--json")}) {
     const auto r = RunTool(kSddpgc, verify + " " + option, dir);
     EXPECT_EQ(r.exit_code, 1) << option;
     EXPECT_NE(r.err.find("with --events the report is printed as text"), std::string::npos)
