@@ -17,6 +17,7 @@
 #include "sddpg/formats/checkpoint.h"
 #include "sddpg/formats/export_nir_cli.h"
 #include "sddpg/formats/lnet.h"
+#include "sddpg/ir/program.h"
 #include "sddpg/loihi_model/energy_profile.h"
 #include "sddpg/runtime/emu_scale_cli.h"
 
@@ -110,12 +111,22 @@ Status RunCompile(const CompileArgs& args, bool* verify_failed) {
   return sddpg::OkStatus();
 }
 
+// --help shows the names and the default by name (CLI11 would print the
+// enum's numbers, or raw bytes for a char-sized enum).
 template <typename Enum>
 CLI::Option* AddEnum(CLI::App* app, const std::string& name, Enum& value,
                      const std::map<std::string, Enum>& choices, const std::string& help) {
+  std::string names, current;
+  for (const auto& [choice, v] : choices) {
+    names += (names.empty() ? "" : ",") + choice;
+    if (v == value) current = choice;
+  }
+  CLI::CheckedTransformer by_name(choices, CLI::ignore_case);
+  by_name.description("{" + names + "}");
   return app->add_option(name, value, help)
-      ->transform(CLI::CheckedTransformer(choices, CLI::ignore_case))
-      ->capture_default_str();
+      ->transform(by_name)
+      ->type_name("TEXT")
+      ->default_str(current);
 }
 
 }  // namespace
@@ -133,7 +144,9 @@ int main(int argc, char** argv) {
       "sddpgc: compiles a trained spiking actor network (SDDPG pickles, PyTorch .pt, NIR) into a\n"
       "Loihi-style program of cores, axons and synapses (.lnet), and inspects both."};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "sddpgc 0.1.0 (lnet schema 2)");
+  // The lnet schema versions it reads (it writes the lowest a program needs).
+  app.set_version_flag("--version", "sddpgc 0.1.0 (lnet schemas 1.." +
+                                        std::to_string(sddpg::ir::kLnetSchemaVersion) + ")");
 
   CompileArgs compile_args;
   CLI::App* compile = app.add_subcommand("compile",
@@ -258,7 +271,9 @@ int main(int argc, char** argv) {
       "Run NET.lnet on the emulator, its own integers dequantized (exact arithmetic) and the "
       "float checkpoint on identical Poisson input spikes drawn from STATES.csv, and report "
       "per-layer spike-count agreement, identical-output fraction, action error and the worst "
-      "inferences. Exit 0 when every criterion holds, 2 when one fails, 1 on bad input.");
+      "inferences; or, with --events, any program on EVENTS.csv / .npy against the float model "
+      "and its own integers (predicted class, read-out error). Exit 0 when every criterion "
+      "holds, 2 when one fails, 1 on bad input.");
   verify->add_option("program", verify_args.program_path, "The compiled program (.lnet)")
       ->required()
       ->check(CLI::ExistingFile);
@@ -354,8 +369,11 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   formats::AddNirOptions(verify, &verify_args.nir);
-  verify->add_flag("--json", verify_args.json, "Print the report as JSON instead of tables");
-  verify->add_option("--report", verify_args.report_path, "Also write the JSON report here");
+  verify->add_flag("--json", verify_args.json,
+                   "With --states: print the report as JSON instead of tables (--events "
+                   "prints text only)");
+  verify->add_option("--report", verify_args.report_path,
+                     "With --states: also write the JSON report here");
 
   sddpg::compiler::InspectOptions inspect_options;
   std::vector<std::string> inspect_paths;
