@@ -97,7 +97,7 @@ void Engine::Impl::DropRemoteRows() {
   // (every rank plans the same messages: their indices cross ranks).
   constexpr std::uint32_t kNoRowMoved = 0xFFFFFFFFu;
   std::vector<std::uint32_t> moved(dense_weight.size() + 1, kNoRowMoved);
-  std::vector<std::int16_t> kept;
+  decltype(dense_weight) kept;
   auto keep = [&](std::uint32_t row, std::uint32_t len) {
     if (moved[row] == kNoRowMoved) {
       moved[row] = static_cast<std::uint32_t>(kept.size());

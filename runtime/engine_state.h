@@ -97,8 +97,10 @@ struct DeliveryGroup {
 
 // Dense rows are zero-padded to whole vectors so the kernels never run their
 // scalar tails; q has kRowPad slack entries past the last compartment, and
-// adding the padding's zeros to a neighbour's q leaves it unchanged.
-constexpr std::uint32_t kRowPad = 16;
+// adding the padding's zeros to a neighbour's q leaves it unchanged. Rows
+// start at multiples of kRowPad entries of a 64-byte aligned table, so a
+// 512-bit load of int16 weights (32) never splits a cache line.
+constexpr std::uint32_t kRowPad = 32;
 constexpr std::uint32_t kNoGroup = 0xFFFFFFFFu;
 // An axon (and its messages) whose list has synaptic delays (lnet schema 4):
 // delivered synapse by synapse like a sparse list, each entry with delay d
@@ -314,10 +316,11 @@ struct Engine::Impl {
   std::vector<std::uint16_t, engine_internal::HugePageAllocator<std::uint16_t>> sparse_synapse;
   std::vector<std::uint8_t> sparse_target_bits;  // per core (narrow lists)
   std::size_t sparse_align = 0;
-  std::vector<std::int16_t> dense_weight;  // dense rows padded to kRowPad
+  // Dense rows padded to kRowPad, from a cache-line aligned base.
+  std::vector<std::int16_t, engine_internal::HugePageAllocator<std::int16_t>> dense_weight;
   // The rows of groups with a narrow_shift again, as int8 mantissas at the
   // same offsets (the other entries 0); empty if no group has one.
-  std::vector<std::int8_t> dense_weight8;
+  std::vector<std::int8_t, engine_internal::HugePageAllocator<std::int8_t>> dense_weight8;
   std::vector<DeliveryGroup> groups;
   std::vector<std::uint32_t> group_count;
   // Synaptic delays (empty without them). syn_delay parallels weight/target.

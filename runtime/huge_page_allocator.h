@@ -6,7 +6,9 @@
 // marked MADV_HUGEPAGE before anything touches them, so that where the
 // kernel's transparent huge pages are enabled ("always" or "madvise") the
 // table is mapped with 2 MiB pages. Elsewhere, or for small blocks, it is an
-// ordinary allocation; the contents never depend on it.
+// ordinary allocation aligned to a cache line (kLineBytes: SIMD loads of
+// rows that start at multiples of 32 bytes never split a line); the
+// contents never depend on it.
 #ifndef SDDPG_RUNTIME_HUGE_PAGE_ALLOCATOR_H_
 #define SDDPG_RUNTIME_HUGE_PAGE_ALLOCATOR_H_
 
@@ -21,10 +23,12 @@
 namespace sddpg::runtime::engine_internal {
 
 inline constexpr std::size_t kHugePageBytes = std::size_t{2} << 20;
+inline constexpr std::size_t kLineBytes = 64;
 
 template <typename T>
 struct HugePageAllocator {
   using value_type = T;
+  static constexpr std::size_t kAlign = alignof(T) > kLineBytes ? alignof(T) : kLineBytes;
   HugePageAllocator() = default;
   template <typename U>
   explicit HugePageAllocator(const HugePageAllocator<U>&) {}
@@ -33,7 +37,7 @@ struct HugePageAllocator {
     if (n > static_cast<std::size_t>(-1) / sizeof(T) - kHugePageBytes) throw std::bad_alloc();
     const std::size_t bytes = n * sizeof(T);
     if (bytes < kHugePageBytes) {
-      return static_cast<T*>(::operator new (bytes, std::align_val_t{alignof(T)}));
+      return static_cast<T*>(::operator new (bytes, std::align_val_t{kAlign}));
     }
     const std::size_t rounded = (bytes + kHugePageBytes - 1) / kHugePageBytes * kHugePageBytes;
     void* p = std::aligned_alloc(kHugePageBytes, rounded);
@@ -45,7 +49,7 @@ struct HugePageAllocator {
   }
   void deallocate(T* p, std::size_t n) {
     if (n * sizeof(T) < kHugePageBytes) {
-      ::operator delete (p, std::align_val_t{alignof(T)});
+      ::operator delete (p, std::align_val_t{kAlign});
     } else {
       std::free(p);
     }

@@ -96,16 +96,12 @@ void BlockAdd(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows, std
 // column, the scalar tail's too, gets q += sext16(sum mod 2^16), so q is the
 // same on every target, not only modulo 2^16.
 //
-// On AVX-512 the partial sums are 256-bit vectors (64 columns a chunk), as
-// in the GCC-vector kernel this replaces: with 512-bit ones the SAN
-// benchmark (256-wide rows at arbitrary offsets) ran at 39 k inferences/s
-// against 46 k (same run, loaded machine), although the kernel alone on
-// 64-byte-aligned rows was faster with them.
-#if HWY_ARCH_X86 && HWY_TARGET <= HWY_AVX3
-using Block16Tag = hn::CappedTag<std::uint16_t, 16>;
-#else
+// Full-width vectors on every target (512-bit on AVX-512: 128 columns a
+// chunk). They need the rows on cache lines: the planner starts every row
+// at a multiple of kRowPad = 32 entries of a 64-byte aligned table
+// (engine_state.h); at 32-byte offsets from a 16-byte aligned vector, half
+// the 512-bit loads split a line and 256-bit vectors were faster.
 using Block16Tag = hn::ScalableTag<std::uint16_t>;
-#endif
 
 void BlockAdd16(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows, std::size_t count,
                 std::uint32_t len, std::uint32_t* HWY_RESTRICT qq) {
@@ -163,11 +159,8 @@ void BlockAdd16(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows, s
 // by 2^shift, which distributes over addition modulo 2^16, so the column
 // sums of the sign-extended mantissas, shifted once, equal BlockAdd16's sums
 // of the int16 values: half the bytes read for the same adds.
-#if HWY_ARCH_X86 && HWY_TARGET <= HWY_AVX3
-using Block8Tag = hn::CappedTag<std::uint16_t, 16>;
-#else
+// Full-width int16 sums here too (a 512-bit vector from 32 int8 bytes).
 using Block8Tag = hn::ScalableTag<std::uint16_t>;
-#endif
 
 void BlockAdd8(const std::int8_t* HWY_RESTRICT w, const std::uint32_t* rows, std::size_t count,
                std::uint32_t len, int shift, std::uint32_t* HWY_RESTRICT qq) {
