@@ -607,6 +607,7 @@ void Engine::Impl::SummarizeEmitRuns() {
   run_messages.clear();
   run_ops.clear();
   run_sparse_ops.clear();
+  for (auto& table : run_emit) table.clear();
   core_run_begin.assign(n_cores + 1, 0);
   // dense(c): compartment c's messages are all dense; same(c, d): c has d's
   // layer slot and its messages go to d's groups in d's order.
@@ -706,6 +707,23 @@ void Engine::Impl::SummarizeEmitRuns() {
             emit[d].out_count == run.out_count && a.east_west == run.route.east_west &&
             a.north_south == run.route.north_south && a.inter_chip == run.route.inter_chip &&
             a.within_tile == run.route.within_tile;
+      }
+      if (!run.uniform_emit) {
+        run.emit_at = static_cast<std::uint32_t>(run_emit[0].size()) - c;
+        std::uint64_t largest = 0;
+        for (std::uint32_t d = c; d < run.end; ++d) {
+          const RouteTotals& a = emit[d].route;
+          const std::uint32_t fields[5] = {emit[d].out_count, a.east_west, a.north_south,
+                                           a.inter_chip, a.within_tile};
+          for (int f = 0; f < 5; ++f) {
+            run_emit[f].push_back(fields[f]);
+            largest = std::max<std::uint64_t>(largest, fields[f]);
+          }
+        }
+        run.emit_fit32 = largest * (run.end - c) < (std::uint64_t{1} << 32);
+        const std::size_t padded = (std::size_t{run.end - c} + engine_internal::kCountBlock - 1) /
+                                   engine_internal::kCountBlock * engine_internal::kCountBlock;
+        for (auto& table : run_emit) table.resize(table.size() + padded - (run.end - c), 0);
       }
       for (const std::uint32_t o : output_compartment) {
         run.has_output = run.has_output || (o >= c && o < run.end);

@@ -152,6 +152,12 @@ struct EmitRun {
   bool same_counts = false;
   bool affine_rows = false;
   bool uniform_emit = false;
+  // Otherwise (emit_fit32: every entry times the run's length < 2^32) the
+  // spikes' out_count and route counts are summed over the run's spike
+  // flags from run_emit[f][emit_at + c], f = out_count, east_west,
+  // north_south, inter_chip, within_tile (zero-padded to kCountBlock).
+  bool emit_fit32 = false;
+  std::uint32_t emit_at = 0;
   bool has_output = false;  // holds a network output (EndStep reads its last_spike_step)
   std::uint32_t out_count = 0;
   RouteTotals route;
@@ -358,6 +364,7 @@ struct Engine::Impl {
   std::vector<std::uint32_t> run_messages;                  // RunGroup::counts_at
   std::vector<std::uint32_t> run_ops;                       // RunGroup::counts_at
   std::vector<std::uint32_t> run_sparse_ops;                // RunGroup::counts_at
+  std::vector<std::uint32_t> run_emit[5];                   // EmitRun::emit_at
   std::vector<engine_internal::GroupCounts> group_pending;  // per group
 
   // Ports.

@@ -517,6 +517,40 @@ std::uint64_t FlaggedSum(const std::uint8_t* __restrict flags, std::uint32_t n,
   return sum;
 }
 
+// dst[x] = base + spikes[x] * stride (EmitRun::affine_rows), multi-versioned:
+// the x86-64 baseline has no 32-bit vector multiply (SSE2 emulates it).
+SDDPG_UPDATE_CLONES
+void FileAffineRows(std::uint32_t* __restrict dst, const std::uint32_t* __restrict spikes,
+                    std::uint32_t m, std::uint32_t base, std::uint32_t stride) {
+  for (std::uint32_t x = 0; x < m; ++x) dst[x] = base + spikes[x] * stride;
+}
+
+// A run's five emit tables (EmitRun::emit_at) summed over its spike flags.
+SDDPG_UPDATE_CLONES
+void FlaggedEmitSums(const std::uint8_t* __restrict flags, std::uint32_t n,
+                     const std::uint32_t* const tables[5], std::size_t first,
+                     std::uint32_t sums[5]) {
+  const std::uint32_t* __restrict out = tables[0] + first;
+  const std::uint32_t* __restrict ew = tables[1] + first;
+  const std::uint32_t* __restrict ns = tables[2] + first;
+  const std::uint32_t* __restrict ic = tables[3] + first;
+  const std::uint32_t* __restrict wt = tables[4] + first;
+  std::uint32_t s0 = 0, s1 = 0, s2 = 0, s3 = 0, s4 = 0;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    const std::uint32_t keep = 0u - std::uint32_t{flags[i]};
+    s0 += out[i] & keep;
+    s1 += ew[i] & keep;
+    s2 += ns[i] & keep;
+    s3 += ic[i] & keep;
+    s4 += wt[i] & keep;
+  }
+  sums[0] = s0;
+  sums[1] = s1;
+  sums[2] = s2;
+  sums[3] = s3;
+  sums[4] = s4;
+}
+
 inline void RunCounts(const RunCountTables& t, const engine_internal::RunGroup& group,
                       std::uint32_t run_begin, std::uint32_t run_end, const std::uint8_t* fired,
                       const std::uint32_t* spikes, std::uint32_t m, std::uint64_t& messages,
@@ -661,6 +695,9 @@ void Engine::Impl::StepShare(std::uint32_t local) {
   const std::uint32_t* const bucket_first = bucket_begin.data();
   std::uint32_t* const filed = w.active.data();
   const std::uint32_t* const rows_of_runs = run_rows.data();
+  const std::uint32_t* const emit_tables[5] = {run_emit[0].data(), run_emit[1].data(),
+                                               run_emit[2].data(), run_emit[3].data(),
+                                               run_emit[4].data()};
   const RunCountTables count_tables{run_messages.data(), run_ops.data(), run_sparse_ops.data()};
   GroupCounts* const pending = group_pending.data();
   std::uint32_t* const last_spike = last_spike_step.data();
@@ -727,6 +764,18 @@ void Engine::Impl::StepShare(std::uint32_t local) {
         RouteSums rs;
         std::memcpy(&rs, &run.route, sizeof(rs));
         route_sums += rs * m;
+      } else if (one_share && run.emit_fit32 && std::size_t{m} * 8 >= run.end - run_begin) {
+        // Dense enough: sums over the run's flags (one share only: the
+        // blocks read flags past the run, which another share may write).
+        const std::uint32_t blocks = (run.end - run_begin + engine_internal::kCountBlock - 1) /
+                                     engine_internal::kCountBlock * engine_internal::kCountBlock;
+        const std::size_t first = static_cast<std::uint32_t>(run.emit_at + run_begin);
+        std::uint32_t sums[5];
+        FlaggedEmitSums(fired + run_begin, blocks, emit_tables, first, sums);
+        messages += sums[0];
+        RouteSums rs;
+        std::memcpy(&rs, sums + 1, sizeof(rs));
+        route_sums += rs;
       } else {
         for (std::uint32_t x = 0; x < m; ++x) {
           // Spikes are scattered over the core's records: fetch ahead.
@@ -750,7 +799,7 @@ void Engine::Impl::StepShare(std::uint32_t local) {
           if (run.affine_rows) {
             const std::uint32_t base = run_g[j].row_base;
             const std::uint32_t stride = run_g[j].row_stride;
-            for (std::uint32_t x = 0; x < m; ++x) dst[x] = base + run_sp[x] * stride;
+            FileAffineRows(dst, run_sp, m, base, stride);
           } else {
             const std::uint32_t at = run_g[j].rows_at;
             for (std::uint32_t x = 0; x < m; ++x) dst[x] = rows_of_runs[at + run_sp[x]];
