@@ -625,13 +625,35 @@ void Engine::Impl::SummarizeEmitRuns() {
     }
     return true;
   };
+  // single_sparse(k, c): c (of core k, one this rank steps) has one
+  // message, an undelayed sparse list (Engine's compact lists), so its spike
+  // is one SparseSpike record.
+  const auto single_sparse = [&](std::size_t k, std::uint32_t c) {
+    return compact_sparse && owns_core(static_cast<std::uint32_t>(k)) &&
+           vm_offset[c + 1] - vm_offset[c] == 1 && emit[c].out_count == 1 &&
+           vms[vm_offset[c]].group == kNoGroup;
+  };
+  sparse_spikes.clear();
   for (std::size_t k = 0; k < n_cores; ++k) {
     core_run_begin[k] = static_cast<std::uint32_t>(emit_runs.size());
     std::uint32_t c = cores[k].comp_begin;
     while (c < cores[k].comp_end) {
       EmitRun run;
       run.layer_slot = emit[c].layer_slot;
-      if (!dense(c)) {
+      if (single_sparse(k, c)) {
+        std::uint32_t end = c + 1;
+        while (end < cores[k].comp_end && single_sparse(k, end) &&
+               emit[end].layer_slot == run.layer_slot) {
+          ++end;
+        }
+        run.end = end;
+        run.groups_count = EmitRun::kSparseSingles;
+        run.groups_begin = static_cast<std::uint32_t>(sparse_spikes.size());
+        for (std::uint32_t d = c; d < end; ++d) {
+          const EmittedMessage& vm = vms[vm_offset[d]];
+          sparse_spikes.push_back({{vm.row, vm.ops, vm.core, vm.sparse_ops}, emit[d].route});
+        }
+      } else if (!dense(c)) {
         run.end = c + 1;
         run.groups_count = EmitRun::kPerMessage;
       } else {

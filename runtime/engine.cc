@@ -229,7 +229,7 @@ std::size_t Engine::memory_bytes() const {
          b(e.layer_counts) + b(e.counters) + b(e.quiet) + b(e.touched) + b(e.syn_delay) +
          b(e.ring_slots) + b(e.ring_base) + b(e.pending_until) + b(e.delay_ring) + b(e.emit_runs) +
          b(e.core_run_begin) + b(e.run_groups) + b(e.run_rows) + b(e.run_messages) + b(e.run_ops) +
-         b(e.run_sparse_ops) + b(e.group_pending) + distribution;
+         b(e.run_sparse_ops) + b(e.group_pending) + b(e.sparse_spikes) + distribution;
 }
 
 }  // namespace sddpg::runtime

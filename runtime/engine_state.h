@@ -133,7 +133,9 @@ struct GroupCounts {
 
 // Compartments [previous run's end, end) of one core: their layer slot and
 // their messages' groups, run_groups[groups_begin .. + groups_count), or
-// groups_count kPerMessage. same_counts: every compartment's j-th message
+// groups_count kPerMessage, or kSparseSingles: every compartment's only
+// message is one sparse list, its spike record at sparse_spikes[groups_begin
+// + (compartment - the run's first)]. same_counts: every compartment's j-th message
 // has the counts of run_groups[groups_begin + j] (so a run's are a product).
 // affine_rows: compartment c's j-th message has the row
 // run_groups[groups_begin + j].row_base + c * row_stride (modulo 2^32: the
@@ -143,6 +145,7 @@ struct GroupCounts {
 // emit phase reads no EmitInfo.
 struct EmitRun {
   static constexpr std::uint32_t kPerMessage = 0xFFFFFFFFu;
+  static constexpr std::uint32_t kSparseSingles = 0xFFFFFFFEu;
   std::uint32_t end = 0;  // global compartment
   std::uint32_t layer_slot = 0;
   std::uint32_t groups_begin = 0;
@@ -210,6 +213,16 @@ struct SparseJob {
   std::uint32_t len = 0;         // entries
   std::uint32_t core = 0;        // target core index
   std::uint32_t sparse_ops = 0;  // len if Sparse-encoded, else 0
+};
+
+// Everything the emit phase reads for a spiking compartment of a
+// kSparseSingles run (its one sparse message's job, its route counts; its
+// message count is 1) in half a cache line, in compartment order: one
+// record read a spike instead of the EmitInfo, its vm_offset and its
+// EmittedMessage (three cache lines at the full chip's spike spacing).
+struct alignas(32) SparseSpike {
+  SparseJob job;
+  RouteTotals route;
 };
 
 // One share of the cores (partition.h) that this process steps, by one
@@ -356,6 +369,7 @@ struct Engine::Impl {
   std::vector<std::uint32_t> run_ops;                       // RunGroup::counts_at
   std::vector<std::uint32_t> run_sparse_ops;                // RunGroup::counts_at
   std::vector<engine_internal::GroupCounts> group_pending;  // per group
+  std::vector<engine_internal::SparseSpike> sparse_spikes;  // kSparseSingles runs
 
   // Ports.
   std::vector<std::uint32_t> input_offset;  // +1

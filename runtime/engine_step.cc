@@ -38,6 +38,7 @@ using engine_internal::Profile;
 using engine_internal::ProfileRun;
 using engine_internal::RouteTotals;
 using engine_internal::SparseJob;
+using engine_internal::SparseSpike;
 
 // An EmitInfo's four route counts as one 128-bit vector (GCC vector
 // extension; one SSE2 add on every x86-64, one NEON add on arm64).
@@ -197,20 +198,30 @@ void DeliverSparse(const DeliveryTables& t, engine_internal::WorkerState& w, std
   const SparseJob* __restrict jobs = w.sparse_jobs.data();
   std::uint32_t* __restrict fill = w.sparse_core_fill.data();
   const std::uint32_t core_first = w.core_begin;
+  // Consecutive jobs into one core are summed in registers (a counter
+  // updated in memory job by job would wait for its own last store).
   bool in_core_order = true;
-  std::uint32_t last_core = 0;
+  std::uint32_t run_core = jobs[0].core;
+  std::uint64_t ops = 0, sparse_ops = 0, msgs = 0;
+  const auto end_run = [&](std::uint32_t next_core) {
+    t.touched[run_core] = 1;
+    CoreCounters& cc = counters[run_core];
+    cc.value[Idx(Counter::kSynapticOps)] += ops;
+    cc.value[Idx(Counter::kSynapticOpsSparse)] += sparse_ops;
+    cc.value[Idx(Counter::kMessagesIn)] += msgs;
+    fill[run_core - core_first + 1] += static_cast<std::uint32_t>(msgs);
+    in_core_order = in_core_order && next_core >= run_core;
+    run_core = next_core;
+    ops = sparse_ops = msgs = 0;
+  };
   for (std::size_t i = 0; i < n; ++i) {
     const SparseJob& job = jobs[i];
-    const std::uint32_t k = job.core;
-    t.touched[k] = 1;
-    CoreCounters& cc = counters[k];
-    cc.value[Idx(Counter::kSynapticOps)] += job.len;
-    cc.value[Idx(Counter::kSynapticOpsSparse)] += job.sparse_ops;
-    cc.value[Idx(Counter::kMessagesIn)] += 1;
-    in_core_order = in_core_order && k >= last_core;
-    last_core = k;
-    fill[k - core_first + 1] += 1;
+    if (job.core != run_core) end_run(job.core);
+    ops += job.len;
+    sparse_ops += job.sparse_ops;
+    msgs += 1;
   }
+  end_run(run_core);
   const std::size_t n_cores = w.core_end - core_first;
   if (!in_core_order) {
     for (std::size_t k = 0; k < n_cores; ++k) fill[k + 1] += fill[k];
@@ -653,6 +664,7 @@ void Engine::Impl::StepShare(std::uint32_t local) {
   const std::uint32_t* const dst_offset = w.dst_offset.data();
   const std::uint32_t* const to_share = vm_share.data();
   const EmitInfo* const emits = emit.data();  // from compartment emit_first
+  const SparseSpike* const sparse_spike_table = sparse_spikes.data();
   const std::uint32_t emit_first = emit_base;
   const std::uint32_t* const vm_first = vm_offset.data();
   const EmittedMessage* const vm_all = vms.data();
@@ -704,7 +716,9 @@ void Engine::Impl::StepShare(std::uint32_t local) {
     // as one vector in a register; a product where the run's are uniform),
     // and with one share the filing of their dense messages group by group
     // (spike x's j-th message into slot filled + x of group j's bucket, its
-    // counts summed in registers).
+    // counts summed in registers). A kSparseSingles run's spikes read their
+    // sparse jobs (and their route counts unless uniform) from their
+    // SparseSpike records.
     const std::size_t first_spike = n_spikes;
     RouteSums route_sums{};
     std::uint64_t messages = 0;
@@ -722,11 +736,14 @@ void Engine::Impl::StepShare(std::uint32_t local) {
       if (run.has_output) {
         for (std::uint32_t x = 0; x < m; ++x) last_spike[run_sp[x]] = s;
       }
+      const bool singles = run.groups_count == EmitRun::kSparseSingles;
       if (run.uniform_emit) {
         messages += std::uint64_t{run.out_count} * m;
         RouteSums rs;
         std::memcpy(&rs, &run.route, sizeof(rs));
         route_sums += rs * m;
+      } else if (singles) {
+        messages += m;  // out_count 1
       } else {
         for (std::uint32_t x = 0; x < m; ++x) {
           // Spikes are scattered over the core's records: fetch ahead.
@@ -737,6 +754,22 @@ void Engine::Impl::StepShare(std::uint32_t local) {
           std::memcpy(&rs, &info.route, sizeof(rs));
           route_sums += rs;
         }
+      }
+      if (singles) {
+        if (!one_share && run.uniform_emit) continue;
+        const SparseSpike* const records = sparse_spike_table + run.groups_begin;
+        for (std::uint32_t x = 0; x < m; ++x) {
+          // Spikes are scattered over the run's records: fetch ahead.
+          if (x + kEmitAhead < m) __builtin_prefetch(&records[run_sp[x + kEmitAhead] - run_begin]);
+          const SparseSpike& rec = records[run_sp[x] - run_begin];
+          if (one_share) sparse_out[n_sparse_out++] = rec.job;
+          if (!run.uniform_emit) {
+            RouteSums rs;
+            std::memcpy(&rs, &rec.route, sizeof(rs));
+            route_sums += rs;
+          }
+        }
+        continue;
       }
       if (!one_share) continue;
       if (run.groups_count != EmitRun::kPerMessage) {
