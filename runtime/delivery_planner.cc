@@ -654,7 +654,14 @@ void Engine::Impl::SummarizeEmitRuns() {
           sparse_spikes.push_back({{vm.row, vm.ops, vm.core, vm.sparse_ops}, emit[d].route});
         }
       } else if (!dense(c)) {
-        run.end = c + 1;
+        // Filed message by message: one run for all such neighbours (a
+        // convolution's sparse fan-out), compacted in one pass.
+        std::uint32_t end = c + 1;
+        while (end < cores[k].comp_end && !dense(end) && !single_sparse(k, end) &&
+               emit[end].layer_slot == run.layer_slot) {
+          ++end;
+        }
+        run.end = end;
         run.groups_count = EmitRun::kPerMessage;
       } else {
         std::uint32_t end = c + 1;

@@ -352,9 +352,10 @@ struct Engine::Impl {
   // The emit phase's runs (SummarizeEmitRuns): each core's compartments cut
   // into runs of consecutive compartments that share a layer slot and emit
   // into the same dense groups in the same order (EmitRun,
-  // emit_runs[core_run_begin[k] .. core_run_begin[k + 1])). A
-  // compartment with a sparse or delayed message is a run of its own, filed
-  // message by message (EmitRun::kPerMessage).
+  // emit_runs[core_run_begin[k] .. core_run_begin[k + 1])). Compartments
+  // whose only message is one sparse list form kSparseSingles runs (one
+  // SparseSpike record a spike); other neighbours with a sparse or delayed
+  // message form runs filed message by message (EmitRun::kPerMessage).
   //
   // One share (threads and ranks 1) files each emitted dense message's row
   // straight into its group's bucket at the emit phase, and its counts into
