@@ -574,13 +574,15 @@ TEST(EngineTest, ResetStateGivesIdenticalRerunAndEnginesAreDeterministic) {
 // block delivery, skipped quiet cores) must match it bit for bit.
 class NaiveReference {
  public:
-  explicit NaiveReference(const ir::Program& p) : p_(p) {
+  explicit NaiveReference(const ir::Program& p,
+                          loihi::ArithmeticMode mode = loihi::ArithmeticMode::kNengoLoihi)
+      : p_(p) {
     for (const auto& c : p.cores) {
       state_.emplace_back(c->num_compartments);
       q_.emplace_back(c->num_compartments, 0);
       std::vector<loihi::StepParams> params;
       for (const auto& pr : c->profiles) {
-        params.push_back(loihi::MakeStepParams(ir::ToModelProfile(pr)).value());
+        params.push_back(loihi::MakeStepParams(ir::ToModelProfile(pr), mode).value());
       }
       params_.push_back(params);
     }
@@ -622,6 +624,7 @@ class NaiveReference {
         spikes.emplace_back(c.id, i);
         for (std::uint32_t j = c.out_axon_offset[i]; j < c.out_axon_offset[i + 1]; ++j) {
           pending_.emplace_back(c.out_axons[j].core(), c.out_axons[j].axon());
+          messages_out_ += 1;
         }
       }
     }
@@ -636,9 +639,11 @@ class NaiveReference {
   // Per core (program order): synaptic ops and messages (axon spikes) in.
   const std::vector<std::uint64_t>& core_ops() const { return core_ops_; }
   const std::vector<std::uint64_t>& core_messages() const { return core_messages_; }
+  std::uint64_t messages_out() const { return messages_out_; }
 
  private:
   std::uint64_t synaptic_ops_ = 0;
+  std::uint64_t messages_out_ = 0;
   const ir::Program& p_;
   std::vector<std::uint64_t> core_ops_ = std::vector<std::uint64_t>(p_.cores.size(), 0);
   std::vector<std::uint64_t> core_messages_ = std::vector<std::uint64_t>(p_.cores.size(), 0);
@@ -775,13 +780,73 @@ TEST(EngineTest, CountersOfListsOfDifferentLengthsMatchANaiveReference) {
   EXPECT_GT(ref.synaptic_ops(), 100000u);
 }
 
-// The same with sparse lists (each source reaches 5 random targets of every
-// core of the next layer, so a step's messages arrive interleaved by target
-// core), one to three threads: spikes, states and synaptic ops.
+// Steps `program` in `mode` on one to three threads and the naive reference
+// side by side for 50 steps of pseudo-random input: spikes, states and
+// synaptic ops equal at every step. Returns the spikes of the first run.
+std::size_t ExpectSparseMatchesNaive(const ir::Program& program, loihi::ArithmeticMode mode,
+                                     const std::string& what) {
+  std::size_t first_spikes = 0;
+  for (const std::uint32_t threads : {1u, 3u}) {
+    EngineOptions o;
+    o.threads = threads;
+    o.arithmetic_mode = mode;
+    Engine e = MakeEngine(program, o);
+    NaiveReference ref(program, mode);
+    std::uint64_t x = 7;
+    std::size_t spikes = 0;
+    for (int s = 1; s <= 50; ++s) {
+      for (std::uint32_t i = 0; i < e.num_inputs(); ++i) {
+        x = x * 6364136223846793005ull + 1442695040888963407ull;
+        if ((x >> 62) != 0 && s % 25 < 15) {
+          EXPECT_TRUE(e.SendInput(i).ok());
+          ref.SendInput(i);
+        }
+      }
+      e.Step();
+      const auto want = ref.Step();
+      std::vector<std::pair<std::uint32_t, std::uint32_t>> got;
+      for (std::uint32_t g : e.last_step_spikes()) {
+        const CompartmentAddress a = e.Address(g);
+        got.emplace_back(a.core_id, a.compartment);
+      }
+      EXPECT_EQ(got, want) << what << " threads " << threads << " step " << s;
+      if (got != want) return 0;
+      spikes += got.size();
+      for (std::size_t k = 0; k < program.cores.size(); ++k) {
+        const lnet::CoreT& c = *program.cores[k];
+        for (std::uint32_t i = 0; i < c.num_compartments; ++i) {
+          const auto st = State(e, c.id, i);
+          EXPECT_EQ(st, ref.state(k, i))
+              << what << " threads " << threads << " step " << s << " core " << c.id << " c " << i;
+          if (st != ref.state(k, i)) return 0;
+        }
+      }
+      // The reference counts the ops it delivered at the start of step s,
+      // and the messages its spikes sent.
+      const auto total = TotalCounters(e.counters());
+      EXPECT_EQ(total[Counter::kSynapticOps], ref.synaptic_ops())
+          << what << " threads " << threads << " step " << s;
+      EXPECT_EQ(total[Counter::kMessagesOut], ref.messages_out())
+          << what << " threads " << threads << " step " << s;
+    }
+    if (threads == 1) first_spikes = spikes;
+    EXPECT_EQ(spikes, first_spikes) << what;
+    EXPECT_GT(e.layer_spike_counts()[program.layers.size() - 1], 20u) << what;
+  }
+  return first_spikes;
+}
+
+// The same with sparse lists: each source reaches 5 random targets of every
+// core of the next layer, so where that layer spans several cores a step's
+// messages arrive interleaved by target core (and a compartment emits one
+// list per core), and where it fits one core each compartment's only
+// message is one list (the emit phase's kSparseSingles runs; layers 25 and
+// 20). Both list forms: weight exponent 0 keeps every list narrow (one word
+// a synapse), 3 makes the weights too wide for it.
 TEST(EngineTest, SparseListsMatchANaiveReferenceBitForBit) {
   for (const int weight_exp : {0, 3}) {
     SyntheticProgramSpec spec;
-    spec.layer_sizes = {90, 80, 60};
+    spec.layer_sizes = {90, 80, 60, 25, 20};
     spec.compartments_per_core = 29;
     spec.synapses_per_list = 5;
     spec.weight_exp = weight_exp;
@@ -791,44 +856,31 @@ TEST(EngineTest, SparseListsMatchANaiveReferenceBitForBit) {
     spec.seed = 11 + static_cast<std::uint64_t>(weight_exp);
     auto program = MakeSyntheticProgram(spec);
     ASSERT_TRUE(program.ok()) << program.status().ToString();
-    for (const std::uint32_t threads : {1u, 3u}) {
-      EngineOptions o;
-      o.threads = threads;
-      Engine e = MakeEngine(*program, o);
-      NaiveReference ref(*program);
-      std::uint64_t x = 7;
-      std::size_t spikes = 0;
-      for (int s = 1; s <= 50; ++s) {
-        for (std::uint32_t i = 0; i < e.num_inputs(); ++i) {
-          x = x * 6364136223846793005ull + 1442695040888963407ull;
-          if ((x >> 62) != 0 && s % 25 < 15) {
-            ASSERT_OK(e.SendInput(i));
-            ref.SendInput(i);
-          }
-        }
-        e.Step();
-        const auto want = ref.Step();
-        std::vector<std::pair<std::uint32_t, std::uint32_t>> got;
-        for (std::uint32_t g : e.last_step_spikes()) {
-          const CompartmentAddress a = e.Address(g);
-          got.emplace_back(a.core_id, a.compartment);
-        }
-        ASSERT_EQ(got, want) << "exp " << weight_exp << " step " << s;
-        spikes += got.size();
-        for (std::size_t k = 0; k < program->cores.size(); ++k) {
-          const lnet::CoreT& c = *program->cores[k];
-          for (std::uint32_t i = 0; i < c.num_compartments; ++i) {
-            ASSERT_EQ(State(e, c.id, i), ref.state(k, i))
-                << "exp " << weight_exp << " step " << s << " core " << c.id << " c " << i;
-          }
-        }
-        // The reference counts the ops it delivered at the start of step s.
-        ASSERT_EQ(TotalCounters(e.counters())[Counter::kSynapticOps], ref.synaptic_ops())
-            << "exp " << weight_exp << " step " << s;
-      }
-      EXPECT_GT(spikes, 300u) << "exp " << weight_exp;
-      EXPECT_GT(e.layer_spike_counts()[2], 20u) << "exp " << weight_exp;
-    }
+    const std::string what = "nengo-loihi exp " + std::to_string(weight_exp);
+    EXPECT_GT(ExpectSparseMatchesNaive(*program, loihi::ArithmeticMode::kNengoLoihi, what), 300u)
+        << what;
+  }
+}
+
+// Lava's bit-accurate arithmetic (no q wrap, u wrapped to 24 bits, v clipped
+// to +-(2^23 - 1)) over the same delivery paths. Exponent 6 makes every
+// synaptic input 2^12 x w, so a compartment's q passes 2^21 (where
+// nengo-loihi would wrap it) and the lists are wide.
+TEST(EngineTest, SparseListsMatchANaiveReferenceBitForBitInLavaMode) {
+  for (const int weight_exp : {0, 6}) {
+    SyntheticProgramSpec spec;
+    spec.layer_sizes = {90, 80, 60, 25, 20};
+    spec.compartments_per_core = 29;
+    spec.synapses_per_list = 5;
+    spec.weight_exp = weight_exp;
+    spec.weight_min = -60;
+    spec.weight_max = 80;
+    spec.vth_mant = weight_exp == 6 ? 8000 : 120;
+    spec.seed = 21 + static_cast<std::uint64_t>(weight_exp);
+    auto program = MakeSyntheticProgram(spec);
+    ASSERT_TRUE(program.ok()) << program.status().ToString();
+    const std::string what = "Lava exp " + std::to_string(weight_exp);
+    EXPECT_GT(ExpectSparseMatchesNaive(*program, loihi::ArithmeticMode::kLava, what), 300u) << what;
   }
 }
 
