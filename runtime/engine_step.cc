@@ -108,15 +108,36 @@ void DeliverDelayed(std::uint32_t la, std::uint32_t core, const DeliveryTables& 
 }
 
 // Adds a sparse list (engine_state.h: row is its first word | kNarrowList
-// for the narrow form) to the q of its core.
+// for the narrow form) to the q of its core. The words are read four (a
+// narrow list) or two (a wide one: one synapse) a load, which halves the
+// instructions a synapse costs (the adds into q bound the loop); on a
+// big-endian host the words come one by one.
 inline void ScatterList(const DeliveryTables& t, std::uint32_t row, std::uint32_t len,
                         std::uint32_t core, std::uint32_t* __restrict q) {
+  constexpr bool kLittleEndian = std::endian::native == std::endian::little;
   std::uint32_t* __restrict q_core = q + t.cores[core].comp_begin;
+  std::uint32_t i = 0;
   if ((row & engine_internal::kNarrowList) != 0) {
     const std::uint16_t* __restrict list = t.sparse_synapse + (row & ~engine_internal::kNarrowList);
     const std::uint32_t bits = t.sparse_target_bits[core];
     const std::uint32_t mask = (1u << bits) - 1;
-    for (std::uint32_t i = 0; i < len; ++i) {
+    // A word pair w0 | w1 << 16: w0's weight is the pair shifted up by 16
+    // then arithmetically down by 16 + bits, w1's the pair shifted down.
+    const auto add_pair = [&](std::uint32_t pair) {
+      q_core[pair & mask] +=
+          static_cast<std::uint32_t>(static_cast<std::int32_t>(pair << 16) >> (16 + bits));
+      q_core[(pair >> 16) & mask] +=
+          static_cast<std::uint32_t>(static_cast<std::int32_t>(pair) >> (16 + bits));
+    };
+    if constexpr (kLittleEndian) {
+      for (; i + 4 <= len; i += 4) {
+        std::uint64_t quad;
+        std::memcpy(&quad, list + i, sizeof(quad));
+        add_pair(static_cast<std::uint32_t>(quad));
+        add_pair(static_cast<std::uint32_t>(quad >> 32));
+      }
+    }
+    for (; i < len; ++i) {
       const std::uint32_t e = list[i];
       q_core[e & mask] += static_cast<std::uint32_t>(
           static_cast<std::int32_t>(static_cast<std::int16_t>(e)) >> bits);
@@ -124,7 +145,14 @@ inline void ScatterList(const DeliveryTables& t, std::uint32_t row, std::uint32_
     return;
   }
   const std::uint16_t* __restrict list = t.sparse_synapse + row;
-  for (std::uint32_t i = 0; i < len; ++i) {
+  if constexpr (kLittleEndian) {
+    for (; i < len; ++i) {
+      std::uint32_t pair;  // compartment | weight << 16 (4-byte aligned)
+      std::memcpy(&pair, list + 2 * i, sizeof(pair));
+      q_core[pair & 0xFFFFu] += static_cast<std::uint32_t>(static_cast<std::int32_t>(pair) >> 16);
+    }
+  }
+  for (; i < len; ++i) {
     q_core[list[2 * i]] += static_cast<std::uint32_t>(
         static_cast<std::int32_t>(static_cast<std::int16_t>(list[2 * i + 1])));
   }
