@@ -3,6 +3,7 @@
 // allocates or checks: Create prepared and validated everything.
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
