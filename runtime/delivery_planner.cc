@@ -626,14 +626,43 @@ void Engine::Impl::SummarizeEmitRuns() {
     }
     return true;
   };
+  // single_sparse(k, c): c (of core k, one this rank steps) has one
+  // message, an undelayed sparse list (Engine's compact lists), so its spike
+  // is one SparseSpike record.
+  const auto single_sparse = [&](std::size_t k, std::uint32_t c) {
+    return compact_sparse && owns_core(static_cast<std::uint32_t>(k)) &&
+           vm_offset[c + 1] - vm_offset[c] == 1 && emit[c].out_count == 1 &&
+           vms[vm_offset[c]].group == kNoGroup;
+  };
+  sparse_spikes.clear();
   for (std::size_t k = 0; k < n_cores; ++k) {
     core_run_begin[k] = static_cast<std::uint32_t>(emit_runs.size());
     std::uint32_t c = cores[k].comp_begin;
     while (c < cores[k].comp_end) {
       EmitRun run;
       run.layer_slot = emit[c].layer_slot;
-      if (!dense(c)) {
-        run.end = c + 1;
+      if (single_sparse(k, c)) {
+        std::uint32_t end = c + 1;
+        while (end < cores[k].comp_end && single_sparse(k, end) &&
+               emit[end].layer_slot == run.layer_slot) {
+          ++end;
+        }
+        run.end = end;
+        run.groups_count = EmitRun::kSparseSingles;
+        run.groups_begin = static_cast<std::uint32_t>(sparse_spikes.size());
+        for (std::uint32_t d = c; d < end; ++d) {
+          const EmittedMessage& vm = vms[vm_offset[d]];
+          sparse_spikes.push_back({{vm.row, vm.ops, vm.core, vm.sparse_ops}, emit[d].route});
+        }
+      } else if (!dense(c)) {
+        // Filed message by message: one run for all such neighbours (a
+        // convolution's sparse fan-out), compacted in one pass.
+        std::uint32_t end = c + 1;
+        while (end < cores[k].comp_end && !dense(end) && !single_sparse(k, end) &&
+               emit[end].layer_slot == run.layer_slot) {
+          ++end;
+        }
+        run.end = end;
         run.groups_count = EmitRun::kPerMessage;
       } else {
         std::uint32_t end = c + 1;
@@ -708,7 +737,7 @@ void Engine::Impl::SummarizeEmitRuns() {
             a.north_south == run.route.north_south && a.inter_chip == run.route.inter_chip &&
             a.within_tile == run.route.within_tile;
       }
-      if (!run.uniform_emit) {
+      if (!run.uniform_emit && run.groups_count != EmitRun::kSparseSingles) {
         run.emit_at = static_cast<std::uint32_t>(run_emit[0].size()) - c;
         std::uint64_t largest = 0;
         for (std::uint32_t d = c; d < run.end; ++d) {

@@ -3,6 +3,7 @@
 // allocates or checks: Create prepared and validated everything.
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -38,6 +39,7 @@ using engine_internal::Profile;
 using engine_internal::ProfileRun;
 using engine_internal::RouteTotals;
 using engine_internal::SparseJob;
+using engine_internal::SparseSpike;
 
 // An EmitInfo's four route counts as one 128-bit vector (GCC vector
 // extension; one SSE2 add on every x86-64, one NEON add on arm64).
@@ -107,15 +109,36 @@ void DeliverDelayed(std::uint32_t la, std::uint32_t core, const DeliveryTables& 
 }
 
 // Adds a sparse list (engine_state.h: row is its first word | kNarrowList
-// for the narrow form) to the q of its core.
+// for the narrow form) to the q of its core. The words are read four (a
+// narrow list) or two (a wide one: one synapse) a load, which halves the
+// instructions a synapse costs (the adds into q bound the loop); on a
+// big-endian host the words come one by one.
 inline void ScatterList(const DeliveryTables& t, std::uint32_t row, std::uint32_t len,
                         std::uint32_t core, std::uint32_t* __restrict q) {
+  constexpr bool kLittleEndian = std::endian::native == std::endian::little;
   std::uint32_t* __restrict q_core = q + t.cores[core].comp_begin;
+  std::uint32_t i = 0;
   if ((row & engine_internal::kNarrowList) != 0) {
     const std::uint16_t* __restrict list = t.sparse_synapse + (row & ~engine_internal::kNarrowList);
     const std::uint32_t bits = t.sparse_target_bits[core];
     const std::uint32_t mask = (1u << bits) - 1;
-    for (std::uint32_t i = 0; i < len; ++i) {
+    // A word pair w0 | w1 << 16: w0's weight is the pair shifted up by 16
+    // then arithmetically down by 16 + bits, w1's the pair shifted down.
+    const auto add_pair = [&](std::uint32_t pair) {
+      q_core[pair & mask] +=
+          static_cast<std::uint32_t>(static_cast<std::int32_t>(pair << 16) >> (16 + bits));
+      q_core[(pair >> 16) & mask] +=
+          static_cast<std::uint32_t>(static_cast<std::int32_t>(pair) >> (16 + bits));
+    };
+    if constexpr (kLittleEndian) {
+      for (; i + 4 <= len; i += 4) {
+        std::uint64_t quad;
+        std::memcpy(&quad, list + i, sizeof(quad));
+        add_pair(static_cast<std::uint32_t>(quad));
+        add_pair(static_cast<std::uint32_t>(quad >> 32));
+      }
+    }
+    for (; i < len; ++i) {
       const std::uint32_t e = list[i];
       q_core[e & mask] += static_cast<std::uint32_t>(
           static_cast<std::int32_t>(static_cast<std::int16_t>(e)) >> bits);
@@ -123,7 +146,14 @@ inline void ScatterList(const DeliveryTables& t, std::uint32_t row, std::uint32_
     return;
   }
   const std::uint16_t* __restrict list = t.sparse_synapse + row;
-  for (std::uint32_t i = 0; i < len; ++i) {
+  if constexpr (kLittleEndian) {
+    for (; i < len; ++i) {
+      std::uint32_t pair;  // compartment | weight << 16 (4-byte aligned)
+      std::memcpy(&pair, list + 2 * i, sizeof(pair));
+      q_core[pair & 0xFFFFu] += static_cast<std::uint32_t>(static_cast<std::int32_t>(pair) >> 16);
+    }
+  }
+  for (; i < len; ++i) {
     q_core[list[2 * i]] += static_cast<std::uint32_t>(
         static_cast<std::int32_t>(static_cast<std::int16_t>(list[2 * i + 1])));
   }
@@ -197,20 +227,30 @@ void DeliverSparse(const DeliveryTables& t, engine_internal::WorkerState& w, std
   const SparseJob* __restrict jobs = w.sparse_jobs.data();
   std::uint32_t* __restrict fill = w.sparse_core_fill.data();
   const std::uint32_t core_first = w.core_begin;
+  // Consecutive jobs into one core are summed in registers (a counter
+  // updated in memory job by job would wait for its own last store).
   bool in_core_order = true;
-  std::uint32_t last_core = 0;
+  std::uint32_t run_core = jobs[0].core;
+  std::uint64_t ops = 0, sparse_ops = 0, msgs = 0;
+  const auto end_run = [&](std::uint32_t next_core) {
+    t.touched[run_core] = 1;
+    CoreCounters& cc = counters[run_core];
+    cc.value[Idx(Counter::kSynapticOps)] += ops;
+    cc.value[Idx(Counter::kSynapticOpsSparse)] += sparse_ops;
+    cc.value[Idx(Counter::kMessagesIn)] += msgs;
+    fill[run_core - core_first + 1] += static_cast<std::uint32_t>(msgs);
+    in_core_order = in_core_order && next_core >= run_core;
+    run_core = next_core;
+    ops = sparse_ops = msgs = 0;
+  };
   for (std::size_t i = 0; i < n; ++i) {
     const SparseJob& job = jobs[i];
-    const std::uint32_t k = job.core;
-    t.touched[k] = 1;
-    CoreCounters& cc = counters[k];
-    cc.value[Idx(Counter::kSynapticOps)] += job.len;
-    cc.value[Idx(Counter::kSynapticOpsSparse)] += job.sparse_ops;
-    cc.value[Idx(Counter::kMessagesIn)] += 1;
-    in_core_order = in_core_order && k >= last_core;
-    last_core = k;
-    fill[k - core_first + 1] += 1;
+    if (job.core != run_core) end_run(job.core);
+    ops += job.len;
+    sparse_ops += job.sparse_ops;
+    msgs += 1;
   }
+  end_run(run_core);
   const std::size_t n_cores = w.core_end - core_first;
   if (!in_core_order) {
     for (std::size_t k = 0; k < n_cores; ++k) fill[k + 1] += fill[k];
@@ -687,6 +727,7 @@ void Engine::Impl::StepShare(std::uint32_t local) {
   const std::uint32_t* const dst_offset = w.dst_offset.data();
   const std::uint32_t* const to_share = vm_share.data();
   const EmitInfo* const emits = emit.data();  // from compartment emit_first
+  const SparseSpike* const sparse_spike_table = sparse_spikes.data();
   const std::uint32_t emit_first = emit_base;
   const std::uint32_t* const vm_first = vm_offset.data();
   const EmittedMessage* const vm_all = vms.data();
@@ -741,7 +782,9 @@ void Engine::Impl::StepShare(std::uint32_t local) {
     // as one vector in a register; a product where the run's are uniform),
     // and with one share the filing of their dense messages group by group
     // (spike x's j-th message into slot filled + x of group j's bucket, its
-    // counts summed in registers).
+    // counts summed in registers). A kSparseSingles run's spikes read their
+    // sparse jobs (and their route counts unless uniform) from their
+    // SparseSpike records.
     const std::size_t first_spike = n_spikes;
     RouteSums route_sums{};
     std::uint64_t messages = 0;
@@ -759,11 +802,14 @@ void Engine::Impl::StepShare(std::uint32_t local) {
       if (run.has_output) {
         for (std::uint32_t x = 0; x < m; ++x) last_spike[run_sp[x]] = s;
       }
+      const bool singles = run.groups_count == EmitRun::kSparseSingles;
       if (run.uniform_emit) {
         messages += std::uint64_t{run.out_count} * m;
         RouteSums rs;
         std::memcpy(&rs, &run.route, sizeof(rs));
         route_sums += rs * m;
+      } else if (singles) {
+        messages += m;  // out_count 1
       } else if (one_share && run.emit_fit32 && std::size_t{m} * 8 >= run.end - run_begin) {
         // Dense enough: sums over the run's flags (one share only: the
         // blocks read flags past the run, which another share may write).
@@ -786,6 +832,22 @@ void Engine::Impl::StepShare(std::uint32_t local) {
           std::memcpy(&rs, &info.route, sizeof(rs));
           route_sums += rs;
         }
+      }
+      if (singles) {
+        if (!one_share && run.uniform_emit) continue;
+        const SparseSpike* const records = sparse_spike_table + run.groups_begin;
+        for (std::uint32_t x = 0; x < m; ++x) {
+          // Spikes are scattered over the run's records: fetch ahead.
+          if (x + kEmitAhead < m) __builtin_prefetch(&records[run_sp[x + kEmitAhead] - run_begin]);
+          const SparseSpike& rec = records[run_sp[x] - run_begin];
+          if (one_share) sparse_out[n_sparse_out++] = rec.job;
+          if (!run.uniform_emit) {
+            RouteSums rs;
+            std::memcpy(&rs, &rec.route, sizeof(rs));
+            route_sums += rs;
+          }
+        }
+        continue;
       }
       if (!one_share) continue;
       if (run.groups_count != EmitRun::kPerMessage) {
