@@ -221,7 +221,7 @@ TEST(SimdKernels, EveryTargetGivesTheScalarBatch16Sums) {
             q[i] = static_cast<std::uint16_t>(rng.U32());
           }
           const std::vector<std::uint16_t> expected = ScalarBatchSums(c, w, q);
-          std::vector<std::uint32_t> bits(count * lanes / 2);
+          std::vector<std::uint32_t> bits(count * lanes);
           target.batch_add16(w.data(), c.rows.data(), c.mask_offset.data(), c.masks.data(),
                              bits.data(), count, len, lanes, q.data());
           ASSERT_EQ(q, expected) << "len " << len << " lanes " << lanes << " count " << count;

@@ -21,6 +21,8 @@
 #include "hwy/foreach_target.h"  // IWYU pragma: keep
 // foreach_target.h re-includes this file once per target, then once more
 // with the static target; everything below up to HWY_ONCE is per target.
+#include <cstring>
+
 #include "hwy/highway.h"
 #include "kernels/batch_add.h"
 #include "kernels/block_add.h"
@@ -248,6 +250,19 @@ struct RowMasks {
 template <class D, class M>
 HWY_INLINE hn::Vec<D> MaskedAdd(hn::Vec<D> acc, hn::Vec<D> x, M m) {
   if constexpr (kMaskBits) {
+#if HWY_ARCH_X86 && HWY_TARGET <= HWY_AVX3
+    // The merge-masked add itself: GCC turns IfThenElse(m, acc + x, acc)
+    // into a copy of acc and an add into the copy once the register tile
+    // is large (24 accumulators).
+    using T = hn::TFromD<D>;
+    if constexpr (sizeof(T) == 2 && hn::MaxLanes(D()) == 32) {
+      __m512i a = acc.raw;
+      asm("vpaddw %[x], %[a], %[a]%{%[k]%}" : [a] "+v"(a) : [x] "v"(x.raw), [k] "Yk"(m.raw));
+      return hn::Vec<D>{a};
+    } else if constexpr (sizeof(T) == 4 && hn::MaxLanes(D()) == 16) {
+      return hn::Vec<D>{_mm512_mask_add_epi32(acc.raw, m.raw, acc.raw, x.raw)};
+    }
+#endif
     return hn::IfThenElse(m, hn::Add(acc, x), acc);
   } else {
     return hn::Add(acc, hn::And(x, m));
@@ -370,10 +385,207 @@ void BatchAdd(const std::int32_t* HWY_RESTRICT w, const std::uint32_t* rows,
   AllLanes<4>(w, rows, row_masks, count, len, lanes, qq);
 }
 
+// ------------------------------------------ 16-bit: pairs of targets
+
+// A 16-bit weight has no broadcast from memory that is a plain load (x86
+// broadcasts words through the shuffle unit; a 32-bit broadcast is a load),
+// so where per-128-bit-block interleaves exist (x86 SIMD targets, NEON) the
+// 16-bit kernel keeps two targets per vector: lo / hi = InterleaveLower /
+// InterleaveUpper(target t's lanes, target t + 1's lanes), and one 32-bit
+// broadcast of the adjacent weights (w[t], w[t + 1]) serves both targets
+// and every vector of lanes. The row masks are interleaved the same way
+// once per call. SVE (whole-vector interleaves) and scalar keep one target
+// per vector (Tile above).
+#undef SDDPG_TARGET_PAIRS
+#if HWY_TARGET != HWY_SCALAR && HWY_TARGET != HWY_EMU128 && \
+    (HWY_ARCH_X86 || HWY_TARGET == HWY_NEON)
+#define SDDPG_TARGET_PAIRS 1
+#else
+#define SDDPG_TARGET_PAIRS 0
+#endif
+
+#if SDDPG_TARGET_PAIRS
+using PairTag = LaneTag<std::uint16_t>;
+
+// Row r's interleaved masks of lane chunk k (lanes k * n .. k * n + n - 1,
+// n = Lanes(PairTag)): lo then hi, as bits (kMaskBits, n / 8 bytes each)
+// or vectors of 0 / ~0 (n values each).
+struct PairMasks {
+  const std::uint8_t* bits;
+  const std::uint16_t* vectors;
+  std::size_t stride;  // per row, in bytes (bits) or values (vectors)
+
+  HWY_INLINE auto Lo(PairTag d, std::size_t r, std::size_t k) const {
+    const std::size_t n = hn::Lanes(d);
+    if constexpr (kMaskBits) {
+      return hn::LoadMaskBits(d, bits + r * stride + k * (n / 4));
+    } else {
+      return hn::LoadU(d, vectors + r * stride + k * 2 * n);
+    }
+  }
+  HWY_INLINE auto Hi(PairTag d, std::size_t r, std::size_t k) const {
+    const std::size_t n = hn::Lanes(d);
+    if constexpr (kMaskBits) {
+      return hn::LoadMaskBits(d, bits + r * stride + k * (n / 4) + n / 8);
+    } else {
+      return hn::LoadU(d, vectors + r * stride + k * 2 * n + n);
+    }
+  }
+};
+
+// Every row's 32-bit lane masks narrowed to 16 bits (0 / ~0 stay 0 / ~0
+// under the saturating demotion) and interleaved with themselves, so mask
+// element i of lo / hi belongs to the lane of accumulator element i.
+HWY_INLINE PairMasks MakePairMasks(const std::uint32_t* mask_offset, const std::uint32_t* masks,
+                                   std::size_t count, std::size_t lanes, std::uint32_t* scratch) {
+  const PairTag d;
+  const hn::RebindToSigned<PairTag> di;
+  const hn::Half<decltype(di)> dh;
+  const hn::Rebind<std::int32_t, decltype(dh)> d32;
+  const std::size_t n = hn::Lanes(d);
+  const std::size_t half = hn::Lanes(d32);
+  std::uint8_t* bytes = reinterpret_cast<std::uint8_t*>(scratch);
+  std::uint16_t* vectors = reinterpret_cast<std::uint16_t*>(scratch);
+  const std::size_t stride = kMaskBits ? lanes / 4 : 2 * lanes;
+  for (std::size_t r = 0; r < count; ++r) {
+    const std::int32_t* m = reinterpret_cast<const std::int32_t*>(masks + mask_offset[r]);
+    for (std::size_t k = 0; k * n < lanes; ++k) {
+      const std::int32_t* mk = m + k * n;
+      const auto m16 = hn::BitCast(d, hn::Combine(di, hn::DemoteTo(dh, hn::LoadU(d32, mk + half)),
+                                                  hn::DemoteTo(dh, hn::LoadU(d32, mk))));
+      const auto lo = hn::InterleaveLower(d, m16, m16);
+      const auto hi = hn::InterleaveUpper(d, m16, m16);
+      if constexpr (kMaskBits) {
+        std::uint8_t* out = bytes + r * stride + k * (n / 4);
+        hn::StoreMaskBits(d, hn::MaskFromVec(lo), out);
+        hn::StoreMaskBits(d, hn::MaskFromVec(hi), out + n / 8);
+      } else {
+        std::uint16_t* out = vectors + r * stride + k * 2 * n;
+        hn::StoreU(lo, d, out);
+        hn::StoreU(hi, d, out + n);
+      }
+    }
+  }
+  return kMaskBits ? PairMasks{bytes, nullptr, stride} : PairMasks{nullptr, vectors, stride};
+}
+
+// Targets j .. j + 2 * Pairs - 1 (the last pair's second target absent when
+// kHalfLast: its accumulators start at zero, get zeros and are not stored)
+// by lane chunks k0 .. k0 + Chunks - 1, in registers while the rows stream
+// past.
+// The accumulators are a named grid (lo<p><c>, hi<p><c>) as Tile's: GCC
+// keeps arrays of vectors in registers badly (copies and spills per add).
+// clang-format off
+#define SDDPG_PAIR_GRID(X)                                   \
+  X(0, 0) X(0, 1) X(1, 0) X(1, 1) X(2, 0) X(2, 1)            \
+  X(3, 0) X(3, 1) X(4, 0) X(4, 1) X(5, 0) X(5, 1)            \
+  X(6, 0) X(6, 1) X(7, 0) X(7, 1) X(8, 0) X(8, 1)            \
+  X(9, 0) X(9, 1) X(10, 0) X(10, 1) X(11, 0) X(11, 1)
+#define SDDPG_PAIR_PAIRS(X) \
+  X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7) X(8) X(9) X(10) X(11)
+// clang-format on
+
+template <int Chunks, int Pairs, bool kHalfLast>
+HWY_INLINE void PairTile(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows,
+                         const PairMasks& masks, std::size_t count, std::size_t j,
+                         std::size_t lanes, std::size_t k0, std::uint16_t* HWY_RESTRICT qq) {
+  static_assert(Chunks >= 1 && Chunks <= 2 && Pairs >= 1 && Pairs <= 12);
+  const PairTag d;
+  const hn::Repartition<std::uint32_t, PairTag> d32;
+  const std::size_t n = hn::Lanes(d);
+  std::uint16_t* q = qq + j * lanes + k0 * n;
+  // Pair p is absent's second target is absent (kHalfLast, last pair).
+#define SDDPG_ABSENT(p) (kHalfLast && (p) == Pairs - 1)
+#define SDDPG_LOAD(p, c)                                                                    \
+  auto lo##p##c = hn::Zero(d);                                                              \
+  auto hi##p##c = hn::Zero(d);                                                              \
+  if constexpr (p < Pairs && c < Chunks) {                                                  \
+    const auto a = hn::LoadU(d, q + 2 * p * lanes + c * n);                                 \
+    const auto b = SDDPG_ABSENT(p) ? hn::Zero(d) : hn::LoadU(d, q + (2 * p + 1) * lanes + c * n); \
+    lo##p##c = hn::InterleaveLower(d, a, b);                                                \
+    hi##p##c = hn::InterleaveUpper(d, a, b);                                                \
+  }
+  SDDPG_PAIR_GRID(SDDPG_LOAD)
+#undef SDDPG_LOAD
+  for (std::size_t r = 0; r < count; ++r) {
+    const std::int16_t* row = w + rows[r] + j;
+    const auto mlo0 = masks.Lo(d, r, k0);
+    const auto mhi0 = masks.Hi(d, r, k0);
+    const auto mlo1 = masks.Lo(d, r, k0 + (Chunks > 1 ? 1 : 0));
+    const auto mhi1 = masks.Hi(d, r, k0 + (Chunks > 1 ? 1 : 0));
+    // w[t] in the low half, w[t + 1] in the high one.
+#define SDDPG_WEIGHT(p)                                                  \
+  std::uint32_t pair##p = 0;                                             \
+  if constexpr (p < Pairs) {                                             \
+    if constexpr (SDDPG_ABSENT(p)) {                                     \
+      pair##p = static_cast<std::uint16_t>(row[2 * p]);                  \
+    } else {                                                             \
+      std::memcpy(&pair##p, row + 2 * p, sizeof(pair##p));               \
+    }                                                                    \
+  }                                                                      \
+  const auto x##p = hn::BitCast(d, hn::Set(d32, pair##p));
+    SDDPG_PAIR_PAIRS(SDDPG_WEIGHT)
+#undef SDDPG_WEIGHT
+#define SDDPG_ADD(p, c)                                        \
+  if constexpr (p < Pairs && c < Chunks) {                     \
+    lo##p##c = MaskedAdd<PairTag>(lo##p##c, x##p, mlo##c);     \
+    hi##p##c = MaskedAdd<PairTag>(hi##p##c, x##p, mhi##c);     \
+  }
+    SDDPG_PAIR_GRID(SDDPG_ADD)
+#undef SDDPG_ADD
+  }
+  // Per 128-bit block, three more rounds of the same interleave restore
+  // the two targets' lane order (the block's 16 values come back after four
+  // perfect shuffles).
+#define SDDPG_STORE(p, c)                                                           \
+  if constexpr (p < Pairs && c < Chunks) {                                          \
+    const auto x1 = hn::InterleaveLower(d, lo##p##c, hi##p##c);                     \
+    const auto y1 = hn::InterleaveUpper(d, lo##p##c, hi##p##c);                     \
+    const auto x2 = hn::InterleaveLower(d, x1, y1);                                 \
+    const auto y2 = hn::InterleaveUpper(d, x1, y1);                                 \
+    hn::StoreU(hn::InterleaveLower(d, x2, y2), d, q + 2 * p * lanes + c * n);       \
+    if constexpr (!SDDPG_ABSENT(p)) {                                               \
+      hn::StoreU(hn::InterleaveUpper(d, x2, y2), d, q + (2 * p + 1) * lanes + c * n); \
+    }                                                                               \
+  }
+  SDDPG_PAIR_GRID(SDDPG_STORE)
+#undef SDDPG_STORE
+#undef SDDPG_ABSENT
+}
+#undef SDDPG_PAIR_GRID
+#undef SDDPG_PAIR_PAIRS
+
+// Lane chunks k0 .. k0 + Chunks - 1 of every target: Pairs pairs at a time,
+// then pair by pair, then an odd last target.
+template <int Chunks, int Pairs>
+HWY_INLINE void PairsThenTail(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows,
+                              const PairMasks& masks, std::size_t count, std::size_t len,
+                              std::size_t lanes, std::size_t k0, std::uint16_t* HWY_RESTRICT qq) {
+  std::size_t j = 0;
+  for (; j + 2 * Pairs <= len; j += 2 * Pairs) {
+    PairTile<Chunks, Pairs, false>(w, rows, masks, count, j, lanes, k0, qq);
+  }
+  for (; j + 2 <= len; j += 2) PairTile<Chunks, 1, false>(w, rows, masks, count, j, lanes, k0, qq);
+  if (j < len) PairTile<Chunks, 1, true>(w, rows, masks, count, j, lanes, k0, qq);
+}
+#endif  // SDDPG_TARGET_PAIRS
+
 void BatchAdd16(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows,
                 const std::uint32_t* mask_offset, const std::uint32_t* masks, std::uint32_t* bits,
                 std::size_t count, std::uint32_t len, std::uint32_t lanes,
                 std::uint16_t* HWY_RESTRICT qq) {
+#if SDDPG_TARGET_PAIRS
+  const PairMasks pair_masks = MakePairMasks(mask_offset, masks, count, lanes, bits);
+  const std::size_t chunks = lanes / hn::Lanes(PairTag());
+  // 24 accumulators with 32 registers (6 pairs x 2 chunks: each broadcast
+  // serves 4 adds), 12 with 16 (3 pairs x 2 chunks).
+  constexpr int kPairs = kRegisters >= 32 ? 6 : 3;
+  std::size_t k = 0;
+  for (; k + 2 <= chunks; k += 2) {
+    PairsThenTail<2, kPairs>(w, rows, pair_masks, count, len, lanes, k, qq);
+  }
+  if (k < chunks) PairsThenTail<1, 2 * kPairs>(w, rows, pair_masks, count, len, lanes, k, qq);
+#else
   RowMasks<std::uint16_t> row_masks{};
   if constexpr (kMaskBits) {
     std::uint8_t* bytes = reinterpret_cast<std::uint8_t*>(bits);
@@ -396,8 +608,9 @@ void BatchAdd16(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows,
     }
     row_masks = {nullptr, reinterpret_cast<const std::uint16_t*>(narrow), nullptr, lanes};
   }
-  // With 32 registers 6 targets x 4 vectors (each weight broadcast serves 4
-  // adds) where there are that many lanes, else 8 x 2; with 16, 4 x 2.
+  // With 32 registers (SVE) 6 targets x 4 vectors (each weight broadcast
+  // serves 4 adds) where there are that many lanes, else 8 x 2; with 16
+  // (x86 scalar), 4 x 2.
   if constexpr (kRegisters >= 32) {
     const std::size_t n = hn::Lanes(LaneTag<std::uint16_t>());
     std::size_t b = 0;
@@ -411,6 +624,7 @@ void BatchAdd16(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows,
   } else {
     AllLanes<4>(w, rows, row_masks, count, len, lanes, qq);
   }
+#endif
 }
 
 #undef SDDPG_TILE_GRID
