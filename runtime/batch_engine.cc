@@ -41,17 +41,29 @@ using engine_internal::kRowPad;
 
 namespace {
 
-// Per compartment and lane, the update phase's flag byte: bit 0 spiked, bit 1
-// the update was active (engine.h "choices").
-constexpr std::uint32_t kSpiked = 1;
-constexpr std::uint32_t kActive = 2;
+// What the update of one run of compartments reports to the emit phase
+// (the scan of the spikes, fused into the update so that it reads the
+// spike bytes just written, still in L1).
+struct RunScan {
+  std::uint32_t first = 0;                     // global index of the run's first compartment
+  const std::uint32_t* emit_class = nullptr;   // per compartment of the run: its class
+  const std::uint8_t* has_messages = nullptr;  // per compartment of the run
+  std::uint32_t* class_count = nullptr;        // class x P: spikes per class and lane
+  std::uint32_t* active = nullptr;             // P: active updates per lane
+  std::uint32_t* emitters = nullptr;           // compartments that spiked in some lane
+};
 
-// Phase (2) over n consecutive elements (compartments x lanes, lane-minor)
-// sharing one profile: StepCompartment per element as UpdateRun in
-// engine_step.cc does, in the step's 32-bit form (arithmetic.h: equal bit for
-// bit, and 16 elements to a 512-bit vector instead of 8), one flat loop so
-// it vectorises. Writes each element's flag byte. Q is the accumulator type:
-// uint32 (the sum modulo 2^32, as the single-stream engine keeps it) or, for
+// Phase (2) over the n compartments x P lanes (lane-minor) of a run sharing
+// one profile: StepCompartment per element as UpdateRun in engine_step.cc
+// does, in the step's 32-bit form (arithmetic.h: equal bit for bit, and 16
+// elements to a 512-bit vector instead of 8), the lane loop vectorised (P
+// a compile-time constant kLanes for the common lane counts). Writes each
+// element's spike byte (0xFF spiked, else 0: the delivery kernels' lane
+// masks as they are), adds each lane's active updates to scan.active, and
+// for each compartment that spiked in some lane adds its spikes to its
+// class's counts and lists it among the emitters when it has messages.
+// Returns the new number of emitters. Q is the accumulator type: uint32
+// (the sum modulo 2^32, as the single-stream engine keeps it) or, for
 // nengo-loihi arithmetic only, uint16 (the sum modulo 2^16: the q wrap of
 // q << 6 keeps 22 bits, so it depends on q modulo 2^16 alone and the result
 // is identical).
@@ -64,97 +76,109 @@ constexpr std::uint32_t kActive = 2;
 // kInRange: nengo-loihi arithmetic whose voltage sum cannot leave int32
 // (loihi::VoltageSumFitsInt32: every voltage floor but 2^31), so the step
 // needs no saturation; the engine keeps every v within [vmin, vmax].
-template <typename Q, bool kRefractory, bool kInRange>
-__attribute__((always_inline)) inline void UpdateLanesBody(
-    std::size_t n, const loihi::StepParams& params, bool has_bias, Q* __restrict q,
-    std::int32_t* __restrict u, std::int32_t* __restrict v, std::uint8_t* __restrict refractory,
-    std::uint32_t* __restrict flags) {
+template <typename Q, bool kLava, bool kRefractory, bool kInRange, std::uint32_t kLanes>
+__attribute__((always_inline)) inline std::size_t UpdateRunBody(
+    std::uint32_t n, std::uint32_t P, const loihi::StepParams& params, bool has_bias,
+    Q* __restrict q, std::int32_t* __restrict u, std::int32_t* __restrict v,
+    std::uint8_t* __restrict refractory, std::uint8_t* __restrict spikes, const RunScan& scan,
+    std::size_t n_emitters) {
+  if constexpr (kLanes != 0) P = kLanes;
   const loihi::StepParams p = params;
-  const std::uint32_t bias_active = has_bias ? kActive : 0;
-  if (p.mode == loihi::ArithmeticMode::kLava) {
-    for (std::size_t i = 0; i < n; ++i) {
-      const std::int32_t qw =
-          static_cast<std::int32_t>(static_cast<std::uint32_t>(q[i]) << kQUnitShift);
+  const std::uint32_t bias_active = has_bias ? 1 : 0;
+  std::uint32_t* __restrict active = scan.active;
+  for (std::uint32_t c = 0; c < n; ++c) {
+    const std::size_t o = std::size_t{c} * P;
+    std::uint32_t any = 0;
+    for (std::uint32_t b = 0; b < P; ++b) {
+      const std::size_t i = o + b;
+      std::int32_t qw;
+      if constexpr (kLava) {
+        qw = static_cast<std::int32_t>(static_cast<std::uint32_t>(q[i]) << kQUnitShift);
+      } else {
+        qw = loihi::WrapSigned32(static_cast<std::uint32_t>(q[i]) << kQUnitShift,
+                                 loihi::kQMagnitudeBits);
+      }
       q[i] = 0;
       std::int32_t ui = u[i];
       std::int32_t vi = v[i];
       std::uint8_t ri = kRefractory ? refractory[i] : 0;
-      const std::uint32_t act = ((qw | ui | vi | ri) != 0 ? kActive : 0) | bias_active;
-      const bool spiked = loihi::StepLava32(qw, p, ui, vi, ri).spiked;
-      flags[i] = act | (spiked ? kSpiked : 0u);
+      const std::uint32_t act = ((qw | ui | vi | ri) != 0 ? 1u : 0u) | bias_active;
+      bool spiked;
+      if constexpr (kLava) {
+        spiked = loihi::StepLava32(qw, p, ui, vi, ri).spiked;
+      } else if constexpr (kInRange) {
+        spiked = loihi::StepNengoLoihi32InRange(qw, p, ui, vi, ri).spiked;
+      } else {
+        spiked = loihi::StepNengoLoihi32(qw, p, ui, vi, ri).spiked;
+      }
+      spikes[i] = spiked ? 0xFF : 0;
+      any |= spiked ? 1u : 0u;
+      active[b] += act;
       u[i] = ui;
       v[i] = vi;
       if (kRefractory) refractory[i] = ri;
     }
-    return;
+    if (any == 0) continue;
+    std::uint32_t* __restrict cc = scan.class_count + std::size_t{scan.emit_class[c]} * P;
+    for (std::uint32_t b = 0; b < P; ++b) cc[b] += spikes[o + b] & 1u;
+    if (scan.has_messages[c]) scan.emitters[n_emitters++] = scan.first + c;
   }
-  for (std::size_t i = 0; i < n; ++i) {
-    const std::int32_t qw = loihi::WrapSigned32(static_cast<std::uint32_t>(q[i]) << kQUnitShift,
-                                                loihi::kQMagnitudeBits);
-    q[i] = 0;
-    std::int32_t ui = u[i];
-    std::int32_t vi = v[i];
-    std::uint8_t ri = kRefractory ? refractory[i] : 0;
-    const std::uint32_t act = ((qw | ui | vi | ri) != 0 ? kActive : 0) | bias_active;
-    const bool spiked = kInRange ? loihi::StepNengoLoihi32InRange(qw, p, ui, vi, ri).spiked
-                                 : loihi::StepNengoLoihi32(qw, p, ui, vi, ri).spiked;
-    flags[i] = act | (spiked ? kSpiked : 0u);
-    u[i] = ui;
-    v[i] = vi;
-    if (kRefractory) refractory[i] = ri;
+  return n_emitters;
+}
+
+#define SDDPG_UPDATE_RUN_ARGS n, P, params, has_bias, q, u, v, refractory, spikes, scan, n_emitters
+
+template <typename Q, bool kLava, bool kRefractory, bool kInRange>
+__attribute__((always_inline)) inline std::size_t UpdateRunLanes(
+    std::uint32_t n, std::uint32_t P, const loihi::StepParams& params, bool has_bias, Q* q,
+    std::int32_t* u, std::int32_t* v, std::uint8_t* refractory, std::uint8_t* spikes,
+    const RunScan& scan, std::size_t n_emitters) {
+  switch (P) {
+    case 32:
+      return UpdateRunBody<Q, kLava, kRefractory, kInRange, 32>(SDDPG_UPDATE_RUN_ARGS);
+    case 64:
+      return UpdateRunBody<Q, kLava, kRefractory, kInRange, 64>(SDDPG_UPDATE_RUN_ARGS);
+    case 128:
+      return UpdateRunBody<Q, kLava, kRefractory, kInRange, 128>(SDDPG_UPDATE_RUN_ARGS);
+    default:
+      return UpdateRunBody<Q, kLava, kRefractory, kInRange, 0>(SDDPG_UPDATE_RUN_ARGS);
   }
 }
 
 template <typename Q>
-__attribute__((always_inline)) inline void UpdateLanesDispatch(
-    std::size_t n, const loihi::StepParams& params, bool has_bias, Q* __restrict q,
-    std::int32_t* __restrict u, std::int32_t* __restrict v, std::uint8_t* __restrict refractory,
-    std::uint32_t* __restrict flags) {
-  const bool in_range = loihi::VoltageSumFitsInt32(params);
-  if (params.refract_hold == 0) {
-    if (in_range) {
-      UpdateLanesBody<Q, false, true>(n, params, has_bias, q, u, v, refractory, flags);
-    } else {
-      UpdateLanesBody<Q, false, false>(n, params, has_bias, q, u, v, refractory, flags);
-    }
-  } else if (in_range) {
-    UpdateLanesBody<Q, true, true>(n, params, has_bias, q, u, v, refractory, flags);
-  } else {
-    UpdateLanesBody<Q, true, false>(n, params, has_bias, q, u, v, refractory, flags);
+__attribute__((always_inline)) inline std::size_t UpdateRunDispatch(
+    std::uint32_t n, std::uint32_t P, const loihi::StepParams& params, bool has_bias, Q* q,
+    std::int32_t* u, std::int32_t* v, std::uint8_t* refractory, std::uint8_t* spikes,
+    const RunScan& scan, std::size_t n_emitters) {
+  const bool hold = params.refract_hold != 0;
+  if (params.mode == loihi::ArithmeticMode::kLava) {
+    return hold ? UpdateRunLanes<Q, true, true, false>(SDDPG_UPDATE_RUN_ARGS)
+                : UpdateRunLanes<Q, true, false, false>(SDDPG_UPDATE_RUN_ARGS);
   }
+  if (loihi::VoltageSumFitsInt32(params)) {
+    return hold ? UpdateRunLanes<Q, false, true, true>(SDDPG_UPDATE_RUN_ARGS)
+                : UpdateRunLanes<Q, false, false, true>(SDDPG_UPDATE_RUN_ARGS);
+  }
+  return hold ? UpdateRunLanes<Q, false, true, false>(SDDPG_UPDATE_RUN_ARGS)
+              : UpdateRunLanes<Q, false, false, false>(SDDPG_UPDATE_RUN_ARGS);
 }
 
 SDDPG_BATCH_UPDATE_CLONES
-void UpdateLanes(std::size_t n, const loihi::StepParams& params, bool has_bias,
-                 std::uint32_t* __restrict q, std::int32_t* __restrict u,
-                 std::int32_t* __restrict v, std::uint8_t* __restrict refractory,
-                 std::uint32_t* __restrict flags) {
-  UpdateLanesDispatch(n, params, has_bias, q, u, v, refractory, flags);
+std::size_t UpdateRun(std::uint32_t n, std::uint32_t P, const loihi::StepParams& params,
+                      bool has_bias, std::uint32_t* q, std::int32_t* u, std::int32_t* v,
+                      std::uint8_t* refractory, std::uint8_t* spikes, const RunScan& scan,
+                      std::size_t n_emitters) {
+  return UpdateRunDispatch(SDDPG_UPDATE_RUN_ARGS);
 }
 
 SDDPG_BATCH_UPDATE_CLONES
-void UpdateLanes(std::size_t n, const loihi::StepParams& params, bool has_bias,
-                 std::uint16_t* __restrict q, std::int32_t* __restrict u,
-                 std::int32_t* __restrict v, std::uint8_t* __restrict refractory,
-                 std::uint32_t* __restrict flags) {
-  UpdateLanesDispatch(n, params, has_bias, q, u, v, refractory, flags);
+std::size_t UpdateRun(std::uint32_t n, std::uint32_t P, const loihi::StepParams& params,
+                      bool has_bias, std::uint16_t* q, std::int32_t* u, std::int32_t* v,
+                      std::uint8_t* refractory, std::uint8_t* spikes, const RunScan& scan,
+                      std::size_t n_emitters) {
+  return UpdateRunDispatch(SDDPG_UPDATE_RUN_ARGS);
 }
-
-// 16 lanes at a time, in explicit vectors (P is a multiple of 16, and the
-// vectoriser would not know it).
-typedef std::uint32_t U32x16 __attribute__((vector_size(64)));
-
-// Always inlined, also in Debug builds: called from the multi-versioned
-// ScanCore, an out-of-line call would pass the 64-byte vector by the
-// baseline ABI (memory) to a caller compiled for AVX-512 (registers).
-__attribute__((always_inline)) inline U32x16 LoadU32(const std::uint32_t* p) {
-  U32x16 x;
-  std::memcpy(&x, p, sizeof(x));
-  return x;
-}
-__attribute__((always_inline)) inline void StoreU32(std::uint32_t* p, U32x16 x) {
-  std::memcpy(p, &x, sizeof(x));
-}
+#undef SDDPG_UPDATE_RUN_ARGS
 
 // counter[b] += value * n[b] for every lane.
 inline void AddScaled(std::uint64_t* __restrict counter, std::uint32_t value,
@@ -162,12 +186,16 @@ inline void AddScaled(std::uint64_t* __restrict counter, std::uint32_t value,
   for (std::uint32_t b = 0; b < lanes; ++b) counter[b] += std::uint64_t{value} * n[b];
 }
 
-// q[b] += w & mask[b] (one sparse synapse, every lane).
+// q[b] += w where spike[b] is set (one sparse synapse, every lane; the
+// spike bytes are 0 or 0xFF, whose int8 sign extension is 0 or ~0).
 template <typename Q>
-inline void AddWeightMasked(Q* __restrict q, std::int16_t w, const std::uint32_t* __restrict mask,
+inline void AddWeightMasked(Q* __restrict q, std::int16_t w, const std::uint8_t* __restrict spike,
                             std::uint32_t lanes) {
   const auto x = static_cast<std::uint32_t>(std::int32_t{w});
-  for (std::uint32_t b = 0; b < lanes; ++b) q[b] = static_cast<Q>(q[b] + (x & mask[b]));
+  for (std::uint32_t b = 0; b < lanes; ++b) {
+    const auto mask = static_cast<std::uint32_t>(std::int32_t{static_cast<std::int8_t>(spike[b])});
+    q[b] = static_cast<Q>(q[b] + (x & mask));
+  }
 }
 
 // q[b] += w * n[b]: n host spikes of lane b to one synapse (modulo 2^32, the
@@ -205,80 +233,6 @@ struct EmitClass {
   }
 };
 
-// After the update of one core's n compartments (flags, P lanes each):
-// adds each lane's active updates to active[], each spiking compartment's
-// spikes to its class's row of class_count, and appends the compartments
-// that spiked in some lane and have messages to emitters (with their lane
-// masks, 0 / ~0 per lane). Returns the new number of emitters.
-// kVectors: P / 16 when it is a compile-time constant (the common lane
-// counts), so the lanes' active counts stay in registers across the core's
-// compartments; 0 for any P.
-template <std::uint32_t kVectors>
-__attribute__((always_inline)) inline std::size_t ScanCoreBody(
-    const std::uint32_t* __restrict flags, std::uint32_t n, std::uint32_t P, std::uint32_t first,
-    const std::uint32_t* __restrict emit_class, const std::uint8_t* __restrict has_messages,
-    std::uint32_t* __restrict class_count, std::uint32_t* __restrict active,
-    std::uint32_t* __restrict masks, std::uint32_t* __restrict emitters, std::size_t n_emitters) {
-  const std::uint32_t vectors = kVectors != 0 ? kVectors : P / 16;
-  if constexpr (kVectors != 0) P = kVectors * 16;
-  U32x16 act[kVectors != 0 ? kVectors : 1] = {};
-  for (std::uint32_t c = 0; c < n; ++c) {
-    const std::uint32_t* f = flags + std::size_t{c} * P;
-    U32x16 any = {};
-    for (std::uint32_t v = 0; v < vectors; ++v) {
-      const U32x16 x = LoadU32(f + 16 * v);
-      if constexpr (kVectors != 0) {
-        act[v] += x >> 1;
-      } else {
-        StoreU32(active + 16 * v, LoadU32(active + 16 * v) + (x >> 1));
-      }
-      any |= x;
-    }
-    std::uint64_t words[8];
-    std::memcpy(words, &any, sizeof(words));
-    const std::uint64_t all =
-        words[0] | words[1] | words[2] | words[3] | words[4] | words[5] | words[6] | words[7];
-    if ((all & 0x0000000100000001ull) == 0) continue;
-    std::uint32_t* cc = class_count + std::size_t{emit_class[c]} * P;
-    std::uint32_t* m = masks + n_emitters * P;
-    for (std::uint32_t v = 0; v < vectors; ++v) {
-      const U32x16 spiked = LoadU32(f + 16 * v) & 1u;
-      StoreU32(cc + 16 * v, LoadU32(cc + 16 * v) + spiked);
-      StoreU32(m + 16 * v, 0u - spiked);
-    }
-    if (has_messages[c]) emitters[n_emitters++] = first + c;
-  }
-  if constexpr (kVectors != 0) {
-    for (std::uint32_t v = 0; v < kVectors; ++v) {
-      StoreU32(active + 16 * v, LoadU32(active + 16 * v) + act[v]);
-    }
-  }
-  return n_emitters;
-}
-
-SDDPG_BATCH_UPDATE_CLONES
-std::size_t ScanCore(const std::uint32_t* __restrict flags, std::uint32_t n, std::uint32_t P,
-                     std::uint32_t first, const std::uint32_t* __restrict emit_class,
-                     const std::uint8_t* __restrict has_messages,
-                     std::uint32_t* __restrict class_count, std::uint32_t* __restrict active,
-                     std::uint32_t* __restrict masks, std::uint32_t* __restrict emitters,
-                     std::size_t n_emitters) {
-  switch (P) {
-    case 32:
-      return ScanCoreBody<2>(flags, n, P, first, emit_class, has_messages, class_count, active,
-                             masks, emitters, n_emitters);
-    case 64:
-      return ScanCoreBody<4>(flags, n, P, first, emit_class, has_messages, class_count, active,
-                             masks, emitters, n_emitters);
-    case 128:
-      return ScanCoreBody<8>(flags, n, P, first, emit_class, has_messages, class_count, active,
-                             masks, emitters, n_emitters);
-    default:
-      return ScanCoreBody<0>(flags, n, P, first, emit_class, has_messages, class_count, active,
-                             masks, emitters, n_emitters);
-  }
-}
-
 // out[b] += coefficient * count[b].
 inline void AddCounts(std::uint64_t* __restrict out, const std::uint32_t* __restrict count,
                       std::uint32_t coefficient, std::uint32_t P) {
@@ -313,18 +267,18 @@ struct BatchEngine::State {
   std::vector<std::uint32_t> q;
   std::vector<std::uint16_t> q16;
   kernels::BatchAdd16Fn batch_add16 = nullptr;
-  std::vector<std::uint32_t> bits_scratch32;  // the 16-bit kernel's
   std::vector<std::int32_t> u, v;
   std::vector<std::uint8_t> refractory;
-  std::vector<std::uint32_t> flags;          // per element: kSpiked | kActive
+  // Per element: 0xFF if it spiked at its last update, else 0. The
+  // emitters' rows are the delivery kernels' lane masks as they are.
+  std::vector<std::uint8_t> spikes;
   std::vector<std::uint8_t> quiet, touched;  // per core, over all lanes
   std::vector<std::uint32_t> active;         // P: one core's active updates per lane
 
   // The compartments (with emitted messages) that spiked in the last step
-  // in at least one lane, and their lane masks (n x P, 0 or ~0).
+  // in at least one lane (their lane masks are their rows of spikes).
   std::vector<std::uint32_t> emitters;
-  std::vector<std::uint32_t> emit_mask;
-  std::vector<std::uint16_t> bits_scratch;  // the kernel's: one bucket's masks as bits
+  std::vector<std::uint32_t> mask_scratch;  // the kernels': widest bucket x P words
   // Emit classes: per core [class_begin[k], class_begin[k + 1]) of classes;
   // per compartment its class (local to its core) and whether it emits.
   std::vector<EmitClass> classes;
@@ -418,8 +372,8 @@ void BatchEngine::State::Deliver(Q* qq) {
   const std::uint32_t* const vm_first = e.vm_offset.data();
   for (std::size_t i = 0; i < n_emitters; ++i) {
     const std::uint32_t c = emitters[i];
-    const std::uint32_t mask_at = static_cast<std::uint32_t>(i * P);
-    const std::uint32_t* m = emit_mask.data() + mask_at;
+    const std::uint32_t mask_at = static_cast<std::uint32_t>(std::size_t{c} * P);
+    const std::uint8_t* m = spikes.data() + mask_at;
     for (std::uint32_t j = vm_first[c]; j < vm_first[c + 1]; ++j) {
       const EmittedMessage& vm = e.vms[j];
       touched[vm.core] = 1;
@@ -443,12 +397,11 @@ void BatchEngine::State::Deliver(Q* qq) {
     const std::uint32_t b = e.bucket_begin[g];
     if constexpr (sizeof(Q) == 2) {
       batch_add16(e.dense_weight.data(), bucket_row.data() + b, bucket_mask.data() + b,
-                  emit_mask.data(), bits_scratch32.data(), group_count[g], grp.len, P,
+                  spikes.data(), mask_scratch.data(), group_count[g], grp.len, P,
                   qq + std::size_t{grp.base} * P);
     } else {
-      batch_add(dense_weight32.data(), bucket_row.data() + b, bucket_mask.data() + b,
-                emit_mask.data(), bits_scratch.data(), group_count[g], grp.len, P,
-                qq + std::size_t{grp.base} * P);
+      batch_add(dense_weight32.data(), bucket_row.data() + b, bucket_mask.data() + b, spikes.data(),
+                mask_scratch.data(), group_count[g], grp.len, P, qq + std::size_t{grp.base} * P);
     }
     group_count[g] = 0;
   }
@@ -516,26 +469,29 @@ void BatchEngine::State::UpdateAndEmit() {
     }
     touched[k] = 0;
     std::fill(active.begin(), active.end(), 0);
+    const std::uint32_t class_first = class_begin[k];
+    const std::uint32_t n_class = class_begin[k + 1] - class_first;
+    std::fill_n(class_count.begin(), std::size_t{n_class} * P, 0);
     for (std::uint32_t r = core.run_begin; r < core.run_end; ++r) {
       const engine_internal::ProfileRun& run = e.runs[r];
       const engine_internal::Profile& p = e.profiles[run.profile];
       const std::size_t o = std::size_t{run.begin} * P;
-      const std::size_t n = std::size_t{run.end - run.begin} * P;
+      const std::uint32_t n = run.end - run.begin;
+      const RunScan scan{run.begin,
+                         emit_class.data() + run.begin,
+                         has_messages.data() + run.begin,
+                         class_count.data(),
+                         active.data(),
+                         emitters.data()};
       if (narrow) {
-        UpdateLanes(n, p.params, p.has_bias, q16.data() + o, u.data() + o, v.data() + o,
-                    refractory.data() + o, flags.data() + o);
+        n_emitters =
+            UpdateRun(n, P, p.params, p.has_bias, q16.data() + o, u.data() + o, v.data() + o,
+                      refractory.data() + o, spikes.data() + o, scan, n_emitters);
       } else {
-        UpdateLanes(n, p.params, p.has_bias, q.data() + o, u.data() + o, v.data() + o,
-                    refractory.data() + o, flags.data() + o);
+        n_emitters = UpdateRun(n, P, p.params, p.has_bias, q.data() + o, u.data() + o, v.data() + o,
+                               refractory.data() + o, spikes.data() + o, scan, n_emitters);
       }
     }
-    const std::uint32_t class_first = class_begin[k];
-    const std::uint32_t n_class = class_begin[k + 1] - class_first;
-    std::fill_n(class_count.begin(), std::size_t{n_class} * P, 0);
-    n_emitters =
-        ScanCore(flags.data() + std::size_t{core.comp_begin} * P, n_comp, P, core.comp_begin,
-                 emit_class.data() + core.comp_begin, has_messages.data() + core.comp_begin,
-                 class_count.data(), active.data(), emit_mask.data(), emitters.data(), n_emitters);
     std::uint32_t any_active = 0;
     std::uint64_t* act = counter(k, Counter::kCompartmentUpdatesActive);
     for (std::uint32_t b = 0; b < P; ++b) {
@@ -570,9 +526,9 @@ void BatchEngine::State::EndStep() {
   const Engine::Impl& e = *plan;
   const std::size_t outputs = e.output_compartment.size();
   for (std::size_t o = 0; o < outputs; ++o) {
-    const std::uint32_t* f = flags.data() + std::size_t{e.output_compartment[o]} * P;
+    const std::uint8_t* f = spikes.data() + std::size_t{e.output_compartment[o]} * P;
     for (std::uint32_t b = 0; b < lanes; ++b) {
-      const auto hit = static_cast<std::uint8_t>(f[b] & kSpiked);
+      const auto hit = static_cast<std::uint8_t>(f[b] & 1);
       last_output[b * outputs + o] = hit;
       output_counts[b * outputs + o] += hit;
     }
@@ -614,22 +570,17 @@ StatusOr<BatchEngine> BatchEngine::Create(const ir::Program& program, std::uint3
   s->u.assign(comp * P, 0);
   s->v.assign(comp * P, 0);
   s->refractory.assign(comp * P, 0);
-  s->flags.assign(comp * P, 0);
+  s->spikes.assign(comp * P, 0);
   s->quiet.assign(e.cores.size(), 0);
   s->touched.assign(e.cores.size(), 0);
   s->active.assign(P, 0);
   s->emitters.assign(comp, 0);
-  s->emit_mask.assign(comp * P, 0);
   std::size_t widest_bucket = 0;
   for (std::size_t g = 0; g < e.groups.size(); ++g) {
     widest_bucket = std::max<std::size_t>(widest_bucket, e.bucket_begin[g + 1] - e.bucket_begin[g]);
   }
-  if (s->narrow) {
-    s->bits_scratch32.assign(widest_bucket * P / 2, 0);
-  } else {
-    s->bits_scratch.assign(widest_bucket * P / 16, 0);
-    s->dense_weight32.assign(e.dense_weight.begin(), e.dense_weight.end());
-  }
+  s->mask_scratch.assign(widest_bucket * P, 0);
+  if (!s->narrow) s->dense_weight32.assign(e.dense_weight.begin(), e.dense_weight.end());
   s->class_begin.assign(e.cores.size() + 1, 0);
   s->emit_class.assign(comp, 0);
   s->has_messages.assign(comp, 0);
@@ -760,12 +711,12 @@ void BatchEngine::AddLastStepSpikes(std::span<std::uint32_t> counts) const {
   const std::size_t L = s.lanes;
   assert(counts.size() >= std::size_t{s.total_comp} * L);  // the header's contract
   if (counts.size() < std::size_t{s.total_comp} * L) return;
-  // A core skipped as quiet keeps the flags of its last update, which had
+  // A core skipped as quiet keeps the spikes of its last update, which had
   // no active compartment and so no spike.
   for (std::size_t c = 0; c < s.total_comp; ++c) {
-    const std::uint32_t* f = s.flags.data() + c * s.P;
+    const std::uint8_t* f = s.spikes.data() + c * s.P;
     std::uint32_t* out = counts.data() + c * L;
-    for (std::size_t b = 0; b < L; ++b) out[b] += f[b] & kSpiked;
+    for (std::size_t b = 0; b < L; ++b) out[b] += f[b] & 1u;
   }
 }
 void BatchEngine::ClearOutputCounts() {
@@ -829,7 +780,7 @@ void BatchEngine::ResetState() {
   std::fill(s.u.begin(), s.u.end(), 0);
   std::fill(s.v.begin(), s.v.end(), 0);
   std::fill(s.refractory.begin(), s.refractory.end(), 0);
-  std::fill(s.flags.begin(), s.flags.end(), 0);
+  std::fill(s.spikes.begin(), s.spikes.end(), 0);
   std::fill(s.quiet.begin(), s.quiet.end(), 0);
   std::fill(s.touched.begin(), s.touched.end(), 0);
   std::fill(s.delivered.begin(), s.delivered.end(), 0);
@@ -857,7 +808,7 @@ bool BatchEngine::LaneAtRest(std::uint32_t lane) const {
     if ((s.u[i] | s.v[i] | s.refractory[i]) != 0 || qi != 0) return false;
   }
   for (std::size_t i = 0; i < s.n_emitters; ++i) {
-    if (s.emit_mask[i * P + lane] != 0) return false;
+    if (s.spikes[std::size_t{s.emitters[i]} * P + lane] != 0) return false;
   }
   for (int h = 0; h < 2; ++h) {
     for (std::size_t i = 0; i < s.n_host_axons[h]; ++i) {
@@ -912,17 +863,17 @@ std::size_t BatchEngine::memory_bytes() const {
   const State& s = *state_;
   const Engine::Impl& e = *s.plan;
   auto b = [](const auto& vec) { return vec.capacity() * sizeof(vec[0]); };
-  return sizeof(State) + b(s.q) + b(s.q16) + b(s.bits_scratch32) + b(s.u) + b(s.v) +
-         b(s.refractory) + b(s.flags) + b(s.quiet) + b(s.touched) + b(s.active) + b(s.emitters) +
-         b(s.emit_mask) + b(s.dense_weight32) + b(s.bits_scratch) + b(s.classes) + b(s.class_msgs) +
-         b(s.class_begin) + b(s.emit_class) + b(s.has_messages) + b(s.class_count) +
-         b(s.delivered) + b(s.host_count[0]) + b(s.host_count[1]) + b(s.host_axons[0]) +
-         b(s.host_axons[1]) + b(s.host_listed[0]) + b(s.host_listed[1]) + b(s.host_lane_size) +
-         b(s.bucket_row) + b(s.bucket_mask) + b(s.group_count) + b(s.active_groups) +
-         b(s.output_counts) + b(s.last_output) + b(s.layer_counts) + b(s.layer_view) +
-         b(s.counters) + b(e.dense_weight) + b(e.weight) + b(e.target) + b(e.syn_offset) +
-         b(e.vms) + b(e.vm_offset) + b(e.emit) + b(e.runs) + b(e.groups) + b(e.bucket_begin) +
-         b(e.axon_core) + b(e.axon_group) + b(e.dense_row) + b(e.axon_ops) + b(e.axon_sparse_ops);
+  return sizeof(State) + b(s.q) + b(s.q16) + b(s.mask_scratch) + b(s.u) + b(s.v) + b(s.refractory) +
+         b(s.spikes) + b(s.quiet) + b(s.touched) + b(s.active) + b(s.emitters) +
+         b(s.dense_weight32) + b(s.classes) + b(s.class_msgs) + b(s.class_begin) + b(s.emit_class) +
+         b(s.has_messages) + b(s.class_count) + b(s.delivered) + b(s.host_count[0]) +
+         b(s.host_count[1]) + b(s.host_axons[0]) + b(s.host_axons[1]) + b(s.host_listed[0]) +
+         b(s.host_listed[1]) + b(s.host_lane_size) + b(s.bucket_row) + b(s.bucket_mask) +
+         b(s.group_count) + b(s.active_groups) + b(s.output_counts) + b(s.last_output) +
+         b(s.layer_counts) + b(s.layer_view) + b(s.counters) + b(e.dense_weight) + b(e.weight) +
+         b(e.target) + b(e.syn_offset) + b(e.vms) + b(e.vm_offset) + b(e.emit) + b(e.runs) +
+         b(e.groups) + b(e.bucket_begin) + b(e.axon_core) + b(e.axon_group) + b(e.dense_row) +
+         b(e.axon_ops) + b(e.axon_sparse_ops);
 }
 
 }  // namespace sddpg::runtime

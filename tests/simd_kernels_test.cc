@@ -141,7 +141,8 @@ TEST(SimdKernels, EveryTargetGivesTheScalarBlockSums8) {
 struct BatchCase {
   std::uint32_t len, lanes;
   std::size_t count;
-  std::vector<std::uint32_t> rows, mask_offset, masks;
+  std::vector<std::uint32_t> rows, mask_offset;
+  std::vector<std::uint8_t> masks;  // 0 / 0xFF per lane, as the engine's spike bytes
 };
 
 BatchCase MakeBatchCase(Rng& rng, std::uint32_t len, std::uint32_t lanes, std::size_t count,
@@ -153,7 +154,7 @@ BatchCase MakeBatchCase(Rng& rng, std::uint32_t len, std::uint32_t lanes, std::s
     const std::uint32_t density = rng.Below(5);  // 0: none set, 4: all set
     for (std::uint32_t b = 0; b < lanes; ++b) {
       const bool on = density == 4 || (density > 0 && rng.Below(4) < density);
-      c.masks[m * lanes + b] = on ? 0xFFFFFFFFu : 0u;
+      c.masks[m * lanes + b] = on ? 0xFF : 0;
     }
   }
   for (std::size_t r = 0; r < count; ++r) {
@@ -196,9 +197,9 @@ TEST(SimdKernels, EveryTargetGivesTheScalarBatchSums) {
           for (std::size_t i = 0; i < std::size_t{len} * lanes; ++i) q[i] = rng.U32();
           const std::vector<std::uint32_t> expected = ScalarBatchSums(c, w, q);
           // The scratch exactly as large as batch_add.h promises.
-          std::vector<std::uint16_t> bits(count * lanes / 16);
+          std::vector<std::uint32_t> scratch(count * lanes);
           target.batch_add(w.data(), c.rows.data(), c.mask_offset.data(), c.masks.data(),
-                           bits.data(), count, len, lanes, q.data());
+                           scratch.data(), count, len, lanes, q.data());
           ASSERT_EQ(q, expected) << "len " << len << " lanes " << lanes << " count " << count;
         }
       }
@@ -221,9 +222,9 @@ TEST(SimdKernels, EveryTargetGivesTheScalarBatch16Sums) {
             q[i] = static_cast<std::uint16_t>(rng.U32());
           }
           const std::vector<std::uint16_t> expected = ScalarBatchSums(c, w, q);
-          std::vector<std::uint32_t> bits(count * lanes);
+          std::vector<std::uint32_t> scratch(count * lanes);
           target.batch_add16(w.data(), c.rows.data(), c.mask_offset.data(), c.masks.data(),
-                             bits.data(), count, len, lanes, q.data());
+                             scratch.data(), count, len, lanes, q.data());
           ASSERT_EQ(q, expected) << "len " << len << " lanes " << lanes << " count " << count;
         }
       }

@@ -228,12 +228,11 @@ using LaneTag = hn::CappedTag<T, kBatchLaneQuantum>;
 
 // Where row r's lane masks are, in the form the target adds under: bits
 // (kMaskBits: one per lane, lanes / 8 bytes a row) or lane vectors of 0 / ~0
-// (`stride` elements a row, or at mask_offset[r] when offsets is set).
+// (lanes elements a row).
 template <typename T>
 struct RowMasks {
   const std::uint8_t* bits;
   const T* vectors;
-  const std::uint32_t* offsets;
   std::size_t stride;
 
   template <class D>
@@ -241,8 +240,7 @@ struct RowMasks {
     if constexpr (kMaskBits) {
       return hn::LoadMaskBits(d, bits + r * stride + lane / 8);
     } else {
-      const T* row = offsets != nullptr ? vectors + offsets[r] : vectors + r * stride;
-      return hn::LoadU(d, row + lane);
+      return hn::LoadU(d, vectors + r * stride + lane);
     }
   }
 };
@@ -269,14 +267,39 @@ HWY_INLINE hn::Vec<D> MaskedAdd(hn::Vec<D> acc, hn::Vec<D> x, M m) {
   }
 }
 
-// Row r's 32-bit lane masks (0 / ~0) as bits, lanes / 8 bytes, for kMaskBits.
-HWY_INLINE void PackMaskBits(const std::uint32_t* masks, std::uint32_t lanes, std::uint8_t* out) {
-  const LaneTag<std::uint32_t> d;
+// The rows' byte masks (0 / 0xFF per lane) in the form RowMasks<T> reads:
+// bits (kMaskBits) or 0 / ~0 lane vectors of T, made once per call.
+template <typename T>
+HWY_INLINE RowMasks<T> MakeRowMasks(const std::uint32_t* mask_offset, const std::uint8_t* masks,
+                                    std::size_t count, std::size_t lanes, std::uint32_t* scratch) {
+  const LaneTag<T> d;
+  const hn::RebindToSigned<decltype(d)> di;
+  const hn::Rebind<std::int8_t, decltype(di)> d8;
   const std::size_t n = hn::Lanes(d);
-  static_assert(!kMaskBits || hn::MaxLanes(LaneTag<std::uint32_t>()) % 8 == 0,
-                "mask bits pack whole bytes only");
-  for (std::size_t b = 0; b < lanes; b += n) {
-    hn::StoreMaskBits(d, hn::Ne(hn::LoadU(d, masks + b), hn::Zero(d)), out + b / 8);
+  // 0 / 0xFF bytes as int8 are 0 / -1, which sign-extend to 0 / ~0.
+  auto widened = [&](const std::uint8_t* m) HWY_ATTR {
+    return hn::PromoteTo(di, hn::LoadU(d8, reinterpret_cast<const std::int8_t*>(m)));
+  };
+  if constexpr (kMaskBits) {
+    static_assert(!kMaskBits || hn::MaxLanes(LaneTag<T>()) % 8 == 0,
+                  "mask bits pack whole bytes only");
+    std::uint8_t* bits = reinterpret_cast<std::uint8_t*>(scratch);
+    for (std::size_t r = 0; r < count; ++r) {
+      const std::uint8_t* m = masks + mask_offset[r];
+      for (std::size_t b = 0; b < lanes; b += n) {
+        hn::StoreMaskBits(di, hn::MaskFromVec(widened(m + b)), bits + r * (lanes / 8) + b / 8);
+      }
+    }
+    return {bits, nullptr, lanes / 8};
+  } else {
+    T* vectors = reinterpret_cast<T*>(scratch);
+    for (std::size_t r = 0; r < count; ++r) {
+      const std::uint8_t* m = masks + mask_offset[r];
+      for (std::size_t b = 0; b < lanes; b += n) {
+        hn::StoreU(hn::BitCast(d, widened(m + b)), d, vectors + r * lanes + b);
+      }
+    }
+    return {nullptr, vectors, lanes};
   }
 }
 
@@ -367,20 +390,11 @@ HWY_INLINE void AllLanes(const W* HWY_RESTRICT w, const std::uint32_t* rows,
 }
 
 void BatchAdd(const std::int32_t* HWY_RESTRICT w, const std::uint32_t* rows,
-              const std::uint32_t* mask_offset, const std::uint32_t* masks, std::uint16_t* bits,
+              const std::uint32_t* mask_offset, const std::uint8_t* masks, std::uint32_t* scratch,
               std::size_t count, std::uint32_t len, std::uint32_t lanes,
               std::uint32_t* HWY_RESTRICT qq) {
-  RowMasks<std::uint32_t> row_masks{nullptr, masks, mask_offset, 0};
-  if constexpr (kMaskBits) {
-    // The rows' masks as bits, once for all targets.
-    std::uint8_t* bytes = reinterpret_cast<std::uint8_t*>(bits);
-    for (std::size_t r = 0; r < count; ++r) {
-      PackMaskBits(masks + mask_offset[r], lanes, bytes + r * (lanes / 8));
-    }
-    row_masks = {bytes, nullptr, nullptr, lanes / 8};
-  } else {
-    (void)bits;
-  }
+  const RowMasks<std::uint32_t> row_masks =
+      MakeRowMasks<std::uint32_t>(mask_offset, masks, count, lanes, scratch);
   // 4 targets x (4 or 2) vectors of accumulators.
   AllLanes<4>(w, rows, row_masks, count, len, lanes, qq);
 }
@@ -397,8 +411,7 @@ void BatchAdd(const std::int32_t* HWY_RESTRICT w, const std::uint32_t* rows,
 // once per call. SVE (whole-vector interleaves) and scalar keep one target
 // per vector (Tile above).
 #undef SDDPG_TARGET_PAIRS
-#if HWY_TARGET != HWY_SCALAR && HWY_TARGET != HWY_EMU128 && \
-    (HWY_ARCH_X86 || HWY_TARGET == HWY_NEON)
+#if HWY_TARGET != HWY_SCALAR && HWY_TARGET != HWY_EMU128 && (HWY_ARCH_X86 || HWY_TARGET == HWY_NEON)
 #define SDDPG_TARGET_PAIRS 1
 #else
 #define SDDPG_TARGET_PAIRS 0
@@ -433,26 +446,23 @@ struct PairMasks {
   }
 };
 
-// Every row's 32-bit lane masks narrowed to 16 bits (0 / ~0 stay 0 / ~0
-// under the saturating demotion) and interleaved with themselves, so mask
-// element i of lo / hi belongs to the lane of accumulator element i.
-HWY_INLINE PairMasks MakePairMasks(const std::uint32_t* mask_offset, const std::uint32_t* masks,
+// Every row's byte masks widened to 16-bit 0 / ~0 and interleaved with
+// themselves, so mask element i of lo / hi belongs to the lane of
+// accumulator element i.
+HWY_INLINE PairMasks MakePairMasks(const std::uint32_t* mask_offset, const std::uint8_t* masks,
                                    std::size_t count, std::size_t lanes, std::uint32_t* scratch) {
   const PairTag d;
   const hn::RebindToSigned<PairTag> di;
-  const hn::Half<decltype(di)> dh;
-  const hn::Rebind<std::int32_t, decltype(dh)> d32;
+  const hn::Rebind<std::int8_t, decltype(di)> d8;
   const std::size_t n = hn::Lanes(d);
-  const std::size_t half = hn::Lanes(d32);
   std::uint8_t* bytes = reinterpret_cast<std::uint8_t*>(scratch);
   std::uint16_t* vectors = reinterpret_cast<std::uint16_t*>(scratch);
   const std::size_t stride = kMaskBits ? lanes / 4 : 2 * lanes;
   for (std::size_t r = 0; r < count; ++r) {
-    const std::int32_t* m = reinterpret_cast<const std::int32_t*>(masks + mask_offset[r]);
+    const std::int8_t* m = reinterpret_cast<const std::int8_t*>(masks + mask_offset[r]);
     for (std::size_t k = 0; k * n < lanes; ++k) {
-      const std::int32_t* mk = m + k * n;
-      const auto m16 = hn::BitCast(d, hn::Combine(di, hn::DemoteTo(dh, hn::LoadU(d32, mk + half)),
-                                                  hn::DemoteTo(dh, hn::LoadU(d32, mk))));
+      // 0 / 0xFF bytes as int8 are 0 / -1, which sign-extend to 0 / ~0.
+      const auto m16 = hn::BitCast(d, hn::PromoteTo(di, hn::LoadU(d8, m + k * n)));
       const auto lo = hn::InterleaveLower(d, m16, m16);
       const auto hi = hn::InterleaveUpper(d, m16, m16);
       if constexpr (kMaskBits) {
@@ -469,10 +479,6 @@ HWY_INLINE PairMasks MakePairMasks(const std::uint32_t* mask_offset, const std::
   return kMaskBits ? PairMasks{bytes, nullptr, stride} : PairMasks{nullptr, vectors, stride};
 }
 
-// Targets j .. j + 2 * Pairs - 1 (the last pair's second target absent when
-// kHalfLast: its accumulators start at zero, get zeros and are not stored)
-// by lane chunks k0 .. k0 + Chunks - 1, in registers while the rows stream
-// past.
 // The accumulators are a named grid (lo<p><c>, hi<p><c>) as Tile's: GCC
 // keeps arrays of vectors in registers badly (copies and spills per add).
 // clang-format off
@@ -496,14 +502,14 @@ HWY_INLINE void PairTile(const std::int16_t* HWY_RESTRICT w, const std::uint32_t
   std::uint16_t* q = qq + j * lanes + k0 * n;
   // Pair p is absent's second target is absent (kHalfLast, last pair).
 #define SDDPG_ABSENT(p) (kHalfLast && (p) == Pairs - 1)
-#define SDDPG_LOAD(p, c)                                                                    \
-  auto lo##p##c = hn::Zero(d);                                                              \
-  auto hi##p##c = hn::Zero(d);                                                              \
-  if constexpr (p < Pairs && c < Chunks) {                                                  \
-    const auto a = hn::LoadU(d, q + 2 * p * lanes + c * n);                                 \
+#define SDDPG_LOAD(p, c)                                                                          \
+  auto lo##p##c = hn::Zero(d);                                                                    \
+  auto hi##p##c = hn::Zero(d);                                                                    \
+  if constexpr (p < Pairs && c < Chunks) {                                                        \
+    const auto a = hn::LoadU(d, q + 2 * p * lanes + c * n);                                       \
     const auto b = SDDPG_ABSENT(p) ? hn::Zero(d) : hn::LoadU(d, q + (2 * p + 1) * lanes + c * n); \
-    lo##p##c = hn::InterleaveLower(d, a, b);                                                \
-    hi##p##c = hn::InterleaveUpper(d, a, b);                                                \
+    lo##p##c = hn::InterleaveLower(d, a, b);                                                      \
+    hi##p##c = hn::InterleaveUpper(d, a, b);                                                      \
   }
   SDDPG_PAIR_GRID(SDDPG_LOAD)
 #undef SDDPG_LOAD
@@ -514,22 +520,22 @@ HWY_INLINE void PairTile(const std::int16_t* HWY_RESTRICT w, const std::uint32_t
     const auto mlo1 = masks.Lo(d, r, k0 + (Chunks > 1 ? 1 : 0));
     const auto mhi1 = masks.Hi(d, r, k0 + (Chunks > 1 ? 1 : 0));
     // w[t] in the low half, w[t + 1] in the high one.
-#define SDDPG_WEIGHT(p)                                                  \
-  std::uint32_t pair##p = 0;                                             \
-  if constexpr (p < Pairs) {                                             \
-    if constexpr (SDDPG_ABSENT(p)) {                                     \
-      pair##p = static_cast<std::uint16_t>(row[2 * p]);                  \
-    } else {                                                             \
-      std::memcpy(&pair##p, row + 2 * p, sizeof(pair##p));               \
-    }                                                                    \
-  }                                                                      \
+#define SDDPG_WEIGHT(p)                                    \
+  std::uint32_t pair##p = 0;                               \
+  if constexpr (p < Pairs) {                               \
+    if constexpr (SDDPG_ABSENT(p)) {                       \
+      pair##p = static_cast<std::uint16_t>(row[2 * p]);    \
+    } else {                                               \
+      std::memcpy(&pair##p, row + 2 * p, sizeof(pair##p)); \
+    }                                                      \
+  }                                                        \
   const auto x##p = hn::BitCast(d, hn::Set(d32, pair##p));
     SDDPG_PAIR_PAIRS(SDDPG_WEIGHT)
 #undef SDDPG_WEIGHT
-#define SDDPG_ADD(p, c)                                        \
-  if constexpr (p < Pairs && c < Chunks) {                     \
-    lo##p##c = MaskedAdd<PairTag>(lo##p##c, x##p, mlo##c);     \
-    hi##p##c = MaskedAdd<PairTag>(hi##p##c, x##p, mhi##c);     \
+#define SDDPG_ADD(p, c)                                    \
+  if constexpr (p < Pairs && c < Chunks) {                 \
+    lo##p##c = MaskedAdd<PairTag>(lo##p##c, x##p, mlo##c); \
+    hi##p##c = MaskedAdd<PairTag>(hi##p##c, x##p, mhi##c); \
   }
     SDDPG_PAIR_GRID(SDDPG_ADD)
 #undef SDDPG_ADD
@@ -537,16 +543,16 @@ HWY_INLINE void PairTile(const std::int16_t* HWY_RESTRICT w, const std::uint32_t
   // Per 128-bit block, three more rounds of the same interleave restore
   // the two targets' lane order (the block's 16 values come back after four
   // perfect shuffles).
-#define SDDPG_STORE(p, c)                                                           \
-  if constexpr (p < Pairs && c < Chunks) {                                          \
-    const auto x1 = hn::InterleaveLower(d, lo##p##c, hi##p##c);                     \
-    const auto y1 = hn::InterleaveUpper(d, lo##p##c, hi##p##c);                     \
-    const auto x2 = hn::InterleaveLower(d, x1, y1);                                 \
-    const auto y2 = hn::InterleaveUpper(d, x1, y1);                                 \
-    hn::StoreU(hn::InterleaveLower(d, x2, y2), d, q + 2 * p * lanes + c * n);       \
-    if constexpr (!SDDPG_ABSENT(p)) {                                               \
+#define SDDPG_STORE(p, c)                                                             \
+  if constexpr (p < Pairs && c < Chunks) {                                            \
+    const auto x1 = hn::InterleaveLower(d, lo##p##c, hi##p##c);                       \
+    const auto y1 = hn::InterleaveUpper(d, lo##p##c, hi##p##c);                       \
+    const auto x2 = hn::InterleaveLower(d, x1, y1);                                   \
+    const auto y2 = hn::InterleaveUpper(d, x1, y1);                                   \
+    hn::StoreU(hn::InterleaveLower(d, x2, y2), d, q + 2 * p * lanes + c * n);         \
+    if constexpr (!SDDPG_ABSENT(p)) {                                                 \
       hn::StoreU(hn::InterleaveUpper(d, x2, y2), d, q + (2 * p + 1) * lanes + c * n); \
-    }                                                                               \
+    }                                                                                 \
   }
   SDDPG_PAIR_GRID(SDDPG_STORE)
 #undef SDDPG_STORE
@@ -571,11 +577,11 @@ HWY_INLINE void PairsThenTail(const std::int16_t* HWY_RESTRICT w, const std::uin
 #endif  // SDDPG_TARGET_PAIRS
 
 void BatchAdd16(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows,
-                const std::uint32_t* mask_offset, const std::uint32_t* masks, std::uint32_t* bits,
+                const std::uint32_t* mask_offset, const std::uint8_t* masks, std::uint32_t* scratch,
                 std::size_t count, std::uint32_t len, std::uint32_t lanes,
                 std::uint16_t* HWY_RESTRICT qq) {
 #if SDDPG_TARGET_PAIRS
-  const PairMasks pair_masks = MakePairMasks(mask_offset, masks, count, lanes, bits);
+  const PairMasks pair_masks = MakePairMasks(mask_offset, masks, count, lanes, scratch);
   const std::size_t chunks = lanes / hn::Lanes(PairTag());
   // 24 accumulators with 32 registers (6 pairs x 2 chunks: each broadcast
   // serves 4 adds), 12 with 16 (3 pairs x 2 chunks).
@@ -586,28 +592,8 @@ void BatchAdd16(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows,
   }
   if (k < chunks) PairsThenTail<1, 2 * kPairs>(w, rows, pair_masks, count, len, lanes, k, qq);
 #else
-  RowMasks<std::uint16_t> row_masks{};
-  if constexpr (kMaskBits) {
-    std::uint8_t* bytes = reinterpret_cast<std::uint8_t*>(bits);
-    for (std::size_t r = 0; r < count; ++r) {
-      PackMaskBits(masks + mask_offset[r], lanes, bytes + r * (lanes / 8));
-    }
-    row_masks = {bytes, nullptr, nullptr, lanes / 8};
-  } else {
-    // Every row's 32-bit lane masks narrowed once to 16 bits (0 / ~0 stay
-    // 0 / ~0 under the saturating demotion), lanes values a row.
-    const LaneTag<std::int32_t> d32;
-    const hn::Rebind<std::int16_t, decltype(d32)> d16;
-    const std::size_t n = hn::Lanes(d32);
-    std::int16_t* narrow = reinterpret_cast<std::int16_t*>(bits);
-    for (std::size_t r = 0; r < count; ++r) {
-      const std::int32_t* m = reinterpret_cast<const std::int32_t*>(masks + mask_offset[r]);
-      for (std::size_t b = 0; b < lanes; b += n) {
-        hn::StoreU(hn::DemoteTo(d16, hn::LoadU(d32, m + b)), d16, narrow + r * lanes + b);
-      }
-    }
-    row_masks = {nullptr, reinterpret_cast<const std::uint16_t*>(narrow), nullptr, lanes};
-  }
+  const RowMasks<std::uint16_t> row_masks =
+      MakeRowMasks<std::uint16_t>(mask_offset, masks, count, lanes, scratch);
   // With 32 registers (SVE) 6 targets x 4 vectors (each weight broadcast
   // serves 4 adds) where there are that many lanes, else 8 x 2; with 16
   // (x86 scalar), 4 x 2.
