@@ -401,17 +401,21 @@ void BatchAdd(const std::int32_t* HWY_RESTRICT w, const std::uint32_t* rows,
 
 // ------------------------------------------ 16-bit: pairs of targets
 
-// A 16-bit weight has no broadcast from memory that is a plain load (x86
-// broadcasts words through the shuffle unit; a 32-bit broadcast is a load),
-// so where per-128-bit-block interleaves exist (x86 SIMD targets, NEON) the
-// 16-bit kernel keeps two targets per vector: lo / hi = InterleaveLower /
-// InterleaveUpper(target t's lanes, target t + 1's lanes), and one 32-bit
-// broadcast of the adjacent weights (w[t], w[t + 1]) serves both targets
-// and every vector of lanes. The row masks are interleaved the same way
-// once per call. SVE (whole-vector interleaves) and scalar keep one target
-// per vector (Tile above).
+// A 16-bit weight has no broadcast from memory that is a plain load on
+// x86 (words go through the shuffle unit; a 32-bit broadcast is a load), so
+// with AVX-512 the 16-bit kernel keeps two targets per vector: lo / hi =
+// InterleaveLower / InterleaveUpper(target t's lanes, target t + 1's lanes),
+// and one 32-bit broadcast of the adjacent weights (w[t], w[t + 1]) serves
+// both targets and every vector of lanes. The row masks are interleaved the
+// same way once per call (as bits: 2 x lanes / 8 bytes a row). Written with
+// Highway's per-128-bit-block interleaves (which x86 and NEON have; SVE's
+// are whole-vector), but compiled for AVX-512 only, where it pays: with
+// AVX2's 16 registers and mask vectors from memory the SAN benchmark ran at
+// 38 k inferences/s against 58 k with one target per vector (same run,
+// loaded machine), and Arm's LD1R broadcasts 16 bits as a plain load.
+// Elsewhere one target per vector (Tile above).
 #undef SDDPG_TARGET_PAIRS
-#if HWY_TARGET != HWY_SCALAR && HWY_TARGET != HWY_EMU128 && (HWY_ARCH_X86 || HWY_TARGET == HWY_NEON)
+#if HWY_ARCH_X86 && HWY_TARGET <= HWY_AVX3
 #define SDDPG_TARGET_PAIRS 1
 #else
 #define SDDPG_TARGET_PAIRS 0
@@ -583,9 +587,8 @@ void BatchAdd16(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows,
 #if SDDPG_TARGET_PAIRS
   const PairMasks pair_masks = MakePairMasks(mask_offset, masks, count, lanes, scratch);
   const std::size_t chunks = lanes / hn::Lanes(PairTag());
-  // 24 accumulators with 32 registers (6 pairs x 2 chunks: each broadcast
-  // serves 4 adds), 12 with 16 (3 pairs x 2 chunks).
-  constexpr int kPairs = kRegisters >= 32 ? 6 : 3;
+  // 24 accumulators (6 pairs x 2 chunks: each broadcast serves 4 adds).
+  constexpr int kPairs = 6;
   std::size_t k = 0;
   for (; k + 2 <= chunks; k += 2) {
     PairsThenTail<2, kPairs>(w, rows, pair_masks, count, len, lanes, k, qq);
@@ -594,9 +597,9 @@ void BatchAdd16(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows,
 #else
   const RowMasks<std::uint16_t> row_masks =
       MakeRowMasks<std::uint16_t>(mask_offset, masks, count, lanes, scratch);
-  // With 32 registers (SVE) 6 targets x 4 vectors (each weight broadcast
-  // serves 4 adds) where there are that many lanes, else 8 x 2; with 16
-  // (x86 scalar), 4 x 2.
+  // With 32 registers (NEON, SVE) 6 targets x 4 vectors (each weight
+  // broadcast serves 4 adds) where there are that many lanes, else 8 x 2;
+  // with 16 (AVX2, SSE4, x86 scalar), 4 x 2.
   if constexpr (kRegisters >= 32) {
     const std::size_t n = hn::Lanes(LaneTag<std::uint16_t>());
     std::size_t b = 0;
