@@ -248,6 +248,52 @@ inline void AddCounts32(std::uint32_t* __restrict sum, const std::uint32_t* __re
   for (std::uint32_t b = 0; b < P; ++b) sum[b] += coefficient * count[b];
 }
 
+// Where one core's per-class spike counts go: per lane, the core's
+// counters (each counters(Counter) a row of P), the layer counts and the
+// target cores' delivered sums (ops, sparse ops, messages: 3 rows of P per
+// core).
+struct ClassSinks {
+  std::uint64_t* counters = nullptr;  // the core's kNumCounters x P
+  std::uint64_t* layer_counts = nullptr;
+  std::uint32_t* delivered = nullptr;
+  std::uint64_t* row(Counter c) const { return counters + std::size_t{Idx(c)} * P; }
+  std::uint32_t P = 0;
+};
+
+// The emit phase's per-lane statistics of one core's step from its spikes
+// per class (class_count, n_class x P): every counter that is the spike
+// indicator times a constant of the compartment. Classes without a spike
+// in any lane are skipped; multi-versioned like the update, since programs
+// whose compartments differ in their message constants have about as many
+// classes as compartments.
+SDDPG_BATCH_UPDATE_CLONES
+void AccountClasses(const EmitClass* classes, std::uint32_t n_class,
+                    const std::uint32_t* class_count, const ClassMessage* class_msgs,
+                    const ClassSinks& sinks) {
+  const std::uint32_t P = sinks.P;
+  for (std::uint32_t i = 0; i < n_class; ++i) {
+    const EmitClass& ec = classes[i];
+    const std::uint32_t* cnt = class_count + std::size_t{i} * P;
+    std::uint32_t any = 0;
+    for (std::uint32_t b = 0; b < P; ++b) any |= cnt[b];
+    if (any == 0) continue;
+    AddCounts(sinks.row(Counter::kSpikesOut), cnt, 1, P);
+    AddCounts(sinks.row(Counter::kMessagesOut), cnt, ec.out_count, P);
+    AddCounts(sinks.row(Counter::kHopsEastWest), cnt, ec.route.east_west, P);
+    AddCounts(sinks.row(Counter::kHopsNorthSouth), cnt, ec.route.north_south, P);
+    AddCounts(sinks.row(Counter::kHopsInterChip), cnt, ec.route.inter_chip, P);
+    AddCounts(sinks.row(Counter::kMessagesWithinTile), cnt, ec.route.within_tile, P);
+    AddCounts(sinks.layer_counts + std::size_t{ec.layer_slot} * P, cnt, 1, P);
+    for (std::uint32_t j = ec.msg_begin; j < ec.msg_end; ++j) {
+      const ClassMessage& msg = class_msgs[j];
+      std::uint32_t* in = sinks.delivered + std::size_t{msg.core} * 3 * P;
+      AddCounts32(in, cnt, msg.ops, P);
+      AddCounts32(in + P, cnt, msg.sparse_ops, P);
+      AddCounts32(in + 2 * P, cnt, msg.messages, P);
+    }
+  }
+}
+
 }  // namespace
 
 struct BatchEngine::State {
@@ -501,24 +547,13 @@ void BatchEngine::State::UpdateAndEmit() {
       barrier[b] += 1;
     }
     quiet[k] = any_active == 0 ? 1 : 0;
-    for (std::uint32_t i = 0; i < n_class; ++i) {
-      const EmitClass& ec = classes[class_first + i];
-      const std::uint32_t* cnt = class_count.data() + std::size_t{i} * P;
-      AddCounts(counter(k, Counter::kSpikesOut), cnt, 1, P);
-      AddCounts(counter(k, Counter::kMessagesOut), cnt, ec.out_count, P);
-      AddCounts(counter(k, Counter::kHopsEastWest), cnt, ec.route.east_west, P);
-      AddCounts(counter(k, Counter::kHopsNorthSouth), cnt, ec.route.north_south, P);
-      AddCounts(counter(k, Counter::kHopsInterChip), cnt, ec.route.inter_chip, P);
-      AddCounts(counter(k, Counter::kMessagesWithinTile), cnt, ec.route.within_tile, P);
-      AddCounts(layer_counts.data() + std::size_t{ec.layer_slot} * P, cnt, 1, P);
-      for (std::uint32_t j = ec.msg_begin; j < ec.msg_end; ++j) {
-        const ClassMessage& msg = class_msgs[j];
-        std::uint32_t* in = delivered.data() + std::size_t{msg.core} * 3 * P;
-        AddCounts32(in, cnt, msg.ops, P);
-        AddCounts32(in + P, cnt, msg.sparse_ops, P);
-        AddCounts32(in + 2 * P, cnt, msg.messages, P);
-      }
-    }
+    ClassSinks sinks;
+    sinks.counters = counters.data() + std::size_t{k} * kNumCounters * P;
+    sinks.layer_counts = layer_counts.data();
+    sinks.delivered = delivered.data();
+    sinks.P = P;
+    AccountClasses(classes.data() + class_first, n_class, class_count.data(), class_msgs.data(),
+                   sinks);
   }
 }
 
