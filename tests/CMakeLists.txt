@@ -48,6 +48,7 @@ sddpg_add_test(lnet_test SOURCES lnet_test.cc DEPS sddpg_loihi::lnet_io)
 sddpg_add_test(traces_test SOURCES traces_test.cc DEPS sddpg_loihi::traces_io)
 sddpg_add_test(x86_host_test SOURCES x86_host_test.cc host_model_test.cc DEPS sddpg_loihi::x86_host)
 sddpg_add_test(engine_test SOURCES engine_test.cc energy_report_test.cc alloc_counter.cc DEPS sddpg_loihi::runtime)
+sddpg_add_test(engine_naive_reference_test SOURCES engine_naive_reference_test.cc DEPS sddpg_loihi::runtime)
 sddpg_add_test(timing_model_test SOURCES timing_model_test.cc alloc_counter.cc DEPS sddpg_loihi::runtime)
 sddpg_add_test(engine_parallel_test SOURCES engine_parallel_test.cc alloc_counter.cc
                DEPS sddpg_loihi::runtime)
