@@ -21,6 +21,17 @@ namespace {
 using engine_test::MakeEngine;
 using engine_test::State;
 
+// The engine's last step's spikes as (core id, compartment), in its order
+// (ascending global index: core order), as NaiveReference::Step returns them.
+std::vector<std::pair<std::uint32_t, std::uint32_t>> SpikeAddresses(const Engine& e) {
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> spikes;
+  for (std::uint32_t g : e.last_step_spikes()) {
+    const CompartmentAddress a = e.Address(g);
+    spikes.emplace_back(a.core_id, a.compartment);
+  }
+  return spikes;
+}
+
 // A deliberately naive second back end: per-core state straight from the
 // Program, one StepCompartment per compartment per step, messages as
 // (core id, axon) pairs. The engine (flattened tables, int16 weight units,
@@ -144,11 +155,7 @@ TEST(EngineTest, MatchesANaiveReferenceBitForBit) {
         }
         e.Step();
         const auto want = ref.Step();
-        std::vector<std::pair<std::uint32_t, std::uint32_t>> got;
-        for (std::uint32_t g : e.last_step_spikes()) {
-          const CompartmentAddress a = e.Address(g);
-          got.emplace_back(a.core_id, a.compartment);
-        }
+        const auto got = SpikeAddresses(e);
         ASSERT_EQ(got, want) << "exp " << weight_exp << " step " << s;
         ASSERT_EQ(TotalCounters(e.counters())[Counter::kSynapticOps], ref.synaptic_ops())
             << "exp " << weight_exp << " step " << s;
@@ -257,11 +264,7 @@ std::size_t ExpectSparseMatchesNaive(const ir::Program& program, loihi::Arithmet
       }
       e.Step();
       const auto want = ref.Step();
-      std::vector<std::pair<std::uint32_t, std::uint32_t>> got;
-      for (std::uint32_t g : e.last_step_spikes()) {
-        const CompartmentAddress a = e.Address(g);
-        got.emplace_back(a.core_id, a.compartment);
-      }
+      const auto got = SpikeAddresses(e);
       EXPECT_EQ(got, want) << what << " threads " << threads << " step " << s;
       if (got != want) return 0;
       spikes += got.size();

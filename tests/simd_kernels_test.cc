@@ -58,6 +58,22 @@ class Rng {
   Xoshiro256 random_;
 };
 
+// count row offsets of len weights at arbitrary (unaligned, overlapping)
+// places of an array of `weights`.
+std::vector<std::uint32_t> RandomRows(Rng& rng, std::size_t count, std::size_t weights,
+                                      std::uint32_t len) {
+  std::vector<std::uint32_t> rows(count);
+  for (auto& r : rows) r = rng.Below(static_cast<std::uint32_t>(weights - len + 1));
+  return rows;
+}
+
+// len accumulators near 0 and near 2^32 (the sums wrap), then guard words.
+std::vector<std::uint32_t> RandomAccumulators(Rng& rng, std::uint32_t len) {
+  std::vector<std::uint32_t> q(len + kGuardWords, kGuard);
+  for (std::uint32_t j = 0; j < len; ++j) q[j] = rng.Below(2) ? rng.U32() : rng.Below(64);
+  return q;
+}
+
 TEST(SimdKernels, EveryTargetGivesTheScalarBlockSums32And16) {
   Rng rng(11);
   for (const KernelTarget& target : AvailableKernelTargets()) {
@@ -68,11 +84,8 @@ TEST(SimdKernels, EveryTargetGivesTheScalarBlockSums32And16) {
         // Rows at arbitrary (unaligned, overlapping) offsets of one array.
         std::vector<std::int16_t> w(len + 3 * count + 50);
         for (auto& x : w) x = rng.Weight16();
-        std::vector<std::uint32_t> rows(count);
-        for (auto& r : rows) r = rng.Below(static_cast<std::uint32_t>(w.size() - len + 1));
-        std::vector<std::uint32_t> q(len + kGuardWords, kGuard);
-        // Accumulators near 0 and near 2^32: the sums wrap.
-        for (std::uint32_t j = 0; j < len; ++j) q[j] = rng.Below(2) ? rng.U32() : rng.Below(64);
+        const std::vector<std::uint32_t> rows = RandomRows(rng, count, w.size(), len);
+        std::vector<std::uint32_t> q = RandomAccumulators(rng, len);
         std::vector<std::uint32_t> expected(q);
         for (std::uint32_t j = 0; j < len; ++j) {
           for (std::size_t r = 0; r < count; ++r) {
@@ -116,10 +129,8 @@ TEST(SimdKernels, EveryTargetGivesTheScalarBlockSums8) {
                 : pick == 1 ? std::int8_t{127}
                             : static_cast<std::int8_t>(rng.U32());
           }
-          std::vector<std::uint32_t> rows(count);
-          for (auto& r : rows) r = rng.Below(static_cast<std::uint32_t>(w.size() - len + 1));
-          std::vector<std::uint32_t> q(len + kGuardWords, kGuard);
-          for (std::uint32_t j = 0; j < len; ++j) q[j] = rng.Below(2) ? rng.U32() : rng.Below(64);
+          const std::vector<std::uint32_t> rows = RandomRows(rng, count, w.size(), len);
+          std::vector<std::uint32_t> q = RandomAccumulators(rng, len);
           std::vector<std::uint32_t> expected(q);
           for (std::uint32_t j = 0; j < len; ++j) {
             std::int64_t sum = 0;  // exact, then wrapped as the hardware does
