@@ -698,32 +698,28 @@ void Engine::Impl::SummarizeEmitRuns() {
           if (!run.same_counts) {
             rg.counts_at = static_cast<std::uint32_t>(run_ops.size()) - c;
             std::uint64_t largest = 0;
+            bool none_sparse = true;
+            bool all_sparse = true;
+            rg.same_messages = true;
             for (std::uint32_t d = c; d < end; ++d) {
               const EmittedMessage& vm = vms[vm_offset[d] + j];
               run_messages.push_back(vm.messages);
               run_ops.push_back(vm.ops);
               run_sparse_ops.push_back(vm.sparse_ops);
               largest = std::max<std::uint64_t>({largest, vm.messages, vm.ops, vm.sparse_ops});
-            }
-            rg.counts_fit32 = largest * (end - c) < (std::uint64_t{1} << 32);
-            bool none_sparse = true;
-            bool all_sparse = true;
-            rg.same_messages = true;
-            for (std::uint32_t d = c; d < end; ++d) {
-              const EmittedMessage& vm = vms[vm_offset[d] + j];
               rg.same_messages = rg.same_messages && vm.messages == rg.messages;
               none_sparse = none_sparse && vm.sparse_ops == 0;
               all_sparse = all_sparse && vm.sparse_ops == vm.ops;
             }
+            rg.counts_fit32 = largest * (end - c) < (std::uint64_t{1} << 32);
             rg.sparse_form = none_sparse  ? engine_internal::RunGroup::kNoneSparse
                              : all_sparse ? engine_internal::RunGroup::kAllSparse
                                           : engine_internal::RunGroup::kSparseTable;
             // Zeros to a whole kCountBlock (the dense sum reads whole blocks).
-            const std::size_t padded = (std::size_t{end - c} + engine_internal::kCountBlock - 1) /
-                                       engine_internal::kCountBlock * engine_internal::kCountBlock;
-            run_messages.resize(run_messages.size() + padded - (end - c), 0);
-            run_ops.resize(run_ops.size() + padded - (end - c), 0);
-            run_sparse_ops.resize(run_sparse_ops.size() + padded - (end - c), 0);
+            const std::size_t padding = engine_internal::CountBlocks(end - c) - (end - c);
+            run_messages.resize(run_messages.size() + padding, 0);
+            run_ops.resize(run_ops.size() + padding, 0);
+            run_sparse_ops.resize(run_sparse_ops.size() + padding, 0);
           }
         }
       }
@@ -750,9 +746,8 @@ void Engine::Impl::SummarizeEmitRuns() {
           }
         }
         run.emit_fit32 = largest * (run.end - c) < (std::uint64_t{1} << 32);
-        const std::size_t padded = (std::size_t{run.end - c} + engine_internal::kCountBlock - 1) /
-                                   engine_internal::kCountBlock * engine_internal::kCountBlock;
-        for (auto& table : run_emit) table.resize(table.size() + padded - (run.end - c), 0);
+        const std::size_t padding = engine_internal::CountBlocks(run.end - c) - (run.end - c);
+        for (auto& table : run_emit) table.resize(table.size() + padding, 0);
       }
       for (const std::uint32_t o : output_compartment) {
         run.has_output = run.has_output || (o >= c && o < run.end);
@@ -775,7 +770,9 @@ void Engine::Impl::SummarizeEmitRuns() {
 // groups' rows are merged their sums may not, and keep int16).
 void Engine::Impl::PlanNarrowRows() {
   dense_weight8.clear();
-  if (block_add8 == nullptr || groups.empty()) return;
+  // Engine only (compact_sparse is its mark): the batched engine reads the
+  // int16 rows.
+  if (!compact_sparse || block_add8 == nullptr || groups.empty()) return;
   constexpr int kNoBits = 16;
   std::vector<int> shift(groups.size(), kNoBits);
   std::vector<std::uint8_t> fits(groups.size(), 1);

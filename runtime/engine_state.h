@@ -170,6 +170,9 @@ struct EmitRun {
 // flags (engine_step.cc RunCounts): the count tables are zero-padded to it
 // and the flags have this much slack, so the vector loop has no scalar tail.
 constexpr std::uint32_t kCountBlock = 64;
+constexpr std::size_t CountBlocks(std::size_t n) {  // n rounded up to whole blocks
+  return (n + kCountBlock - 1) / kCountBlock * kCountBlock;
+}
 
 struct RunGroup {
   std::uint32_t group = 0;

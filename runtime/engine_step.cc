@@ -517,38 +517,19 @@ std::size_t CompactSpikes(const std::uint8_t* __restrict fired, std::uint32_t be
 
 // The counts of a run's messages into one group when they differ by
 // compartment (RunGroup::counts_at). Dense: the dot products of the run's
-// spike flags (0 or 1) with the three tables, in 32-bit lanes, and
+// spike flags (0 or 1) with the tables that differ, in 32-bit lanes, and
 // multi-versioned like the update (counts_fit32: the planner found each
 // table's largest entry times the run's length below 2^32, else only the
-// spike list is used): about one vector operation per 16
-// compartments, where reading the tables a spike at a time cost three
-// dependent loads per spike and group. Sparse spikes take the spike list.
+// spike list is used): about one vector operation per 16 compartments,
+// where reading the tables a spike at a time cost three dependent loads per
+// spike and group. Sparse spikes take the spike list.
 struct RunCountTables {
   const std::uint32_t* messages;
   const std::uint32_t* ops;
   const std::uint32_t* sparse_ops;
 };
 
-SDDPG_UPDATE_CLONES
-void FlaggedCounts(const std::uint8_t* __restrict flags, std::uint32_t n,
-                   const std::uint32_t* __restrict messages, const std::uint32_t* __restrict ops,
-                   const std::uint32_t* __restrict sparse_ops, std::uint64_t& messages_sum,
-                   std::uint64_t& ops_sum, std::uint64_t& sparse_sum) {
-  std::uint32_t m = 0;
-  std::uint32_t o = 0;
-  std::uint32_t sp = 0;
-  for (std::uint32_t i = 0; i < n; ++i) {
-    const std::uint32_t keep = 0u - std::uint32_t{flags[i]};
-    m += messages[i] & keep;
-    o += ops[i] & keep;
-    sp += sparse_ops[i] & keep;
-  }
-  messages_sum = m;
-  ops_sum = o;
-  sparse_sum = sp;
-}
-
-// One table (RunGroup: the others are uniform).
+// The dot product of a run's spike flags with one table.
 SDDPG_UPDATE_CLONES
 std::uint64_t FlaggedSum(const std::uint8_t* __restrict flags, std::uint32_t n,
                          const std::uint32_t* __restrict table) {
@@ -591,6 +572,9 @@ void FlaggedEmitSums(const std::uint8_t* __restrict flags, std::uint32_t n,
   sums[4] = s4;
 }
 
+// Dense enough for the flag sums: m spikes in a run of len compartments.
+inline bool DenseFlags(std::uint32_t m, std::uint32_t len) { return std::size_t{m} * 8 >= len; }
+
 inline void RunCounts(const RunCountTables& t, const engine_internal::RunGroup& group,
                       std::uint32_t run_begin, std::uint32_t run_end, const std::uint8_t* fired,
                       const std::uint32_t* spikes, std::uint32_t m, std::uint64_t& messages,
@@ -598,18 +582,12 @@ inline void RunCounts(const RunCountTables& t, const engine_internal::RunGroup& 
   const std::uint32_t at = group.counts_at;
   const std::uint32_t len = run_end - run_begin;
   const std::size_t first = static_cast<std::uint32_t>(at + run_begin);
-  if (group.counts_fit32 && std::size_t{m} * 8 >= len) {
+  if (group.counts_fit32 && DenseFlags(m, len)) {
     // Whole blocks: the flags past the run meet the tables' zero padding.
-    const std::uint32_t blocks = (len + engine_internal::kCountBlock - 1) /
-                                 engine_internal::kCountBlock * engine_internal::kCountBlock;
+    const auto blocks = static_cast<std::uint32_t>(engine_internal::CountBlocks(len));
     const std::uint8_t* const flags = fired + run_begin;
-    if (!group.same_messages) {
-      // Rare (merged rows of some compartments only): all three at once.
-      FlaggedCounts(flags, blocks, t.messages + first, t.ops + first, t.sparse_ops + first,
-                    messages, ops, sparse_ops);
-      return;
-    }
-    messages = std::uint64_t{group.messages} * m;
+    messages = group.same_messages ? std::uint64_t{group.messages} * m
+                                   : FlaggedSum(flags, blocks, t.messages + first);
     ops = FlaggedSum(flags, blocks, t.ops + first);
     sparse_ops = group.sparse_form == engine_internal::RunGroup::kNoneSparse ? 0
                  : group.sparse_form == engine_internal::RunGroup::kAllSparse
@@ -810,11 +788,11 @@ void Engine::Impl::StepShare(std::uint32_t local) {
         route_sums += rs * m;
       } else if (singles) {
         messages += m;  // out_count 1
-      } else if (one_share && run.emit_fit32 && std::size_t{m} * 8 >= run.end - run_begin) {
-        // Dense enough: sums over the run's flags (one share only: the
-        // blocks read flags past the run, which another share may write).
-        const std::uint32_t blocks = (run.end - run_begin + engine_internal::kCountBlock - 1) /
-                                     engine_internal::kCountBlock * engine_internal::kCountBlock;
+      } else if (one_share && run.emit_fit32 && DenseFlags(m, run.end - run_begin)) {
+        // Sums over the run's flags (one share only: the whole blocks read
+        // flags past the run, which another share may write).
+        const auto blocks =
+            static_cast<std::uint32_t>(engine_internal::CountBlocks(run.end - run_begin));
         const std::size_t first = static_cast<std::uint32_t>(run.emit_at + run_begin);
         std::uint32_t sums[5];
         FlaggedEmitSums(fired + run_begin, blocks, emit_tables, first, sums);

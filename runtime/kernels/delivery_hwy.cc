@@ -98,6 +98,13 @@ void BlockAdd(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows, std
 // column, the scalar tail's too, gets q += sext16(sum mod 2^16), so q is the
 // same on every target, not only modulo 2^16.
 //
+// BlockAdd8 (SelectBlockAdd8) takes the same path from rows of int8
+// mantissas, row value = mantissa << shift: each mantissa is sign-extended
+// to 16 bits on load and each column's sum shifted once before it joins q.
+// Shifting left multiplies by 2^shift, which distributes over addition
+// modulo 2^16, so the sums equal BlockAdd16's of the int16 values: half the
+// bytes read for the same adds.
+//
 // Full-width vectors on every target (512-bit on AVX-512: 128 columns a
 // chunk). They need the rows on cache lines: the planner starts every row
 // at a multiple of kRowPad = 32 entries of a 64-byte aligned table
@@ -105,16 +112,34 @@ void BlockAdd(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows, std
 // the 512-bit loads split a line and 256-bit vectors were faster.
 using Block16Tag = hn::ScalableTag<std::uint16_t>;
 
-void BlockAdd16(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows, std::size_t count,
-                std::uint32_t len, std::uint32_t* HWY_RESTRICT qq) {
+// W: std::int16_t (the values) or std::int8_t (mantissas, kShifted).
+template <typename W>
+HWY_INLINE void BlockSum16(const W* HWY_RESTRICT w, const std::uint32_t* rows, std::size_t count,
+                           std::uint32_t len, int shift, std::uint32_t* HWY_RESTRICT qq) {
+  constexpr bool kShifted = sizeof(W) == 1;
   const Block16Tag d16;
+  const hn::Rebind<std::int16_t, decltype(d16)> di16;
+  const hn::Rebind<W, decltype(d16)> dw;
   const hn::ScalableTag<std::uint32_t> du;
   const hn::Rebind<std::int32_t, decltype(du)> di;
   const hn::Rebind<std::int16_t, decltype(du)> dh;
   const std::size_t n = hn::Lanes(d16);
   const std::size_t n32 = hn::Lanes(du);  // divides n (n / 2, or n on AVX-512)
-  const std::uint16_t* w16 = reinterpret_cast<const std::uint16_t*>(w);
   HWY_ALIGN std::int16_t sums[4 * hn::MaxLanes(d16)];
+  std::uint16_t* sums16 = reinterpret_cast<std::uint16_t*>(sums);
+  // n weights from p as 16-bit lanes (int8: sign-extended).
+  auto load = [&](const W* p) HWY_ATTR {
+    if constexpr (kShifted) {
+      return hn::BitCast(d16, hn::PromoteTo(di16, hn::LoadU(dw, p)));
+    } else {
+      return hn::BitCast(d16, hn::LoadU(dw, p));
+    }
+  };
+  // Stores a chunk's sums, shifted for mantissas.
+  auto store = [&](hn::Vec<Block16Tag> sum, std::uint16_t* to) HWY_ATTR {
+    if constexpr (kShifted) sum = hn::ShiftLeftSame(sum, shift);
+    hn::Store(sum, d16, to);
+  };
   // q[j, j + columns) += the sign-extended sums.
   auto add_sums = [&](std::size_t j, std::size_t columns) HWY_ATTR {
     for (std::size_t k = 0; k < columns; k += n32) {
@@ -122,7 +147,6 @@ void BlockAdd16(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows, s
       hn::StoreU(hn::Add(hn::LoadU(du, qq + j + k), wide), du, qq + j + k);
     }
   };
-  std::uint16_t* sums16 = reinterpret_cast<std::uint16_t*>(sums);
   std::size_t j = 0;
   for (; j + 4 * n <= len; j += 4 * n) {
     auto a0 = hn::Zero(d16);
@@ -130,92 +154,41 @@ void BlockAdd16(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows, s
     auto a2 = hn::Zero(d16);
     auto a3 = hn::Zero(d16);
     for (std::size_t r = 0; r < count; ++r) {
-      const std::uint16_t* row = w16 + rows[r] + j;
-      a0 = hn::Add(a0, hn::LoadU(d16, row));
-      a1 = hn::Add(a1, hn::LoadU(d16, row + n));
-      a2 = hn::Add(a2, hn::LoadU(d16, row + 2 * n));
-      a3 = hn::Add(a3, hn::LoadU(d16, row + 3 * n));
+      const W* row = w + rows[r] + j;
+      a0 = hn::Add(a0, load(row));
+      a1 = hn::Add(a1, load(row + n));
+      a2 = hn::Add(a2, load(row + 2 * n));
+      a3 = hn::Add(a3, load(row + 3 * n));
     }
-    hn::Store(a0, d16, sums16);
-    hn::Store(a1, d16, sums16 + n);
-    hn::Store(a2, d16, sums16 + 2 * n);
-    hn::Store(a3, d16, sums16 + 3 * n);
+    store(a0, sums16);
+    store(a1, sums16 + n);
+    store(a2, sums16 + 2 * n);
+    store(a3, sums16 + 3 * n);
     add_sums(j, 4 * n);
   }
   for (; j + n <= len; j += n) {
     auto a = hn::Zero(d16);
-    for (std::size_t r = 0; r < count; ++r) a = hn::Add(a, hn::LoadU(d16, w16 + rows[r] + j));
-    hn::Store(a, d16, sums16);
-    add_sums(j, n);
-  }
-  for (; j < len; ++j) {
-    std::uint16_t sum = 0;
-    for (std::size_t r = 0; r < count; ++r)
-      sum = static_cast<std::uint16_t>(sum + w16[rows[r] + j]);
-    qq[j] += static_cast<std::uint32_t>(std::int32_t{static_cast<std::int16_t>(sum)});
-  }
-}
-
-// The same sums modulo 2^16 from rows of int8 mantissas (block_add.h,
-// SelectBlockAdd8): row value = mantissa << shift. Shifting left multiplies
-// by 2^shift, which distributes over addition modulo 2^16, so the column
-// sums of the sign-extended mantissas, shifted once, equal BlockAdd16's sums
-// of the int16 values: half the bytes read for the same adds.
-// Full-width int16 sums here too (a 512-bit vector from 32 int8 bytes).
-using Block8Tag = hn::ScalableTag<std::uint16_t>;
-
-void BlockAdd8(const std::int8_t* HWY_RESTRICT w, const std::uint32_t* rows, std::size_t count,
-               std::uint32_t len, int shift, std::uint32_t* HWY_RESTRICT qq) {
-  const Block8Tag d16;
-  const hn::Rebind<std::int16_t, decltype(d16)> di16;
-  const hn::Rebind<std::int8_t, decltype(d16)> d8;
-  const hn::ScalableTag<std::uint32_t> du;
-  const hn::Rebind<std::int32_t, decltype(du)> di;
-  const hn::Rebind<std::int16_t, decltype(du)> dh;
-  const std::size_t n = hn::Lanes(d16);
-  const std::size_t n32 = hn::Lanes(du);
-  HWY_ALIGN std::int16_t sums[4 * hn::MaxLanes(d16)];
-  std::uint16_t* sums16 = reinterpret_cast<std::uint16_t*>(sums);
-  auto widen = [&](const std::int8_t* p)
-                   HWY_ATTR { return hn::BitCast(d16, hn::PromoteTo(di16, hn::LoadU(d8, p))); };
-  auto add_sums = [&](std::size_t j, std::size_t columns) HWY_ATTR {
-    for (std::size_t k = 0; k < columns; k += n32) {
-      const auto wide = hn::BitCast(du, hn::PromoteTo(di, hn::LoadU(dh, sums + k)));
-      hn::StoreU(hn::Add(hn::LoadU(du, qq + j + k), wide), du, qq + j + k);
-    }
-  };
-  std::size_t j = 0;
-  for (; j + 4 * n <= len; j += 4 * n) {
-    auto a0 = hn::Zero(d16);
-    auto a1 = hn::Zero(d16);
-    auto a2 = hn::Zero(d16);
-    auto a3 = hn::Zero(d16);
-    for (std::size_t r = 0; r < count; ++r) {
-      const std::int8_t* row = w + rows[r] + j;
-      a0 = hn::Add(a0, widen(row));
-      a1 = hn::Add(a1, widen(row + n));
-      a2 = hn::Add(a2, widen(row + 2 * n));
-      a3 = hn::Add(a3, widen(row + 3 * n));
-    }
-    hn::Store(hn::ShiftLeftSame(a0, shift), d16, sums16);
-    hn::Store(hn::ShiftLeftSame(a1, shift), d16, sums16 + n);
-    hn::Store(hn::ShiftLeftSame(a2, shift), d16, sums16 + 2 * n);
-    hn::Store(hn::ShiftLeftSame(a3, shift), d16, sums16 + 3 * n);
-    add_sums(j, 4 * n);
-  }
-  for (; j + n <= len; j += n) {
-    auto a = hn::Zero(d16);
-    for (std::size_t r = 0; r < count; ++r) a = hn::Add(a, widen(w + rows[r] + j));
-    hn::Store(hn::ShiftLeftSame(a, shift), d16, sums16);
+    for (std::size_t r = 0; r < count; ++r) a = hn::Add(a, load(w + rows[r] + j));
+    store(a, sums16);
     add_sums(j, n);
   }
   for (; j < len; ++j) {
     std::uint16_t sum = 0;
     for (std::size_t r = 0; r < count; ++r)
       sum = static_cast<std::uint16_t>(sum + static_cast<std::uint16_t>(w[rows[r] + j]));
-    sum = static_cast<std::uint16_t>(sum << shift);
+    if constexpr (kShifted) sum = static_cast<std::uint16_t>(sum << shift);
     qq[j] += static_cast<std::uint32_t>(std::int32_t{static_cast<std::int16_t>(sum)});
   }
+}
+
+void BlockAdd16(const std::int16_t* HWY_RESTRICT w, const std::uint32_t* rows, std::size_t count,
+                std::uint32_t len, std::uint32_t* HWY_RESTRICT qq) {
+  BlockSum16(w, rows, count, len, 0, qq);
+}
+
+void BlockAdd8(const std::int8_t* HWY_RESTRICT w, const std::uint32_t* rows, std::size_t count,
+               std::uint32_t len, int shift, std::uint32_t* HWY_RESTRICT qq) {
+  BlockSum16(w, rows, count, len, shift, qq);
 }
 
 // ------------------------------------------------------- batched kernels
